@@ -1,0 +1,5 @@
+import sys
+
+from geosense.cli import main
+
+sys.exit(main())

@@ -1,0 +1,30 @@
+"""User-facing error types.
+
+Every error a user can cause (bad file, bad argument, unknown map) is raised as a subclass of
+:class:`GeosenseError`. The CLI catches these and prints one line on stderr with exit code 2;
+anything else is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+
+class GeosenseError(Exception):
+    """Base class of all user errors (exit code 2 in the CLI)."""
+
+    exit_code = 2
+
+
+class InputError(GeosenseError):
+    """A bad input file or argument: unreadable image, malformed JSON, NaN heading, ..."""
+
+
+class MapError(GeosenseError):
+    """A landmark map that cannot be built or loaded (bad OSM file, missing or corrupt map)."""
+
+
+class IndexError_(GeosenseError):
+    """A photo index that is missing, corrupt or incompatible."""
+
+
+class DatasetError(GeosenseError):
+    """A simulated or evaluation dataset that is missing, malformed or incompatible."""

@@ -18,16 +18,19 @@ from typing import Any
 from geosense.errors import InputError
 
 
-def _check_parent(path: Path) -> None:
+def check_parent(path: str | os.PathLike[str]) -> Path:
+    """Raise :class:`InputError` unless the folder that would hold ``path`` exists."""
+    path = Path(path)
     parent = path.parent
     if not parent.is_dir():
         raise InputError(f"output folder does not exist: {parent}")
+    return path
 
 
 def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
     """Write ``data`` to ``path`` atomically; return the path."""
     path = Path(path)
-    _check_parent(path)
+    check_parent(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
@@ -65,7 +68,7 @@ def output_dir(path: str | os.PathLike[str], *, overwrite: bool = True) -> Itera
         (an existing *empty* folder is always accepted).
     """
     path = Path(path)
-    _check_parent(path)
+    check_parent(path)
     if path.exists() and not path.is_dir():
         raise InputError(f"output path exists and is not a folder: {path}")
     if path.is_dir() and any(path.iterdir()) and not overwrite:

@@ -2,6 +2,46 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
+from geosense.cli._common import print_json
+
 app = typer.Typer(help="Build and inspect OpenStreetMap landmark maps.", no_args_is_help=True)
+
+
+@app.command("build")
+def build(
+    osm_file: Path = typer.Argument(..., help=".osm.pbf, .osm, .osm.bz2 or .osm.gz extract."),
+    out: Path = typer.Option(..., "-o", "--out", help="Map folder to write (replaced atomically)."),
+) -> None:
+    """Build a landmark map (landmarks, streets, buildings as GeoParquet) from an OSM extract."""
+    from geosense.atomic import check_parent
+    from geosense.osm.build import build_map
+
+    check_parent(out)
+    m = build_map(osm_file, progress=True)
+    m.save(out)
+    info = m.info()
+    typer.echo(
+        f"wrote {out}: {info['landmarks']} landmarks ({info['street_signs']} street signs), "
+        f"{info['streets']} streets, {info['buildings']} buildings"
+    )
+
+
+@app.command("info")
+def info(
+    map_dir: Path = typer.Argument(..., help="Map folder written by `geosense map build`."),
+    as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Counts, bounding box, source file and checksum, build date."""
+    from geosense.maps import LandmarkMap
+
+    doc = LandmarkMap.load(map_dir).info()
+    if as_json:
+        print_json(doc)
+        return
+    for key in ("landmarks", "street_signs", "streets", "buildings", "bbox", "source",
+                "source_sha256", "built_at", "geosense_version"):  # fmt: skip
+        typer.echo(f"{key:16s} {doc[key]}")

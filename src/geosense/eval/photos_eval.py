@@ -1,0 +1,269 @@
+"""Evaluation of photo geotagging (AMIGO, Section 4) on a simulated photo dataset.
+
+The collection is indexed once (or an existing index is reused), every query is geotagged and
+its user location, scene location, user-scene distance and viewing angle are compared with the
+truth; the phone GPS fix of each query is the "GPS sensor" baseline of AMIGO's Table 1. As in the
+paper, the error statistics are over the queries that were located; the located fraction is
+reported beside them. A query that raises is recorded with ``status="error"``; the evaluation
+goes on.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from geosense.errors import GeosenseError, InputError
+from geosense.eval import metrics
+from geosense.eval.datasets import PhotosDataset
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PhotosEvalConfig:
+    """Settings of a photo evaluation.
+
+    n_views : number of sample queries drawn as bird's-eye views (AMIGO Fig. 3). Default 3.
+    """
+
+    n_views: int = 3
+
+    def __post_init__(self) -> None:
+        if self.n_views < 0:
+            raise InputError("n_views must be >= 0")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PhotosEvalConfig:
+        """Build from a dict; unknown keys are an :class:`InputError`."""
+        unknown = set(d) - set(cls.__dataclass_fields__)
+        if unknown:
+            raise InputError(f"unknown photo-evaluation settings: {', '.join(sorted(unknown))}")
+        return cls(**d)
+
+
+Geotagger = Callable[[Any, Path], dict[str, Any]]
+"""``geotagger(index, image_path) -> GeoContext.to_dict()``."""
+
+
+def default_geotagger(photo_config: Any = None) -> Geotagger:
+    """:func:`geosense.photos.locate.geotag_photo`, returning the ``to_dict()`` document."""
+
+    def run(index: Any, image: Path) -> dict[str, Any]:
+        from geosense.photos.locate import geotag_photo
+
+        kw = {"config": photo_config} if photo_config is not None else {}
+        return geotag_photo(index, image, **kw).to_dict()
+
+    return run
+
+
+def open_index(ds: PhotosDataset, index_path: Path, *, rebuild: bool = False) -> Any:
+    """Load the index at ``index_path`` or build it from the dataset's collection there."""
+    from geosense.photos import (
+        PhotoIndex,  # type: ignore[attr-defined]
+        build_index,  # type: ignore[attr-defined]
+    )
+
+    if index_path.exists() and not rebuild:
+        try:
+            return PhotoIndex.load(index_path)
+        except GeosenseError as exc:
+            log.warning("cannot reuse index %s (%s); rebuilding", index_path, exc)
+    log.info("indexing %s -> %s", ds.collection_dir, index_path)
+    return build_index(ds.collection_dir, index_path, gps_csv=ds.collection_csv)
+
+
+def _get(d: Any, *keys: str) -> Any:
+    for k in keys:
+        if not isinstance(d, dict):
+            return None
+        d = d.get(k)
+    return d
+
+
+def evaluate_query(
+    index: Any, ds: PhotosDataset, query: dict[str, Any], geotagger: Geotagger
+) -> dict[str, Any]:
+    """Geotag one query and score it; never raises for a failing geotagger."""
+    name = query["name"]
+    truth = ds.truth[name]
+    rec: dict[str, Any] = {
+        "name": name,
+        "true_lat": float(truth["lat"]),
+        "true_lon": float(truth["lon"]),
+        "true_heading_deg": float(truth["heading_deg"]),
+        "true_scene": truth.get("scene"),
+        "true_distance_m": truth.get("distance_m"),
+    }
+    gps = query.get("gps")
+    rec["gps_error_m"] = (
+        float(metrics.position_errors_m(gps["lat"], gps["lon"], truth["lat"], truth["lon"]))
+        if gps
+        else None
+    )
+    rec["gps"] = gps
+    t0 = time.perf_counter()
+    try:
+        ctx = geotagger(index, ds.root / name)
+    except Exception as exc:  # a failing query is counted, not fatal
+        log.warning("query %s failed: %s: %s", name, type(exc).__name__, exc)
+        ctx = {"status": "error", "reason": f"{type(exc).__name__}: {exc}"}
+    rec["seconds"] = time.perf_counter() - t0
+    status = str(ctx.get("status", "unknown"))
+    ok = status == "ok" and ctx.get("lat") is not None and ctx.get("lon") is not None
+    rec["status"] = status
+    rec["reason"] = ctx.get("reason")
+    rec["lat"] = float(ctx["lat"]) if ok else None
+    rec["lon"] = float(ctx["lon"]) if ok else None
+    rec["heading_deg"] = metrics.json_float(ctx.get("heading_deg")) if ok else None
+    rec["scene"] = ctx.get("scene") if ok else None
+    rec["distance_m"] = metrics.json_float(ctx.get("distance_m")) if ok else None
+    rec["cluster"] = ctx.get("cluster")
+    rec["user_error_m"] = (
+        float(metrics.position_errors_m(rec["lat"], rec["lon"], truth["lat"], truth["lon"]))
+        if ok
+        else None
+    )
+    slat, slon = _get(ctx, "scene", "lat"), _get(ctx, "scene", "lon")
+    tlat, tlon = _get(truth, "scene", "lat"), _get(truth, "scene", "lon")
+    rec["scene_error_m"] = (
+        float(metrics.position_errors_m(slat, slon, tlat, tlon))
+        if ok and None not in (slat, slon, tlat, tlon)
+        else None
+    )
+    rec["distance_error_m"] = (
+        abs(float(rec["distance_m"]) - float(truth["distance_m"]))
+        if ok and rec["distance_m"] is not None and truth.get("distance_m") is not None
+        else None
+    )
+    rec["heading_error_deg"] = (
+        float(metrics.angular_errors_deg(rec["heading_deg"], truth["heading_deg"]))
+        if ok and rec["heading_deg"] is not None
+        else None
+    )
+    return rec
+
+
+def _col(rows: Sequence[dict[str, Any]], key: str) -> np.ndarray:
+    return np.asarray([np.nan if r.get(key) is None else float(r[key]) for r in rows], np.float64)
+
+
+def _stats_m(e: np.ndarray) -> dict[str, Any]:
+    s = metrics.summarize(e)
+    return {
+        "mean_error_m": metrics.json_float(s.mean),
+        "median_error_m": metrics.json_float(s.median),
+        "std_m": metrics.json_float(s.std),
+        "n": s.n_finite,
+    }
+
+
+def summarize_photos(per_query: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The rows of AMIGO's Table 1 (over located queries) plus the located fraction.
+
+    ``gps_sensor`` is over the same located queries (paired, like the paper);
+    ``gps_sensor_all`` over every query.
+    """
+    n = len(per_query)
+    located = [r for r in per_query if r["status"] == "ok" and r.get("user_error_m") is not None]
+    h = metrics.summarize(_col(located, "heading_error_deg"))
+    return {
+        "n_queries": n,
+        "n_located": len(located),
+        "n_errors": sum(r["status"] == "error" for r in per_query),
+        "located_fraction": metrics.json_float(len(located) / n if n else float("nan")),
+        "user": _stats_m(_col(located, "user_error_m")),
+        "scene": _stats_m(_col(located, "scene_error_m")),
+        "distance": _stats_m(_col(located, "distance_error_m")),
+        "heading": {
+            "mean_error_deg": metrics.json_float(h.mean),
+            "median_error_deg": metrics.json_float(h.median),
+            "std_deg": metrics.json_float(h.std),
+            "n": h.n_finite,
+        },
+        "gps_sensor": _stats_m(_col(located, "gps_error_m")),
+        "gps_sensor_all": _stats_m(_col(per_query, "gps_error_m")),
+        "user_within_20m": metrics.json_float(
+            metrics.within_fraction(_col(located, "user_error_m"), 20.0)
+        ),
+    }
+
+
+@dataclass(frozen=True)
+class PhotosEvaluation:
+    """Result of :func:`evaluate_photos`."""
+
+    config: PhotosEvalConfig
+    per_query: list[dict[str, Any]]
+    parameters: dict[str, Any]
+
+    def results(self) -> dict[str, Any]:
+        """The ``results.json`` document (see ``docs/evaluation.md``)."""
+        from geosense._version import __version__
+
+        doc = summarize_photos(self.per_query)
+        doc["per_query"] = self.per_query
+        doc["parameters"] = self.parameters
+        doc["geosense_version"] = __version__
+        return doc
+
+
+def evaluate_photos(
+    ds: PhotosDataset,
+    index: Any,
+    cfg: PhotosEvalConfig = PhotosEvalConfig(),
+    *,
+    photo_config: Any = None,
+    geotagger: Geotagger | None = None,
+    progress: bool = True,
+    index_path: Path | None = None,
+) -> PhotosEvaluation:
+    """Geotag every query of ``ds`` against ``index`` with a progress bar on stderr."""
+    from tqdm import tqdm
+
+    tagger = geotagger or default_geotagger(photo_config)
+    rows = [
+        evaluate_query(index, ds, q, tagger)
+        for q in tqdm(ds.queries, desc="photos", unit="query", disable=not progress, leave=False)
+    ]
+    params = {
+        "dataset": str(ds.root),
+        "dataset_seed": ds.manifest.get("seed"),
+        "dataset_params": ds.manifest.get("params", {}),
+        "index": str(index_path) if index_path else None,
+        "eval": asdict(cfg),
+        "photo_config": _config_dict(photo_config),
+    }
+    return PhotosEvaluation(config=cfg, per_query=rows, parameters=params)
+
+
+def _config_dict(c: Any) -> dict[str, Any] | None:
+    if c is None:
+        try:
+            from geosense.photos import PhotoConfig  # type: ignore[attr-defined]
+
+            c = PhotoConfig()
+        except Exception:
+            return None
+    try:
+        return asdict(c)
+    except TypeError:
+        return {"repr": repr(c)}
+
+
+def sample_queries(per_query: Sequence[dict[str, Any]], k: int) -> list[dict[str, Any]]:
+    """Up to ``k`` located queries for the bird's-eye views: best, median, worst."""
+    ok = sorted(
+        (r for r in per_query if r.get("user_error_m") is not None), key=lambda r: r["user_error_m"]
+    )
+    if not ok or k <= 0:
+        return []
+    idx = np.unique(np.round(np.linspace(0, len(ok) - 1, min(k, len(ok)))).astype(int))
+    return [ok[i] for i in idx]

@@ -1,0 +1,86 @@
+"""One-call evaluations: read the dataset, run the pipeline, write the report folder.
+
+These are what ``geosense eval signs|photos`` and ``geosense demo`` call.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+from geosense.eval import report
+from geosense.eval.datasets import load_photos_dataset, load_signs_dataset
+from geosense.eval.photos_eval import PhotosEvalConfig, evaluate_photos, open_index
+from geosense.eval.signs_eval import SignsEvalConfig, check_map_matches, evaluate_signs
+
+log = logging.getLogger(__name__)
+
+HEADLINE_SIGNS = (
+    "n_poses", "mean_error_m", "median_error_m", "within_10m", "within_25m", "failure_rate",
+    "text_spotting_failure_rate", "association_failure_rate", "gps",
+)  # fmt: skip
+HEADLINE_PHOTOS = ("n_queries", "located_fraction", "user", "scene", "distance", "heading",
+                   "gps_sensor")  # fmt: skip
+
+
+def eval_signs(
+    dataset: str | Path,
+    map_path: str | Path | Any,
+    out: str | Path,
+    cfg: SignsEvalConfig = SignsEvalConfig(),
+    *,
+    engine_config: Any = None,
+    locators: dict[str, Any] | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Evaluate sign localization on ``dataset`` with the map at ``map_path`` (a folder or a
+    loaded :class:`~geosense.maps.LandmarkMap`); write ``out``; return ``results.json``."""
+    from geosense.maps import LandmarkMap
+
+    ds = load_signs_dataset(dataset)
+    lmap = map_path if isinstance(map_path, LandmarkMap) else LandmarkMap.load(map_path)
+    warn = check_map_matches(lmap, ds)
+    if warn:
+        log.warning(warn)
+    ev = evaluate_signs(
+        lmap, ds, cfg, engine_config=engine_config, locators=locators, progress=progress
+    )
+    return report.write_signs_report(ev, lmap, ds, out)
+
+
+def eval_photos(
+    dataset: str | Path,
+    out: str | Path,
+    cfg: PhotosEvalConfig = PhotosEvalConfig(),
+    *,
+    index_path: str | Path | None = None,
+    rebuild_index: bool = False,
+    map_path: str | Path | None = None,
+    photo_config: Any = None,
+    geotagger: Any = None,
+    index: Any = None,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Evaluate photo geotagging on ``dataset``; the index is built at ``index_path`` (default
+    ``DATASET/index``) or reused when it is already there. ``map_path`` (optional) gives the
+    bird's-eye views streets and buildings. Writes ``out``; returns ``results.json``."""
+    ds = load_photos_dataset(dataset)
+    ipath = Path(index_path) if index_path else ds.root / "index"
+    if index is None:
+        index = open_index(ds, ipath, rebuild=rebuild_index)
+    lmap = None
+    if map_path is not None:
+        from geosense.maps import LandmarkMap
+
+        lmap = LandmarkMap.load(map_path)
+    ev = evaluate_photos(
+        ds, index, cfg, photo_config=photo_config, geotagger=geotagger, progress=progress,
+        index_path=ipath,
+    )  # fmt: skip
+    return report.write_photos_report(ev, ds, out, lmap=lmap)
+
+
+def headline(res: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
+    """The summary part of a results document (no per-pose / per-query rows)."""
+    return {k: res[k] for k in keys if k in res}

@@ -227,6 +227,7 @@ def write_signs_report(
         (tmp / "figures").mkdir()
         figs = signs_figures(evaluation, lmap, ds, tmp / "figures", progress=progress)
         write_json(tmp / "results.json", res)
+        _write_figure_list(tmp, figs)
         sec = signs_section(res, figs)
         write_text(tmp / "report.html", render_html("geosense: sign localization", [sec]))
         make_readable(tmp)
@@ -316,10 +317,35 @@ def write_photos_report(
         (tmp / "figures").mkdir()
         figs = photos_figures(evaluation, ds, tmp / "figures", lmap=lmap)
         write_json(tmp / "results.json", res)
+        _write_figure_list(tmp, figs)
         sec = photos_section(res, figs)
         write_text(tmp / "report.html", render_html("geosense: photo geotagging", [sec]))
         make_readable(tmp)
     return res
+
+
+def _write_figure_list(folder: Path, figs: list[tuple[str, Path]]) -> None:
+    items = [{"title": t, "file": f"figures/{Path(p).name}"} for t, p in figs]
+    write_json(folder / "figures" / "figures.json", items)
+
+
+def load_section(report_dir: str | Path) -> Section:
+    """Rebuild the page section of a finished report folder (for combined pages)."""
+    import json
+
+    d = Path(report_dir)
+    res = json.loads((d / "results.json").read_text(encoding="utf-8"))
+    items = json.loads((d / "figures" / "figures.json").read_text(encoding="utf-8"))
+    figs = [(it["title"], d / it["file"]) for it in items]
+    return photos_section(res, figs) if "n_queries" in res else signs_section(res, figs)
+
+
+def write_combined_report(
+    path: str | Path, report_dirs: Sequence[str | Path], *, title: str, intro_html: str = ""
+) -> Path:
+    """One self-contained page with the sections of several report folders."""
+    sections = [load_section(d) for d in report_dirs]
+    return write_text(path, render_html(title, sections, intro_html=intro_html))
 
 
 def make_readable(folder: Path) -> None:

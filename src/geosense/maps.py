@@ -241,6 +241,24 @@ def _obj(values: Any) -> NDArray[np.object_]:
     return out
 
 
+def project_many(
+    frame: LocalFrame, arrays: list[NDArray[np.float64]], *, to_local: bool
+) -> list[NDArray[np.float64]]:
+    """Project many ``(K_i, 2)`` arrays in one pyproj call.
+
+    ``to_local=True``: ``[lon, lat]`` degrees -> ``[x, y]`` metres; ``False``: the reverse.
+    """
+    if not arrays:
+        return []
+    allc = np.concatenate(arrays, axis=0)
+    if to_local:
+        out = frame.xy(allc[:, 1], allc[:, 0])
+    else:
+        lat, lon = frame.to_latlon(allc[:, 0], allc[:, 1])
+        out = np.stack([lon, lat], axis=1)
+    return np.split(out, np.cumsum([len(a) for a in arrays])[:-1])
+
+
 def empty_streets() -> Streets:
     return Streets(_obj([]), _obj([]), _obj([]), np.zeros(0), [])
 
@@ -271,10 +289,6 @@ def _write_layers(m: LandmarkMap, folder: Path) -> None:
     )
     lm.to_parquet(folder / "landmarks.parquet")
 
-    def to_ll(a: NDArray[np.float64]) -> NDArray[np.float64]:
-        lat, lon = f.to_latlon(a[:, 0], a[:, 1])
-        return np.stack([lon, lat], axis=1)
-
     st = gpd.GeoDataFrame(
         {
             "osm_id": list(m.streets.ids),
@@ -282,7 +296,7 @@ def _write_layers(m: LandmarkMap, folder: Path) -> None:
             "highway": list(m.streets.highway),
             "width_m": m.streets.width_m,
         },
-        geometry=[shapely.LineString(to_ll(a)) for a in m.streets.lines],
+        geometry=[shapely.LineString(a) for a in project_many(f, m.streets.lines, to_local=False)],
         crs="EPSG:4326",
     )
     st.to_parquet(folder / "streets.parquet")
@@ -292,7 +306,7 @@ def _write_layers(m: LandmarkMap, folder: Path) -> None:
             "height_m": m.buildings.height_m,
             "levels": m.buildings.levels,
         },
-        geometry=[shapely.Polygon(to_ll(r)) for r in m.buildings.rings],
+        geometry=[shapely.Polygon(r) for r in project_many(f, m.buildings.rings, to_local=False)],
         crs="EPSG:4326",
     )
     bd.to_parquet(folder / "buildings.parquet")
@@ -300,7 +314,7 @@ def _write_layers(m: LandmarkMap, folder: Path) -> None:
     meta.update(
         format="geosense-map",
         version=FORMAT_VERSION,
-        origin={"lat": f.lat0, "lon": f.lon0},
+        origin={"lat": f.lat0, "lon": f.lon0, "max_extent_m": f.max_extent_m},
         counts={"landmarks": len(m), "streets": len(m.streets), "buildings": len(m.buildings)},
     )
     if len(m):
@@ -308,29 +322,38 @@ def _write_layers(m: LandmarkMap, folder: Path) -> None:
     (folder / "meta.json").write_text(json.dumps(meta, indent=2, ensure_ascii=False), "utf-8")
 
 
+def _split_coords(frame: LocalFrame, geoms: Any) -> list[NDArray[np.float64]]:
+    """Coordinates of each geometry as local ``(K_i, 2)`` metres (one projection call)."""
+    import shapely
+
+    if len(geoms) == 0:
+        return []
+    coords, index = shapely.get_coordinates(geoms, return_index=True)
+    counts = np.bincount(index, minlength=len(geoms))
+    xy = frame.xy(coords[:, 1], coords[:, 0])
+    return np.split(xy, np.cumsum(counts)[:-1])
+
+
 def _read_layers(path: Path, meta: dict[str, Any]) -> LandmarkMap:
     import geopandas as gpd
     import shapely
 
-    frame = LocalFrame(float(meta["origin"]["lat"]), float(meta["origin"]["lon"]))
+    o = meta["origin"]
+    frame = LocalFrame(float(o["lat"]), float(o["lon"]), float(o.get("max_extent_m", 200_000.0)))
     lm = gpd.read_parquet(path / "landmarks.parquet")
     st = gpd.read_parquet(path / "streets.parquet")
     bd = gpd.read_parquet(path / "buildings.parquet")
-
-    def to_xy(coords: NDArray[np.float64]) -> NDArray[np.float64]:
-        x, y = frame.to_xy(coords[:, 1], coords[:, 0])
-        return np.stack([x, y], axis=1)
 
     streets = Streets(
         ids=_obj(st["osm_id"]),
         names=_obj(st["name"]),
         highway=_obj(st["highway"]),
         width_m=st["width_m"].to_numpy(np.float64),
-        lines=[to_xy(shapely.get_coordinates(g)) for g in st.geometry],
+        lines=_split_coords(frame, st.geometry.values),
     )
     buildings = Buildings(
         ids=_obj(bd["osm_id"]),
-        rings=[to_xy(shapely.get_coordinates(g.exterior)) for g in bd.geometry],
+        rings=_split_coords(frame, shapely.get_exterior_ring(bd.geometry.values)),
         height_m=bd["height_m"].to_numpy(np.float64),
         levels=bd["levels"].to_numpy(np.float64),
     )

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from geosense._version import __version__
 from geosense.errors import MapError
 from geosense.geo import LocalFrame, bearing_deg
-from geosense.maps import Buildings, LandmarkMap, Streets, _obj
+from geosense.maps import Buildings, LandmarkMap, Streets, _obj, project_many
 from geosense.osm import tags as T
 from geosense.osm.reader import OsmRecords, read_osm
 from geosense.text import normalize_text
@@ -137,8 +137,8 @@ def _frame_for(rec: OsmRecords, cfg: MapConfig) -> LocalFrame:
     return frame
 
 
-def _to_xy(frame: LocalFrame, lonlat: NDArray[np.float64]) -> NDArray[np.float64]:
-    return frame.xy(lonlat[:, 1], lonlat[:, 0])
+def _to_xy_many(frame: LocalFrame, arrays: list[NDArray[np.float64]]) -> list[NDArray[np.float64]]:
+    return project_many(frame, arrays, to_local=True)
 
 
 def _streets(rec: OsmRecords, frame: LocalFrame) -> Streets:
@@ -147,7 +147,7 @@ def _streets(rec: OsmRecords, frame: LocalFrame) -> Streets:
         names=_obj([t.get("name", "") for _, t, _ in rec.streets]),
         highway=_obj([t["highway"] for _, t, _ in rec.streets]),
         width_m=np.asarray([T.street_width_m(t) for _, t, _ in rec.streets], dtype=np.float64),
-        lines=[_to_xy(frame, c) for _, _, c in rec.streets],
+        lines=_to_xy_many(frame, [c for _, _, c in rec.streets]),
     )
 
 
@@ -155,7 +155,7 @@ def _buildings(rec: OsmRecords, frame: LocalFrame) -> Buildings:
     hl = np.asarray([T.building_height_m(t) for _, t, _ in rec.buildings]).reshape(-1, 2)
     return Buildings(
         ids=_obj([i for i, _, _ in rec.buildings]),
-        rings=[_to_xy(frame, c) for _, _, c in rec.buildings],
+        rings=_to_xy_many(frame, [c for _, _, c in rec.buildings]),
         height_m=hl[:, 0].astype(np.float64),
         levels=hl[:, 1].astype(np.float64),
     )
@@ -199,10 +199,10 @@ def _nearest_street(
 def _place_landmarks(
     rec: OsmRecords, frame: LocalFrame, streets: Streets, cfg: MapConfig
 ) -> dict[str, list]:
-    geoms = []
-    for _, _, c in rec.places:
-        xy = _to_xy(frame, c)
-        geoms.append(shapely.Point(xy[0]) if len(xy) == 1 else shapely.Polygon(xy))
+    geoms = [
+        shapely.Point(xy[0]) if len(xy) == 1 else shapely.Polygon(xy)
+        for xy in _to_xy_many(frame, [c for _, _, c in rec.places])
+    ]
     geoms_a = np.asarray(geoms, dtype=object)
     reps = shapely.point_on_surface(geoms_a) if len(geoms_a) else geoms_a
     best, near_pt = _nearest_street(reps, streets, cfg)
@@ -253,7 +253,7 @@ def _street_sign_landmarks(streets: Streets, cfg: MapConfig) -> dict[str, list]:
         k: []
         for k in ("ids", "names", "texts", "kinds", "is_street", "xy", "facing_deg", "range_m")
     }
-    placed: dict[str, list[NDArray[np.float64]]] = {}
+    placed: dict[str, list[tuple[float, float]]] = {}
     widths = streets.width_m
     ranges = _range(widths, cfg)
     for j in range(len(streets)):
@@ -277,9 +277,9 @@ def _street_sign_landmarks(streets: Streets, cfg: MapConfig) -> dict[str, list]:
             right = np.array([d[1], -d[0]])
             xy = np.array([c.x, c.y]) + right * (widths[j] / 2 + 1.0)
             prev = placed.setdefault(key, [])
-            if any(np.hypot(*(q - xy)) < cfg.street_sign_merge_m for q in prev):
+            if prev and np.min(np.hypot(*(np.asarray(prev) - xy).T)) < cfg.street_sign_merge_m:
                 continue
-            prev.append(xy)
+            prev.append((float(xy[0]), float(xy[1])))
             out["ids"].append(str(streets.ids[j]))
             out["names"].append(name)
             out["texts"].append((name,))

@@ -50,7 +50,8 @@ def check_osm_path(path: str | Path) -> Path:
 
 
 def _coords(nodes: object) -> NDArray[np.float64]:
-    pts = [(n.lon, n.lat) for n in nodes if n.location.valid()]  # type: ignore[attr-defined]
+    locs = [n.location for n in nodes]  # type: ignore[attr-defined]
+    pts = [(loc.lon, loc.lat) for loc in locs if loc.valid()]
     return np.asarray(pts, dtype=np.float64).reshape(-1, 2)
 
 
@@ -79,6 +80,7 @@ def read_osm(path: str | Path, *, progress: bool = False) -> OsmRecords:
             .with_locations("flex_mem")
             .with_areas()
             .with_filter(osmium.filter.EmptyTagFilter())
+            .with_filter(osmium.filter.KeyFilter("name", "highway", "building"))
         )
         for i, obj in enumerate(fp):
             if bar is not None and i % 10_000 == 0:

@@ -1,0 +1,692 @@
+"""Text spotting: read the words in a street photo, with confidences, boxes and bearings.
+
+Two OCR engines sit behind one :class:`OcrEngine` protocol:
+
+* ``rapidocr`` (default): PP-OCR detection + recognition through ONNX Runtime; the PyPI wheel
+  ships the models, nothing is downloaded.
+* ``tesseract``: the Debian ``tesseract-ocr`` engine through ``pytesseract`` (English, German
+  and, where installed, Russian data).
+
+Around the engine, :func:`spot` makes real photos work: it downscales huge images and upscales
+tiny ones before detection, falls back to recognition-only for crop-like images (a photo of one
+word) where detection finds nothing or reads worse, keeps whole lines and splits them into
+words with their own boxes, normalizes Unicode (NFC, no control or zero-width characters), and
+gives every word a compass bearing: photo heading + the angle of the box centre from the
+optical axis (:mod:`geosense.signs.camera`).
+
+Pixel boxes are ``(x0, y0, x1, y1)`` in the *original* (upright) image, ``x`` right, ``y`` down.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import os
+import re
+import time
+import unicodedata
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geosense.errors import InputError
+from geosense.signs.camera import (
+    DEFAULT_HFOV_DEG,
+    check_heading,
+    check_hfov,
+    column_bearing_deg,
+    heading_from_exif,
+    hfov_from_exif,
+)
+from geosense.signs.images import LoadedImage, from_array, load_image
+
+log = logging.getLogger(__name__)
+
+ENGINES = ("rapidocr", "tesseract")
+"""Names accepted by :func:`get_engine` (and ``--engine``)."""
+
+Box = tuple[float, float, float, float]
+
+
+# --------------------------------------------------------------------------------------------
+# public data types
+
+
+@dataclass(frozen=True)
+class Word:
+    """One word read in a photo.
+
+    ``box`` is ``(x0, y0, x1, y1)`` pixels in the original image; ``bearing_deg`` the compass
+    bearing of the box centre (``None`` when the photo has no heading); ``line`` the index of
+    the :class:`Line` it belongs to in :attr:`SpotResult.lines`.
+    """
+
+    text: str
+    confidence: float
+    box: Box
+    bearing_deg: float | None = None
+    line: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "text": self.text,
+            "confidence": round(float(self.confidence), 4),
+            "box": [round(float(v), 1) for v in self.box],
+            "bearing_deg": None if self.bearing_deg is None else round(self.bearing_deg, 2),
+        }
+
+
+@dataclass(frozen=True)
+class Line:
+    """One text line as the engine read it (a sign's name is often several words)."""
+
+    text: str
+    confidence: float
+    box: Box
+    bearing_deg: float | None = None
+    words: tuple[int, ...] = ()
+    """Indices of this line's words in :attr:`SpotResult.words`."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "text": self.text,
+            "confidence": round(float(self.confidence), 4),
+            "box": [round(float(v), 1) for v in self.box],
+            "bearing_deg": None if self.bearing_deg is None else round(self.bearing_deg, 2),
+            "words": list(self.words),
+        }
+
+
+@dataclass(frozen=True)
+class SpotResult:
+    """Everything read in one photo.
+
+    ``mode`` says which path produced the text: ``"detect"`` (detection + recognition),
+    ``"recognize"`` (recognition-only on the whole image, for crop-like photos) or ``"none"``.
+    """
+
+    image: str
+    width: int
+    height: int
+    engine: str
+    words: tuple[Word, ...]
+    lines: tuple[Line, ...]
+    heading_deg: float | None
+    hfov_deg: float
+    mode: str
+    elapsed_s: float
+
+    @property
+    def has_text(self) -> bool:
+        return bool(self.words)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``signs read --json`` object: ``{"image", "words": [...], ...}``."""
+        return {
+            "image": self.image,
+            "status": "ok" if self.words else "no text",
+            "engine": self.engine,
+            "width": self.width,
+            "height": self.height,
+            "heading_deg": self.heading_deg,
+            "hfov_deg": round(self.hfov_deg, 3),
+            "mode": self.mode,
+            "words": [w.to_dict() for w in self.words],
+            "lines": [ln.to_dict() for ln in self.lines],
+        }
+
+
+@dataclass(frozen=True)
+class SpottingConfig:
+    """Text-spotting settings; defaults were chosen by measurement (docs/text-spotting.md).
+
+    Attributes
+    ----------
+    engine:
+        ``"rapidocr"`` (default) or ``"tesseract"``.
+    min_confidence:
+        Words below this confidence are dropped (0.5, the paper's word filter threshold).
+    max_side_px:
+        Images whose longer side exceeds this are downscaled before detection (huge phone
+        photos: detection time grows with pixels, signs stay legible).
+    upscale_below_px:
+        Images whose longer side is below this are upscaled (at most ``max_upscale`` times)
+        so that small text reaches the detector's working size.
+    max_upscale:
+        Upper bound of that upscaling factor.
+    det_limit_side_px:
+        RapidOCR detector input size: the longer side is resized to at most this.
+    det_box_thresh, det_unclip_ratio, det_thresh:
+        RapidOCR DB-detector thresholds (box score, box growth, pixel probability).
+    crop_max_side_px:
+        An image whose shorter side is at most this is "crop-like" (a photo of one word or
+        line): recognition-only also runs and wins when detection finds nothing or reads less
+        confidently.
+    rec_min_height_px:
+        Recognition-only input is upscaled to at least this height.
+    tesseract_langs:
+        Tesseract languages to use, those installed (``eng+deu``, ``rus`` if present).
+    tesseract_psm:
+        Tesseract page segmentation mode for whole photos (11 = sparse text, for scenes).
+    threads:
+        ONNX Runtime / Tesseract threads (0 = all cores).
+    """
+
+    engine: str = "rapidocr"
+    min_confidence: float = 0.5
+    max_side_px: int = 2000
+    upscale_below_px: int = 960
+    max_upscale: float = 4.0
+    det_limit_side_px: int = 960
+    det_box_thresh: float = 0.5
+    det_unclip_ratio: float = 1.6
+    det_thresh: float = 0.3
+    crop_max_side_px: int = 256
+    rec_min_height_px: int = 48
+    tesseract_langs: tuple[str, ...] = ("eng", "deu", "rus")
+    tesseract_psm: int = 11
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        if self.engine not in ENGINES:
+            raise InputError(
+                f"unknown OCR engine {self.engine!r}; choose one of {', '.join(ENGINES)}"
+            )
+        if not (0.0 <= self.min_confidence <= 1.0):
+            raise InputError(f"min_confidence must be in [0, 1]: {self.min_confidence}")
+        for name in ("max_side_px", "upscale_below_px", "det_limit_side_px", "crop_max_side_px"):
+            if int(getattr(self, name)) < 16:
+                raise InputError(f"{name} must be at least 16 pixels: {getattr(self, name)}")
+        if self.max_upscale < 1.0:
+            raise InputError(f"max_upscale must be >= 1: {self.max_upscale}")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SpottingConfig:
+        """Build from a dict; unknown keys are errors."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise InputError(f"unknown spotting setting(s): {', '.join(unknown)}")
+        d = dict(d)
+        if "tesseract_langs" in d:
+            d["tesseract_langs"] = tuple(d["tesseract_langs"])
+        return cls(**d)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+# --------------------------------------------------------------------------------------------
+# engines
+
+
+@dataclass(frozen=True)
+class RawLine:
+    """An engine's line: text, confidence, ``(4, 2)`` quad (pixels of the image given to the
+    engine) and, where the engine knows them, word pieces ``(text, confidence, (4, 2) quad)``."""
+
+    text: str
+    confidence: float
+    quad: NDArray[np.float64] = field(repr=False)
+    pieces: tuple[tuple[str, float, NDArray[np.float64]], ...] = field(default=(), repr=False)
+
+
+class OcrEngine(Protocol):
+    """What :func:`spot` needs from an OCR engine. Images are ``(H, W, 3) uint8`` RGB."""
+
+    name: str
+
+    def read_lines(self, rgb: NDArray[np.uint8]) -> list[RawLine]:
+        """Detect and recognize all text lines."""
+        ...
+
+    def read_crop(self, rgb: NDArray[np.uint8]) -> RawLine | None:
+        """Recognize the whole image as one line (no detection); ``None`` if nothing."""
+        ...
+
+
+def _threads(n: int) -> int:
+    return n if n > 0 else max(1, os.cpu_count() or 1)
+
+
+class RapidOcrEngine:
+    """RapidOCR (PP-OCR models shipped in the wheel). Two engine instances: one for detection +
+    recognition, one for recognition only, with every call's options passed explicitly
+    (RapidOCR 3.x remembers call keyword arguments across calls)."""
+
+    name = "rapidocr"
+
+    def __init__(self, config: SpottingConfig = SpottingConfig()) -> None:
+        try:
+            from rapidocr import RapidOCR
+        except ImportError as exc:  # pragma: no cover - it is a dependency
+            raise InputError(f"RapidOCR is not installed: {exc}") from None
+        threads = _threads(config.threads)
+        common = {
+            "Global.log_level": "error",
+            "Global.text_score": 0.0,  # we filter on confidence ourselves
+            "EngineConfig.onnxruntime.intra_op_num_threads": threads,
+            "EngineConfig.onnxruntime.inter_op_num_threads": 1,
+        }
+        self._cfg = config
+        self._det = RapidOCR(
+            params={
+                **common,
+                "Global.max_side_len": 100_000,
+                "Global.min_side_len": 1,
+                "Det.limit_side_len": int(config.det_limit_side_px),
+                "Det.limit_type": "max",
+                "Det.box_thresh": float(config.det_box_thresh),
+                "Det.unclip_ratio": float(config.det_unclip_ratio),
+                "Det.thresh": float(config.det_thresh),
+            }
+        )
+        self._rec = RapidOCR(params={**common, "Global.use_det": False, "Global.use_cls": False})
+
+    def read_lines(self, rgb: NDArray[np.uint8]) -> list[RawLine]:
+        bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        out = self._det(
+            bgr,
+            use_det=True,
+            use_cls=True,
+            use_rec=True,
+            return_word_box=True,
+            return_single_char_box=False,
+            text_score=0.0,
+            box_thresh=float(self._cfg.det_box_thresh),
+            unclip_ratio=float(self._cfg.det_unclip_ratio),
+        )
+        txts = getattr(out, "txts", None)
+        boxes = getattr(out, "boxes", None)
+        if not txts or boxes is None:
+            return []
+        scores = out.scores
+        wres = getattr(out, "word_results", None) or ()
+        lines = []
+        for i, (text, score, quad) in enumerate(zip(txts, scores, boxes, strict=False)):
+            pieces: tuple[tuple[str, float, NDArray[np.float64]], ...] = ()
+            if len(wres) == len(txts) and wres[i]:
+                pieces = tuple(
+                    (str(t), float(s), np.asarray(b, dtype=np.float64).reshape(4, 2))
+                    for t, s, b in wres[i]
+                    if b is not None
+                )
+            lines.append(
+                RawLine(str(text), float(score), np.asarray(quad, np.float64).reshape(4, 2), pieces)
+            )
+        return lines
+
+    def read_crop(self, rgb: NDArray[np.uint8]) -> RawLine | None:
+        bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        out = self._rec(
+            bgr,
+            use_det=False,
+            use_cls=False,
+            use_rec=True,
+            return_word_box=False,
+            return_single_char_box=False,
+            text_score=0.0,
+        )
+        txts = getattr(out, "txts", None)
+        if not txts or not str(txts[0]).strip():
+            return None
+        h, w = rgb.shape[:2]
+        quad = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
+        return RawLine(str(txts[0]), float(out.scores[0]), quad)
+
+
+class TesseractEngine:
+    """Tesseract through ``pytesseract``: words with block/paragraph/line ids, grouped to lines."""
+
+    name = "tesseract"
+
+    def __init__(self, config: SpottingConfig = SpottingConfig()) -> None:
+        try:
+            import pytesseract
+        except ImportError as exc:  # pragma: no cover - it is a dependency
+            raise InputError(f"pytesseract is not installed: {exc}") from None
+        try:
+            installed = set(pytesseract.get_languages(config=""))
+        except (pytesseract.TesseractNotFoundError, OSError):
+            raise InputError(
+                "the tesseract program is not installed (Debian: apt install tesseract-ocr "
+                "tesseract-ocr-eng tesseract-ocr-deu)"
+            ) from None
+        langs = [lang for lang in config.tesseract_langs if lang in installed]
+        if not langs:
+            raise InputError(
+                f"none of the Tesseract languages {'+'.join(config.tesseract_langs)} is installed "
+                f"(installed: {', '.join(sorted(installed)) or 'none'})"
+            )
+        self._tess = pytesseract
+        self.langs = "+".join(langs)
+        self._cfg = config
+        os.environ.setdefault("OMP_THREAD_LIMIT", str(_threads(config.threads)))
+
+    def _data(self, rgb: NDArray[np.uint8], psm: int) -> dict[str, list[Any]]:
+        from PIL import Image
+
+        return self._tess.image_to_data(
+            Image.fromarray(rgb),
+            lang=self.langs,
+            config=f"--psm {psm}",
+            output_type=self._tess.Output.DICT,
+        )
+
+    def _lines(self, d: dict[str, list[Any]]) -> list[RawLine]:
+        groups: dict[tuple[int, int, int], list[int]] = {}
+        for i, text in enumerate(d["text"]):
+            conf = float(d["conf"][i])
+            if not str(text).strip() or conf < 0:
+                continue
+            key = (int(d["block_num"][i]), int(d["par_num"][i]), int(d["line_num"][i]))
+            groups.setdefault(key, []).append(i)
+        lines = []
+        for idx in groups.values():
+            pieces = []
+            for i in idx:
+                x, y, w, h = (float(d[k][i]) for k in ("left", "top", "width", "height"))
+                quad = np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]], np.float64)
+                pieces.append((str(d["text"][i]).strip(), float(d["conf"][i]) / 100.0, quad))
+            allq = np.concatenate([p[2] for p in pieces])
+            x0, y0 = allq.min(axis=0)
+            x1, y1 = allq.max(axis=0)
+            quad = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], np.float64)
+            conf = float(np.mean([p[1] for p in pieces]))
+            lines.append(RawLine(" ".join(p[0] for p in pieces), conf, quad, tuple(pieces)))
+        return lines
+
+    def read_lines(self, rgb: NDArray[np.uint8]) -> list[RawLine]:
+        return self._lines(self._data(rgb, int(self._cfg.tesseract_psm)))
+
+    def read_crop(self, rgb: NDArray[np.uint8]) -> RawLine | None:
+        lines = self._lines(self._data(rgb, 7))  # 7 = a single text line
+        if not lines:
+            return None
+        h, w = rgb.shape[:2]
+        quad = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
+        pieces = tuple(p for ln in lines for p in ln.pieces)
+        conf = float(np.mean([p[1] for p in pieces]))
+        return RawLine(" ".join(ln.text for ln in lines), conf, quad, pieces)
+
+
+def _engine_key(config: SpottingConfig) -> tuple[Any, ...]:
+    if config.engine == "rapidocr":
+        return (
+            "rapidocr",
+            config.det_limit_side_px,
+            config.det_box_thresh,
+            config.det_unclip_ratio,
+            config.det_thresh,
+            config.threads,
+        )
+    return ("tesseract", config.tesseract_langs, config.tesseract_psm, config.threads)
+
+
+@functools.lru_cache(maxsize=4)
+def _cached_engine(key: tuple[Any, ...], config: SpottingConfig) -> OcrEngine:
+    if key[0] == "rapidocr":
+        return RapidOcrEngine(config)
+    return TesseractEngine(config)
+
+
+def get_engine(config: SpottingConfig = SpottingConfig()) -> OcrEngine:
+    """The engine ``config.engine`` with ``config``'s settings (cached: models load once)."""
+    return _cached_engine(_engine_key(config), config)
+
+
+# --------------------------------------------------------------------------------------------
+# text clean-up and word splitting
+
+_INVISIBLE = re.compile("[\u200b-\u200f\u202a-\u202e\u2060-\u2064\ufeff\u00ad]")
+
+
+def clean_text(text: str) -> str:
+    """Unicode clean-up of OCR output for display: NFC, no control/zero-width characters,
+    whitespace collapsed. Letters of every script are kept as read.
+
+    >>> clean_text("Cafe\u0301  Mu\u0308ller\u200b\\n")
+    'Café Müller'
+    >>> clean_text("Кофе  Хаус")
+    'Кофе Хаус'
+    """
+    text = unicodedata.normalize("NFC", _INVISIBLE.sub("", text))
+    text = "".join(" " if unicodedata.category(c)[0] in "CZ" else c for c in text)
+    return " ".join(text.split())
+
+
+def _quad_box(q: NDArray[np.float64]) -> Box:
+    x0, y0 = q.min(axis=0)
+    x1, y1 = q.max(axis=0)
+    return (float(x0), float(y0), float(x1), float(y1))
+
+
+def _split_words(line: RawLine) -> list[tuple[str, float, Box]]:
+    """Split a line into words ``(text, confidence, box)`` (engine pixel coordinates).
+
+    Uses the engine's word pieces when their characters line up with the line text (CJK pieces
+    are single characters: consecutive ones of one word are merged); otherwise splits the line
+    box along its length in proportion to character counts.
+    """
+    text = clean_text(line.text)
+    tokens = text.split()
+    if not tokens:
+        return []
+    if len(tokens) == 1 and not line.pieces:
+        return [(tokens[0], line.confidence, _quad_box(line.quad))]
+    pieces = [(clean_text(t), c, q) for t, c, q in line.pieces if clean_text(t)]
+    if pieces and "".join(p[0] for p in pieces).replace(" ", "") == "".join(tokens):
+        out = []
+        k = 0
+        for tok in tokens:
+            need, got, confs, quads = len(tok), 0, [], []
+            while got < need and k < len(pieces):
+                t, c, q = pieces[k]
+                got += len(t.replace(" ", ""))
+                confs.append(c)
+                quads.append(q)
+                k += 1
+            if got != need:
+                break
+            out.append((tok, float(min(confs)), _quad_box(np.concatenate(quads))))
+        else:
+            return out
+    # proportional split along the quad's top edge (handles tilted lines)
+    q = line.quad
+    p0, p1, p3 = q[0], q[1], q[3]
+    total = sum(len(t) for t in tokens) + (len(tokens) - 1)
+    out, pos = [], 0
+    for tok in tokens:
+        a, b = pos / total, (pos + len(tok)) / total
+        corners = np.array([p0 + a * (p1 - p0), p0 + b * (p1 - p0)])
+        corners = np.concatenate([corners, corners + (p3 - p0)])
+        out.append((tok, line.confidence, _quad_box(corners)))
+        pos += len(tok) + 1
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# the spotting pipeline
+
+
+def _resize(rgb: NDArray[np.uint8], scale: float) -> NDArray[np.uint8]:
+    import cv2
+
+    if abs(scale - 1.0) < 1e-6:
+        return rgb
+    h, w = rgb.shape[:2]
+    size = (max(1, round(w * scale)), max(1, round(h * scale)))
+    interp = cv2.INTER_AREA if scale < 1 else cv2.INTER_CUBIC
+    return cv2.resize(rgb, size, interpolation=interp)
+
+
+def detection_scale(width: int, height: int, config: SpottingConfig) -> float:
+    """Scale applied to an image before detection: down for huge, up for tiny images.
+
+    >>> detection_scale(4000, 3000, SpottingConfig())
+    0.5
+    >>> detection_scale(240, 120, SpottingConfig())
+    4.0
+    >>> detection_scale(1280, 960, SpottingConfig())
+    1.0
+    """
+    side = max(width, height)
+    if side > config.max_side_px:
+        return config.max_side_px / side
+    if side < config.upscale_below_px:
+        return min(config.max_upscale, config.upscale_below_px / side)
+    return 1.0
+
+
+def is_crop_like(width: int, height: int, config: SpottingConfig) -> bool:
+    """A photo of one word or line rather than a scene: its shorter side is small."""
+    return min(width, height) <= config.crop_max_side_px
+
+
+def _mean_conf(lines: Sequence[RawLine]) -> float:
+    return float(np.mean([ln.confidence for ln in lines])) if lines else 0.0
+
+
+def spot(
+    image: str | os.PathLike[str] | LoadedImage | NDArray[Any],
+    *,
+    heading_deg: float | None = None,
+    hfov_deg: float | None = None,
+    config: SpottingConfig = SpottingConfig(),
+    engine: OcrEngine | None = None,
+) -> SpotResult:
+    """Read the words in one photo.
+
+    Parameters
+    ----------
+    image:
+        A file path, a :class:`LoadedImage`, or an ``(H, W, 3)`` RGB array.
+    heading_deg:
+        Compass heading of the camera's optical axis (degrees). ``None``: taken from EXIF
+        ``GPSImgDirection`` when present, else words get no bearing.
+    hfov_deg:
+        Horizontal field of view. ``None``: from EXIF focal length, else
+        :data:`~geosense.signs.camera.DEFAULT_HFOV_DEG`.
+    config, engine:
+        Settings, and optionally an engine instance (default: :func:`get_engine`).
+
+    Raises
+    ------
+    InputError
+        Unreadable image, bad heading or field of view, missing OCR engine.
+    """
+    t0 = time.perf_counter()
+    if isinstance(image, LoadedImage):
+        img = image
+    elif isinstance(image, np.ndarray):
+        img = from_array(image)
+    else:
+        img = load_image(image)
+    if heading_deg is not None:
+        heading = check_heading(heading_deg)
+    else:
+        heading = heading_from_exif(img.exif)
+    if hfov_deg is not None:
+        hfov = check_hfov(hfov_deg)
+    else:
+        hfov = hfov_from_exif(img.exif, img.width, img.height) or DEFAULT_HFOV_DEG
+    eng = engine if engine is not None else get_engine(config)
+
+    scale = detection_scale(img.width, img.height, config)
+    work = _resize(img.rgb, scale)
+    raw = [ln for ln in eng.read_lines(work) if clean_text(ln.text)]
+    mode = "detect" if raw else "none"
+    if is_crop_like(img.width, img.height, config):
+        rscale = max(1.0, config.rec_min_height_px / img.height)
+        crop = eng.read_crop(_resize(img.rgb, rscale))
+        kept = [ln for ln in raw if ln.confidence >= config.min_confidence]
+        if (
+            crop is not None
+            and clean_text(crop.text)
+            and crop.confidence >= config.min_confidence
+            and (not kept or crop.confidence > _mean_conf(kept))
+        ):
+            raw, scale, mode = [crop], rscale, "recognize"
+
+    words: list[Word] = []
+    lines: list[Line] = []
+    for ln in raw:
+        if ln.confidence < config.min_confidence:
+            continue
+        split = _split_words(ln)
+        if not split:
+            continue
+        li = len(lines)
+        idx = []
+        for text, conf, box in split:
+            ob = (box[0] / scale, box[1] / scale, box[2] / scale, box[3] / scale)
+            ob = _clip_box(ob, img.width, img.height)
+            idx.append(len(words))
+            words.append(Word(text, float(conf), ob, _bearing(ob, img.width, hfov, heading), li))
+        lb = _clip_box(tuple(v / scale for v in _quad_box(ln.quad)), img.width, img.height)
+        lines.append(
+            Line(
+                clean_text(ln.text),
+                float(ln.confidence),
+                lb,
+                _bearing(lb, img.width, hfov, heading),
+                tuple(idx),
+            )
+        )
+    if not words:
+        log.info("no text found in %s", img.path)
+    return SpotResult(
+        image=img.path,
+        width=img.width,
+        height=img.height,
+        engine=eng.name,
+        words=tuple(words),
+        lines=tuple(lines),
+        heading_deg=heading,
+        hfov_deg=float(hfov),
+        mode=mode if words else "none",
+        elapsed_s=time.perf_counter() - t0,
+    )
+
+
+def _clip_box(b: Sequence[float], width: int, height: int) -> Box:
+    x0 = min(max(b[0], 0.0), width)
+    x1 = min(max(b[2], 0.0), width)
+    y0 = min(max(b[1], 0.0), height)
+    y1 = min(max(b[3], 0.0), height)
+    return (float(x0), float(y0), float(x1), float(y1))
+
+
+def _bearing(box: Box, width: int, hfov: float, heading: float | None) -> float | None:
+    if heading is None:
+        return None
+    u = 0.5 * (box[0] + box[2])
+    return float(column_bearing_deg(u, width, hfov, heading))
+
+
+def spot_many(
+    images: Sequence[str | os.PathLike[str]],
+    *,
+    headings_deg: Sequence[float | None] | None = None,
+    hfov_deg: float | None = None,
+    config: SpottingConfig = SpottingConfig(),
+    progress: bool = True,
+) -> list[SpotResult]:
+    """:func:`spot` over several photos (all are validated first, so a bad file fails fast)."""
+    from tqdm import tqdm
+
+    if headings_deg is not None and len(headings_deg) != len(images):
+        raise InputError(
+            f"{len(images)} image(s) but {len(headings_deg)} heading(s): give one heading per image"
+        )
+    loaded = [load_image(p) for p in images]
+    heads = list(headings_deg) if headings_deg is not None else [None] * len(loaded)
+    eng = get_engine(config)
+    it = zip(loaded, heads, strict=True)
+    bar = tqdm(
+        it, total=len(loaded), desc="reading", unit="img", disable=not progress or len(loaded) < 3
+    )
+    return [spot(im, heading_deg=h, hfov_deg=hfov_deg, config=config, engine=eng) for im, h in bar]

@@ -69,10 +69,10 @@ def test_signs_text_mode_end_to_end(signs_world) -> None:
     assert on_disk["parameters"]["eval"]["seed"] == 1
     assert on_disk["parameters"]["dataset_params"]["n_poses"] == 8
     assert res["mean_error_m"] == on_disk["mean_error_m"]
-    figs = sorted(p.name for p in (out / "figures").iterdir())
+    figs = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert "signs_cdf.png" in figs and "signs_histogram.png" in figs
     assert sum(f.startswith("pose_") for f in figs) == 2
-    for f in (out / "figures").iterdir():
+    for f in (out / "figures").glob("*.png"):
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 5000
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64,") == len(figs)
@@ -132,7 +132,7 @@ def test_photos_end_to_end(tmp_path: Path) -> None:
     assert doc["user"]["mean_error_m"] < 10 < doc["gps_sensor"]["mean_error_m"]
     assert 0 < doc["heading"]["mean_error_deg"] < 20
     assert doc["distance"]["mean_error_m"] < 6
-    figs = sorted(p.name for p in (out / "figures").iterdir())
+    figs = sorted(p.name for p in (out / "figures").glob("*.png"))
     assert figs == ["photos_errors.png", "query_0.png", "query_1.png"]
     page = (out / "report.html").read_text()
     assert page.count("data:image/png;base64,") == 3

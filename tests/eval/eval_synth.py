@@ -267,6 +267,10 @@ def noisy_geotagger(
         for x in (truth_dir / "truth.jsonl").read_text().splitlines()
         if x
     }
+    ct = {
+        r["name"]: {"lat": r["lat"], "lon": r["lon"]}
+        for r in map(json.loads, (truth_dir / "collection_truth.jsonl").read_text().splitlines())
+    }
     names = [
         json.loads(x)["name"]
         for x in (truth_dir / "collection_truth.jsonl").read_text().splitlines()
@@ -294,9 +298,12 @@ def noisy_geotagger(
             "heading_deg": float((t["heading_deg"] + rng.normal(0, 5)) % 360),
             "scene": {"lat": float(slat), "lon": float(slon)},
             "distance_m": 20.0 + float(rng.normal(0, 2)),
-            "cluster": {"photos": names[:6], "inliers": 50},
-            "candidates": 8,
-            "refined": True,
+            "cluster": {"photos": 6, "inliers": 50},
+            "refined": [{"name": n, **ct[n]} for n in names[:5]],
+            "candidates": [
+                {"name": n, "rank": i + 1, "in_cluster": i < 6, **ct[n]}
+                for i, n in enumerate(names[:8])
+            ],
         }
 
     return run

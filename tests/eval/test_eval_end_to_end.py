@@ -174,3 +174,16 @@ def test_config_rejects_unknown_keys_and_modes() -> None:
 def test_report_table_formats() -> None:
     assert report.fmt(float("nan")) == "-"
     assert report.pct(0.0233) == "2.3%"
+
+
+def test_signs_text_mode_with_the_real_engine(signs_world) -> None:
+    pytest.importorskip("geosense.signs.locate", reason="sign engine not available")
+    tmp, ds = signs_world
+    res = eval_signs(ds, tmp / "map", tmp / "real", SignsEvalConfig(n_maps=1), progress=False)
+    by_id = {p["pose_id"]: p for p in res["per_pose"]}
+    assert by_id[1]["status"] == "unknown"  # text in 1 photo of 4: not enough data
+    assert all(p["status"] == "ok" for k, p in by_id.items() if k != 1)
+    # 3-deg compass noise, 6+ signs in view: metres, far better than the 15 m GPS
+    assert res["mean_error_m"] < 5.0 < res["gps"]["mean_error_m"]
+    assert res["association_failure_rate"] == 0.0
+    assert res["parameters"]["engine"] is not None

@@ -126,6 +126,7 @@ def evaluate_query(
     rec["scene"] = ctx.get("scene") if ok else None
     rec["distance_m"] = metrics.json_float(ctx.get("distance_m")) if ok else None
     rec["cluster"] = ctx.get("cluster")
+    rec["references"] = _references(ctx)
     rec["user_error_m"] = (
         float(metrics.position_errors_m(rec["lat"], rec["lon"], truth["lat"], truth["lon"]))
         if ok
@@ -149,6 +150,18 @@ def evaluate_query(
         else None
     )
     return rec
+
+
+def _references(ctx: dict[str, Any]) -> list[dict[str, Any]]:
+    """The reference photos of the scene: SfM-refined positions, else the cluster candidates."""
+    refs = ctx.get("refined") or [
+        c for c in ctx.get("candidates") or [] if isinstance(c, dict) and c.get("in_cluster")
+    ]
+    out = []
+    for r in refs:
+        if isinstance(r, dict) and isinstance(r.get("name"), str):
+            out.append({k: r.get(k) for k in ("name", "lat", "lon")})
+    return out
 
 
 def _col(rows: Sequence[dict[str, Any]], key: str) -> np.ndarray:

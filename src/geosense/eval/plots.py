@@ -387,11 +387,11 @@ def plot_photo_view(
     ts = rec.get("true_scene")
     if ts and ts.get("lat") is not None:
         tscene = np.array(frame.to_xy(ts["lat"], ts["lon"]), float)
-    refs = _cluster_photos(rec)
+    refs = [r["name"] for r in rec.get("references") or []]
     ref_xy = []
-    for name in refs:
-        c = (collection or {}).get(name) or (collection or {}).get(Path(name).name)
-        if c:
+    for r in rec.get("references") or []:
+        c = r if r.get("lat") is not None else (collection or {}).get(r["name"])
+        if c and c.get("lat") is not None:
             ref_xy.append(np.array(frame.to_xy(c["lat"], c["lon"]), float))
     gps = None
     if rec.get("gps"):
@@ -457,7 +457,7 @@ def plot_photo_view(
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(f"{rec['name']}: heading error {_fmt(rec.get('heading_error_deg'))} deg")
     items = [(dataset_root / rec["name"], [], "query")]
-    items += [(dataset_root / _ref_path(n), [], "reference") for n in shown]
+    items += [(_ref_path(dataset_root, n), [], "reference") for n in shown]
     _show_thumbs(fig, gs[1, :].subgridspec(1, n_thumb), items)
     return _save(fig, path)
 
@@ -466,18 +466,8 @@ def _fmt(v: Any) -> str:
     return "-" if v is None else f"{float(v):.1f}"
 
 
-def _cluster_photos(rec: Mapping[str, Any]) -> list[str]:
-    c = rec.get("cluster") or {}
-    photos = c.get("photos") if isinstance(c, dict) else None
-    if not isinstance(photos, list):
-        return []
-    out = []
-    for p in photos:
-        name = p.get("name") if isinstance(p, dict) else p
-        if isinstance(name, str):
-            out.append(name)
-    return out
-
-
-def _ref_path(name: str) -> str:
-    return name if "/" in name else f"collection/{name}"
+def _ref_path(root: Path, name: str) -> Path:
+    for p in (root / name, root / "collection" / name):
+        if p.is_file():
+            return p
+    return root / "collection" / Path(name).name

@@ -112,6 +112,19 @@ def ground_truth_words(pose: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+def _unknown(reason: str, detail: str) -> dict[str, Any]:
+    return {"status": "unknown", "reason": reason, "detail": detail, "lat": None, "lon": None,
+            "radius_m": None, "hypotheses": [], "associations": []}  # fmt: skip
+
+
+def estimate_doc(est: Any) -> dict[str, Any]:
+    """The JSON document of an ``Estimate`` (``to_dict()`` or ``to_json()``), or a dict."""
+    for meth in ("to_dict", "to_json"):
+        if hasattr(est, meth):
+            return dict(getattr(est, meth)())
+    return dict(est)
+
+
 def _gps_arg(pose: dict[str, Any], use_gps: bool) -> Any:
     return pose.get("gps") if use_gps else None
 
@@ -121,10 +134,14 @@ def text_locator(engine_config: Any = None, *, use_gps: bool = False) -> Locator
 
     def run(lmap: Any, ds: SignsDataset, pose: dict[str, Any], rng: np.random.Generator) -> PoseRun:
         from geosense.signs.locate import locate_signs
-        from geosense.signs.words import ObservedWord
 
         words = ground_truth_words(pose)
-        obs = [ObservedWord(w["text"], w["bearing_deg"], 1.0, w["image"]) for w in words]
+        counts = [len(ph.get("visible", [])) for ph in pose["photos"]]
+        if not words:  # nothing visible: the engine's "not enough data" answer
+            return PoseRun(estimate=_unknown("not enough data", "no text visible"),
+                           words_per_photo=counts, words=words)  # fmt: skip
+        obs = [{"text": w["text"], "bearing_deg": w["bearing_deg"], "confidence": 1.0,
+                "image": w["image"]} for w in words]  # fmt: skip
         kwargs: dict[str, Any] = {"rng": rng, "n_images": len(pose["photos"])}
         if engine_config is not None:
             kwargs["config"] = engine_config
@@ -132,8 +149,7 @@ def text_locator(engine_config: Any = None, *, use_gps: bool = False) -> Locator
         if gps is not None:
             kwargs["gps"] = gps
         est = locate_signs(lmap, obs, **kwargs)
-        counts = [len(ph.get("visible", [])) for ph in pose["photos"]]
-        return PoseRun(estimate=est.to_dict(), words_per_photo=counts, words=words)
+        return PoseRun(estimate=estimate_doc(est), words_per_photo=counts, words=words)
 
     return run
 
@@ -164,7 +180,7 @@ def images_locator(engine_config: Any = None, *, use_gps: bool = False) -> Locat
 def _pose_run_from_images_result(res: Any, n_images: int) -> PoseRun:
     """Adapt what ``locate_images`` returns: an ``Estimate``, or ``(Estimate, words)``."""
     est, words = res if isinstance(res, tuple) else (res, getattr(res, "words", None))
-    doc = est.to_dict() if hasattr(est, "to_dict") else dict(est)
+    doc = estimate_doc(est)
     wlist: list[dict[str, Any]] = []
     counts = [0] * n_images
     for w in words or doc.get("words", []) or []:
@@ -430,13 +446,15 @@ def evaluate_signs(
 def _config_dict(c: Any) -> dict[str, Any] | None:
     if c is None:
         try:
-            from geosense.signs.locate import SignConfig  # type: ignore[attr-defined]
+            from geosense.signs.config import SignConfig  # type: ignore[import-not-found]
 
             c = SignConfig()
         except Exception:
             return None
+    if hasattr(c, "to_dict"):
+        return dict(c.to_dict())
     try:
-        return {k: v for k, v in asdict(c).items()}
+        return asdict(c)
     except TypeError:
         return {"repr": repr(c)}
 

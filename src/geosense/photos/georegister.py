@@ -1,0 +1,243 @@
+"""Geo-registration: the 2-D similarity from a levelled scene model to the GPS tags.
+
+AMIGO eq. 1-3: with the model levelled, only its horizontal projection matters and
+
+    [E, N]^T = [[u, -v], [v, u]] [x, y]^T + [tx, ty]^T        (u = s cos t, v = s sin t)
+
+is linear in ``(u, v, tx, ty)``: two tagged photos determine it, more are solved by least
+squares. Tags are noisy, so RANSAC over pairs picks the inliers and a least-squares refit on
+all inliers gives the final transform. A mirrored model (wrong upright sign) is handled by also
+fitting ``(x, -y)`` and keeping the better one. Degenerate cases are explicit, as in OpenSfM's
+``align.py``: fewer than two tagged photos, or tags on a line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geosense.errors import InputError
+
+
+@dataclass(frozen=True)
+class Similarity2D:
+    """``dst = [[u, -v], [v, u]] @ (F @ src) + t`` with ``F = diag(1, -1)`` when ``reflect``.
+
+    >>> s = Similarity2D(0.0, 2.0, 1.0, 0.0)          # scale 2, rotation +90 deg
+    >>> s.apply(np.array([[1.0, 0.0]])).tolist()
+    [[1.0, 2.0]]
+    >>> round(s.scale, 6), round(s.rotation_deg, 6)
+    (2.0, 90.0)
+    """
+
+    u: float
+    v: float
+    tx: float
+    ty: float
+    reflect: bool = False
+
+    @property
+    def scale(self) -> float:
+        return float(np.hypot(self.u, self.v))
+
+    @property
+    def rotation_deg(self) -> float:
+        return float(np.degrees(np.arctan2(self.v, self.u)))
+
+    @property
+    def linear(self) -> NDArray[np.float64]:
+        """The 2x2 linear part (rotation * scale, with the reflection when ``reflect``)."""
+        A = np.array([[self.u, -self.v], [self.v, self.u]])
+        return A @ np.diag([1.0, -1.0]) if self.reflect else A
+
+    def apply(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Transform points ``(..., 2)``."""
+        return np.asarray(xy, dtype=np.float64) @ self.linear.T + np.array([self.tx, self.ty])
+
+    def apply_vector(self, d: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Transform direction vectors ``(..., 2)`` (no translation)."""
+        return np.asarray(d, dtype=np.float64) @ self.linear.T
+
+
+def fit_similarity(
+    src: NDArray[np.float64], dst: NDArray[np.float64], *, reflect: bool = False
+) -> Similarity2D:
+    """Least-squares similarity (AMIGO eq. 2-3) mapping ``src (N, 2)`` onto ``dst (N, 2)``.
+
+    Raises :class:`InputError` with fewer than two points or coincident ``src`` points.
+
+    >>> src = np.array([[0.0, 0.0], [1.0, 0.0]]); dst = np.array([[10.0, 5.0], [10.0, 8.0]])
+    >>> s = fit_similarity(src, dst)
+    >>> round(s.scale, 9), round(s.rotation_deg, 9), round(s.tx, 9), round(s.ty, 9)
+    (3.0, 90.0, 10.0, 5.0)
+    """
+    src = np.asarray(src, dtype=np.float64).reshape(-1, 2)
+    dst = np.asarray(dst, dtype=np.float64).reshape(-1, 2)
+    if len(src) < 2:
+        raise InputError("a 2-D similarity needs at least two point pairs")
+    if reflect:
+        src = src * np.array([1.0, -1.0])
+    x, y = src[:, 0], src[:, 1]
+    one, zero = np.ones_like(x), np.zeros_like(x)
+    A = np.empty((2 * len(src), 4))
+    A[0::2] = np.stack([x, -y, one, zero], axis=1)
+    A[1::2] = np.stack([y, x, zero, one], axis=1)
+    b = dst.reshape(-1)
+    if np.linalg.matrix_rank(A) < 4:
+        raise InputError("a 2-D similarity needs two distinct model points")
+    u, v, tx, ty = np.linalg.lstsq(A, b, rcond=None)[0]
+    return Similarity2D(float(u), float(v), float(tx), float(ty), reflect)
+
+
+@dataclass(frozen=True)
+class SimilarityFit:
+    """Result of :func:`ransac_similarity`: the refit transform, the inlier mask ``(N,)``,
+    residuals ``(N,)`` metres of every pair under the final transform, and the threshold."""
+
+    sim: Similarity2D
+    inliers: NDArray[np.bool_]
+    residuals_m: NDArray[np.float64]
+    threshold_m: float
+
+    @property
+    def rms_m(self) -> float:
+        r = self.residuals_m[self.inliers]
+        return float(np.sqrt(np.mean(r**2))) if len(r) else float("nan")
+
+
+def _score(sim: Similarity2D, src: NDArray[np.float64], dst: NDArray[np.float64], thr: float):
+    r = np.linalg.norm(sim.apply(src) - dst, axis=1)
+    inl = r <= thr
+    return inl, float(np.sum(np.minimum(r, thr) ** 2))
+
+
+def ransac_similarity(
+    src: NDArray[np.float64],
+    dst: NDArray[np.float64],
+    *,
+    threshold_m: float,
+    rng: np.random.Generator,
+    max_pairs: int = 500,
+    allow_reflection: bool = True,
+) -> SimilarityFit:
+    """RANSAC over point pairs (all pairs when there are at most ``max_pairs``, else a random
+    sample), scored by inlier count then truncated squared residual (MSAC), then a
+    least-squares refit on the inliers (iterated until the inlier set is stable). With
+    ``allow_reflection`` both orientations are tried and the better kept.
+
+    >>> rng = np.random.default_rng(0)
+    >>> src = rng.uniform(-10, 10, (8, 2)); dst = src * 2.0 + [100.0, 50.0]
+    >>> dst[0] += [40.0, 0.0]                            # one bad GPS tag
+    >>> fit = ransac_similarity(src, dst, threshold_m=3.0, rng=rng)
+    >>> fit.inliers.tolist()
+    [False, True, True, True, True, True, True, True]
+    >>> round(fit.sim.scale, 6), fit.sim.reflect
+    (2.0, False)
+    """
+    src = np.asarray(src, dtype=np.float64).reshape(-1, 2)
+    dst = np.asarray(dst, dtype=np.float64).reshape(-1, 2)
+    n = len(src)
+    if n < 2:
+        raise InputError("a 2-D similarity needs at least two point pairs")
+    ii, jj = np.triu_indices(n, k=1)
+    if len(ii) > max_pairs:
+        pick = rng.choice(len(ii), size=max_pairs, replace=False)
+        ii, jj = ii[pick], jj[pick]
+    best: tuple[int, float] | None = None
+    best_inl: NDArray[np.bool_] | None = None
+    best_reflect = False
+    for reflect in (False, True) if allow_reflection else (False,):
+        for i, j in zip(ii, jj, strict=True):
+            if np.allclose(src[i], src[j]):
+                continue
+            sim = fit_similarity(src[[i, j]], dst[[i, j]], reflect=reflect)
+            inl, cost = _score(sim, src, dst, threshold_m)
+            key = (int(inl.sum()), -cost)
+            if best is None or key > best:
+                best, best_inl, best_reflect = key, inl, reflect
+    if best_inl is None or best_inl.sum() < 2:
+        raise InputError("no two distinct model points to fit a similarity")
+    inl = best_inl
+    sim = fit_similarity(src[inl], dst[inl], reflect=best_reflect)
+    for _ in range(10):
+        new, _cost = _score(sim, src, dst, threshold_m)
+        if new.sum() < 2 or np.array_equal(new, inl):
+            break
+        inl = new
+        sim = fit_similarity(src[inl], dst[inl], reflect=best_reflect)
+    res = np.linalg.norm(sim.apply(src) - dst, axis=1)
+    return SimilarityFit(sim, inl, res, float(threshold_m))
+
+
+def collinearity(xy: NDArray[np.float64]) -> float:
+    """Ratio of the minor to the major standard deviation of points ``(N, 2)`` (0 = on a line).
+
+    >>> collinearity(np.array([[0.0, 0], [1, 1], [2, 2]]))
+    0.0
+    """
+    xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+    if len(xy) < 3:
+        return 0.0
+    s = np.linalg.svd(xy - xy.mean(axis=0), compute_uv=False)
+    return float(s[1] / s[0]) if s[0] > 0 else 0.0
+
+
+def heading_from_vector(d_en: NDArray[np.float64]) -> float:
+    """Compass heading (degrees from north, clockwise, [0, 360)) of an ``[east, north]`` vector.
+
+    >>> heading_from_vector(np.array([1.0, 0.0])), heading_from_vector(np.array([0.0, -1.0]))
+    (90.0, 180.0)
+    """
+    h = float(np.degrees(np.arctan2(d_en[0], d_en[1]))) % 360.0
+    return 0.0 if h >= 360.0 else h
+
+
+@dataclass
+class GeoContext:
+    """What :func:`geosense.photos.locate.geotag_photo` found out about a query photo.
+
+    ``lat``/``lon``: where the user stood; ``heading_deg``: viewing direction projected on the
+    ground, degrees clockwise from north; ``scene_lat``/``scene_lon``: centre of the query's
+    matched 3-D points; ``distance_m``: user-scene ground distance; ``cluster_photos``: photos
+    in the accepted GPS cluster; ``inliers``: tags the similarity fit kept; ``candidates``:
+    the retrieved photos; ``refined``: refined positions of the cluster photos SfM placed.
+    ``status`` is ``"ok"`` or ``"unknown"`` (then ``reason`` says why and positions are None).
+    """
+
+    status: str
+    reason: str | None = None
+    lat: float | None = None
+    lon: float | None = None
+    heading_deg: float | None = None
+    scene_lat: float | None = None
+    scene_lon: float | None = None
+    distance_m: float | None = None
+    cluster_photos: int = 0
+    inliers: int = 0
+    candidates: list[dict[str, Any]] = field(default_factory=list)
+    refined: list[dict[str, Any]] = field(default_factory=list)
+    details: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def to_dict(self) -> dict[str, Any]:
+        """The issue's JSON: status, reason, lat, lon, heading_deg, scene{lat, lon},
+        distance_m, cluster{photos, inliers}, candidates, refined (+ ``details``)."""
+        return {
+            "status": self.status,
+            "reason": self.reason,
+            "lat": self.lat,
+            "lon": self.lon,
+            "heading_deg": self.heading_deg,
+            "scene": {"lat": self.scene_lat, "lon": self.scene_lon},
+            "distance_m": self.distance_m,
+            "cluster": {"photos": self.cluster_photos, "inliers": self.inliers},
+            "candidates": self.candidates,
+            "refined": self.refined,
+            "details": self.details,
+        }

@@ -1,0 +1,323 @@
+"""The photo-geotagging pipeline (AMIGO + cached scene models): query photo -> GeoContext.
+
+1. SIFT on the query (same settings as the index), retrieval of the top-k collection photos
+   with spatial verification;
+2. GPS clustering of the retrieved photos (single linkage, 500 m), accept the largest cluster
+   when it has more than 5 photos;
+3. a scene model of the cluster: a cached one when the index has one covering the cluster
+   (the "beyond AMIGO" part), else pycolmap incremental SfM, levelled by the upright vector,
+   stored in the cache;
+4. query registration by 2D-3D matching + ``estimate_and_refine_absolute_pose``;
+5. 2-D similarity (RANSAC + least squares) from the levelled model to the tags, then user
+   position, heading, scene centre, distance and refined positions of the cluster photos.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from geosense.errors import InputError
+from geosense.geo import LocalFrame
+from geosense.photos.collection import file_sha256
+from geosense.photos.georegister import (
+    GeoContext,
+    collinearity,
+    heading_from_vector,
+    ransac_similarity,
+)
+from geosense.photos.index import PhotoIndex, extract_query_features, retrieve
+from geosense.photos.scene import (
+    SceneModel,
+    build_scene,
+    find_cached_scene,
+    gps_clusters,
+    load_scene,
+    register_query,
+)
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class PhotoConfig:
+    """Settings of :func:`geotag_photo` (defaults from AMIGO where it gives them).
+
+    Attributes
+    ----------
+    top_k:
+        Photos retrieved (AMIGO: top 20 after spatial verification).
+    verify:
+        Spatially verify (re-rank) the retrieved photos. Default True.
+    cluster_radius_m:
+        GPS single-linkage radius (AMIGO: 500 m).
+    min_cluster_photos:
+        Smallest accepted cluster (AMIGO: "more than five", so 6).
+    include_untagged:
+        Reconstruct retrieved photos without GPS along with the cluster (they never enter
+        the similarity fit). Default True.
+    use_cache:
+        Reuse and store scene models in ``INDEX/scenes``; False reconstructs for every query
+        (AMIGO's way) and writes nothing.
+    cache_min_overlap:
+        A cached scene is reused when it holds at least this fraction of the cluster.
+    exclude_query_photo:
+        A query whose file is itself in the collection is located from the other photos
+        (its own tag is not used). Default True.
+    register_images:
+        Retrieved photos the query is matched to for 2D-3D correspondences. Default 5.
+    min_pose_inliers:
+        2D-3D inliers needed to accept the query pose. Default 30.
+    pose_max_error_px:
+        RANSAC reprojection threshold for the query pose (full-resolution pixels). Default 12.
+    ransac_threshold_m:
+        Inlier threshold of the similarity RANSAC; ``None``: 3x the median tag accuracy, at
+        least ``min_threshold_m``.
+    min_threshold_m:
+        Floor of the automatic threshold. Default 2 m.
+    collinear_ratio:
+        Tags whose minor/major spread ratio is below this are collinear -> "unknown".
+    allow_reflection:
+        Also try a mirrored model in the similarity fit. Default True.
+    seed:
+        Seed of every random choice (SfM, RANSAC).
+    """
+
+    top_k: int = 20
+    verify: bool = True
+    cluster_radius_m: float = 500.0
+    min_cluster_photos: int = 6
+    include_untagged: bool = True
+    use_cache: bool = True
+    cache_min_overlap: float = 0.5
+    exclude_query_photo: bool = True
+    register_images: int = 5
+    min_pose_inliers: int = 30
+    pose_max_error_px: float = 12.0
+    ransac_threshold_m: float | None = None
+    min_threshold_m: float = 2.0
+    collinear_ratio: float = 0.02
+    allow_reflection: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.top_k < 1:
+            raise InputError("top_k must be >= 1")
+        if self.cluster_radius_m <= 0:
+            raise InputError("cluster_radius_m must be positive")
+        if self.min_cluster_photos < 2:
+            raise InputError("min_cluster_photos must be >= 2 (a similarity needs two tags)")
+        if self.ransac_threshold_m is not None and self.ransac_threshold_m <= 0:
+            raise InputError("ransac_threshold_m must be positive")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PhotoConfig:
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise InputError(f"unknown photo config keys: {', '.join(unknown)}")
+        return cls(**d)
+
+
+def _unknown(reason: str, **kw: Any) -> GeoContext:
+    log.info("unknown: %s", reason)
+    return GeoContext(status="unknown", reason=reason, **kw)
+
+
+def _get_scene(
+    idx: PhotoIndex, recon_names: list[str], exclude: set[str], config: PhotoConfig
+) -> SceneModel | None:
+    if config.use_cache:
+        meta = find_cached_scene(
+            idx,
+            recon_names,
+            exclude=exclude,
+            min_overlap=config.cache_min_overlap,
+            min_photos=2,
+        )
+        if meta is not None:
+            return load_scene(idx, meta["key"])
+    return build_scene(idx, recon_names, cache=config.use_cache, seed=config.seed)
+
+
+def geotag_photo(
+    index: PhotoIndex | str | os.PathLike[str],
+    image: str | os.PathLike[str],
+    *,
+    config: PhotoConfig | None = None,
+) -> GeoContext:
+    """Locate a query photo with a photo index (see the module docstring for the stages).
+
+    Returns a :class:`GeoContext` with ``status "ok"`` or ``"unknown"`` plus the reason
+    (nothing retrieved, cluster too small, SfM failed, query not registered, fewer than two
+    tags, collinear tags). Raises :class:`InputError` for a missing or unreadable query and
+    :class:`~geosense.errors.IndexError_` for a missing or corrupt index.
+    """
+    config = config or PhotoConfig()
+    idx = index if isinstance(index, PhotoIndex) else PhotoIndex.load(index)
+    rng = np.random.default_rng(config.seed)
+    t0 = time.perf_counter()
+    timing: dict[str, float] = {}
+
+    def lap(name: str, since: float) -> float:
+        now = time.perf_counter()
+        timing[name] = round(now - since, 4)
+        return now
+
+    q = extract_query_features(image, idx.config)
+    t = lap("features_s", t0)
+    exclude: set[str] = set()
+    if config.exclude_query_photo:
+        sha = file_sha256(image)
+        exclude = {p.name for p in idx.photos if p.sha256 == sha}
+    names = [
+        n
+        for n in retrieve(idx, q, top_k=config.top_k + len(exclude), verify=config.verify)
+        if n not in exclude
+    ][: config.top_k]
+    t = lap("retrieval_s", t)
+    recs = idx.by_name
+    details: dict[str, Any] = {"excluded": sorted(exclude), "timing": timing}
+    candidates = [
+        {"name": n, "rank": r + 1, "lat": recs[n].lat, "lon": recs[n].lon, "in_cluster": False}
+        for r, n in enumerate(names)
+    ]
+    base: dict[str, Any] = {"candidates": candidates, "details": details}
+    if not names:
+        timing["total_s"] = round(time.perf_counter() - t0, 4)
+        return _unknown("no collection photo matches the query", **base)
+
+    tagged = [n for n in names if recs[n].has_gps]
+    if not tagged:
+        return _unknown("none of the retrieved photos has a GPS tag", **base)
+    frame = LocalFrame.around([recs[n].lat for n in tagged], [recs[n].lon for n in tagged])
+    txy = frame.xy([recs[n].lat for n in tagged], [recs[n].lon for n in tagged])
+    labels = gps_clusters(txy, config.cluster_radius_m)
+    cluster = [n for n, lab in zip(tagged, labels, strict=True) if lab == 0]
+    for c in candidates:
+        c["in_cluster"] = c["name"] in cluster
+    base["cluster_photos"] = len(cluster)
+    if len(cluster) < config.min_cluster_photos:
+        timing["total_s"] = round(time.perf_counter() - t0, 4)
+        return _unknown(
+            f"too few photos: the largest GPS cluster of the {len(names)} retrieved photos "
+            f"has {len(cluster)} (need at least {config.min_cluster_photos})",
+            **base,
+        )
+    untagged = [n for n in names if not recs[n].has_gps] if config.include_untagged else []
+    recon_names = cluster + untagged
+
+    scene = _get_scene(idx, recon_names, exclude, config)
+    t = lap("scene_s", t)
+    if scene is None:
+        return _unknown("structure-from-motion failed for the cluster", **base)
+    reg = register_query(
+        idx,
+        scene,
+        q,
+        names,
+        max_images=config.register_images,
+        min_inliers=config.min_pose_inliers,
+        max_error_px=config.pose_max_error_px,
+        seed=config.seed,
+    )
+    if reg is None and scene.cached and set(recon_names) != set(scene.names):
+        log.info("query did not register into cached scene %s; reconstructing", scene.key)
+        scene = build_scene(idx, recon_names, cache=True, seed=config.seed)
+        if scene is not None:
+            reg = register_query(
+                idx, scene, q, names, max_images=config.register_images,
+                min_inliers=config.min_pose_inliers, max_error_px=config.pose_max_error_px,
+                seed=config.seed,
+            )  # fmt: skip
+    t = lap("register_s", t)
+    if scene is None:
+        return _unknown("structure-from-motion failed for the cluster", **base)
+    details.update(
+        scene_key=scene.key,
+        scene_cached=scene.cached,
+        scene_registered=len(scene.registered),
+        up_degenerate=scene.up_degenerate,
+    )
+    if reg is None:
+        timing["total_s"] = round(time.perf_counter() - t0, 4)
+        return _unknown("the query could not be registered into the scene model", **base)
+    details.update(pose_inliers=reg.num_inliers, pose_matches=reg.num_matches)
+
+    registered = set(scene.registered)
+    geo_names = [n for n in cluster if n in registered]
+    if len(geo_names) < 2:
+        return _unknown(
+            f"fewer than two GPS-tagged photos in the scene model ({len(geo_names)})", **base
+        )
+    model_xy = scene.camera_centres(geo_names)[:, :2]
+    tag_xy = frame.xy([recs[n].lat for n in geo_names], [recs[n].lon for n in geo_names])
+    lin = collinearity(tag_xy)
+    details["tag_collinearity"] = round(lin, 4)
+    if lin < config.collinear_ratio:
+        return _unknown(
+            f"the GPS tags of the {len(geo_names)} reconstructed photos are collinear "
+            f"(spread ratio {lin:.3f} < {config.collinear_ratio}): orientation is undetermined",
+            **base,
+        )
+    acc = np.array([recs[n].accuracy_m or 10.0 for n in geo_names])
+    thr = config.ransac_threshold_m or max(config.min_threshold_m, 3.0 * float(np.median(acc)))
+    fit = ransac_similarity(
+        model_xy, tag_xy, threshold_m=thr, rng=rng, allow_reflection=config.allow_reflection
+    )
+    base["inliers"] = int(fit.inliers.sum())
+    details.update(
+        similarity={
+            "scale": fit.sim.scale,
+            "rotation_deg": fit.sim.rotation_deg,
+            "reflect": fit.sim.reflect,
+            "rms_m": fit.rms_m,
+            "threshold_m": thr,
+        }
+    )
+    inl_xy = tag_xy[fit.inliers]
+    if fit.inliers.sum() < 2 or collinearity(inl_xy) < config.collinear_ratio:
+        return _unknown("the similarity fit kept fewer than two non-collinear tags", **base)
+
+    user_xy = fit.sim.apply(scene.level(reg.centre)[:2])
+    vd = fit.sim.apply_vector(scene.level(reg.view_dir)[:2])
+    heading = heading_from_vector(vd) if np.linalg.norm(vd) > 1e-6 else None
+    scene_xy = fit.sim.apply(scene.level(reg.points3D).mean(axis=0)[:2])
+    lat, lon = frame.to_latlon(user_xy[0], user_xy[1])
+    slat, slon = frame.to_latlon(scene_xy[0], scene_xy[1])
+    refined_names = [n for n in recon_names if n in registered]
+    rxy = fit.sim.apply(scene.camera_centres(refined_names)[:, :2])
+    rlat, rlon = frame.to_latlon(rxy[:, 0], rxy[:, 1])
+    refined = [
+        {"name": n, "lat": float(a), "lon": float(b)}
+        for n, a, b in zip(refined_names, rlat, rlon, strict=True)
+    ]
+    timing["total_s"] = round(time.perf_counter() - t0, 4)
+    return GeoContext(
+        status="ok",
+        reason=None,
+        lat=float(lat),
+        lon=float(lon),
+        heading_deg=None if heading is None else round(heading, 3),
+        scene_lat=float(slat),
+        scene_lon=float(slon),
+        distance_m=round(float(np.linalg.norm(scene_xy - user_xy)), 3),
+        refined=refined,
+        **base,
+    )
+
+
+def config_to_dict(config: PhotoConfig) -> dict[str, Any]:
+    """Plain-dict form of a config (for reports)."""
+    return asdict(config)
+
+
+def load_index(path: str | os.PathLike[str]) -> PhotoIndex:
+    """Open an index folder (:class:`~geosense.errors.IndexError_` when missing/corrupt)."""
+    return PhotoIndex.load(Path(path))

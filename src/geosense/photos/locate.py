@@ -39,6 +39,7 @@ from geosense.photos.scene import (
     find_cached_scene,
     gps_clusters,
     load_scene,
+    match_query,
     register_query,
 )
 
@@ -71,7 +72,11 @@ class PhotoConfig:
         A query whose file is itself in the collection is located from the other photos
         (its own tag is not used). Default True.
     register_images:
-        Retrieved photos the query is matched to for 2D-3D correspondences. Default 5.
+        Best-ranked retrieved photos the query is matched to (pycolmap matching + two-view
+        geometric verification); their inliers give the 2D-3D correspondences. Default 5.
+    min_verified_matches:
+        Verified matches a retrieved photo needs to count as showing the query's scene; none
+        among ``register_images`` -> "no collection photo matches". Default 30.
     min_pose_inliers:
         2D-3D inliers needed to accept the query pose. Default 30.
     pose_max_error_px:
@@ -82,7 +87,9 @@ class PhotoConfig:
     min_threshold_m:
         Floor of the automatic threshold. Default 2 m.
     collinear_ratio:
-        Tags whose minor/major spread ratio is below this are collinear -> "unknown".
+        Three or more tags whose minor/major spread ratio is below this are collinear ->
+        "unknown" (as OpenSfM's align.py). Exactly two tags are AMIGO's minimal case (eq. 3)
+        and are fitted without the reflection test.
     allow_reflection:
         Also try a mirrored model in the similarity fit. Default True.
     seed:
@@ -98,6 +105,7 @@ class PhotoConfig:
     cache_min_overlap: float = 0.5
     exclude_query_photo: bool = True
     register_images: int = 5
+    min_verified_matches: int = 30
     min_pose_inliers: int = 30
     pose_max_error_px: float = 12.0
     ransac_threshold_m: float | None = None
@@ -193,6 +201,22 @@ def geotag_photo(
         timing["total_s"] = round(time.perf_counter() - t0, 4)
         return _unknown("no collection photo matches the query", **base)
 
+    # geometric verification (RANSAC, two-view) of the best-ranked photos; their inlier
+    # matches are reused to register the query
+    top = names[: config.register_images]
+    matches = dict(zip(top, match_query(idx, q, top), strict=True))
+    verified = {n: len(m) for n, m in matches.items() if len(m) >= config.min_verified_matches}
+    details["verified"] = verified
+    for c in candidates:
+        c["verified_matches"] = len(matches[c["name"]]) if c["name"] in matches else None
+    t = lap("verification_s", t)
+    if not verified:
+        timing["total_s"] = round(time.perf_counter() - t0, 4)
+        return _unknown(
+            f"no collection photo matches the query (none of the top {len(top)} retrieved "
+            f"photos has {config.min_verified_matches} verified matches)",
+            **base,
+        )
     tagged = [n for n in names if recs[n].has_gps]
     if not tagged:
         return _unknown("none of the retrieved photos has a GPS tag", **base)
@@ -217,25 +241,16 @@ def geotag_photo(
     t = lap("scene_s", t)
     if scene is None:
         return _unknown("structure-from-motion failed for the cluster", **base)
-    reg = register_query(
-        idx,
-        scene,
-        q,
-        names,
-        max_images=config.register_images,
-        min_inliers=config.min_pose_inliers,
-        max_error_px=config.pose_max_error_px,
+    reg_opts = dict(
+        min_inliers=config.min_pose_inliers, max_error_px=config.pose_max_error_px,
         seed=config.seed,
-    )
+    )  # fmt: skip
+    reg = register_query(scene, q, matches, **reg_opts)
     if reg is None and scene.cached and set(recon_names) != set(scene.names):
         log.info("query did not register into cached scene %s; reconstructing", scene.key)
         scene = build_scene(idx, recon_names, cache=True, seed=config.seed)
         if scene is not None:
-            reg = register_query(
-                idx, scene, q, names, max_images=config.register_images,
-                min_inliers=config.min_pose_inliers, max_error_px=config.pose_max_error_px,
-                seed=config.seed,
-            )  # fmt: skip
+            reg = register_query(scene, q, matches, **reg_opts)
     t = lap("register_s", t)
     if scene is None:
         return _unknown("structure-from-motion failed for the cluster", **base)
@@ -260,7 +275,7 @@ def geotag_photo(
     tag_xy = frame.xy([recs[n].lat for n in geo_names], [recs[n].lon for n in geo_names])
     lin = collinearity(tag_xy)
     details["tag_collinearity"] = round(lin, 4)
-    if lin < config.collinear_ratio:
+    if len(geo_names) >= 3 and lin < config.collinear_ratio:
         return _unknown(
             f"the GPS tags of the {len(geo_names)} reconstructed photos are collinear "
             f"(spread ratio {lin:.3f} < {config.collinear_ratio}): orientation is undetermined",
@@ -268,8 +283,13 @@ def geotag_photo(
         )
     acc = np.array([recs[n].accuracy_m or 10.0 for n in geo_names])
     thr = config.ransac_threshold_m or max(config.min_threshold_m, 3.0 * float(np.median(acc)))
+    # two tags (AMIGO eq. 3, the minimal case) cannot tell a mirrored model: proper only
     fit = ransac_similarity(
-        model_xy, tag_xy, threshold_m=thr, rng=rng, allow_reflection=config.allow_reflection
+        model_xy,
+        tag_xy,
+        threshold_m=thr,
+        rng=rng,
+        allow_reflection=config.allow_reflection and len(geo_names) >= 3,
     )
     base["inliers"] = int(fit.inliers.sum())
     details.update(
@@ -281,8 +301,8 @@ def geotag_photo(
             "threshold_m": thr,
         }
     )
-    inl_xy = tag_xy[fit.inliers]
-    if fit.inliers.sum() < 2 or collinearity(inl_xy) < config.collinear_ratio:
+    n_inl = int(fit.inliers.sum())
+    if n_inl < 2 or (n_inl >= 3 and collinearity(tag_xy[fit.inliers]) < config.collinear_ratio):
         return _unknown("the similarity fit kept fewer than two non-collinear tags", **base)
 
     user_xy = fit.sim.apply(scene.level(reg.centre)[:2])

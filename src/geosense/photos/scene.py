@@ -376,7 +376,7 @@ def _query_camera(query: Features, scene: SceneModel) -> tuple[Any, bool]:
     return new, False
 
 
-def _match_query(idx: PhotoIndex, query: Features, names: list[str]) -> list[NDArray[np.int64]]:
+def match_query(idx: PhotoIndex, query: Features, names: list[str]) -> list[NDArray[np.int64]]:
     """Geometrically verified SIFT matches ``(M, 2)`` [query keypoint, photo keypoint] between
     the query and each photo in ``names``, computed by pycolmap ``match_image_pairs`` in a
     scratch database holding only these photos' features (the index database is untouched)."""
@@ -430,39 +430,27 @@ def _match_query(idx: PhotoIndex, query: Features, names: list[str]) -> list[NDA
 
 
 def register_query(
-    idx: PhotoIndex,
     scene: SceneModel,
     query: Features,
-    candidates: list[str],
+    matches: dict[str, NDArray[np.int64]],
     *,
-    max_images: int = 5,
     min_inliers: int = 30,
     max_error_px: float = 12.0,
     seed: int = 0,
 ) -> Registration | None:
-    """Register a query into a scene: match its SIFT features to up to ``max_images`` of the
-    ``candidates`` (retrieval order) that the scene contains (pycolmap matching + two-view
-    geometric verification), lift matches to those photos' 3-D points, then
-    ``estimate_and_refine_absolute_pose`` (LO-RANSAC + refinement).
+    """Register a query into a scene from its verified 2D-2D ``matches`` ``{photo name: (M, 2)
+    [query keypoint, photo keypoint]}`` (see :func:`match_query`): matches to photos the
+    scene contains are lifted to their 3-D points, then
+    ``estimate_and_refine_absolute_pose`` (LO-RANSAC + refinement) finds the pose.
     ``None`` when fewer than ``min_inliers`` 2D-3D inliers support a pose."""
     import pycolmap
 
     _quiet_colmap()
-    if len(query.keypoints) == 0:
-        return None
-    imgs = []
-    for n in candidates:
-        im = scene.rec.find_image_with_name(n)
-        if im is not None and im.has_pose:
-            imgs.append(im)
-        if len(imgs) >= max_images:
-            break
-    if not imgs:
-        return None
     q_idx: list[NDArray[np.int64]] = []
     p_ids: list[NDArray[np.int64]] = []
-    for im, m in zip(imgs, _match_query(idx, query, [im.name for im in imgs]), strict=True):
-        if len(m) == 0:
+    for name, m in matches.items():
+        im = scene.rec.find_image_with_name(name)
+        if im is None or not im.has_pose or len(m) == 0:
             continue
         pid = np.array(
             [p.point3D_id if p.has_point3D() else -1 for p in im.points2D], dtype=np.int64

@@ -316,37 +316,38 @@ def _shade_walls(
     ch: float,
     f: float,
 ) -> None:
-    """Texture every (layer, building, mip level) group of columns with one ``cv2.remap``."""
+    """Texture every (layer, wall, mip level) group of columns with one ``cv2.remap``."""
     h0 = img.shape[0]
     k = cols.wall.shape[0]
     for j in range(k):
-        bj = cols.bld[j]
-        for b in np.unique(bj[bj >= 0]).tolist():
-            mips = world.facade_mips(b)
-            ppm = world.facade_ppm(b)
-            cb = np.flatnonzero(bj == b)
+        wj = cols.wall[j]
+        for wl in np.unique(wj[wj >= 0]).tolist():
+            mips = world.facade_mips(wl)
+            ppm = world.facade_ppm(wl)
+            height = np.float32(world.height_m[world.building[wl]])
+            u0 = np.float32(world.u0[wl])
+            cb = np.flatnonzero(wj == wl)
             lv = _level(cols.depth[j, cb], ppm, f, len(mips))
             for L in np.unique(lv).tolist():
                 for c0, c1 in _runs(cb[lv == L]):
-                    sel = cols.bld[j, c0:c1] == b
                     # visible rows of layer j: from its top down to the top of nearer layers
                     bot = cols.ybot[j, c0:c1]
                     if j:
                         bot = np.minimum(bot, cols.ytop[:j, c0:c1].min(0))
-                    r0 = max(0, int(np.floor(cols.ytop[j, c0:c1][sel].min() + cy0)))
-                    r1 = min(h0, int(np.ceil(bot[sel].max() + cy0)) + 1)
+                    r0 = max(0, int(np.floor(cols.ytop[j, c0:c1].min() + cy0)))
+                    r1 = min(h0, int(np.ceil(bot.max() + cy0)) + 1)
                     if r1 <= r0:
                         continue
                     sc = np.float32(ppm / 2**L)
-                    u = cols.u[j, c0:c1]
+                    u = cols.u[j, c0:c1] - u0
                     d = cols.depth[j, c0:c1]
                     mx = np.broadcast_to(u * sc - 0.5, (r1 - r0, c1 - c0)).astype(np.float32)
                     vv = np.float32(ch) - yr[r0:r1, None] * (d / np.float32(f))[None, :]
-                    my = ((np.float32(world.height_m[b]) - vv) * sc - 0.5).astype(np.float32)
+                    my = ((height - vv) * sc - 0.5).astype(np.float32)
                     out = cv2.remap(
                         mips[L], mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
                     )
-                    m = (layer[r0:r1, c0:c1] == j) & sel[None, :]
+                    m = layer[r0:r1, c0:c1] == j
                     _put(img[r0:r1, c0:c1], out, m)
 
 
@@ -376,8 +377,9 @@ def _shade_decals(
                 continue
             c0, c1 = int(cc[0]), int(cc[-1]) + 1
             dep = cols.depth[j, c0:c1]
-            r0 = max(0, int(np.floor((ch - dc.v1[d]) * f / dep.max() + cy0)) - 1)
-            r1 = min(h0, int(np.ceil((ch - dc.v0[d]) * f / dep.min() + cy0)) + 2)
+            ys = np.array([ch - dc.v1[d], ch - dc.v0[d]])[:, None] * f / dep[[0, -1]][None, :]
+            r0 = max(0, int(np.floor(ys.min() + cy0)) - 1)
+            r1 = min(h0, int(np.ceil(ys.max() + cy0)) + 2)
             if r1 <= r0:
                 continue
             u = cols.u[j, c0:c1][None, :]

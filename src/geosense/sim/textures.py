@@ -119,15 +119,21 @@ def _grid(
 
 
 def facade_texture(
-    seed: int, seg_len_m: NDArray[np.float64], height_m: float, ppm: float = FACADE_PPM
+    seed: int,
+    seg_len_m: NDArray[np.float64],
+    height_m: float,
+    ppm: float = FACADE_PPM,
+    part: int = 0,
 ) -> NDArray[np.uint8]:
-    """The unrolled facade of one building: ``(H, W, 3)`` uint8 RGB, row 0 at the roof line.
+    """An unrolled facade: ``(H, W, 3)`` uint8 RGB, row 0 at the roof line.
 
-    ``seg_len_m`` (K,) are the wall lengths in perimeter order; column ``u * ppm`` is the point
-    ``u`` metres along the perimeter, row ``(height_m - v) * ppm`` the height ``v``.
+    ``seg_len_m`` (K,) are wall lengths side by side; column ``u * ppm`` is the point ``u``
+    metres along them, row ``(height_m - v) * ppm`` the height ``v``. The building's style
+    (colours, floor and window layout) comes from ``seed``; the details (noise, curtains,
+    posters) from ``(seed, part)``, so each wall of a building can be textured separately.
     """
-    rng = np.random.default_rng(seed)
-    st = FacadeStyle.draw(rng)
+    st = FacadeStyle.draw(np.random.default_rng(seed))
+    rng = np.random.default_rng([seed, part])
     perim = float(np.sum(seg_len_m))
     w = max(2, int(np.ceil(perim * ppm)) + 2)
     h = max(2, int(np.ceil(height_m * ppm)) + 2)
@@ -138,61 +144,71 @@ def facade_texture(
     local = u - cum[seg]
     slen = np.asarray(seg_len_m, np.float32)[seg]
 
-    # wall: colour x (large blotches + plaster grain + per-texel grain)
-    shade = (
+    # single-channel shading S and material map M; RGB = palette[M] * S at the end
+    S = (
         1.0
         + 0.10 * _noise(rng, h, w, 3.0 * ppm)
         + st.roughness * _noise(rng, h, w, 0.5 * ppm)
         + st.roughness * rng.uniform(-1, 1, (h, w)).astype(np.float32)
     )
-    dirt = np.clip(1.0 - 0.25 * np.exp(-v / 1.2), 0.6, 1.0)[:, None]
-    img = np.asarray(st.wall_rgb, np.float32)[None, None, :] * (shade * dirt)[..., None]
+    S *= np.clip(1.0 - 0.25 * np.exp(-v / 1.2), 0.6, 1.0)[:, None]
+    M = np.zeros((h, w), np.uint8)  # 0 wall 1 frame 2 glass 3 curtain 4 door
 
-    # per-window random values (curtains, reflections): one table, indexed by a window key
     table = rng.uniform(0, 1, (4, 4096)).astype(np.float32)
     gf = st.ground_floor_m
-    # upper floors
+    # upper floors: window grid per wall segment
     in_col, col_idx = _grid(local, slen, st.window_spacing_m, st.window_w_m)
+    in_col_i, _ = _grid(local, slen, st.window_spacing_m, st.window_w_m - 0.16)
     fl = np.floor((v - gf) / st.floor_m).astype(np.int32)
     fv = (v - gf) - fl * st.floor_m
-    in_row = (fl >= 0) & (fv > st.sill_m) & (fv < st.sill_m + st.window_h_m)
-    in_row &= v < height_m - 0.8
-    key = (seg[None, :] * 131 + col_idx[None, :] * 17 + fl[:, None] * 7919) % 4096
-    win = in_row[:, None] & in_col[None, :]
-    # frame: a thin border around each window
-    in_col_i, _ = _grid(local, slen, st.window_spacing_m, st.window_w_m - 0.16)
+    in_row = (fl >= 0) & (fv > st.sill_m) & (fv < st.sill_m + st.window_h_m) & (v < height_m - 0.8)
     in_row_i = in_row & (fv > st.sill_m + 0.08) & (fv < st.sill_m + st.window_h_m - 0.08)
-    glass = in_row_i[:, None] & in_col_i[None, :]
-    frame = win & ~glass
-    # shop fronts and doors on the ground floor
+    rows = np.flatnonzero(in_row)
+    if len(rows):
+        sub = M[rows]
+        sub[:, in_col] = 1
+        ri = in_row_i[rows]
+        key = (seg * 131 + col_idx * 17)[None, :] + fl[rows, None] * 7919
+        key %= 4096
+        glass = ri[:, None] & in_col_i[None, :]
+        curtain = glass & (table[1][key] < 0.35) & ((np.arange(len(rows)) % 5) < 3)[:, None]
+        sub[glass] = 2
+        sub[curtain] = 3
+        M[rows] = sub
+        bright = 0.6 + 0.9 * table[0][key]
+        S[rows] = np.where(glass, bright, S[rows])
+    # ground floor: shop windows and doors
     s_col, s_idx = _grid(local, slen, st.shop_spacing_m, st.shop_window_w_m)
+    s_col_i, _ = _grid(local, slen, st.shop_spacing_m, st.shop_window_w_m - 0.2)
     shop_key = (seg * 37 + s_idx) % 4096
     is_door = table[3, shop_key] < 0.3
     top = np.where(is_door, 2.3, gf - 1.2)
     bottom = np.where(is_door, 0.0, 0.5)
-    shop = s_col[None, :] & (v[:, None] < top[None, :]) & (v[:, None] > bottom[None, :])
-    s_col_i, _ = _grid(local, slen, st.shop_spacing_m, st.shop_window_w_m - 0.2)
-    shop_glass = shop & s_col_i[None, :] & (v[:, None] < top[None, :] - 0.1)
-    shop_frame = shop & ~shop_glass
-
-    glass_rgb = np.asarray(st.glass_rgb, np.float32)
-    k_glass = np.where(win, key, shop_key[None, :] % 4096)
-    bright = 0.6 + 0.9 * table[0, k_glass]  # reflection strength per window
+    gr = np.flatnonzero(v < gf)
+    if len(gr):
+        vv = v[gr, None]
+        shop = s_col[None, :] & (vv < top[None, :]) & (vv > bottom[None, :])
+        inner = shop & s_col_i[None, :] & (vv < top[None, :] - 0.1)
+        sub = M[gr]
+        sub[shop] = 1
+        sub[inner & ~is_door[None, :]] = 2
+        sub[inner & is_door[None, :]] = 4
+        M[gr] = sub
+        b2 = np.broadcast_to((0.6 + 0.9 * table[0, shop_key])[None, :], inner.shape)
+        S[gr] = np.where(inner, b2, S[gr])
+    # glass reflections: a diagonal gradient
+    glassy = M >= 2
     grad = (0.75 + 0.5 * ((v[:, None] * 0.7 + u[None, :] * 0.3) % 1.0)).astype(np.float32)
-    curtain = (table[1, k_glass] < 0.35) & (((v[:, None] * ppm).astype(np.int32) % 5) < 3)
-    gl = glass_rgb * (bright * grad)[..., None]
-    gl = np.where(curtain[..., None], np.float32(0.5) * gl + np.float32(110.0), gl)
-    door_rgb = np.array([90, 60, 40], np.float32) * (0.6 + table[2, shop_key])[:, None]
-    gl = np.where((is_door[None, :] & shop_glass)[..., None], door_rgb[None, :, :], gl)
-    sel = glass | shop_glass
-    img = np.where(sel[..., None], gl, img)
-    img = np.where((frame | shop_frame)[..., None], np.asarray(st.frame_rgb, np.float32), img)
-    # cornices: a band between floors and at the roof line
+    np.multiply(S, grad, out=S, where=glassy)
+    # cornices between floors and at the roof line; darker wall corners
     band = ((fv < 0.18) & (fl >= 0)) | (v > height_m - 0.5)
-    img = np.where(band[:, None, None] & ~(sel | frame)[..., None], img * np.float32(0.78), img)
-    # corners: slightly darker vertical edge at every wall corner
+    S[band] *= np.float32(0.78)
     edge = (local < 0.25) | (slen - local < 0.25)
-    img = np.where(edge[None, :, None], img * np.float32(0.88), img)
+    S[:, edge] *= np.float32(0.88)
+    pal = np.array(
+        [st.wall_rgb, st.frame_rgb, st.glass_rgb, (200, 190, 170), (90, 60, 40)], np.float32
+    )
+    img = pal[M] * S[..., None]
     _posters(rng, img, perim, ppm, gf)
     return np.clip(img, 0, 255).astype(np.uint8)
 

@@ -104,7 +104,7 @@ class WorldConfig:
     max_sign_distance_m: largest landmark-to-wall distance for mounting its sign [30] m.
     p_distractor: chance per street-facing wall of a distractor text [0.35].
     p_house_number: chance per street-facing wall of a house number [0.5].
-    texture_cache: buildings whose textures stay in memory [160].
+    texture_cache: walls whose textures stay in memory [600].
     """
 
     random_height_m: tuple[float, float] = (9.0, 21.0)
@@ -122,7 +122,7 @@ class WorldConfig:
     max_sign_distance_m: float = 30.0
     p_distractor: float = 0.35
     p_house_number: float = 0.5
-    texture_cache: int = 160
+    texture_cache: int = 600
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> WorldConfig:
@@ -165,30 +165,30 @@ class World:
     _road: tuple[NDArray[np.uint8], float, float, float] | None = None
 
     # ------------------------------------------------------------------------ textures
-    def facade_mips(self, b: int) -> list[NDArray[np.uint8]]:
-        """Mip pyramid of building ``b``'s unrolled facade (see :func:`textures.facade_texture`)."""
-        hit = self._tex.get(b)
+    def facade_mips(self, wall: int) -> list[NDArray[np.uint8]]:
+        """Mip pyramid of one wall's facade texture (see :func:`textures.facade_texture`):
+        column ``(u - u0[wall]) * facade_ppm(wall)``, row ``(height - v) * facade_ppm(wall)``."""
+        hit = self._tex.get(wall)
         if hit is not None:
-            self._tex.move_to_end(b)
+            self._tex.move_to_end(wall)
             return hit
-        k0 = self.first_wall[b]
-        k1 = self.first_wall[b + 1]
+        b = int(self.building[wall])
         tex = textures.facade_texture(
-            int(self.bseed[b]), self.length[k0:k1], float(self.height_m[b]), self.facade_ppm(b)
+            int(self.bseed[b]),
+            self.length[wall : wall + 1],
+            float(self.height_m[b]),
+            self.facade_ppm(wall),
+            part=int(wall - self.first_wall[b]),
         )
-        self._decorate(b, tex)
         mips = textures.mipmaps(tex)
-        self._tex[b] = mips
+        self._tex[wall] = mips
         while len(self._tex) > self.config.texture_cache:
             self._tex.popitem(last=False)
         return mips
 
-    def facade_ppm(self, b: int) -> float:
-        """Texels per metre of building ``b``'s facade texture."""
-        return min(textures.FACADE_PPM, (textures.MAX_TEX_W - 4) / max(self.perimeter_m[b], 1.0))
-
-    def _decorate(self, b: int, tex: NDArray[np.uint8]) -> None:
-        """Nothing baked in for now: decals are rendered at their own resolution."""
+    def facade_ppm(self, wall: int) -> float:
+        """Texels per metre of a wall's facade texture."""
+        return min(textures.FACADE_PPM, (textures.MAX_TEX_W - 4) / max(self.length[wall], 1.0))
 
     def decal_mips(self, d: int) -> list[NDArray[np.uint8]]:
         """Mip pyramid of decal ``d``'s RGBA board."""

@@ -127,14 +127,21 @@ def floor_error(
     *,
     threshold_m: float,
     rng: np.random.Generator,
-) -> float:
-    """Position error (m) of photo ``query`` when the *true* cameras of all the others are
-    fitted to their noisy tags by the same RANSAC + LS similarity: the floor the tags' noise
-    sets for a perfect reconstruction."""
+) -> tuple[float, float]:
+    """The floor the tags' noise sets for photo ``query``: the *true* cameras of all the other
+    photos fitted to their noisy tags by the same RANSAC + LS similarity. Returns
+    ``(position error m, heading error deg)`` of the query mapped through that fit (a
+    perfect reconstruction's heading error is the fit's rotation error)."""
     others = [k for k in range(len(gt.names)) if k != query]
     fit = ransac_similarity(gt.enu[others, :2], tags_xy[others], threshold_m=threshold_m, rng=rng)
     pred = fit.sim.apply(gt.enu[query, :2])
-    return float(np.linalg.norm(pred - gt.enu[query, :2]))
+    view = np.array([np.sin(np.radians(gt.heading_deg[query])),
+                     np.cos(np.radians(gt.heading_deg[query]))])  # fmt: skip
+    head = heading_from_vector(fit.sim.apply_vector(view))
+    return (
+        float(np.linalg.norm(pred - gt.enu[query, :2])),
+        heading_error_deg(head, float(gt.heading_deg[query])),
+    )
 
 
 def heading_error_deg(est_deg: float, true_deg: float) -> float:

@@ -1,0 +1,56 @@
+"""Fixtures of the photo-geotagging tests: the Strecha fountain on the globe, indexed once."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+FOUNTAIN_SEED = 2026
+FOUNTAIN_SIGMA_M = 1.0
+
+
+@pytest.fixture(scope="session")
+def fountain_dir(shared_data: Path) -> Path:
+    d = shared_data / "multiview" / "strecha_fountain_P11"
+    if not d.is_dir():
+        pytest.skip(f"{d} is absent")
+    return d
+
+
+@pytest.fixture(scope="session")
+def fountain(fountain_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
+    """All 11 fountain photos as 1024-px copies with 1 m Gaussian GPS noise in EXIF, indexed
+    once per session. A query is located from the other ten (the index excludes a query's own
+    photo), so every photo is a held-out query."""
+    from geosense.photos.index import IndexConfig, build_index
+    from geosense.photos.strecha import load_ground_truth, noisy_tags, write_tagged_copies
+
+    gt = load_ground_truth(fountain_dir)
+    tags = noisy_tags(gt, FOUNTAIN_SIGMA_M, np.random.default_rng(FOUNTAIN_SEED))
+    root = tmp_path_factory.mktemp("fountain")
+    photos = write_tagged_copies(
+        fountain_dir, gt, tags, root / "photos", accuracy_m=FOUNTAIN_SIGMA_M, max_size=1024
+    )
+    cfg = IndexConfig(max_image_size=1024, max_num_features=2048)
+    index = build_index(photos, root / "index", config=cfg)
+    return SimpleNamespace(gt=gt, tags=tags, photos=photos, index=index, root=root)
+
+
+@pytest.fixture(scope="session")
+def berlin_dir(shared_data: Path) -> Path:
+    d = shared_data / "multiview" / "opensfm_berlin" / "images"
+    if not d.is_dir():
+        pytest.skip(f"{d} is absent")
+    return d
+
+
+@pytest.fixture(scope="session")
+def berlin_index(berlin_dir: Path, tmp_path_factory: pytest.TempPathFactory):
+    """The three OpenSfM Berlin phone photos (real EXIF GPS), indexed at 1024 px."""
+    from geosense.photos.index import IndexConfig, build_index
+
+    out = tmp_path_factory.mktemp("berlin") / "index"
+    return build_index(berlin_dir, out, config=IndexConfig(max_image_size=1024))

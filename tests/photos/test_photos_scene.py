@@ -1,0 +1,68 @@
+"""GPS clustering, the AMIGO upright vector and levelling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from geosense.photos.scene import gps_clusters, level_rotation, scene_key, upright_vector
+
+
+def test_photos_clusters_single_linkage_largest_first():
+    rng = np.random.default_rng(0)
+    a = rng.normal(0, 50, (4, 2))
+    b = rng.normal(0, 50, (7, 2)) + np.array([5000.0, 0.0])
+    labels = gps_clusters(np.concatenate([a, b]), 500.0)
+    assert set(labels[4:]) == {0} and set(labels[:4]) == {1}
+    chain = np.array([[0.0, 0], [450, 0], [900, 0], [1350, 0]])
+    assert gps_clusters(chain, 500.0).tolist() == [0, 0, 0, 0]
+    assert gps_clusters(chain, 400.0).tolist() == [0, 1, 2, 3]
+
+
+def _cameras(rng, n, up_world, roll_deg=2.0, pitch_deg=15.0):
+    """Camera axes of people photographing around: level x axes (+ small roll), any yaw."""
+    to_world = Rotation.align_vectors([up_world], [[0, 0, 1.0]])[0]
+    xs, ups = [], []
+    for _ in range(n):
+        yaw = rng.uniform(0, 360)
+        # camera frame in an ENU world: x right, y down, z forward
+        r = Rotation.from_euler("ZXY", [yaw, rng.normal(0, pitch_deg),
+                                        rng.normal(0, roll_deg)], degrees=True)  # fmt: skip
+        fwd, right = r.apply([0, 1.0, 0]), r.apply([1.0, 0, 0])
+        down = np.cross(fwd, right)
+        xs.append(to_world.apply(right))
+        ups.append(to_world.apply(-down))
+    return np.array(xs), np.array(ups)
+
+
+def test_photos_upright_vector_recovers_vertical():
+    rng = np.random.default_rng(3)
+    errs = []
+    for _ in range(20):
+        up = rng.normal(size=3)
+        up /= np.linalg.norm(up)
+        xs, ups = _cameras(rng, 12, up)
+        u, degenerate = upright_vector(xs, ups)
+        assert not degenerate
+        errs.append(np.degrees(np.arccos(np.clip(u @ up, -1, 1))))
+        R = level_rotation(u)
+        np.testing.assert_allclose(R @ u, [0, 0, 1], atol=1e-9)
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+    # 2 deg of roll per camera, 12 cameras: the least-squares vertical is good to ~1 deg
+    assert np.median(errs) < 1.0 and max(errs) < 3.0
+
+
+def test_photos_upright_vector_degenerate_parallel_axes_uses_camera_up():
+    x = np.tile([1.0, 0, 0], (5, 1))
+    up_hint = np.tile([0.0, 0.2, 1.0], (5, 1))
+    u, degenerate = upright_vector(x, up_hint)
+    assert degenerate
+    np.testing.assert_allclose(u, up_hint[0] / np.linalg.norm(up_hint[0]), atol=1e-9)
+
+
+def test_photos_level_rotation_flip_and_key():
+    R = level_rotation(np.array([0.0, 0.0, -1.0]))
+    np.testing.assert_allclose(R @ [0, 0, -1.0], [0, 0, 1.0], atol=1e-12)
+    assert scene_key(["b", "a"]) == scene_key(["a", "b"]) != scene_key(["a", "c"])

@@ -442,7 +442,7 @@ def _frontage(
     tree_idx = np.nonzero(keep)[0]
     for i in tree_idx:
         p = cand[i]
-        if placed and any(p.intersects(q) for q in placed[-40:]):
+        if placed and any(p.intersection(q).area > 0.5 for q in placed[-40:]):
             continue
         placed.append(p)
         out.append(np.asarray(shapely.get_coordinates(p.exterior), np.float64))
@@ -506,14 +506,14 @@ def _walk_positions(
     m: LandmarkMap, rings: list[NDArray[np.float64]], rng: np.random.Generator
 ) -> NDArray[np.float64]:
     """Points where a pedestrian may stand: along walkable streets, on both sidewalks,
-    outside every building (and at least 1.5 m from any wall)."""
+    outside every building (and at least 0.8 m from any wall)."""
     st = m.streets
     pts = []
     for j in range(len(st)):
         if str(st.highway[j]) in WALK_EXCLUDE or len(st.lines[j]) < 2:
             continue
         line = shapely.LineString(st.lines[j])
-        n = max(1, int(line.length // 6.0))
+        n = max(1, int(line.length // 3.0))
         s = (np.arange(n) + rng.uniform(0, 1, n)) * (line.length / n)
         c = shapely.get_coordinates(line.interpolate(s))
         c2 = shapely.get_coordinates(line.interpolate(np.minimum(s + 1.0, line.length)))
@@ -531,7 +531,7 @@ def _walk_positions(
     polys = [shapely.Polygon(r) for r in rings if len(r) >= 4]
     if polys:
         tree = shapely.STRtree(polys)
-        bad = tree.query(shapely.buffer(shapely.points(p), 1.5), predicate="intersects")[0]
+        bad = tree.query(shapely.buffer(shapely.points(p), 0.8), predicate="intersects")[0]
         keep = np.ones(len(p), bool)
         keep[bad] = False
         p = p[keep]

@@ -1,0 +1,179 @@
+"""Scenario datasets: file formats, statistics, determinism, GPS error models."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from sim_synthetic import street_map
+
+from geosense.errors import InputError
+from geosense.geo import haversine_m
+from geosense.sim import exif
+from geosense.sim.gps_error import CROWD, PHONE
+from geosense.sim.scenarios import PhotosConfig, SignsConfig, simulate_photos, simulate_signs
+from geosense.sim.world import build_world
+
+SMALL = SignsConfig(width=320, height=240)
+
+
+@pytest.fixture(scope="module")
+def smap():
+    return street_map()
+
+
+@pytest.fixture(scope="module")
+def sworld(smap):
+    return build_world(smap, seed=7)
+
+
+@pytest.fixture(scope="module")
+def signs_ds(smap, sworld, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sim") / "signs"
+    man = simulate_signs(smap, out, poses=40, seed=7, config=SMALL, world=sworld, progress=False)
+    return out, man
+
+
+def _poses(out):
+    return [json.loads(x) for x in (out / "poses.jsonl").read_text().splitlines()]
+
+
+def test_signs_dataset_format(signs_ds, smap):
+    out, man = signs_ds
+    disk = json.loads((out / "manifest.json").read_text())
+    assert disk == man
+    assert man["format"] == "geosense-signs-dataset" and man["version"] == 1
+    assert man["map_sha256"] == smap.meta["source_sha256"] and man["seed"] == 7
+    assert man["n_poses"] == 40 and man["params"]["compass_sigma_deg"] == 8.0
+    poses = _poses(out)
+    assert [p["pose_id"] for p in poses] == list(range(40))
+    p = poses[0]
+    assert set(p) >= {"pose_id", "lat", "lon", "x_m", "y_m", "gps", "photos"}
+    assert set(p["gps"]) == {"lat", "lon", "accuracy_m"}
+    ph = p["photos"][0]
+    assert set(ph) >= {
+        "image",
+        "heading_deg",
+        "true_heading_deg",
+        "hfov_deg",
+        "width",
+        "height",
+        "visible",
+    }
+    assert (out / ph["image"]).is_file() and ph["image"].startswith("images/")
+    jpeg = (out / ph["image"]).read_bytes()
+    assert jpeg[:2] == b"\xff\xd8"
+    lat, lon = exif.read_gps(jpeg)
+    assert abs(lat - p["gps"]["lat"]) < 1e-6 and abs(lon - p["gps"]["lon"]) < 1e-6
+    vis = [v for q in poses for ph in q["photos"] for v in ph["visible"]]
+    assert vis and set(vis[0]) >= {"landmark_id", "text", "true_bearing_deg", "distance_m", "box"}
+    assert any(v["landmark_id"] is None for v in vis)  # distractors are in the truth too
+    assert any(v["landmark_id"] in set(smap.ids) for v in vis)
+
+
+def test_signs_statistics(signs_ds, smap):
+    out, _ = signs_ds
+    poses = _poses(out)
+    n = np.array([len(p["photos"]) for p in poses])
+    assert n.min() >= 2 and n.max() <= 4
+    assert 2.6 <= n.mean() <= 3.4
+    err = np.array(
+        [float(haversine_m(p["lat"], p["lon"], p["gps"]["lat"], p["gps"]["lon"])) for p in poses]
+    )
+    assert 15.0 < err.mean() < 45.0  # 40 draws of a ~26 m-mean mixture
+    dh = np.array(
+        [
+            (ph["heading_deg"] - ph["true_heading_deg"] + 180) % 360 - 180
+            for p in poses
+            for ph in p["photos"]
+        ]
+    )
+    assert 5.0 < dh.std() < 11.0  # compass sigma 8 deg
+    # most photos show at least one mapped sign they were aimed at
+    shown = [any(v["landmark_id"] for v in ph["visible"]) for p in poses for ph in p["photos"]]
+    assert np.mean(shown) > 0.6
+
+
+def test_gps_models_match_documented_means():
+    rng = np.random.default_rng(0)
+    for model, lo, hi in ((PHONE, 20.0, 40.0), (CROWD, 35.0, 60.0)):
+        off, acc = model.sample(20000, rng)
+        mean = np.hypot(*off.T).mean()
+        assert lo < mean < hi
+        assert abs(mean - model.mean_error_m()) < 1.5
+        assert np.all(acc > 0)
+    assert CROWD.mean_error_m() > PHONE.mean_error_m()
+
+
+def test_same_seed_same_bytes_other_seed_differs(smap, sworld, tmp_path):
+    a = simulate_signs(smap, tmp_path / "a", poses=2, seed=11, config=SMALL, progress=False)
+    w2 = build_world(smap, seed=11)
+    from geosense.sim.render import Camera, render
+
+    render(w2, Camera(0.0, 0.0, 45.0, width=160, height=120))  # warm caches must not matter
+    b = simulate_signs(
+        smap, tmp_path / "b", poses=2, seed=11, config=SMALL, world=w2, progress=False
+    )
+    assert a == b
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*.*"))
+    assert len(files) >= 6
+    for f in files:
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+    simulate_signs(
+        smap, tmp_path / "c", poses=2, seed=12, config=SMALL, world=sworld, progress=False
+    )
+    assert (tmp_path / "c" / "poses.jsonl").read_bytes() != (
+        tmp_path / "a" / "poses.jsonl"
+    ).read_bytes()
+
+
+def test_bad_arguments(smap, sworld, tmp_path):
+    with pytest.raises(InputError, match="--poses"):
+        simulate_signs(smap, tmp_path / "x", poses=0, seed=1, world=sworld)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "keep.txt").write_text("x")
+    with pytest.raises(InputError, match="not empty"):
+        simulate_signs(smap, tmp_path / "full", poses=1, seed=1, world=sworld)
+    assert (tmp_path / "full" / "keep.txt").read_text() == "x"
+    with pytest.raises(InputError, match="unknown"):
+        SignsConfig.from_dict({"compass_sigma": 3})
+    with pytest.raises(InputError, match="--queries"):
+        simulate_photos(smap, tmp_path / "y", photos=3, queries=0, seed=1, world=sworld)
+
+
+def test_photos_dataset(smap, sworld, tmp_path):
+    cfg = PhotosConfig(width=320, height=240, photos_per_scene=8, min_scene_separation_m=30.0)
+    out = tmp_path / "photos"
+    man = simulate_photos(
+        smap, out, photos=17, queries=3, seed=5, config=cfg, world=sworld, progress=False
+    )
+    assert man["format"] == "geosense-photos-dataset" and man["version"] == 1
+    assert man["n_photos"] == 17 and man["n_queries"] == 3
+    assert min(man["scene_sizes"]) >= 6
+    rows = (out / "collection.csv").read_text().splitlines()
+    assert rows[0] == "name,lat,lon,accuracy_m" and len(rows) == 18
+    truth_c = {
+        json.loads(x)["name"]: json.loads(x)
+        for x in (out / "collection_truth.jsonl").read_text().splitlines()
+    }
+    for r in rows[1:]:
+        name, lat, lon, _acc = r.split(",")
+        img = (out / "collection" / name).read_bytes()
+        glat, glon = exif.read_gps(img)
+        assert abs(glat - float(lat)) < 1e-6 and abs(glon - float(lon)) < 1e-6
+        assert name in truth_c
+    qs = [json.loads(x) for x in (out / "queries.jsonl").read_text().splitlines()]
+    truth = [json.loads(x) for x in (out / "truth.jsonl").read_text().splitlines()]
+    assert [q["name"] for q in qs] == [t["name"] for t in truth]
+    for q, t in zip(qs, truth, strict=True):
+        img = (out / q["name"]).read_bytes()
+        assert exif.read_gps(img) is None  # the query's phone fix is in queries.jsonl only
+        assert set(q["gps"]) == {"lat", "lon", "accuracy_m"}
+        assert set(t) >= {"lat", "lon", "heading_deg", "scene", "distance_m"}
+        d = float(haversine_m(t["lat"], t["lon"], t["scene"]["lat"], t["scene"]["lon"]))
+        assert d == pytest.approx(t["distance_m"], abs=0.05)
+        # a new position: not where any collection photo of that scene was taken
+        same = [c for c in truth_c.values() if c["scene_id"] == t["scene_id"]]
+        near = min(float(haversine_m(t["lat"], t["lon"], c["lat"], c["lon"])) for c in same)
+        assert near > 1.5

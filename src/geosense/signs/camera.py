@@ -45,31 +45,39 @@ def _num(value: Any) -> float | None:
 def hfov_from_exif(exif: dict[str, Any], width: int, height: int) -> float | None:
     """Horizontal field of view (degrees) from EXIF, or ``None`` when EXIF cannot tell.
 
-    Uses ``FocalLengthIn35mmFilm`` (equivalent on the 43.3 mm full-frame diagonal, spread over
-    this image's aspect ratio), else ``FocalLength`` with ``FocalPlaneXResolution`` and
-    ``FocalPlaneResolutionUnit`` (sensor width = image width / resolution).
+    Uses ``FocalLength`` with ``FocalPlaneXResolution`` / ``FocalPlaneResolutionUnit`` (sensor
+    width = written image width / resolution) when present, else ``FocalLengthIn35mmFilm``
+    (equivalent on the 43.3 mm full-frame diagonal, spread over this image's aspect ratio;
+    whole millimetres, so a degree or two coarser).
 
     >>> round(hfov_from_exif({"FocalLengthIn35mmFilm": 36}, 3000, 2000), 1)  # 36 mm wide frame
     53.1
+    >>> ex = {"FocalLength": 4.8425, "FocalPlaneXResolution": 1659.64}
+    >>> ex["FocalPlaneResolutionUnit"] = 3  # centimetres
+    >>> round(hfov_from_exif(ex, 1024, 768), 2)
+    65.0
     >>> hfov_from_exif({}, 640, 480) is None
     True
     """
     if width <= 0 or height <= 0:
         return None
+    f_mm = _num(exif.get("FocalLength"))
+    xres = _num(exif.get("FocalPlaneXResolution"))
+    unit = _num(exif.get("FocalPlaneResolutionUnit", 2)) or 2
+    mm_per_unit = {2: 25.4, 3: 10.0, 4: 1.0, 5: 0.001}.get(int(unit), 25.4)
+    if f_mm is not None and f_mm > 0 and xres is not None and xres > 0:
+        # FocalPlaneXResolution is pixels per unit of the sensor at the resolution the camera
+        # wrote (ExifImageWidth); a resized copy keeps that tag, so use the written width.
+        sensor_px = _num(exif.get("ExifImageWidth")) or width
+        if _num(exif.get("ExifImageHeight")) and sensor_px < _num(exif.get("ExifImageHeight")):
+            sensor_px = width  # tags disagree with orientation; trust the image
+        sensor_w_mm = sensor_px / xres * mm_per_unit
+        if 0.5 < sensor_w_mm < 100.0:
+            return math.degrees(2.0 * math.atan(sensor_w_mm / (2.0 * f_mm)))
     f35 = _num(exif.get("FocalLengthIn35mmFilm"))
     if f35 is not None and f35 > 0:
         w_mm = FULL_FRAME_DIAGONAL_MM * width / math.hypot(width, height)
         return math.degrees(2.0 * math.atan(w_mm / (2.0 * f35)))
-    f_mm = _num(exif.get("FocalLength"))
-    xres = _num(exif.get("FocalPlaneXResolution"))
-    unit = exif.get("FocalPlaneResolutionUnit", 2)
-    mm_per_unit = {2: 25.4, 3: 10.0, 4: 1.0, 5: 0.001}.get(int(_num(unit) or 2), 25.4)
-    if f_mm is not None and f_mm > 0 and xres is not None and xres > 0:
-        # FocalPlaneXResolution is pixels per unit at the *original* sensor resolution; assume the
-        # stored image is the full sensor width (resized copies make this an approximation).
-        sensor_w_mm = width / xres * mm_per_unit
-        if 0.5 < sensor_w_mm < 100.0:
-            return math.degrees(2.0 * math.atan(sensor_w_mm / (2.0 * f_mm)))
     return None
 
 

@@ -149,16 +149,15 @@ class SpottingConfig:
         ``"rapidocr"`` (default) or ``"tesseract"``.
     min_confidence:
         Words below this confidence are dropped (0.5, the paper's word filter threshold).
-    max_side_px:
-        Images whose longer side exceeds this are downscaled before detection (huge phone
-        photos: detection time grows with pixels, signs stay legible).
-    upscale_below_px:
-        Images whose longer side is below this are upscaled (at most ``max_upscale`` times)
-        so that small text reaches the detector's working size.
     max_upscale:
-        Upper bound of that upscaling factor.
+        Detection never enlarges an image more than this many times.
     det_limit_side_px:
-        RapidOCR detector input size: the longer side is resized to at most this.
+        Detector input size of the main pass: the longer side is resized to this (down for
+        big images; up, at most ``max_upscale`` times, for small ones).
+    det_extra_sides_px:
+        Extra detection passes at these longer-side sizes (only those larger than the main
+        pass's image); small text the main pass misses is found there. Lines found in several
+        passes are merged, the most confident reading kept.
     det_box_thresh, det_unclip_ratio, det_thresh:
         RapidOCR DB-detector thresholds (box score, box growth, pixel probability).
     crop_max_side_px:
@@ -177,10 +176,9 @@ class SpottingConfig:
 
     engine: str = "rapidocr"
     min_confidence: float = 0.5
-    max_side_px: int = 2000
-    upscale_below_px: int = 960
     max_upscale: float = 4.0
-    det_limit_side_px: int = 960
+    det_limit_side_px: int = 1280
+    det_extra_sides_px: tuple[int, ...] = ()
     det_box_thresh: float = 0.5
     det_unclip_ratio: float = 1.6
     det_thresh: float = 0.3
@@ -197,9 +195,11 @@ class SpottingConfig:
             )
         if not (0.0 <= self.min_confidence <= 1.0):
             raise InputError(f"min_confidence must be in [0, 1]: {self.min_confidence}")
-        for name in ("max_side_px", "upscale_below_px", "det_limit_side_px", "crop_max_side_px"):
+        for name in ("det_limit_side_px", "crop_max_side_px"):
             if int(getattr(self, name)) < 16:
                 raise InputError(f"{name} must be at least 16 pixels: {getattr(self, name)}")
+        if any(int(v) < 16 for v in self.det_extra_sides_px):
+            raise InputError(f"det_extra_sides_px must be at least 16: {self.det_extra_sides_px}")
         if self.max_upscale < 1.0:
             raise InputError(f"max_upscale must be >= 1: {self.max_upscale}")
 
@@ -211,8 +211,9 @@ class SpottingConfig:
         if unknown:
             raise InputError(f"unknown spotting setting(s): {', '.join(unknown)}")
         d = dict(d)
-        if "tesseract_langs" in d:
-            d["tesseract_langs"] = tuple(d["tesseract_langs"])
+        for key in ("tesseract_langs", "det_extra_sides_px"):
+            if key in d:
+                d[key] = tuple(d[key])
         return cls(**d)
 
     def to_dict(self) -> dict[str, Any]:
@@ -277,7 +278,7 @@ class RapidOcrEngine:
                 **common,
                 "Global.max_side_len": 100_000,
                 "Global.min_side_len": 1,
-                "Det.limit_side_len": int(config.det_limit_side_px),
+                "Det.limit_side_len": 100_000,  # spot() sizes the image itself
                 "Det.limit_type": "max",
                 "Det.box_thresh": float(config.det_box_thresh),
                 "Det.unclip_ratio": float(config.det_unclip_ratio),
@@ -417,7 +418,6 @@ def _engine_key(config: SpottingConfig) -> tuple[Any, ...]:
     if config.engine == "rapidocr":
         return (
             "rapidocr",
-            config.det_limit_side_px,
             config.det_box_thresh,
             config.det_unclip_ratio,
             config.det_thresh,
@@ -523,22 +523,62 @@ def _resize(rgb: NDArray[np.uint8], scale: float) -> NDArray[np.uint8]:
     return cv2.resize(rgb, size, interpolation=interp)
 
 
-def detection_scale(width: int, height: int, config: SpottingConfig) -> float:
-    """Scale applied to an image before detection: down for huge, up for tiny images.
+def detection_scale(width: int, height: int, side_px: int, max_upscale: float) -> float:
+    """Scale that brings an image's longer side to ``side_px`` (down for huge images, up for
+    small ones but at most ``max_upscale`` times).
 
-    >>> detection_scale(4000, 3000, SpottingConfig())
-    0.5
-    >>> detection_scale(240, 120, SpottingConfig())
+    >>> detection_scale(4000, 3000, 960, 4.0)
+    0.24
+    >>> detection_scale(120, 60, 960, 4.0)
     4.0
-    >>> detection_scale(1280, 960, SpottingConfig())
-    1.0
+    >>> detection_scale(640, 480, 960, 4.0)
+    1.5
     """
-    side = max(width, height)
-    if side > config.max_side_px:
-        return config.max_side_px / side
-    if side < config.upscale_below_px:
-        return min(config.max_upscale, config.upscale_below_px / side)
-    return 1.0
+    return float(min(max_upscale, side_px / max(width, height)))
+
+
+def _box_overlap(a: Box, b: Box) -> float:
+    """Intersection area over the smaller box's area."""
+    iw = min(a[2], b[2]) - max(a[0], b[0])
+    ih = min(a[3], b[3]) - max(a[1], b[1])
+    if iw <= 0 or ih <= 0:
+        return 0.0
+    small = min((a[2] - a[0]) * (a[3] - a[1]), (b[2] - b[0]) * (b[3] - b[1]))
+    return float(iw * ih / small) if small > 0 else 0.0
+
+
+def _line_score(ln: RawLine) -> float:
+    """Expected number of correctly read characters: confidence x length."""
+    return ln.confidence * len(clean_text(ln.text).replace(" ", ""))
+
+
+def merge_lines(passes: Sequence[Sequence[RawLine]], *, overlap: float = 0.3) -> list[RawLine]:
+    """Merge lines from several detection passes (already in one coordinate frame).
+
+    Where lines of different passes overlap (more than ``overlap`` of the smaller box), the
+    readings with the larger confidence x length win (a long confident line beats its
+    fragments, a confident reading beats garbage). Output is in reading order.
+    """
+    cand = sorted((ln for p in passes for ln in p), key=lambda ln: -_line_score(ln))
+    kept: list[RawLine] = []
+    boxes: list[Box] = []
+    for ln in cand:
+        b = _quad_box(ln.quad)
+        if all(_box_overlap(b, k) <= overlap for k in boxes):
+            kept.append(ln)
+            boxes.append(b)
+    order = sorted(range(len(kept)), key=lambda i: (round(boxes[i][1] / 8.0), boxes[i][0]))
+    return [kept[i] for i in order]
+
+
+def _scaled_line(ln: RawLine, scale: float) -> RawLine:
+    """A line's coordinates divided by ``scale`` (engine pixels -> original pixels)."""
+    return RawLine(
+        ln.text,
+        ln.confidence,
+        ln.quad / scale,
+        tuple((t, c, q / scale) for t, c, q in ln.pieces),
+    )
 
 
 def is_crop_like(width: int, height: int, config: SpottingConfig) -> bool:
@@ -595,9 +635,14 @@ def spot(
         hfov = hfov_from_exif(img.exif, img.width, img.height) or DEFAULT_HFOV_DEG
     eng = engine if engine is not None else get_engine(config)
 
-    scale = detection_scale(img.width, img.height, config)
-    work = _resize(img.rgb, scale)
-    raw = [ln for ln in eng.read_lines(work) if clean_text(ln.text)]
+    scale = detection_scale(img.width, img.height, config.det_limit_side_px, config.max_upscale)
+    passes = [[_scaled_line(ln, scale) for ln in eng.read_lines(_resize(img.rgb, scale))]]
+    for side in config.det_extra_sides_px:
+        s2 = detection_scale(img.width, img.height, side, config.max_upscale)
+        if s2 > scale * 1.2:
+            passes.append([_scaled_line(ln, s2) for ln in eng.read_lines(_resize(img.rgb, s2))])
+    passes = [[ln for ln in p if clean_text(ln.text)] for p in passes]
+    raw = merge_lines(passes) if len(passes) > 1 else passes[0]
     mode = "detect" if raw else "none"
     if is_crop_like(img.width, img.height, config):
         rscale = max(1.0, config.rec_min_height_px / img.height)
@@ -609,7 +654,7 @@ def spot(
             and crop.confidence >= config.min_confidence
             and (not kept or crop.confidence > _mean_conf(kept))
         ):
-            raw, scale, mode = [crop], rscale, "recognize"
+            raw, mode = [_scaled_line(crop, rscale)], "recognize"
 
     words: list[Word] = []
     lines: list[Line] = []
@@ -622,11 +667,10 @@ def spot(
         li = len(lines)
         idx = []
         for text, conf, box in split:
-            ob = (box[0] / scale, box[1] / scale, box[2] / scale, box[3] / scale)
-            ob = _clip_box(ob, img.width, img.height)
+            ob = _clip_box(box, img.width, img.height)
             idx.append(len(words))
             words.append(Word(text, float(conf), ob, _bearing(ob, img.width, hfov, heading), li))
-        lb = _clip_box(tuple(v / scale for v in _quad_box(ln.quad)), img.width, img.height)
+        lb = _clip_box(_quad_box(ln.quad), img.width, img.height)
         lines.append(
             Line(
                 clean_text(ln.text),

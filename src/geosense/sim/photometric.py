@@ -15,13 +15,13 @@ from numpy.typing import NDArray
 class PhotometricConfig:
     """Camera effects (defaults documented in docs/simulator.md).
 
-    ``exposure_stops_sigma`` Gaussian exposure error in stops [0.3]; ``temperature_k`` colour
+    ``exposure_stops_sigma`` Gaussian exposure error in stops [0.25]; ``temperature_k`` colour
     temperature range, 6500 K neutral [(4200, 8000)]; ``vignette`` corner darkening [0.25];
     ``p_motion_blur`` chance of linear motion blur [0.1] of ``blur_px`` pixels [(4, 12)];
     ``noise_sigma`` sensor noise std in 8-bit levels [(1.5, 5.0)]; ``jpeg_quality`` [(72, 92)].
     """
 
-    exposure_stops_sigma: float = 0.3
+    exposure_stops_sigma: float = 0.25
     temperature_k: tuple[float, float] = (4200.0, 8000.0)
     vignette: float = 0.25
     p_motion_blur: float = 0.1

@@ -379,15 +379,22 @@ def _sign_pose(
 
 
 def _visible_targets(
-    w: World, pos: NDArray[np.float64], targets: NDArray[np.intp], lo: float, hi: float
+    w: World,
+    pos: NDArray[np.float64],
+    targets: NDArray[np.intp],
+    lo: float,
+    hi: float,
+    max_angle_deg: float = 60.0,
 ) -> NDArray[np.intp]:
+    """Signs a walker at ``pos`` would aim at: in range, within ``max_angle_deg`` of facing
+    them, in sight."""
     dc = w.decals
     c = dc.centre_xy[targets]
     dd = np.hypot(*(c - pos).T)
     sel = targets[(dd > lo) & (dd < hi)]
     if not len(sel):
         return sel
-    sel = sel[_front(w, pos[None, :], dc.centre_xy[sel], dc.wall[sel], 75.0)]
+    sel = sel[_front(w, pos[None, :], dc.centre_xy[sel], dc.wall[sel], max_angle_deg)]
     if not len(sel):
         return sel
     return sel[line_of_sight(w, pos, dc.centre_xy[sel], dc.wall[sel])]

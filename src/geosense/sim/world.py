@@ -620,6 +620,19 @@ def abbreviate(text: str) -> str:
     return " ".join(words[:2]) if len(words) > 2 else t
 
 
+def _luma(rgb: tuple[float, ...]) -> float:
+    return 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2]
+
+
+def _contrast(colours: tuple, wall: tuple[float, float, float]) -> tuple:
+    """Letters painted straight on the wall get a colour that stands out from the wall
+    (sign makers do not paint white on white)."""
+    board, text = colours
+    if board is None and abs(_luma(text) - _luma(wall)) < 90:
+        text = (20, 20, 20) if _luma(wall) > 128 else (250, 250, 250)
+    return board, text
+
+
 def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
     m, cfg = w.map, w.config
     rows: dict[str, list[Any]] = {
@@ -690,6 +703,14 @@ def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
         rows["board_rgb"].append(colours[0])
         rows["text_rgb"].append(colours[1])
 
+    styles: dict[int, tuple[float, float, float]] = {}
+
+    def wall_rgb(wall: int) -> tuple[float, float, float]:
+        b = int(w.building[wall])
+        if b not in styles:
+            styles[b] = textures.FacadeStyle.draw(np.random.default_rng(int(w.bseed[b]))).wall_rgb
+        return styles[b]
+
     for i in range(len(m)):
         if rng.random() < cfg.p_no_sign:
             continue
@@ -744,7 +765,7 @@ def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
             i,
             "plate" if plate else "sign",
             font,
-            pal[int(rng.integers(len(pal)))],
+            _contrast(pal[int(rng.integers(len(pal)))], wall_rgb(wall)),
         )
 
     for wall in np.nonzero(fac & (w.length > 4.0))[0]:
@@ -795,7 +816,7 @@ def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
                     -1,
                     "distractor",
                     font,
-                    BOARD_PALETTE[int(rng.integers(len(BOARD_PALETTE)))],
+                    _contrast(BOARD_PALETTE[int(rng.integers(len(BOARD_PALETTE)))], wall_rgb(wall)),
                 )
 
     wall = np.asarray(rows["wall"], np.intp)

@@ -1,0 +1,193 @@
+"""Simulator benchmark on the real Munich Altstadt map: render speed and sign legibility.
+
+1. Speed: frames from random sidewalk poses looking at signs, 1024x768 and 640x480; *cold*
+   (first view of a place: facade and sign textures are generated) and *warm* (the same view
+   again: textures cached, i.e. the steady state of a walk). Wall time and single-thread CPU
+   time (``cv2.setNumThreads(1)``; the machine is shared, CPU time is the fairer number).
+2. Legibility: a simulated Munich walk (``simulate_signs``), every photo read by RapidOCR
+   (the real engine, models from its wheel); for every ground-truth-visible mapped sign
+   (shop signs and street-name plates) whether one RapidOCR line inside the sign's box (or all
+   of them joined) matches the painted text (normalized, rapidfuzz ratio >= 80), by distance.
+
+Run: ``.venv/bin/python benchmarks/bench_render.py [--poses 30] [--frames 20] [--no-ocr]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import save, shared_data
+
+
+def speed(world, n: int, rng: np.random.Generator) -> dict:
+    import cv2
+
+    from geosense.geo import bearing_deg
+    from geosense.sim import photometric
+    from geosense.sim.render import Camera, render
+
+    dc = world.decals
+    signs = np.flatnonzero(dc.kinds == "sign")
+    cams = []
+    while len(cams) < n:
+        d = signs[rng.integers(len(signs))]
+        c = dc.centre_xy[d]
+        dd = np.hypot(*(world.walk_xy - c).T)
+        ok = np.flatnonzero((dd > 6) & (dd < 30))
+        if not len(ok):
+            continue
+        p = world.walk_xy[ok[rng.integers(len(ok))]]
+        h = float(bearing_deg(p, c)) + rng.uniform(-15, 15)
+        cams.append((p, h % 360, rng.normal(2, 2), rng.normal(0, 1)))
+    out = {}
+    cv2.setNumThreads(1)
+    for w, h in ((1024, 768), (640, 480)):
+        world._tex.clear()
+        world._dtex.clear()
+        rows = {"cold_wall_ms": [], "cold_cpu_ms": [], "warm_wall_ms": [], "warm_cpu_ms": []}
+        post = []
+        for p, hd, pitch, roll in cams:
+            cam = Camera(float(p[0]), float(p[1]), hd, float(pitch), float(roll), width=w, height=h)
+            for kind in ("cold", "warm"):
+                t0, c0 = time.perf_counter(), time.process_time()
+                fr = render(world, cam)
+                rows[f"{kind}_wall_ms"].append(1000 * (time.perf_counter() - t0))
+                rows[f"{kind}_cpu_ms"].append(1000 * (time.process_time() - c0))
+            t0 = time.process_time()
+            img, prm = photometric.apply(fr.image, rng)
+            photometric.encode_jpeg(img, prm["jpeg_quality"])
+            post.append(1000 * (time.process_time() - t0))
+        res = {
+            k: {"mean": float(np.mean(v)), "median": float(np.median(v))} for k, v in rows.items()
+        }
+        res["photometric_jpeg_cpu_ms"] = {"mean": float(np.mean(post))}
+        res["cold_over_warm_cpu"] = res["cold_cpu_ms"]["mean"] / res["warm_cpu_ms"]["mean"]
+        out[f"{w}x{h}"] = res
+    cv2.setNumThreads(-1)
+    a, b = out["1024x768"]["warm_cpu_ms"]["mean"], out["640x480"]["warm_cpu_ms"]["mean"]
+    out["warm_cpu_ratio_1024_over_640"] = a / b
+    out["frames"] = n
+    return out
+
+
+def legibility(m, world, poses: int, seed: int) -> dict:
+    from rapidfuzz import fuzz
+    from rapidocr import RapidOCR
+
+    from geosense.sim.scenarios import simulate_signs
+    from geosense.text import normalize_text
+
+    logging.getLogger("RapidOCR").setLevel(logging.WARNING)
+    engine = RapidOCR()
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "walk"
+        simulate_signs(m, out, poses=poses, seed=seed, world=world)
+        rows = [json.loads(x) for x in (out / "poses.jsonl").read_text().splitlines()]
+        bins = {"0-25 m": [], "25-50 m": [], ">50 m": []}
+        by_kind: dict[str, list[bool]] = {}
+        distract: list[bool] = []
+        t_ocr = []
+        from tqdm import tqdm
+
+        photos = [ph for p in rows for ph in p["photos"]]
+        for ph in tqdm(photos, desc="RapidOCR", file=sys.stderr):
+            t0 = time.perf_counter()
+            r = engine(str(out / ph["image"]))
+            t_ocr.append(time.perf_counter() - t0)
+            dets = []
+            if r.boxes is not None:
+                for box, txt in zip(r.boxes, r.txts, strict=True):
+                    b = np.asarray(box)
+                    dets.append((b[:, 0].mean(), b[:, 1].mean(), txt))
+            for v in ph["visible"]:
+                x0, y0, x1, y1 = v["box"]
+                mx, my = 0.2 * (x1 - x0) + 3, 0.2 * (y1 - y0) + 3
+                inside = sorted(
+                    (cx, t)
+                    for cx, cy, t in dets
+                    if x0 - mx <= cx <= x1 + mx and y0 - my <= cy <= y1 + my
+                )
+                want = normalize_text(v["text"])
+                texts = [normalize_text(" ".join(t for _, t in inside))]
+                texts += [normalize_text(t) for _, t in inside]
+                ok = bool(want) and max(fuzz.ratio(g, want) for g in texts) >= 80
+                if v["landmark_id"] is None:
+                    distract.append(ok)
+                    continue
+                dist = v["distance_m"]
+                key = "0-25 m" if dist < 25 else "25-50 m" if dist < 50 else ">50 m"
+                bins[key].append(ok)
+                by_kind.setdefault(v["kind"], []).append(ok)
+    res = {
+        "poses": poses,
+        "photos": len(photos),
+        "rule": "an OCR line inside the box (20% margin), or all of them joined, matches the "
+        "painted text: normalized, rapidfuzz ratio >= 80",
+        "read_fraction": {k: (float(np.mean(v)) if v else None) for k, v in bins.items()},
+        "signs": {k: len(v) for k, v in bins.items()},
+        "read_fraction_by_kind": {k: float(np.mean(v)) for k, v in by_kind.items()},
+        "distractors_read_fraction": float(np.mean(distract)) if distract else None,
+        "distractors": len(distract),
+        "ocr_s_per_photo": float(np.mean(t_ocr)),
+    }
+    return res
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--poses", type=int, default=30)
+    ap.add_argument("--frames", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-ocr", action="store_true")
+    args = ap.parse_args()
+    from geosense.maps import LandmarkMap
+    from geosense.osm.build import build_map
+    from geosense.sim.world import build_world
+
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as d:
+        build_map(shared_data() / "osm" / "munich_altstadt.osm.pbf").save(Path(d) / "m")
+        m = LandmarkMap.load(Path(d) / "m")
+    t1 = time.perf_counter()
+    world = build_world(m, seed=args.seed)
+    t2 = time.perf_counter()
+    results = {"map_build_s": t1 - t0, "world_build_s": t2 - t1, "world": world.info()}
+    results["speed"] = speed(world, args.frames, np.random.default_rng(args.seed))
+    if not args.no_ocr:
+        results["legibility"] = legibility(m, build_world(m, seed=args.seed), args.poses, args.seed)
+    print(f"world build {results['world_build_s']:.1f} s  {results['world']}")
+    print(
+        f"{'frame':>10} {'cold wall':>10} {'cold cpu':>9} {'warm wall':>10} {'warm cpu':>9} "
+        f"{'post cpu':>9} {'cold/warm':>9}"
+    )
+    for k, r in results["speed"].items():
+        if not isinstance(r, dict):
+            continue
+        print(
+            f"{k:>10} {r['cold_wall_ms']['mean']:>8.0f}ms {r['cold_cpu_ms']['mean']:>7.0f}ms "
+            f"{r['warm_wall_ms']['mean']:>8.0f}ms {r['warm_cpu_ms']['mean']:>7.0f}ms "
+            f"{r['photometric_jpeg_cpu_ms']['mean']:>7.0f}ms {r['cold_over_warm_cpu']:>9.2f}"
+        )
+    if "legibility" in results:
+        lg = results["legibility"]
+        print(f"legibility ({lg['photos']} photos, {lg['poses']} poses):")
+        for k, v in lg["read_fraction"].items():
+            print(f"  {k:>8}: {v if v is None else f'{v:.3f}'}  (n={lg['signs'][k]})")
+        print(
+            f"  by kind: {lg['read_fraction_by_kind']}  distractors read: "
+            f"{lg['distractors_read_fraction']} (n={lg['distractors']})"
+        )
+    save("render", results)
+
+
+if __name__ == "__main__":
+    main()

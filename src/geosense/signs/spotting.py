@@ -167,9 +167,11 @@ class SpottingConfig:
     rec_min_height_px:
         Recognition-only input is upscaled to at least this height.
     tesseract_langs:
-        Tesseract languages to use, those installed (``eng+deu``, ``rus`` if present).
+        Tesseract languages, in priority order; those not installed are skipped (German first:
+        with English first, umlauts come out as plain vowels).
     tesseract_psm:
-        Tesseract page segmentation mode for whole photos (11 = sparse text, for scenes).
+        Tesseract page segmentation mode for whole photos (3 = automatic; 11, "sparse text",
+        found nothing on clean synthetic signs).
     threads:
         ONNX Runtime / Tesseract threads (0 = all cores).
     """
@@ -184,8 +186,8 @@ class SpottingConfig:
     det_thresh: float = 0.3
     crop_max_side_px: int = 256
     rec_min_height_px: int = 48
-    tesseract_langs: tuple[str, ...] = ("eng", "deu", "rus")
-    tesseract_psm: int = 11
+    tesseract_langs: tuple[str, ...] = ("deu", "eng", "rus")
+    tesseract_psm: int = 3
     threads: int = 0
 
     def __post_init__(self) -> None:

@@ -142,12 +142,80 @@ def legibility(m, world, poses: int, seed: int) -> dict:
     return res
 
 
+def samples(m, world, out_dir: Path, seed: int) -> list[str]:
+    """Small sample frames for the docs: the sign walk (most signs in view, a street-name
+    plate, an oblique partly hidden sign) and a crowd-sourced scene photo."""
+    import cv2
+
+    from geosense.sim.scenarios import PhotosConfig, SignsConfig, simulate_photos, simulate_signs
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    with tempfile.TemporaryDirectory() as d:
+        ds = Path(d) / "walk"
+        simulate_signs(
+            m, ds, poses=12, seed=seed, world=world, config=SignsConfig(), progress=False
+        )
+        photos = [
+            ph
+            for x in (ds / "poses.jsonl").read_text().splitlines()
+            for ph in json.loads(x)["photos"]
+        ]
+        mapped = [(sum(v["landmark_id"] is not None for v in ph["visible"]), ph) for ph in photos]
+        best = max(mapped, key=lambda t: t[0])[1]
+        plate = next(
+            (
+                ph
+                for _, ph in sorted(mapped, key=lambda t: -t[0])
+                if any(v["kind"] == "plate" and v["distance_m"] < 20 for v in ph["visible"])
+                and ph is not best
+            ),
+            photos[1],
+        )
+        oblique = next(
+            (
+                ph
+                for ph in photos
+                if ph not in (best, plate)
+                and any(v["landmark_id"] and v["visible_fraction"] < 0.9 for v in ph["visible"])
+            ),
+            photos[2],
+        )
+        ph_ds = Path(d) / "photos"
+        simulate_photos(
+            m,
+            ph_ds,
+            photos=10,
+            queries=1,
+            seed=seed,
+            world=world,
+            config=PhotosConfig(photos_per_scene=10, p_random=0.0),
+            progress=False,
+        )
+        scene = ph_ds / "collection" / "c00000.jpg"
+        for name, src in (
+            ("sim_signs_walk.png", ds / best["image"]),
+            ("sim_street_plate.png", ds / plate["image"]),
+            ("sim_oblique.png", ds / oblique["image"]),
+            ("sim_photo_scene.png", scene),
+        ):
+            img = cv2.imread(str(src))
+            small = cv2.resize(img, (512, 384), interpolation=cv2.INTER_AREA)
+            from PIL import Image
+
+            pil = Image.fromarray(small[..., ::-1]).quantize(colors=192, method=Image.MEDIANCUT)
+            pil.save(out_dir / name, optimize=True)  # small files for the repository
+            written.append(name)
+    return written
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--poses", type=int, default=30)
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-ocr", action="store_true")
+    ap.add_argument("--samples", type=Path, default=None, help="write docs sample PNGs here")
     args = ap.parse_args()
     from geosense.maps import LandmarkMap
     from geosense.osm.build import build_map
@@ -161,6 +229,9 @@ def main() -> None:
     world = build_world(m, seed=args.seed)
     t2 = time.perf_counter()
     results = {"map_build_s": t1 - t0, "world_build_s": t2 - t1, "world": world.info()}
+    if args.samples is not None:
+        print("samples:", samples(m, world, args.samples, args.seed))
+        return
     results["speed"] = speed(world, args.frames, np.random.default_rng(args.seed))
     if not args.no_ocr:
         results["legibility"] = legibility(m, build_world(m, seed=args.seed), args.poses, args.seed)

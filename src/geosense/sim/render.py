@@ -218,7 +218,8 @@ def _render_upright(
         rgt = (a0 - tl * b0 > 0) & (a1 - tl * b1 > 0)
         cand = cand[front & ~behind & ~left & ~rgt]
     img = np.empty((h0, w0, 3), np.uint8)
-    img[:] = _sky(yr, f)[:, None, :]
+    n_sky = int(np.searchsorted(yr, np.float32(0.5), side="right"))  # rows above the horizon
+    img[:n_sky] = _sky(yr[:n_sky], f)[:, None, :]  # below it, every pixel is wall or ground
     ids = np.full((h0, w0), -1, np.int32)
     layer = np.full((h0, w0), -1, np.int8)
     if len(cand):
@@ -242,7 +243,7 @@ def _render_upright(
         ybot = np.where(hit, ch * f / depth_k, -np.inf).astype(np.float32)
         for j in range(k - 1, -1, -1):
             m = (yr[:, None] >= ytop[j][None, :]) & (yr[:, None] <= ybot[j][None, :])
-            layer[m] = j
+            layer = np.where(m, np.int8(j), layer)
         cols = Columns(
             wall=wall_k,
             bld=np.where(hit, world.building[wk], -1),
@@ -494,7 +495,16 @@ def _visible(
         letter_px = float(dc.letter_m[d]) * f / max(float(np.mean(z)), 1e-3)
         if frac < cfg.min_visible_fraction or letter_px < cfg.min_letter_px:
             continue
-        rows, cols = np.nonzero(ids == d)
+        # search the decal's pixels only inside its projected footprint
+        hgt, wid = ids.shape
+        c0 = int(np.clip(np.floor(x.min()) - 2, 0, wid))
+        c1 = int(np.clip(np.ceil(x.max()) + 3, 0, wid))
+        r0 = int(np.clip(np.floor(y.min()) - 2, 0, hgt))
+        r1 = int(np.clip(np.ceil(y.max()) + 3, 0, hgt))
+        rows, cols = np.nonzero(ids[r0:r1, c0:c1] == d)
+        if not len(rows):
+            continue
+        rows, cols = rows + r0, cols + c0
         out.append(
             VisibleText(
                 decal=int(d),

@@ -121,6 +121,8 @@ def run_demo(out: Path, cfg: DemoConfig = DemoConfig()) -> dict[str, Any]:
     map_dir, sds, sig_rep = out / "map", out / "signs-dataset", out / "signs-report"
     pds, pidx, pho_rep = out / "photos-dataset", out / "photos-index", out / "photos-report"
 
+    for d in (sds, pds, pidx):  # datasets of an earlier demo run: the simulator wants new folders
+        _remove_demo_folder(d)
     lmap = steps.run("map", lambda: build_map(helsinki_pbf()).save(map_dir))
     sim_signs = ("simulate", "signs", "--map", map_dir, "--poses", cfg.poses, "--seed", cfg.seed)
     steps.run("simulate signs", lambda: _cli(*sim_signs, "-o", sds), needs=("map",))
@@ -161,6 +163,16 @@ def run_demo(out: Path, cfg: DemoConfig = DemoConfig()) -> dict[str, Any]:
     summary["total_s"] = round(time.perf_counter() - t0, 1)
     write_json(out / "summary.json", summary)
     return summary
+
+
+def _remove_demo_folder(d: Path) -> None:
+    """Delete a dataset / index folder a previous demo wrote (recognized by its marker file)."""
+    import shutil
+
+    if d.is_dir() and any((d / m).is_file() for m in ("manifest.json", "index.json")):
+        shutil.rmtree(d)
+    elif d.is_dir() and not any(d.iterdir()):
+        d.rmdir()
 
 
 def _map_info(map_dir: Path) -> dict[str, Any]:

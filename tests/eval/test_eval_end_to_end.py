@@ -187,3 +187,23 @@ def test_signs_text_mode_with_the_real_engine(signs_world) -> None:
     assert res["mean_error_m"] < 5.0 < res["gps"]["mean_error_m"]
     assert res["association_failure_rate"] == 0.0
     assert res["parameters"]["engine"] is not None
+
+
+def test_images_result_adapter_uses_words_per_image() -> None:
+    from dataclasses import dataclass
+
+    from geosense.eval.signs_eval import _pose_run_from_images_result
+
+    @dataclass
+    class FakeImagesEstimate:
+        words: tuple
+
+        def to_dict(self) -> dict:
+            return {"status": "ok", "lat": 1.0, "lon": 2.0, "words_per_image": [2, 0, 1],
+                    "images": [{"big": "ocr dump"}], "associations": []}  # fmt: skip
+
+    words = ({"text": "A", "image": 0, "box": [0, 0, 1, 1]}, {"text": "B", "image": 2})
+    run = _pose_run_from_images_result(FakeImagesEstimate(words), 3)
+    assert run.words_per_photo == [2, 0, 1]
+    assert [w["text"] for w in run.words] == ["A", "B"]
+    assert "images" not in run.estimate and run.estimate["lat"] == 1.0

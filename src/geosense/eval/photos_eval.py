@@ -66,10 +66,7 @@ def default_geotagger(photo_config: Any = None) -> Geotagger:
 
 def open_index(ds: PhotosDataset, index_path: Path, *, rebuild: bool = False) -> Any:
     """Load the index at ``index_path`` or build it from the dataset's collection there."""
-    from geosense.photos import (
-        PhotoIndex,  # type: ignore[attr-defined]
-        build_index,  # type: ignore[attr-defined]
-    )
+    from geosense.photos.index import PhotoIndex, build_index
 
     if index_path.exists() and not rebuild:
         try:
@@ -260,7 +257,7 @@ def evaluate_photos(
 def _config_dict(c: Any) -> dict[str, Any] | None:
     if c is None:
         try:
-            from geosense.photos import PhotoConfig  # type: ignore[attr-defined]
+            from geosense.photos.locate import PhotoConfig
 
             c = PhotoConfig()
         except Exception:

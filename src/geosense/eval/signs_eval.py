@@ -159,22 +159,37 @@ def images_locator(engine_config: Any = None, *, use_gps: bool = False) -> Locat
     (:func:`geosense.signs.locate.locate_images`)."""
 
     def run(lmap: Any, ds: SignsDataset, pose: dict[str, Any], rng: np.random.Generator) -> PoseRun:
-        from geosense.signs import locate as L
-
-        if not hasattr(L, "locate_images"):
-            raise InputError("the images pipeline (geosense.signs.locate.locate_images) is absent")
+        fn = _images_pipeline()
         images = [ds.root / ph["image"] for ph in pose["photos"]]
         headings = [float(ph["heading_deg"]) for ph in pose["photos"]]
         kwargs: dict[str, Any] = {"rng": rng}
+        hfovs = {ph.get("hfov_deg") for ph in pose["photos"]}
+        if len(hfovs) == 1 and None not in hfovs:  # the dataset's camera model, else EXIF
+            kwargs["hfov_deg"] = float(hfovs.pop())
         if engine_config is not None:
             kwargs["config"] = engine_config
         gps = _gps_arg(pose, use_gps)
         if gps is not None:
             kwargs["gps"] = gps
-        res = L.locate_images(lmap, images, headings, **kwargs)
+        res = fn(lmap, images, headings, **kwargs)
         return _pose_run_from_images_result(res, len(images))
 
     return run
+
+
+def _images_pipeline() -> Callable[..., Any]:
+    try:
+        from geosense.signs.locate_images import locate_images
+
+        return locate_images
+    except ImportError:
+        from geosense.signs import locate as L
+
+        if not hasattr(L, "locate_images"):
+            raise InputError(
+                "the images pipeline (geosense.signs locate_images) is absent"
+            ) from None
+        return L.locate_images  # type: ignore[no-any-return]
 
 
 def _pose_run_from_images_result(res: Any, n_images: int) -> PoseRun:
@@ -196,8 +211,9 @@ def _pose_run_from_images_result(res: Any, n_images: int) -> PoseRun:
         if isinstance(img, int) and 0 <= img < n_images:
             counts[img] += 1
         wlist.append(d)
-    if not wlist and doc.get("words_per_image") is not None:
+    if doc.get("words_per_image") is not None:  # what text spotting read, per photo
         counts = [int(c) for c in doc["words_per_image"]]
+    doc.pop("images", None)  # per-photo OCR details: too bulky for results.json
     return PoseRun(estimate=doc, words_per_photo=counts, words=wlist)
 
 

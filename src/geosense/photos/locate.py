@@ -34,12 +34,12 @@ from geosense.photos.georegister import (
 )
 from geosense.photos.index import PhotoIndex, extract_query_features, retrieve
 from geosense.photos.scene import (
-    SceneModel,
-    build_scene,
+    build_scene_with_query,
     find_cached_scene,
     gps_clusters,
     load_scene,
     match_query,
+    query_image_name,
     register_query,
 )
 
@@ -138,22 +138,6 @@ def _unknown(reason: str, **kw: Any) -> GeoContext:
     return GeoContext(status="unknown", reason=reason, **kw)
 
 
-def _get_scene(
-    idx: PhotoIndex, recon_names: list[str], exclude: set[str], config: PhotoConfig
-) -> SceneModel | None:
-    if config.use_cache:
-        meta = find_cached_scene(
-            idx,
-            recon_names,
-            exclude=exclude,
-            min_overlap=config.cache_min_overlap,
-            min_photos=2,
-        )
-        if meta is not None:
-            return load_scene(idx, meta["key"])
-    return build_scene(idx, recon_names, cache=config.use_cache, seed=config.seed)
-
-
 def geotag_photo(
     index: PhotoIndex | str | os.PathLike[str],
     image: str | os.PathLike[str],
@@ -180,10 +164,10 @@ def geotag_photo(
 
     q = extract_query_features(image, idx.config)
     t = lap("features_s", t0)
+    q_sha = file_sha256(image)
     exclude: set[str] = set()
     if config.exclude_query_photo:
-        sha = file_sha256(image)
-        exclude = {p.name for p in idx.photos if p.sha256 == sha}
+        exclude = {p.name for p in idx.photos if p.sha256 == q_sha}
     names = [
         n
         for n in retrieve(idx, q, top_k=config.top_k + len(exclude), verify=config.verify)
@@ -237,21 +221,32 @@ def geotag_photo(
     untagged = [n for n in names if not recs[n].has_gps] if config.include_untagged else []
     recon_names = cluster + untagged
 
-    scene = _get_scene(idx, recon_names, exclude, config)
-    t = lap("scene_s", t)
-    if scene is None:
-        return _unknown("structure-from-motion failed for the cluster", **base)
     reg_opts = dict(
         min_inliers=config.min_pose_inliers, max_error_px=config.pose_max_error_px,
         seed=config.seed,
     )  # fmt: skip
-    reg = register_query(scene, q, matches, **reg_opts)
-    if reg is None and scene.cached and set(recon_names) != set(scene.names):
-        log.info("query did not register into cached scene %s; reconstructing", scene.key)
-        scene = build_scene(idx, recon_names, cache=True, seed=config.seed)
-        if scene is not None:
+    scene, reg = None, None
+    if config.use_cache:
+        meta = find_cached_scene(
+            idx, recon_names, exclude=exclude, min_overlap=config.cache_min_overlap
+        )
+        if meta is not None:
+            scene = load_scene(idx, meta["key"])
+            t = lap("scene_s", t)
             reg = register_query(scene, q, matches, **reg_opts)
-    t = lap("register_s", t)
+            t = lap("register_s", t)
+    if reg is None:
+        # no cached model (or the query does not register into it): reconstruct the cluster
+        # with the query added, AMIGO's way; the model is cached for later queries
+        if scene is not None:
+            log.info("query did not register into cached scene %s; reconstructing", scene.key)
+        scene, reg = build_scene_with_query(
+            idx, recon_names, q, query_image_name(q_sha), cache=config.use_cache,
+            seed=config.seed,
+        )  # fmt: skip
+        if scene is not None and reg is None:
+            reg = register_query(scene, q, matches, **reg_opts)
+        t = lap("reconstruct_s", t)
     if scene is None:
         return _unknown("structure-from-motion failed for the cluster", **base)
     details.update(

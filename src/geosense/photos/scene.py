@@ -219,6 +219,42 @@ def _match_missing_pairs(idx: PhotoIndex, names: list[str], num_threads: int) ->
     return len(missing)
 
 
+def _incremental_map(
+    db_path: Path, image_dir: Path, names: list[str], *, num_threads: int, seed: int
+) -> Any | None:
+    """pycolmap incremental mapping of ``names`` in ``db_path``; the largest model or None.
+
+    Default COLMAP settings first; when they place fewer than half the photos (small
+    clusters, narrow phone baselines) a second try with a relaxed initial pair (4 deg
+    triangulation angle, 50 inliers)."""
+    import pycolmap
+
+    best = None
+    for relaxed in (False, True):
+        opts = pycolmap.IncrementalPipelineOptions()
+        opts.image_names = list(names)
+        opts.num_threads = num_threads
+        opts.random_seed = seed
+        opts.extract_colors = False
+        opts.multiple_models = False
+        opts.min_model_size = 2
+        if relaxed:
+            opts.mapper.init_min_tri_angle = 4.0
+            opts.mapper.init_min_num_inliers = 50
+            opts.init_num_trials = 400
+        with tempfile.TemporaryDirectory(prefix="geosense-sfm-") as tmp:
+            recs = pycolmap.incremental_mapping(db_path, image_dir, tmp, options=opts)
+        if recs:
+            rec = max(recs.values(), key=lambda r: r.num_reg_images())
+            if best is None or rec.num_reg_images() > best.num_reg_images():
+                best = rec
+        if best is not None and best.num_reg_images() >= max(2, (len(names) + 1) // 2):
+            break
+        log.info("SfM registered %s of %d photos; retrying with a relaxed initial pair",
+                 0 if best is None else best.num_reg_images(), len(names))  # fmt: skip
+    return best
+
+
 def reconstruct(
     idx: PhotoIndex, names: list[str], *, num_threads: int = -1, seed: int = 0
 ) -> Any | None:
@@ -227,21 +263,9 @@ def reconstruct(
     Pairwise matches missing from the index database are computed and stored there first
     (so later scenes sharing photos reuse them).
     """
-    import pycolmap
-
     _quiet_colmap()
     _match_missing_pairs(idx, names, num_threads)
-    opts = pycolmap.IncrementalPipelineOptions()
-    opts.image_names = list(names)
-    opts.num_threads = num_threads
-    opts.random_seed = seed
-    opts.extract_colors = False
-    opts.multiple_models = False
-    with tempfile.TemporaryDirectory(prefix="geosense-sfm-") as tmp:
-        recs = pycolmap.incremental_mapping(idx.db_path, idx.photo_dir, tmp, options=opts)
-    if not recs:
-        return None
-    return max(recs.values(), key=lambda r: r.num_reg_images())
+    return _incremental_map(idx.db_path, idx.photo_dir, names, num_threads=num_threads, seed=seed)
 
 
 def build_scene(idx: PhotoIndex, names: list[str], *, cache: bool = True, seed: int = 0) -> Any:
@@ -255,6 +279,100 @@ def build_scene(idx: PhotoIndex, names: list[str], *, cache: bool = True, seed: 
     if cache:
         save_scene(idx, scene)
     return scene
+
+
+def query_image_name(query_sha256: str) -> str:
+    """Name a query gets inside a scene reconstructed together with it."""
+    return f"__query__{query_sha256[:12]}"
+
+
+def _copy_photos(src: Any, dst: Any, idx: PhotoIndex, names: list[str]) -> None:
+    """Cameras, images, keypoints, descriptors of ``names`` and the two-view geometries
+    between them, from the index database ``src`` into the scratch database ``dst``."""
+    import pycolmap
+
+    ids = [idx.image_ids[n] for n in names]
+    for n, iid in zip(names, ids, strict=True):
+        im = src.read_image(iid)
+        cid = dst.write_camera(src.read_camera(im.camera_id))
+        dst.write_image(pycolmap.Image(name=n, camera_id=cid, image_id=iid), True)
+        dst.write_keypoints(iid, src.read_keypoints(iid))
+        dst.write_descriptors(iid, src.read_descriptors(iid))
+    for a in range(len(ids)):
+        for b in range(a + 1, len(ids)):
+            i, j = ids[a], ids[b]
+            if src.exists_two_view_geometry(i, j):
+                if src.exists_matches(i, j):
+                    dst.write_matches(i, j, src.read_matches(i, j))
+                dst.write_two_view_geometry(i, j, src.read_two_view_geometry(i, j))
+
+
+def build_scene_with_query(
+    idx: PhotoIndex,
+    names: list[str],
+    query: Features,
+    query_name: str,
+    *,
+    cache: bool = True,
+    seed: int = 0,
+) -> tuple[SceneModel | None, Registration | None]:
+    """AMIGO's way: reconstruct the cluster ``names`` *together with the query* (the query is
+    added to the reconstruction), level it, and (``cache``) store it so later queries of the
+    scene only register. Works in a scratch database: the index keeps only the cluster's
+    pairwise matches. Returns ``(scene, registration)``; either may be ``None``."""
+    import pycolmap
+
+    from geosense.photos.index import QUERY_IMAGE_ID
+
+    _quiet_colmap()
+    nt = idx.config.num_threads
+    _match_missing_pairs(idx, names, nt)
+    with tempfile.TemporaryDirectory(prefix="geosense-scene-") as tmp:
+        db_path = Path(tmp) / "scene.db"
+        src = pycolmap.Database.open(idx.db_path)
+        db = pycolmap.Database.open(db_path)
+        try:
+            _copy_photos(src, db, idx, names)
+            cid = db.write_camera(query.camera)
+            qim = pycolmap.Image(name=query_name, camera_id=cid, image_id=QUERY_IMAGE_ID)
+            db.write_image(qim, True)
+            db.write_keypoints(QUERY_IMAGE_ID, query.keypoints)
+            db.write_descriptors(QUERY_IMAGE_ID, query.colmap_descriptors())
+        finally:
+            src.close()
+            db.close()
+        pairs = Path(tmp) / "pairs.txt"
+        pairs.write_text("".join(f"{query_name} {n}\n" for n in names), encoding="utf-8")
+        mo = pycolmap.FeatureMatchingOptions()
+        mo.num_threads = nt
+        mo.use_gpu = False
+        po = pycolmap.ImportedPairingOptions()
+        po.match_list_path = pairs
+        pycolmap.match_image_pairs(
+            db_path, matching_options=mo, pairing_options=po, device=pycolmap.Device.cpu
+        )
+        rec = _incremental_map(
+            db_path, idx.photo_dir, [*names, query_name], num_threads=nt, seed=seed
+        )
+    if rec is None or sum(im.name in set(names) for im in rec.images.values()) < 2:
+        return None, None
+    scene = _make_scene(scene_key(names), list(names), rec, cached=False)
+    if cache:
+        save_scene(idx, scene)
+    qim = rec.find_image_with_name(query_name)
+    if qim is None or not qim.has_pose:
+        return scene, None
+    pose = qim.cam_from_world()
+    R = np.asarray(pose.rotation.matrix())
+    pts = np.array(
+        [rec.points3D[p.point3D_id].xyz for p in qim.points2D if p.has_point3D()],
+        dtype=np.float64,
+    ).reshape(-1, 3)
+    reg = Registration(
+        pose, -R.T @ np.asarray(pose.translation), R[2].copy(), pts, len(pts), len(pts),
+        rec.cameras[qim.camera_id],
+    )  # fmt: skip
+    return scene, reg
 
 
 def save_scene(idx: PhotoIndex, scene: SceneModel) -> Path:

@@ -1,0 +1,227 @@
+"""Photo geotagging: index throughput, retrieval latency, cached scene vs per-query SfM.
+
+Strecha fountain-P11 put on the globe (EPFL, yaw 30 deg), 1 m Gaussian GPS noise per axis in
+EXIF of 1024-px copies; every photo is a held-out query located from the other ten. For each
+query, in one run and side by side:
+
+* ``reconstruct``: AMIGO's way, SfM of the cluster for this query (pairwise matches cleared
+  first, so matching is counted too), the scene is then cached;
+* ``cached``: the same query again, registered into the cached scene model only;
+* ``floor``: the ground-truth cameras fitted to the same noisy tags (a perfect reconstruction);
+* ``pycolmap_align``: the same scene geo-registered with ``pycolmap.align_reconstruction_to_
+  locations`` (3-D Sim3 to the tags at height 0) instead of upright vector + 2-D similarity.
+
+Then the OpenSfM Berlin phone photos (real EXIF GPS, 3 photos): statuses with the default
+cluster rule and with ``min_cluster_photos=2`` (registration on real phone photos).
+
+Run: ``.venv/bin/python benchmarks/bench_photos.py`` (about 5-10 min on 2 cores).
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import save, shared_data
+
+SEED = 2026
+SIGMA_M = 1.0
+
+
+def _err(gt, k, lat, lon):
+    x, y = gt.frame.to_xy(lat, lon)
+    return float(np.hypot(x - gt.enu[k, 0], y - gt.enu[k, 1]))
+
+
+def _clear_matches(idx) -> None:
+    import pycolmap
+
+    db = pycolmap.Database.open(idx.db_path)
+    db.clear_matches()
+    db.clear_two_view_geometries()
+    db.close()
+
+
+def _pycolmap_align(idx, gt, tags, k, res) -> dict[str, Any] | None:
+    """Geo-register the cached scene with pycolmap's own Sim3 alignment to the tags."""
+    import pycolmap
+
+    from geosense.photos.index import extract_query_features
+    from geosense.photos.scene import load_scene, match_query, register_query
+    from geosense.photos.strecha import heading_error_deg
+
+    scene = load_scene(idx, res["details"]["scene_key"])
+    q = extract_query_features(idx.photo_dir / gt.names[k], idx.config)
+    names = [n for n in res["details"]["verified"]]
+    reg = register_query(scene, q, dict(zip(names, match_query(idx, q, names), strict=True)))
+    if reg is None:
+        return None
+    others = [j for j in range(len(gt.names)) if j != k and gt.names[j] in scene.registered]
+    tgt = np.column_stack([tags[others], np.zeros(len(others))])
+    ro = pycolmap.RANSACOptions()
+    ro.max_error = 3.0 * SIGMA_M
+    sim = pycolmap.align_reconstruction_to_locations(
+        scene.rec, [gt.names[j] for j in others], tgt, 3, ro
+    )
+    if sim is None:
+        return None
+    M = np.asarray(sim.matrix())
+    c = M[:, :3] @ reg.centre + M[:, 3]
+    v = M[:, :3] @ reg.view_dir
+    head = float(np.degrees(np.arctan2(v[0], v[1])) % 360.0)
+    return {
+        "error_m": float(np.hypot(c[0] - gt.enu[k, 0], c[1] - gt.enu[k, 1])),
+        "heading_err_deg": heading_error_deg(head, float(gt.heading_deg[k])),
+    }
+
+
+def fountain(data: Path, work: Path) -> dict[str, Any]:
+    from geosense.photos.index import IndexConfig, build_index, extract_query_features, retrieve
+    from geosense.photos.locate import PhotoConfig, geotag_photo
+    from geosense.photos.strecha import (
+        floor_error,
+        heading_error_deg,
+        load_ground_truth,
+        noisy_tags,
+        write_tagged_copies,
+    )
+
+    ds = data / "multiview" / "strecha_fountain_P11"
+    gt = load_ground_truth(ds)
+    tags = noisy_tags(gt, SIGMA_M, np.random.default_rng(SEED))
+    photos = write_tagged_copies(ds, gt, tags, work / "photos", accuracy_m=SIGMA_M, max_size=1024)
+    cfg = IndexConfig(max_image_size=1024, max_num_features=2048)
+    t = time.perf_counter()
+    idx = build_index(photos, work / "index", config=cfg)
+    index_s = time.perf_counter() - t
+
+    retr = []
+    for name in gt.names:
+        q = extract_query_features(photos / name, cfg)
+        t = time.perf_counter()
+        retrieve(idx, q, top_k=20)
+        retr.append(time.perf_counter() - t)
+
+    rows = []
+    for k, name in enumerate(gt.names):
+        _clear_matches(idx)
+        t = time.perf_counter()
+        rec = geotag_photo(idx, photos / name, config=PhotoConfig(use_cache=True)).to_dict()
+        rec_s = time.perf_counter() - t
+        t = time.perf_counter()
+        cached = geotag_photo(idx, photos / name, config=PhotoConfig(use_cache=True)).to_dict()
+        cached_s = time.perf_counter() - t
+        thr = (cached["details"].get("similarity") or {}).get("threshold_m", 3.0)
+        f_pos, f_head = floor_error(gt, tags, k, threshold_m=thr, rng=np.random.default_rng(0))
+        row: dict[str, Any] = {
+            "query": name,
+            "reconstruct_status": rec["status"],
+            "reconstruct_s": rec_s,
+            "cached_status": cached["status"],
+            "cached_s": cached_s,
+            "cached_scene": bool(cached["details"].get("scene_cached")),
+            "floor_m": f_pos,
+            "floor_heading_deg": f_head,
+            "cached_timing": cached["details"]["timing"],
+        }
+        for tag, r in (("reconstruct", rec), ("cached", cached)):
+            if r["status"] == "ok":
+                row[f"{tag}_error_m"] = _err(gt, k, r["lat"], r["lon"])
+                row[f"{tag}_heading_err_deg"] = heading_error_deg(
+                    r["heading_deg"], float(gt.heading_deg[k])
+                )
+        if cached["status"] == "ok":
+            row["pycolmap_align"] = _pycolmap_align(idx, gt, tags, k, cached)
+        rows.append(row)
+        print(
+            f"  {name}: reconstruct {rec_s:6.1f} s  cached {cached_s:5.2f} s  "
+            f"err {row.get('cached_error_m', float('nan')):.2f} m (floor {f_pos:.2f})  "
+            f"heading err {row.get('cached_heading_err_deg', float('nan')):.2f} deg "
+            f"(floor {f_head:.2f})",
+            flush=True,
+        )
+
+    def med(key, sub=None):
+        vals = [(r[key] if sub is None else (r[key] or {}).get(sub)) for r in rows]
+        vals = [v for v in vals if v is not None]
+        return statistics.median(vals) if vals else None
+
+    ok = [r for r in rows if r["cached_status"] == "ok"]
+    summary = {
+        "photos": len(gt.names),
+        "index_s": index_s,
+        "index_photos_per_s": len(gt.names) / index_s,
+        "retrieval_ms_median": 1000 * statistics.median(retr),
+        "located_cached": len(ok),
+        "located_reconstruct": sum(r["reconstruct_status"] == "ok" for r in rows),
+        "reconstruct_s_median": med("reconstruct_s"),
+        "cached_s_median": med("cached_s"),
+        "speedup_median": statistics.median(r["reconstruct_s"] / r["cached_s"] for r in rows),
+        "error_m_median": med("cached_error_m"),
+        "reconstruct_error_m_median": med("reconstruct_error_m"),
+        "floor_m_median": med("floor_m"),
+        "error_over_floor": (med("cached_error_m") or np.nan) / med("floor_m"),
+        "heading_err_deg_median": med("cached_heading_err_deg"),
+        "heading_err_deg_max": max(r.get("cached_heading_err_deg", np.nan) for r in rows),
+        "floor_heading_deg_median": med("floor_heading_deg"),
+        "floor_heading_deg_max": max(r["floor_heading_deg"] for r in rows),
+        "pycolmap_align_error_m_median": med("pycolmap_align", "error_m"),
+        "pycolmap_align_heading_err_deg_median": med("pycolmap_align", "heading_err_deg"),
+    }
+    return {"summary": summary, "per_query": rows}
+
+
+def berlin(data: Path, work: Path) -> dict[str, Any]:
+    from geosense.photos.index import IndexConfig, build_index
+    from geosense.photos.locate import PhotoConfig, geotag_photo
+
+    d = data / "multiview" / "opensfm_berlin" / "images"
+    idx = build_index(d, work / "berlin", config=IndexConfig(max_image_size=1600))
+    out = []
+    for name in sorted(p.name for p in d.glob("*.jpg")):
+        for min_cluster in (6, 2):
+            t = time.perf_counter()
+            r = geotag_photo(idx, d / name, config=PhotoConfig(min_cluster_photos=min_cluster))
+            out.append({
+                "query": name, "min_cluster_photos": min_cluster, "status": r.status,
+                "reason": r.reason, "s": time.perf_counter() - t,
+                "verified": r.details.get("verified"),
+                "pose_inliers": r.details.get("pose_inliers"),
+                "scene_registered": r.details.get("scene_registered"),
+            })  # fmt: skip
+            print(f"  berlin {name} min_cluster={min_cluster}: {r.status} {r.reason or ''}")
+    reg = [o for o in out if o["min_cluster_photos"] == 2]
+    return {
+        "per_query": out,
+        "registration_rate_min_cluster_2": sum(o["pose_inliers"] is not None for o in reg)
+        / len(reg),
+    }
+
+
+def main() -> None:
+    data = shared_data()
+    with tempfile.TemporaryDirectory(prefix="bench-photos-") as tmp:
+        work = Path(tmp)
+        print("fountain-P11 (11 photos, leave-one-out):")
+        f = fountain(data, work)
+        print("opensfm_berlin (3 phone photos):")
+        b = berlin(data, work)
+    s = f["summary"]
+    print()
+    print(f"{'metric':42s} {'value':>12s}")
+    for key, val in s.items():
+        print(f"{key:42s} {val:12.3f}" if isinstance(val, float) else f"{key:42s} {val!s:>12s}")
+    print(f"{'berlin registration rate (min cluster 2)':42s} "
+          f"{b['registration_rate_min_cluster_2']:12.3f}")  # fmt: skip
+    save("photos", {"fountain": f, "berlin": b, "seed": SEED, "sigma_m": SIGMA_M})
+
+
+if __name__ == "__main__":
+    main()

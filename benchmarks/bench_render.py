@@ -4,7 +4,11 @@
    (first view of a place: facade and sign textures are generated) and *warm* (the same view
    again: textures cached, i.e. the steady state of a walk). Wall time and single-thread CPU
    time (``cv2.setNumThreads(1)``; the machine is shared, CPU time is the fairer number).
-2. Legibility: a simulated Munich walk (``simulate_signs``), every photo read by RapidOCR
+2. SfM: pycolmap (SIFT, exhaustive matching, incremental mapping) on one simulated popular
+   place of 12 crowd-sourced photos: registered photos, reprojection error, and the RMS of a
+   3-D similarity fit of the SfM camera centres to the true positions (is the texture good
+   enough, is the geometry an exact pinhole).
+3. Legibility: a simulated Munich walk (``simulate_signs``), every photo read by RapidOCR
    (the real engine, models from its wheel); for every ground-truth-visible mapped sign
    (shop signs and street-name plates) whether one RapidOCR line inside the sign's box (or all
    of them joined) matches the painted text (normalized, rapidfuzz ratio >= 80), by distance.
@@ -142,6 +146,74 @@ def legibility(m, world, poses: int, seed: int) -> dict:
     return res
 
 
+def sfm(m, world, seed: int) -> dict:
+    """pycolmap SfM on one simulated popular place: registered photos, reprojection error, and
+    how metric the reconstruction is (3-D similarity fit of the SfM camera centres to the true
+    camera positions; residual RMS in metres)."""
+    import shutil
+
+    import pycolmap
+
+    from geosense.sim.scenarios import PhotosConfig, simulate_photos
+
+    with tempfile.TemporaryDirectory() as d:
+        ds = Path(d) / "ph"
+        simulate_photos(
+            m,
+            ds,
+            photos=12,
+            queries=1,
+            seed=seed,
+            world=world,
+            progress=False,
+            config=PhotosConfig(photos_per_scene=12, p_random=0.0),
+        )
+        truth = {
+            json.loads(x)["name"]: json.loads(x)
+            for x in (ds / "collection_truth.jsonl").read_text().splitlines()
+        }
+        img_dir = Path(d) / "images"
+        shutil.copytree(ds / "collection", img_dir)
+        t0 = time.perf_counter()
+        db = Path(d) / "db.db"
+        pycolmap.extract_features(db, img_dir)
+        pycolmap.match_exhaustive(db)
+        recs = pycolmap.incremental_mapping(db, img_dir, Path(d) / "sparse")
+        t_sfm = time.perf_counter() - t0
+        if not recs:
+            return {"photos": len(truth), "registered": 0, "sfm_s": t_sfm}
+        rec = max(recs.values(), key=lambda r: r.num_reg_images())
+        names = [im.name for im in rec.images.values()]
+        src = np.array([im.projection_center() for im in rec.images.values()])
+        dst = []
+        for n in names:
+            x, y = m.frame.to_xy(truth[n]["lat"], truth[n]["lon"])
+            dst.append([float(x), float(y), 1.6])
+        dst = np.array(dst)
+        rms = _similarity_rms(src, dst)
+        return {
+            "photos": len(truth),
+            "registered": rec.num_reg_images(),
+            "points3D": rec.num_points3D(),
+            "mean_reprojection_error_px": rec.compute_mean_reprojection_error(),
+            "camera_centre_fit_rms_m": rms,
+            "sfm_s": t_sfm,
+        }
+
+
+def _similarity_rms(src: np.ndarray, dst: np.ndarray) -> float:
+    """RMS residual (dst units) of the best 3-D similarity src -> dst (Umeyama)."""
+    ms, md = src.mean(0), dst.mean(0)
+    a, b = src - ms, dst - md
+    u, sv, vt = np.linalg.svd(b.T @ a / len(src))
+    dfix = np.eye(3)
+    dfix[2, 2] = np.sign(np.linalg.det(u @ vt))
+    r = u @ dfix @ vt
+    scale = np.trace(np.diag(sv) @ dfix) / (a**2).sum(1).mean()
+    res = b - scale * (r @ a.T).T
+    return float(np.sqrt((res**2).sum(1).mean()))
+
+
 def samples(m, world, out_dir: Path, seed: int) -> list[str]:
     """Small sample frames for the docs: the sign walk (most signs in view, a street-name
     plate, an oblique partly hidden sign) and a crowd-sourced scene photo."""
@@ -233,6 +305,7 @@ def main() -> None:
         print("samples:", samples(m, world, args.samples, args.seed))
         return
     results["speed"] = speed(world, args.frames, np.random.default_rng(args.seed))
+    results["sfm"] = sfm(m, world, args.seed)
     if not args.no_ocr:
         results["legibility"] = legibility(m, build_world(m, seed=args.seed), args.poses, args.seed)
     print(f"world build {results['world_build_s']:.1f} s  {results['world']}")
@@ -248,6 +321,13 @@ def main() -> None:
             f"{r['warm_wall_ms']['mean']:>8.0f}ms {r['warm_cpu_ms']['mean']:>7.0f}ms "
             f"{r['photometric_jpeg_cpu_ms']['mean']:>7.0f}ms {r['cold_over_warm_cpu']:>9.2f}"
         )
+    sf = results["sfm"]
+    print(
+        f"SfM (pycolmap) on one simulated place: {sf.get('registered')}/{sf['photos']} photos "
+        f"registered, {sf.get('points3D')} points, reprojection "
+        f"{sf.get('mean_reprojection_error_px')} px, camera-centre similarity fit RMS "
+        f"{sf.get('camera_centre_fit_rms_m')} m, {sf['sfm_s']:.0f} s"
+    )
     if "legibility" in results:
         lg = results["legibility"]
         print(f"legibility ({lg['photos']} photos, {lg['poses']} poses):")

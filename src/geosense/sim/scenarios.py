@@ -237,7 +237,7 @@ def simulate_signs(
     out = Path(out)
     if out.is_dir() and any(out.iterdir()):
         raise InputError(f"output folder exists and is not empty: {out}")
-    w = world or build_world(m, seed=seed, config=cfg.world)
+    w = world or build_world(m, seed=seed, config=cfg.world, progress=progress)
     dc = w.decals
     targets = np.flatnonzero(np.isin(dc.kinds, ["sign", "plate"]))
     if not len(targets) or not len(w.walk_xy):
@@ -459,7 +459,7 @@ def simulate_photos(
     out = Path(out)
     if out.is_dir() and any(out.iterdir()):
         raise InputError(f"output folder exists and is not empty: {out}")
-    w = world or build_world(m, seed=seed, config=cfg.world)
+    w = world or build_world(m, seed=seed, config=cfg.world, progress=progress)
     rng = np.random.default_rng([seed, 3])
     n_random = round(photos * cfg.p_random)
     n_scene_photos = photos - n_random

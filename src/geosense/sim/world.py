@@ -321,15 +321,23 @@ def intersect(
 
 
 # ---------------------------------------------------------------------------- construction
-def build_world(m: LandmarkMap, *, seed: int, config: WorldConfig | None = None) -> World:
+def build_world(
+    m: LandmarkMap, *, seed: int, config: WorldConfig | None = None, progress: bool = False
+) -> World:
     """Extrude the map's buildings, add frontage blocks, mount signs and distractors.
 
-    Deterministic for ``(map, seed, config)``.
+    Deterministic for ``(map, seed, config)``. ``progress`` shows a progress bar on stderr.
     """
+    import sys
+
+    from tqdm import tqdm
+
     cfg = config or WorldConfig()
     sign_fonts()  # fail early and clearly when no font is installed
+    bar = tqdm(total=4, desc="build world", unit="stage", file=sys.stderr, disable=not progress)
     rng = np.random.default_rng([seed, 4242])
     rings, heights, synthetic = _buildings(m, cfg, rng)
+    bar.update(1)
     walls = _walls(rings)
     (p0, p1, normal, length, bidx, u0, first) = walls
     perim = np.array([float(np.sum(length[first[b] : first[b + 1]])) for b in range(len(rings))])
@@ -364,8 +372,12 @@ def build_world(m: LandmarkMap, *, seed: int, config: WorldConfig | None = None)
         wall_tree=tree,
         max_half_len=float(length.max() / 2) if len(length) else 0.0,
     )
+    bar.update(1)
     w.walk_xy = _walk_positions(m, rings, rng)
+    bar.update(1)
     w.decals = _mount_decals(w, rng)
+    bar.update(1)
+    bar.close()
     log.info("world: %s", w.info())
     return w
 
@@ -426,7 +438,7 @@ def _frontage(
     # no overlap with mapped buildings, road carriageways (+1 m) or other blocks
     if len(m.buildings):
         near_bld = shapely.STRtree(m.buildings.polygons).query(
-            shapely.buffer(cand, 6.0), predicate="intersects"
+            cand, predicate="dwithin", distance=6.0
         )
         keep[np.unique(near_bld[0])] = False
     roads = [
@@ -531,7 +543,7 @@ def _walk_positions(
     polys = [shapely.Polygon(r) for r in rings if len(r) >= 4]
     if polys:
         tree = shapely.STRtree(polys)
-        bad = tree.query(shapely.buffer(shapely.points(p), 0.8), predicate="intersects")[0]
+        bad = tree.query(shapely.points(p), predicate="dwithin", distance=0.8)[0]
         keep = np.ones(len(p), bool)
         keep[bad] = False
         p = p[keep]

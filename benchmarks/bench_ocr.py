@@ -136,9 +136,8 @@ def main() -> None:
         ]
         s["images_where_geosense_reads_fewer_than_defaults"] = worse
         print(f"{set_name}: images where geosense-rapidocr reads fewer than defaults: {worse}")
-    print(
-        f"load average {results['load_average_at_start']:.1f} -> {results['load_average_at_end']:.1f}"
-    )
+    la0, la1 = results["load_average_at_start"], results["load_average_at_end"]
+    print(f"load average {la0:.1f} -> {la1:.1f}")
     save("ocr", results)
 
 

@@ -1,0 +1,102 @@
+"""`geosense signs read` and the photo options of `geosense signs locate` (text spotting)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from geosense.cli._common import print_json
+
+
+def spotting_config(engine: str, lang: str | None) -> Any:
+    """A :class:`SpottingConfig` from the ``--engine`` / ``--lang`` options."""
+    from geosense.errors import InputError
+    from geosense.signs.spotting import SpottingConfig
+
+    over: dict[str, Any] = {"engine": engine}
+    if lang:
+        if engine != "tesseract":
+            raise InputError("--lang applies to --engine tesseract only")
+        over["tesseract_langs"] = tuple(x for x in lang.split("+") if x)
+    return SpottingConfig(**over)
+
+
+def read(
+    images: list[Path] = typer.Argument(..., help="Photos to read (JPEG, PNG, ...)."),
+    heading: list[float] | None = typer.Option(
+        None,
+        "--heading",
+        help="Compass heading of each photo, degrees (one per image; "
+        "default: EXIF GPSImgDirection). Gives every word a bearing.",
+    ),
+    fov_deg: float | None = typer.Option(
+        None,
+        "--fov-deg",
+        help="Horizontal field of view when EXIF has no focal length [default: 65].",
+    ),
+    engine: str = typer.Option("rapidocr", "--engine", help="OCR engine: rapidocr | tesseract."),
+    lang: str | None = typer.Option(None, "--lang", help="Tesseract languages, e.g. rus+eng."),
+    as_json: bool = typer.Option(False, "--json", help="Print a JSON list, one object per image."),
+) -> None:
+    """Read the words on street photos: text, confidence, box and bearing."""
+    from geosense.signs.spotting import spot_many
+
+    cfg = spotting_config(engine, lang)
+    res = spot_many(images, headings_deg=heading or None, hfov_deg=fov_deg, config=cfg)
+    if as_json:
+        print_json([r.to_dict() for r in res])
+        return
+    for r in res:
+        if not r.words:
+            typer.echo(f"{r.image}: no text found")
+            continue
+        head = f", heading {r.heading_deg:.1f} deg" if r.heading_deg is not None else ""
+        typer.echo(f"{r.image}: {len(r.words)} word(s) ({r.engine}, {r.mode}{head})")
+        for w in r.words:
+            box = ",".join(f"{v:.0f}" for v in w.box)
+            brg = f"  bearing {w.bearing_deg:6.1f}" if w.bearing_deg is not None else ""
+            typer.echo(f"  {w.confidence:4.2f}  [{box}]{brg}  {w.text}")
+
+
+def locate_images_cmd(
+    map_dir: Path,
+    images: list[Path],
+    headings: list[float] | None,
+    *,
+    fov_deg: float | None,
+    engine: str,
+    lang: str | None,
+    bearing: str,
+    seed: int | None,
+    config: Any,
+) -> Any:
+    """Run :func:`~geosense.signs.locate_images.locate_images` for ``signs locate --image``."""
+    from geosense.errors import InputError
+    from geosense.maps import LandmarkMap
+    from geosense.signs.locate_images import locate_images
+
+    if headings and len(headings) != len(images):
+        raise InputError(
+            f"{len(images)} --image but {len(headings)} --heading: give one heading per image "
+            "(or none, to use EXIF GPSImgDirection)"
+        )
+    return locate_images(
+        LandmarkMap.load(map_dir),
+        images,
+        headings or None,
+        rng=seed,
+        config=config,
+        spotting=spotting_config(engine, lang),
+        hfov_deg=fov_deg,
+        bearing=bearing,  # type: ignore[arg-type]
+        progress=len(images) > 2,
+    )
+
+
+def print_images_words(res: Any) -> None:
+    """Text output of what was read in each photo (after the estimate)."""
+    for s in res.spots:
+        words = " | ".join(ln.text for ln in s.lines) if s.lines else "no text found"
+        typer.echo(f"  {s.image}: {words}")

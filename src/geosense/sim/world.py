@@ -7,14 +7,14 @@ sees on them is a texture on a vertical wall segment. The world holds, structure
   ``building (F,)`` index, ``u0 (F,)`` m (where the wall starts along the building's perimeter,
   the horizontal texture coordinate), ``street_facing (F,)`` bool;
 * **buildings** ``B``: ``height_m (B,)``, ``perimeter_m (B,)``, ``synthetic (B,)`` (frontage
-  blocks made up where a street has no mapped building), ``seed (B,)``;
+  blocks made up where a street has no mapped building), ``bseed (B,)``;
 * **decals** ``D`` (sign boards, street-name plates, distractor texts, house numbers) on walls:
-  ``wall (D,)``, ``u0, u1, v0, v1 (D,)`` m on the wall's building texture, ``letter_m (D,)``,
+  ``wall (D,)``, ``u0, u1, v0, v1 (D,)`` m (u along the perimeter, v height), ``letter_m (D,)``,
   ``texts`` (exactly as painted), ``landmark_ids`` (``None`` for distractors), ``kinds``,
   ``centre_xy (D, 2)`` m, ``centre_z (D,)`` m.
 
 Building heights: OSM ``height``, else ``building:levels`` x 3 m, else uniform random in
-``WorldConfig.random_height_m``. Textures are generated lazily per building (LRU-cached).
+``WorldConfig.random_height_m``. Textures are generated lazily per wall (LRU-cached).
 """
 
 from __future__ import annotations

@@ -177,3 +177,24 @@ def test_photos_dataset(smap, sworld, tmp_path):
         same = [c for c in truth_c.values() if c["scene_id"] == t["scene_id"]]
         near = min(float(haversine_m(t["lat"], t["lon"], c["lat"], c["lon"])) for c in same)
         assert near > 1.5
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"photos_per_pose": [0.5, 0.5, 0.5]},
+        {"width": 2},
+        {"target_range_m": [30, 5]},
+        {"min_targets": 0},
+    ],
+)
+def test_signs_config_validation(bad):
+    with pytest.raises(InputError):
+        SignsConfig.from_dict(bad)
+
+
+def test_photos_config_validation():
+    with pytest.raises(InputError):
+        PhotosConfig.from_dict({"p_random": 1.5})
+    with pytest.raises(InputError):
+        PhotosConfig.from_dict({"hfov_deg": [70, 50]})

@@ -82,6 +82,16 @@ class SignsConfig:
     )
     world: WorldConfig = field(default_factory=WorldConfig)
 
+    def __post_init__(self) -> None:
+        p = tuple(self.photos_per_pose)
+        if len(p) != 3 or min(p) < 0 or abs(sum(p) - 1.0) > 1e-9:
+            raise InputError(f"photos_per_pose must be 3 probabilities summing to 1, got {p}")
+        _check_camera(self.width, self.height)
+        if not 0 < self.target_range_m[0] < self.target_range_m[1]:
+            raise InputError(f"bad target_range_m {self.target_range_m}")
+        if self.min_targets < 1 or self.compass_sigma_deg < 0:
+            raise InputError("min_targets must be >= 1 and compass_sigma_deg >= 0")
+
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SignsConfig:
         """From a dict (nested ``gps``/``photometric``/``world`` dicts); unknown keys raise."""
@@ -124,6 +134,15 @@ class PhotosConfig:
     )
     world: WorldConfig = field(default_factory=WorldConfig)
 
+    def __post_init__(self) -> None:
+        _check_camera(self.width, self.height)
+        if self.photos_per_scene < 1 or not 0 <= self.p_random < 1:
+            raise InputError("photos_per_scene must be >= 1 and p_random in [0, 1)")
+        for name in ("hfov_deg", "scene_range_m"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise InputError(f"bad {name} {(lo, hi)}")
+
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PhotosConfig:
         """From a dict (nested gps, query_gps, photometric, world); unknown keys raise."""
@@ -144,6 +163,11 @@ def _nested(cls: type, d: dict[str, Any]) -> Any:
         if k in d and isinstance(d[k], dict):
             d[k] = _from_dict(sub, d[k])
     return _from_dict(cls, d)
+
+
+def _check_camera(width: int, height: int) -> None:
+    if int(width) < 8 or int(height) < 8:
+        raise InputError(f"image size too small: {width}x{height}")
 
 
 def _check_n(name: str, n: int) -> None:

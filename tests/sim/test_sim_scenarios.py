@@ -198,3 +198,22 @@ def test_photos_config_validation():
         PhotosConfig.from_dict({"p_random": 1.5})
     with pytest.raises(InputError):
         PhotosConfig.from_dict({"hfov_deg": [70, 50]})
+
+
+def test_photos_deterministic(smap, sworld, tmp_path):
+    cfg = PhotosConfig(width=160, height=120, photos_per_scene=6, min_scene_separation_m=30.0)
+    for name in ("a", "b"):
+        simulate_photos(
+            smap,
+            tmp_path / name,
+            photos=6,
+            queries=1,
+            seed=9,
+            config=cfg,
+            world=build_world(smap, seed=9),
+            progress=False,
+        )
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*.*"))
+    assert len(files) >= 11
+    for f in files:
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f

@@ -75,6 +75,7 @@ class _Steps:
 
     def __init__(self) -> None:
         self.timings: dict[str, float] = {}
+        self.cpu: dict[str, float] = {}
         self.failed: dict[str, str] = {}
 
     def run(self, name: str, fn: Callable[[], Any], *, needs: tuple[str, ...] = ()) -> Any:
@@ -83,7 +84,7 @@ class _Steps:
             self.failed[name] = f"skipped: needs {', '.join(missing)}"
             return None
         log.info("demo: %s", name)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             out = fn()
         except Exception as exc:  # the demo reports every step's outcome
@@ -92,6 +93,7 @@ class _Steps:
             return None
         finally:
             self.timings[name] = round(time.perf_counter() - t0, 2)
+            self.cpu[name] = round(time.process_time() - c0, 2)
         return out
 
 
@@ -150,6 +152,7 @@ def run_demo(out: Path, cfg: DemoConfig = DemoConfig()) -> dict[str, Any]:
         "signs": headline(signs, (*HEADLINE_SIGNS, "ground_truth_text", "mode")) if signs else None,
         "photos": headline(photos, HEADLINE_PHOTOS) if photos else None,
         "timings_s": steps.timings,
+        "cpu_s": steps.cpu,
         "failed": steps.failed,
         "report": str(out / "report.html") if reports else None,
     }
@@ -161,6 +164,7 @@ def run_demo(out: Path, cfg: DemoConfig = DemoConfig()) -> dict[str, Any]:
             intro_html=_intro(summary),
         )
     summary["total_s"] = round(time.perf_counter() - t0, 1)
+    summary["total_cpu_s"] = round(sum(steps.cpu.values()), 1)
     write_json(out / "summary.json", summary)
     return summary
 
@@ -259,7 +263,7 @@ def format_summary(s: dict[str, Any]) -> str:
     for k, v in s.get("failed", {}).items():
         lines.append(f"FAILED {k}: {v}")
     lines.append(
-        f"time: {s.get('total_s', 0):.0f} s  "
+        f"time: {s.get('total_s', 0):.0f} s wall, {s.get('total_cpu_s', 0):.0f} s CPU  "
         + ", ".join(f"{k} {v:.0f} s" for k, v in s.get("timings_s", {}).items())
     )
     lines.append(f"report: {s['report']}" if s.get("report") else "report: none (all failed)")

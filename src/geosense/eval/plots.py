@@ -209,7 +209,7 @@ def draw_map(ax: Any, lmap: Any, center: NDArray[np.float64], half_m: float) -> 
             for part in getattr(g, "geoms", [g]):
                 if not part.is_empty:
                     polys.append(np.asarray(part.exterior.coords))
-        ax.add_collection(PolyCollection(polys, facecolor="#ffffff", edgecolor="#cfc8bd",
+        ax.add_collection(PolyCollection(polys, facecolor="#ffffff", edgecolor="none",
                                          lw=0.4, zorder=1))  # fmt: skip
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])

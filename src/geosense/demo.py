@@ -48,17 +48,17 @@ class DemoIncomplete(GeosenseError):
 class DemoConfig:
     """Sizes of the demo (defaults fit ``make demo`` in 10 minutes on 2 cores).
 
-    poses : poses of the simulated walk. Default 20.
-    photos : photos in the simulated collection. Default 60.
-    queries : query photos to geotag. Default 8.
+    poses : poses of the simulated walk. Default 12.
+    photos : photos in the simulated collection (10 per scene). Default 40.
+    queries : query photos to geotag. Default 4.
     seed : seed of both simulations and of the evaluation. Default 0.
     signs_mode : ``"images"`` (whole pipeline, text spotting on the photos) or ``"text"``
         (ground-truth words only). Default ``"images"``.
     """
 
-    poses: int = 20
-    photos: int = 60
-    queries: int = 8
+    poses: int = 12
+    photos: int = 40
+    queries: int = 4
     seed: int = 0
     signs_mode: str = "images"
 

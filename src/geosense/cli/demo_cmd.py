@@ -11,9 +11,9 @@ def demo(
     out: Path = typer.Option(
         Path("demo-output"), "-o", "--out", help="Folder for the map, datasets and report."
     ),
-    poses: int = typer.Option(20, help="Poses of the simulated walk."),
-    photos: int = typer.Option(60, help="Photos in the simulated collection."),
-    queries: int = typer.Option(8, help="Query photos to geotag."),
+    poses: int = typer.Option(12, help="Poses of the simulated walk."),
+    photos: int = typer.Option(40, help="Photos in the simulated collection."),
+    queries: int = typer.Option(4, help="Query photos to geotag."),
     seed: int = typer.Option(0, help="Seed of the simulations and the evaluation."),
     mode: str = typer.Option("images", help="Sign mode: images (whole pipeline) or text."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),

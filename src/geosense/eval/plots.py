@@ -46,8 +46,12 @@ def _figure(w: float, h: float) -> Any:
 
 
 def _save(fig: Any, path: str | Path) -> Path:
+    import warnings
+
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
+    with warnings.catch_warnings():  # sign names in scripts the bundled fonts lack (CJK)
+        warnings.filterwarnings("ignore", message="Glyph .* missing from font")
+        fig.savefig(buf, format="png", dpi=DPI, bbox_inches="tight")
     return write_bytes(path, buf.getvalue())
 
 

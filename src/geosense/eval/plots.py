@@ -310,16 +310,15 @@ def plot_sign_pose(
     if est is not None:
         for k in used:
             ax.plot(*np.stack([est, lmap.xy[k]]).T, "-", color="#d62728", lw=1.2, zorder=3)
+    groups: dict[tuple[int, int], list[int]] = {}  # one label per 4 m cell (POIs of one house)
     for k in sorted(set(used + vis)):
         ax.plot(*lmap.xy[k], "o", ms=5, color="#444", zorder=4)
-        ax.annotate(
-            str(lmap.names[k])[:24],
-            lmap.xy[k],
-            fontsize=7,
-            xytext=(3, 3),
-            textcoords="offset points",
-            zorder=5,
-        )
+        cell = (int(lmap.xy[k][0] // 4.0), int(lmap.xy[k][1] // 4.0))
+        groups.setdefault(cell, []).append(k)
+    for ks in groups.values():
+        label = str(lmap.names[ks[0]])[:24] + (f" (+{len(ks) - 1})" if len(ks) > 1 else "")
+        ax.annotate(label, lmap.xy[ks[0]], fontsize=7, xytext=(3, 3),
+                    textcoords="offset points", zorder=5)  # fmt: skip
     ax.plot(*truth, "*", ms=18, color=COLORS["truth"], mec="k", zorder=6, label="ground truth")
     if est is not None:
         ax.plot(

@@ -117,3 +117,24 @@ def test_no_fonts_is_a_clear_error(monkeypatch, tmp_path):
 def test_world_config_rejects_unknown_keys():
     with pytest.raises(InputError, match="bogus"):
         WorldConfig.from_dict({"bogus": 1})
+
+
+def test_poles_are_thin_occluders_without_signs():
+    from geosense.geo import bearing_deg
+    from geosense.sim.render import Camera, render
+
+    w = build_world(street_map(), seed=0)
+    poles = np.flatnonzero(w.pole)
+    assert len(poles) >= 2
+    assert not np.any(w.pole[w.building[w.decals.wall]])  # nothing is mounted on a pole
+    b = int(poles[0])
+    ring = w.p0[w.building == b]
+    c = ring.mean(0)
+    assert np.ptp(ring[:, 0]) == pytest.approx(0.2) and np.ptp(ring[:, 1]) == pytest.approx(0.2)
+    cam_xy = c + np.array([0.0, -4.0 * np.sign(c[1])])
+    h = float(bearing_deg(cam_xy, c))
+    dist, wall = w.cast(cam_xy, np.array([h]))
+    assert w.building[wall[0]] == b and dist[0] == pytest.approx(3.9, abs=0.05)
+    fr = render(w, Camera(float(cam_xy[0]), float(cam_xy[1]), h, width=160, height=120))
+    px = fr.image[60, 78:82].astype(int).mean(0)  # at camera height, straight ahead
+    assert px.max() < 110 and np.ptp(px) < 25  # the post's dark grey, not a facade

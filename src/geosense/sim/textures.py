@@ -213,6 +213,23 @@ def facade_texture(
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
+def pole_texture(
+    seed: int,
+    seg_len_m: NDArray[np.float64],
+    height_m: float,
+    ppm: float = FACADE_PPM,
+    part: int = 0,
+) -> NDArray[np.uint8]:
+    """A painted metal post: dark grey-green with a little grain (same layout as
+    :func:`facade_texture`)."""
+    rng = np.random.default_rng([seed, part])
+    w = max(2, int(np.ceil(float(np.sum(seg_len_m)) * ppm)) + 2)
+    h = max(2, int(np.ceil(height_m * ppm)) + 2)
+    base = np.array([62, 70, 66], np.float32) * rng.uniform(0.8, 1.2)
+    shade = 1 + 0.08 * rng.uniform(-1, 1, (h, w)).astype(np.float32)
+    return np.clip(base * shade[..., None], 0, 255).astype(np.uint8)
+
+
 def _posters(
     rng: np.random.Generator, img: NDArray[np.float32], perim: float, ppm: float, gf: float
 ) -> None:

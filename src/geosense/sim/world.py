@@ -104,6 +104,8 @@ class WorldConfig:
     max_sign_distance_m: largest landmark-to-wall distance for mounting its sign [30] m.
     p_distractor: chance per street-facing wall of a distractor text [0.35].
     p_house_number: chance per street-facing wall of a house number [0.5].
+    pole_spacing_m: street lamps / sign poles along roads, one per this many metres [30]
+        (0 disables); 0.2 m square, 4-6 m high: thin foreground occluders.
     texture_cache: walls whose textures stay in memory [600].
     """
 
@@ -122,6 +124,7 @@ class WorldConfig:
     max_sign_distance_m: float = 30.0
     p_distractor: float = 0.35
     p_house_number: float = 0.5
+    pole_spacing_m: float = 30.0
     texture_cache: int = 600
 
     @classmethod
@@ -151,6 +154,7 @@ class World:
     height_m: NDArray[np.float64]
     perimeter_m: NDArray[np.float64]
     synthetic: NDArray[np.bool_]
+    pole: NDArray[np.bool_]
     bseed: NDArray[np.int64]
     first_wall: NDArray[np.intp]
     walk_xy: NDArray[np.float64]
@@ -173,7 +177,8 @@ class World:
             self._tex.move_to_end(wall)
             return hit
         b = int(self.building[wall])
-        tex = textures.facade_texture(
+        make = textures.pole_texture if self.pole[b] else textures.facade_texture
+        tex = make(
             int(self.bseed[b]),
             self.length[wall : wall + 1],
             float(self.height_m[b]),
@@ -258,6 +263,7 @@ class World:
             "walls": len(self.p0),
             "buildings": len(self.height_m),
             "synthetic_buildings": int(self.synthetic.sum()),
+            "poles": int(self.pole.sum()),
             "signs": int(np.sum(kinds == "sign")),
             "street_plates": int(np.sum(kinds == "plate")),
             "distractors": int(np.sum((kinds == "distractor") | (kinds == "house_number"))),
@@ -337,6 +343,11 @@ def build_world(
     bar = tqdm(total=4, desc="build world", unit="stage", file=sys.stderr, disable=not progress)
     rng = np.random.default_rng([seed, 4242])
     rings, heights, synthetic = _buildings(m, cfg, rng)
+    prings, pheights = _poles(m, cfg, np.random.default_rng([seed, 4343]), rings)
+    pole = np.r_[np.zeros(len(rings), bool), np.ones(len(prings), bool)]
+    rings = rings + prings
+    heights = np.concatenate([heights, pheights])
+    synthetic = np.r_[synthetic, np.zeros(len(prings), bool)]
     bar.update(1)
     walls = _walls(rings)
     (p0, p1, normal, length, bidx, u0, first) = walls
@@ -365,6 +376,7 @@ def build_world(
         height_m=heights,
         perimeter_m=perim,
         synthetic=synthetic,
+        pole=pole,
         bseed=bseed,
         first_wall=first,
         walk_xy=np.zeros((0, 2)),
@@ -459,6 +471,43 @@ def _frontage(
         placed.append(p)
         out.append(np.asarray(shapely.get_coordinates(p.exterior), np.float64))
     return out, rng.uniform(*cfg.frontage_height_m, len(out))
+
+
+def _poles(
+    m: LandmarkMap, cfg: WorldConfig, rng: np.random.Generator, rings: list[NDArray[np.float64]]
+) -> tuple[list[NDArray[np.float64]], NDArray[np.float64]]:
+    """Thin square posts at the kerb of roads, alternating sides, away from buildings."""
+    if cfg.pole_spacing_m <= 0:
+        return [], np.zeros(0)
+    st = m.streets
+    pts = []
+    for j in range(len(st)):
+        if str(st.highway[j]) not in ROAD_HIGHWAYS or len(st.lines[j]) < 2:
+            continue
+        line = shapely.LineString(st.lines[j])
+        n = int(line.length // cfg.pole_spacing_m)
+        if n < 1:
+            continue
+        s = (np.arange(n) + rng.uniform(0.2, 0.8, n)) * cfg.pole_spacing_m
+        c = shapely.get_coordinates(line.interpolate(s))
+        d = shapely.get_coordinates(line.interpolate(np.minimum(s + 1.0, line.length))) - c
+        d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+        side = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)[:, None]
+        nrm = np.stack([d[:, 1], -d[:, 0]], axis=1) * side
+        pts.append(c + nrm * (float(st.width_m[j]) / 2 + 0.4))
+    if not pts:
+        return [], np.zeros(0)
+    p = np.concatenate(pts)
+    polys = [shapely.Polygon(r) for r in rings if len(r) >= 4]
+    if polys:
+        bad = shapely.STRtree(polys).query(shapely.points(p), predicate="dwithin", distance=1.5)[0]
+        p = np.delete(p, np.unique(bad), axis=0)
+    h = 0.1
+    out = [
+        np.array([[x - h, y - h], [x + h, y - h], [x + h, y + h], [x - h, y + h], [x - h, y - h]])
+        for x, y in p
+    ]
+    return out, rng.uniform(4.0, 6.0, len(out))
 
 
 def _walls(rings: list[NDArray[np.float64]]):  # type: ignore[no-untyped-def]
@@ -667,7 +716,7 @@ def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
     }
     used: dict[int, list[tuple[float, float, float, float]]] = {}
     nf = len(sign_fonts())
-    fac = w.street_facing
+    fac = w.street_facing & ~w.pole[w.building]
 
     def place(wall: int, centre_u: float, width: float, height: float, v0: float) -> tuple | None:
         """Fit a (width x height) rectangle on ``wall`` near ``centre_u`` (local metres)."""

@@ -19,6 +19,7 @@ Run: ``.venv/bin/python benchmarks/bench_photos.py`` (about 5-10 min on 2 cores)
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import tempfile
@@ -49,8 +50,9 @@ def _clear_matches(idx) -> None:
     db.close()
 
 
-def _pycolmap_align(idx, gt, tags, k, res) -> dict[str, Any] | None:
-    """Geo-register the cached scene with pycolmap's own Sim3 alignment to the tags."""
+def _pycolmap_align(idx, gt, tags, k, res, rng) -> dict[str, Any]:
+    """Geo-register the cached scene with pycolmap's own Sim3 alignment to the tags: with the
+    2-D tags at height 0, and with 3-D tags (true height + the same noise) for comparison."""
     import pycolmap
 
     from geosense.photos.index import extract_query_features
@@ -59,27 +61,34 @@ def _pycolmap_align(idx, gt, tags, k, res) -> dict[str, Any] | None:
 
     scene = load_scene(idx, res["details"]["scene_key"])
     q = extract_query_features(idx.photo_dir / gt.names[k], idx.config)
-    names = [n for n in res["details"]["verified"]]
+    names = list(res["details"]["verified"])
     reg = register_query(scene, q, dict(zip(names, match_query(idx, q, names), strict=True)))
+    out: dict[str, Any] = {}
     if reg is None:
-        return None
+        return out
     others = [j for j in range(len(gt.names)) if j != k and gt.names[j] in scene.registered]
-    tgt = np.column_stack([tags[others], np.zeros(len(others))])
-    ro = pycolmap.RANSACOptions()
-    ro.max_error = 3.0 * SIGMA_M
-    sim = pycolmap.align_reconstruction_to_locations(
-        scene.rec, [gt.names[j] for j in others], tgt, 3, ro
-    )
-    if sim is None:
-        return None
-    M = np.asarray(sim.matrix())
-    c = M[:, :3] @ reg.centre + M[:, 3]
-    v = M[:, :3] @ reg.view_dir
-    head = float(np.degrees(np.arctan2(v[0], v[1])) % 360.0)
-    return {
-        "error_m": float(np.hypot(c[0] - gt.enu[k, 0], c[1] - gt.enu[k, 1])),
-        "heading_err_deg": heading_error_deg(head, float(gt.heading_deg[k])),
+    heights = {
+        "tags_2d_height_0": np.zeros(len(others)),
+        "tags_3d_noisy_height": gt.enu[others, 2] + rng.normal(0, SIGMA_M, len(others)),
     }
+    for label, z in heights.items():
+        ro = pycolmap.RANSACOptions()
+        ro.max_error = 3.0 * SIGMA_M
+        sim = pycolmap.align_reconstruction_to_locations(
+            scene.rec, [gt.names[j] for j in others], np.column_stack([tags[others], z]), 3, ro
+        )
+        if sim is None:
+            out[label] = None
+            continue
+        M = np.asarray(sim.matrix())
+        c = M[:, :3] @ reg.centre + M[:, 3]
+        v = M[:, :3] @ reg.view_dir
+        head = float(np.degrees(np.arctan2(v[0], v[1])) % 360.0)
+        out[label] = {
+            "error_m": float(np.hypot(c[0] - gt.enu[k, 0], c[1] - gt.enu[k, 1])),
+            "heading_err_deg": heading_error_deg(head, float(gt.heading_deg[k])),
+        }
+    return out
 
 
 def fountain(data: Path, work: Path) -> dict[str, Any]:
@@ -118,6 +127,10 @@ def fountain(data: Path, work: Path) -> dict[str, Any]:
         t = time.perf_counter()
         cached = geotag_photo(idx, photos / name, config=PhotoConfig(use_cache=True)).to_dict()
         cached_s = time.perf_counter() - t
+        fast_cfg = PhotoConfig(use_cache=True, verify=False, register_images=2)
+        t = time.perf_counter()
+        fast = geotag_photo(idx, photos / name, config=fast_cfg).to_dict()
+        fast_s = time.perf_counter() - t
         thr = (cached["details"].get("similarity") or {}).get("threshold_m", 3.0)
         f_pos, f_head = floor_error(gt, tags, k, threshold_m=thr, rng=np.random.default_rng(0))
         row: dict[str, Any] = {
@@ -130,28 +143,45 @@ def fountain(data: Path, work: Path) -> dict[str, Any]:
             "floor_m": f_pos,
             "floor_heading_deg": f_head,
             "cached_timing": cached["details"]["timing"],
+            "reconstruct_timing": rec["details"]["timing"],
+            "reconstruct_cpu_s": rec["details"]["timing"]["cpu_s"],
+            "cached_cpu_s": cached["details"]["timing"]["cpu_s"],
+            "fast_status": fast["status"],
+            "fast_s": fast_s,
+            "fast_cpu_s": fast["details"]["timing"]["cpu_s"],
         }
-        for tag, r in (("reconstruct", rec), ("cached", cached)):
+        for tag, r in (("reconstruct", rec), ("cached", cached), ("fast", fast)):
             if r["status"] == "ok":
                 row[f"{tag}_error_m"] = _err(gt, k, r["lat"], r["lon"])
                 row[f"{tag}_heading_err_deg"] = heading_error_deg(
                     r["heading_deg"], float(gt.heading_deg[k])
                 )
         if cached["status"] == "ok":
-            row["pycolmap_align"] = _pycolmap_align(idx, gt, tags, k, cached)
+            row["pycolmap_align"] = _pycolmap_align(
+                idx, gt, tags, k, cached, np.random.default_rng(k)
+            )
         rows.append(row)
         print(
             f"  {name}: reconstruct {rec_s:6.1f} s  cached {cached_s:5.2f} s  "
+            f"fast {fast_s:5.2f} s  "
             f"err {row.get('cached_error_m', float('nan')):.2f} m (floor {f_pos:.2f})  "
             f"heading err {row.get('cached_heading_err_deg', float('nan')):.2f} deg "
             f"(floor {f_head:.2f})",
             flush=True,
         )
 
-    def med(key, sub=None):
-        vals = [(r[key] if sub is None else (r[key] or {}).get(sub)) for r in rows]
-        vals = [v for v in vals if v is not None]
+    def med(key, *sub):
+        vals = []
+        for r in rows:
+            v = r.get(key)
+            for s_ in sub:
+                v = (v or {}).get(s_)
+            if v is not None:
+                vals.append(v)
         return statistics.median(vals) if vals else None
+
+    def n_failed(label):
+        return sum((r.get("pycolmap_align") or {}).get(label, 0) is None for r in rows)
 
     ok = [r for r in rows if r["cached_status"] == "ok"]
     summary = {
@@ -163,7 +193,20 @@ def fountain(data: Path, work: Path) -> dict[str, Any]:
         "located_reconstruct": sum(r["reconstruct_status"] == "ok" for r in rows),
         "reconstruct_s_median": med("reconstruct_s"),
         "cached_s_median": med("cached_s"),
+        "fast_cached_s_median": med("fast_s"),
         "speedup_median": statistics.median(r["reconstruct_s"] / r["cached_s"] for r in rows),
+        "fast_speedup_median": statistics.median(r["reconstruct_s"] / r["fast_s"] for r in rows),
+        "reconstruct_cpu_s_median": med("reconstruct_cpu_s"),
+        "cached_cpu_s_median": med("cached_cpu_s"),
+        "fast_cpu_s_median": med("fast_cpu_s"),
+        "cached_features_s_median": med("cached_timing", "features_s"),
+        "cached_retrieval_s_median": med("cached_timing", "retrieval_s"),
+        "cached_verification_s_median": med("cached_timing", "verification_s"),
+        "cached_scene_load_s_median": med("cached_timing", "scene_s"),
+        "cached_register_s_median": med("cached_timing", "register_s"),
+        "reconstruct_sfm_s_median": med("reconstruct_timing", "reconstruct_s"),
+        "fast_error_m_median": med("fast_error_m"),
+        "located_fast": sum(r["fast_status"] == "ok" for r in rows),
         "error_m_median": med("cached_error_m"),
         "reconstruct_error_m_median": med("reconstruct_error_m"),
         "floor_m_median": med("floor_m"),
@@ -172,8 +215,14 @@ def fountain(data: Path, work: Path) -> dict[str, Any]:
         "heading_err_deg_max": max(r.get("cached_heading_err_deg", np.nan) for r in rows),
         "floor_heading_deg_median": med("floor_heading_deg"),
         "floor_heading_deg_max": max(r["floor_heading_deg"] for r in rows),
-        "pycolmap_align_error_m_median": med("pycolmap_align", "error_m"),
-        "pycolmap_align_heading_err_deg_median": med("pycolmap_align", "heading_err_deg"),
+        "pycolmap_align_2d_failed": n_failed("tags_2d_height_0"),
+        "pycolmap_align_3d_failed": n_failed("tags_3d_noisy_height"),
+        "pycolmap_align_3d_error_m_median": med(
+            "pycolmap_align", "tags_3d_noisy_height", "error_m"
+        ),
+        "pycolmap_align_3d_heading_err_deg_median": med(
+            "pycolmap_align", "tags_3d_noisy_height", "heading_err_deg"
+        ),
     }
     return {"summary": summary, "per_query": rows}
 
@@ -214,6 +263,7 @@ def main() -> None:
         print("opensfm_berlin (3 phone photos):")
         b = berlin(data, work)
     s = f["summary"]
+    s["load_average_1min_at_end"] = os.getloadavg()[0]
     print()
     print(f"{'metric':42s} {'value':>12s}")
     for key, val in s.items():

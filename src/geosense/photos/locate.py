@@ -73,7 +73,7 @@ class PhotoConfig:
         (its own tag is not used). Default True.
     register_images:
         Best-ranked retrieved photos the query is matched to (pycolmap matching + two-view
-        geometric verification); their inliers give the 2D-3D correspondences. Default 5.
+        geometric verification); their inliers give the 2D-3D correspondences. Default 3.
     min_verified_matches:
         Verified matches a retrieved photo needs to count as showing the query's scene; none
         among ``register_images`` -> "no collection photo matches". Default 30.
@@ -104,7 +104,7 @@ class PhotoConfig:
     use_cache: bool = True
     cache_min_overlap: float = 0.5
     exclude_query_photo: bool = True
-    register_images: int = 5
+    register_images: int = 3
     min_verified_matches: int = 30
     min_pose_inliers: int = 30
     pose_max_error_px: float = 12.0
@@ -155,11 +155,14 @@ def geotag_photo(
     idx = index if isinstance(index, PhotoIndex) else PhotoIndex.load(index)
     rng = np.random.default_rng(config.seed)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     timing: dict[str, float] = {}
 
     def lap(name: str, since: float) -> float:
         now = time.perf_counter()
         timing[name] = round(now - since, 4)
+        timing["total_s"] = round(now - t0, 4)
+        timing["cpu_s"] = round(time.process_time() - c0, 4)
         return now
 
     q = extract_query_features(image, idx.config)
@@ -182,7 +185,7 @@ def geotag_photo(
     ]
     base: dict[str, Any] = {"candidates": candidates, "details": details}
     if not names:
-        timing["total_s"] = round(time.perf_counter() - t0, 4)
+        lap("end_s", t)
         return _unknown("no collection photo matches the query", **base)
 
     # geometric verification (RANSAC, two-view) of the best-ranked photos; their inlier
@@ -195,7 +198,7 @@ def geotag_photo(
         c["verified_matches"] = len(matches[c["name"]]) if c["name"] in matches else None
     t = lap("verification_s", t)
     if not verified:
-        timing["total_s"] = round(time.perf_counter() - t0, 4)
+        lap("end_s", t)
         return _unknown(
             f"no collection photo matches the query (none of the top {len(top)} retrieved "
             f"photos has {config.min_verified_matches} verified matches)",
@@ -212,7 +215,7 @@ def geotag_photo(
         c["in_cluster"] = c["name"] in cluster
     base["cluster_photos"] = len(cluster)
     if len(cluster) < config.min_cluster_photos:
-        timing["total_s"] = round(time.perf_counter() - t0, 4)
+        lap("end_s", t)
         return _unknown(
             f"too few photos: the largest GPS cluster of the {len(names)} retrieved photos "
             f"has {len(cluster)} (need at least {config.min_cluster_photos})",
@@ -256,7 +259,7 @@ def geotag_photo(
         up_degenerate=scene.up_degenerate,
     )
     if reg is None:
-        timing["total_s"] = round(time.perf_counter() - t0, 4)
+        lap("end_s", t)
         return _unknown("the query could not be registered into the scene model", **base)
     details.update(pose_inliers=reg.num_inliers, pose_matches=reg.num_matches)
 
@@ -313,7 +316,7 @@ def geotag_photo(
         {"name": n, "lat": float(a), "lon": float(b)}
         for n, a, b in zip(refined_names, rlat, rlon, strict=True)
     ]
-    timing["total_s"] = round(time.perf_counter() - t0, 4)
+    lap("georegister_s", t)
     return GeoContext(
         status="ok",
         reason=None,

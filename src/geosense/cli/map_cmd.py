@@ -45,3 +45,29 @@ def info(
     for key in ("landmarks", "street_signs", "streets", "buildings", "bbox", "source",
                 "source_sha256", "built_at", "geosense_version"):  # fmt: skip
         typer.echo(f"{key:16s} {doc[key]}")
+
+
+@app.command("split")
+def split(
+    map_dir: Path = typer.Argument(..., help="Map folder written by `geosense map build`."),
+    out: Path = typer.Option(
+        ..., "-o", "--out", help="Tile folder to write (replaced atomically)."
+    ),
+    tile_m: float = typer.Option(2000.0, "--tile-m", help="Side of a tile's core, metres."),
+    margin_m: float = typer.Option(
+        None, "--margin-m", help="Overlap around each core (default 2 x max reading range + 10 m)."
+    ),
+) -> None:
+    """Cut a map into overlapping tiles plus a word router, for workers on several machines."""
+    from geosense.atomic import check_parent
+    from geosense.maps import LandmarkMap
+    from geosense.tiles import TileSet, write_tiles
+
+    check_parent(out)
+    write_tiles(LandmarkMap.load(map_dir), out, tile_m=tile_m, margin_m=margin_m)
+    ts = TileSet.load(out)
+    sizes = [t.n_landmarks for t in ts.tiles]
+    typer.echo(
+        f"wrote {out}: {len(sizes)} tiles (largest {max(sizes)} landmarks), "
+        f"{len(ts.words)} router words"
+    )

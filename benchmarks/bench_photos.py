@@ -91,7 +91,7 @@ def _pycolmap_align(idx, gt, tags, k, res, rng) -> dict[str, Any]:
     return out
 
 
-def fountain(data: Path, work: Path) -> dict[str, Any]:
+def fountain(data: Path, work: Path, first_octave: int, n_queries: int) -> dict[str, Any]:
     from geosense.photos.index import IndexConfig, build_index, extract_query_features, retrieve
     from geosense.photos.locate import PhotoConfig, geotag_photo
     from geosense.photos.strecha import (
@@ -106,7 +106,7 @@ def fountain(data: Path, work: Path) -> dict[str, Any]:
     gt = load_ground_truth(ds)
     tags = noisy_tags(gt, SIGMA_M, np.random.default_rng(SEED))
     photos = write_tagged_copies(ds, gt, tags, work / "photos", accuracy_m=SIGMA_M, max_size=1024)
-    cfg = IndexConfig(max_image_size=1024, max_num_features=2048)
+    cfg = IndexConfig(max_image_size=1024, max_num_features=2048, first_octave=first_octave)
     t = time.perf_counter()
     idx = build_index(photos, work / "index", config=cfg)
     index_s = time.perf_counter() - t
@@ -119,7 +119,7 @@ def fountain(data: Path, work: Path) -> dict[str, Any]:
         retr.append(time.perf_counter() - t)
 
     rows = []
-    for k, name in enumerate(gt.names):
+    for k, name in list(enumerate(gt.names))[:n_queries]:
         _clear_matches(idx)
         t = time.perf_counter()
         rec = geotag_photo(idx, photos / name, config=PhotoConfig(use_cache=True)).to_dict()
@@ -255,22 +255,35 @@ def berlin(data: Path, work: Path) -> dict[str, Any]:
 
 
 def main() -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--first-octave", type=int, default=-1, help="SIFT first octave [-1]")
+    ap.add_argument("--queries", type=int, default=11, help="fountain queries [all 11]")
+    ap.add_argument("--no-berlin", action="store_true", help="skip the Berlin photos")
+    ap.add_argument("--name", default="photos", help="results/<name>.json [photos]")
+    args = ap.parse_args()
     data = shared_data()
     with tempfile.TemporaryDirectory(prefix="bench-photos-") as tmp:
         work = Path(tmp)
         print("fountain-P11 (11 photos, leave-one-out):")
-        f = fountain(data, work)
-        print("opensfm_berlin (3 phone photos):")
-        b = berlin(data, work)
+        f = fountain(data, work, args.first_octave, args.queries)
+        b = None
+        if not args.no_berlin:
+            print("opensfm_berlin (3 phone photos):")
+            b = berlin(data, work)
     s = f["summary"]
     s["load_average_1min_at_end"] = os.getloadavg()[0]
     print()
     print(f"{'metric':42s} {'value':>12s}")
     for key, val in s.items():
         print(f"{key:42s} {val:12.3f}" if isinstance(val, float) else f"{key:42s} {val!s:>12s}")
-    print(f"{'berlin registration rate (min cluster 2)':42s} "
-          f"{b['registration_rate_min_cluster_2']:12.3f}")  # fmt: skip
-    save("photos", {"fountain": f, "berlin": b, "seed": SEED, "sigma_m": SIGMA_M})
+    if b is not None:
+        print(f"{'berlin registration rate (min cluster 2)':42s} "
+              f"{b['registration_rate_min_cluster_2']:12.3f}")  # fmt: skip
+    params = {"seed": SEED, "sigma_m": SIGMA_M, "first_octave": args.first_octave,
+              "queries": args.queries}  # fmt: skip
+    save(args.name, {"fountain": f, "berlin": b, "params": params})
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ def index(
     gps: Path | None = typer.Option(None, "--gps", help="CSV name,lat,lon[,accuracy_m]."),
     max_image_size: int = typer.Option(1600, help="Longer side (px) SIFT runs at."),
     max_features: int = typer.Option(4096, help="SIFT features per photo."),
+    first_octave: int = typer.Option(-1, help="SIFT first octave (-1 upsamples; 0 is ~5x faster)."),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Extract SIFT features and build the visual index; new photos are added incrementally."""
@@ -28,7 +29,9 @@ def index(
 
     cfg = None
     if not (out / "index.json").is_file():
-        cfg = IndexConfig(max_image_size=max_image_size, max_num_features=max_features)
+        cfg = IndexConfig(
+            max_image_size=max_image_size, max_num_features=max_features, first_octave=first_octave
+        )
     build_index(photo_dir, out, gps, config=cfg)
     info = PhotoIndex.load(out).info()
     if as_json:

@@ -63,6 +63,9 @@ class IndexConfig:
         Longer image side (pixels) SIFT runs at; the issue's bounded size. Default 1600.
     max_num_features:
         SIFT features kept per photo (largest scales first). Default 4096.
+    first_octave:
+        SIFT's first octave: -1 (COLMAP's default) upsamples the image once, 0 does not
+        (about 5x less SIFT time at 1024 px, losing only the finest-scale features).
     num_visual_words:
         Vocabulary size; ``0`` picks ``~n_descriptors / 40`` rounded to a power of two in
         [64, 65536] (faiss wants >= 39 training points per word).
@@ -78,6 +81,7 @@ class IndexConfig:
 
     max_image_size: int = 1600
     max_num_features: int = 4096
+    first_octave: int = -1
     num_visual_words: int = 0
     train_descriptors: int = 200_000
     kmeans_iterations: int = 25
@@ -89,6 +93,8 @@ class IndexConfig:
             raise InputError(f"max_image_size must be >= 64 px, got {self.max_image_size}")
         if self.max_num_features < 64:
             raise InputError(f"max_num_features must be >= 64, got {self.max_num_features}")
+        if self.first_octave not in (-1, 0, 1):
+            raise InputError(f"first_octave must be -1, 0 or 1, got {self.first_octave}")
         if self.num_visual_words < 0:
             raise InputError("num_visual_words must be >= 0 (0 = automatic)")
 
@@ -106,6 +112,7 @@ class IndexConfig:
         eo = pycolmap.FeatureExtractionOptions()
         eo.max_image_size = self.max_image_size
         eo.sift.max_num_features = self.max_num_features
+        eo.sift.first_octave = self.first_octave
         eo.num_threads = self.num_threads
         eo.use_gpu = False
         return eo

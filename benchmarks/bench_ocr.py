@@ -7,6 +7,13 @@ by side on the same real and simulated frames: word recall and median time per f
 
 Run: ``.venv/bin/python benchmarks/bench_ocr.py [--sim DATASET] [--sim-frames N]``. Without
 ``--sim`` a 10-pose walk (seed 5) is simulated into a temporary folder first.
+
+``--walk DATASET --map MAP`` (or ``--walk-only``) also runs the whole photos -> position
+pipeline on every pose of a walk, OCR once per photo, then the engine four ways: one reading per
+line or per word, bearing from the box (per word) or the photo heading (the paper). It reports
+mean/median error, unknown rate, text-spotting failures (no text in >= half the photos) and
+association failures (the top hypothesis uses none of the landmarks truly in view), and the
+phone GPS error of the same poses.
 """
 
 from __future__ import annotations
@@ -98,11 +105,89 @@ def sim_frames(dataset: Path | None, n_frames: int) -> list[tuple[str, np.ndarra
     return frames[:n_frames]
 
 
+def walk(dataset: Path, map_dir: Path) -> dict:
+    """The whole pipeline on a simulated walk, four ways (see the module docstring)."""
+    from geosense.geo import haversine_m
+    from geosense.maps import LandmarkMap
+    from geosense.signs.locate import locate_signs
+    from geosense.signs.locate_images import readings_from_spots
+
+    m = LandmarkMap.load(map_dir)
+    poses = [json.loads(x) for x in (dataset / "poses.jsonl").read_text().splitlines()]
+    eng = get_engine(SpottingConfig())
+    spots, secs = {}, []
+    for p in poses:
+        for ph in p["photos"]:
+            t0 = time.perf_counter()
+            spots[ph["image"]] = spot(
+                dataset / ph["image"], heading_deg=ph["heading_deg"], engine=eng
+            )
+            secs.append(time.perf_counter() - t0)
+    gps = [float(haversine_m(p["gps"]["lat"], p["gps"]["lon"], p["lat"], p["lon"])) for p in poses]
+    out: dict = {"poses": len(poses), "photos": len(secs), "median_spot_s": statistics.median(secs),
+                 "gps_mean_error_m": float(np.mean(gps)), "variants": {}}  # fmt: skip
+    for unit in ("line", "word"):
+        for bearing in ("word", "photo"):
+            errs, unknown, spot_fail, assoc_fail, better = [], 0, 0, 0, 0
+            for p, g in zip(poses, gps, strict=True):
+                ss = [spots[ph["image"]] for ph in p["photos"]]
+                if 2 * sum(1 for s in ss if not s.words) >= len(ss):
+                    spot_fail += 1
+                    unknown += 1
+                    continue
+                obs = readings_from_spots(ss, unit=unit, bearing=bearing)  # type: ignore[arg-type]
+                obs = [
+                    {k: o[k] for k in ("text", "bearing_deg", "confidence", "image")} for o in obs
+                ]
+                rng = np.random.default_rng([0, p["pose_id"]])
+                est = locate_signs(m, obs, rng=rng, n_images=len(ss))
+                if est.status != "ok":
+                    unknown += 1
+                    continue
+                errs.append(float(haversine_m(est.lat, est.lon, p["lat"], p["lon"])))
+                vis = {v["landmark_id"] for ph in p["photos"] for v in ph["visible"]} - {None}
+                used = {
+                    str(x) for x in (est.hypotheses[0].landmarks if est.hypotheses else ()) if x
+                }
+                assoc_fail += not (used & vis)
+                better += errs[-1] < g
+            n = len(poses)
+            out["variants"][f"{unit}s, {bearing} bearing"] = {
+                "mean_error_m": float(np.mean(errs)) if errs else None,
+                "median_error_m": float(np.median(errs)) if errs else None,
+                "p90_error_m": float(np.percentile(errs, 90)) if errs else None,
+                "unknown_rate": unknown / n,
+                "text_spotting_failure_rate": spot_fail / n,
+                "association_failure_rate": assoc_fail / n,
+                "better_than_gps_rate": better / n,
+            }
+    print(f"walk {dataset}: {len(poses)} poses, {len(secs)} photos, phone GPS mean error "
+          f"{out['gps_mean_error_m']:.1f} m")  # fmt: skip
+    print(f"{'variant':24s} {'mean m':>7s} {'med m':>6s} {'unknown':>8s} {'spot f':>7s} "
+          f"{'assoc f':>8s} {'< GPS':>6s}")  # fmt: skip
+    for name, v in out["variants"].items():
+        print(f"{name:24s} {v['mean_error_m'] or float('nan'):7.2f} "
+              f"{v['median_error_m'] or float('nan'):6.2f} {v['unknown_rate']:8.3f} "
+              f"{v['text_spotting_failure_rate']:7.3f} {v['association_failure_rate']:8.3f} "
+              f"{v['better_than_gps_rate']:6.2f}")  # fmt: skip
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim", type=Path, default=None, help="a `simulate signs` dataset folder")
     ap.add_argument("--sim-frames", type=int, default=30, help="simulated frames to use")
+    ap.add_argument("--walk", type=Path, default=None, help="a walk to run the pipeline on")
+    ap.add_argument("--map", type=Path, default=None, help="the walk's map folder")
+    ap.add_argument("--walk-only", action="store_true", help="only the pipeline part")
     args = ap.parse_args()
+    if args.walk is not None and args.map is None:
+        sys.exit("--walk needs --map")
+    if args.walk_only:
+        if args.walk is None:
+            sys.exit("--walk-only needs --walk and --map")
+        save("ocr_walk", walk(args.walk, args.map))
+        return
     sets = {
         "real scene_text": real_frames(),
         "simulated 640x480": sim_frames(args.sim, args.sim_frames),
@@ -138,6 +223,8 @@ def main() -> None:
         print(f"{set_name}: images where geosense-rapidocr reads fewer than defaults: {worse}")
     la0, la1 = results["load_average_at_start"], results["load_average_at_end"]
     print(f"load average {la0:.1f} -> {la1:.1f}")
+    if args.walk is not None:
+        results["walk"] = walk(args.walk, args.map)
     save("ocr", results)
 
 

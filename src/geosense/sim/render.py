@@ -32,6 +32,8 @@ LAYERS = 3
 GROUND_SCALE = 2
 """The ground is rendered at 1/GROUND_SCALE resolution and upsampled (it is blurry anyway)."""
 MAX_RANGE_M = 250.0
+POLE_RANGE_M = 60.0
+"""Posts farther than this are not drawn (thinner than ~3 px at 1024 px / 65 deg)."""
 """Walls and ground farther than this are not drawn (haze)."""
 SKY_TOP = np.array([95, 140, 205], np.float32)
 SKY_HORIZON = np.array([200, 215, 230], np.float32)
@@ -216,7 +218,11 @@ def _render_upright(
         behind = (b0 < 0.05) & (b1 < 0.05)
         left = (a0 + tl * b0 < 0) & (a1 + tl * b1 < 0)
         rgt = (a0 - tl * b0 > 0) & (a1 - tl * b1 > 0)
-        cand = cand[front & ~behind & ~left & ~rgt]
+        keep = front & ~behind & ~left & ~rgt
+        # posts are 0.2 m thin: beyond POLE_RANGE_M they are a pixel or two, skip them
+        far = np.minimum(np.hypot(*rel0.T), np.hypot(*rel1.T)) > POLE_RANGE_M
+        keep &= ~(far & world.pole[world.building[cand]])
+        cand = cand[keep]
     img = np.empty((h0, w0, 3), np.uint8)
     n_sky = int(np.searchsorted(yr, np.float32(0.5), side="right"))  # rows above the horizon
     img[:n_sky] = _sky(yr[:n_sky], f)[:, None, :]  # below it, every pixel is wall or ground

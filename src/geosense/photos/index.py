@@ -67,12 +67,13 @@ class IndexConfig:
         SIFT's first octave: -1 (COLMAP's default) upsamples the image once, 0 does not
         (about 5x less SIFT time at 1024 px, losing only the finest-scale features).
     num_visual_words:
-        Vocabulary size; ``0`` picks ``~n_descriptors / 40`` rounded to a power of two in
-        [64, 65536] (faiss wants >= 39 training points per word).
+        Vocabulary size; ``0`` picks ``~n_descriptors / 100`` rounded down to a power of two
+        in [64, 65536]; it is trained on ``40 x`` as many descriptors (faiss wants >= 39 per
+        word), so k-means stays cheap for small collections.
     train_descriptors:
         Largest number of descriptors sampled (seeded) to train the vocabulary. Default 200000.
     kmeans_iterations:
-        k-means iterations for the vocabulary. Default 25.
+        k-means iterations for the vocabulary. Default 15.
     num_threads:
         Threads for pycolmap (-1: all cores).
     seed:
@@ -84,7 +85,7 @@ class IndexConfig:
     first_octave: int = -1
     num_visual_words: int = 0
     train_descriptors: int = 200_000
-    kmeans_iterations: int = 25
+    kmeans_iterations: int = 15
     num_threads: int = -1
     seed: int = 0
 
@@ -328,7 +329,7 @@ def read_features(db: Any, image_id: int) -> Features:
 
 
 def _auto_words(n_desc: int) -> int:
-    k = 2 ** int(np.floor(np.log2(max(n_desc, 1) / 40.0))) if n_desc >= 80 else 64
+    k = 2 ** int(np.floor(np.log2(max(n_desc, 1) / 100.0))) if n_desc >= 200 else 64
     return int(np.clip(k, 64, 65536))
 
 
@@ -341,7 +342,7 @@ def _train_vocabulary(db: Any, image_ids: list[int], config: IndexConfig) -> Any
     if n_total == 0:
         raise InputError("no SIFT features in any photo: nothing to index")
     words = config.num_visual_words or _auto_words(n_total)
-    n_train = min(n_total, config.train_descriptors, max(words * 40, 1000))
+    n_train = min(n_total, config.train_descriptors, max(words * 40, 2000))
     allb = np.concatenate(blocks, axis=0)
     pick = np.sort(rng.choice(n_total, size=n_train, replace=False))
     train_u8 = np.ascontiguousarray(allb[pick])

@@ -101,8 +101,12 @@ def _cli(*parts: Any) -> None:
     """Run one ``geosense`` subcommand in-process; raise when it fails."""
     from geosense.cli import main
 
+    import contextlib
+    import sys
+
     args = [str(p) for p in parts]
-    code = main(args)
+    with contextlib.redirect_stdout(sys.stderr):  # stdout is the demo's own summary (--json)
+        code = main(args)
     if code != 0:
         raise RuntimeError(f"`geosense {' '.join(args)}` exited with code {code}")
 

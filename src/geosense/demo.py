@@ -99,10 +99,10 @@ class _Steps:
 
 def _cli(*parts: Any) -> None:
     """Run one ``geosense`` subcommand in-process; raise when it fails."""
-    from geosense.cli import main
-
     import contextlib
     import sys
+
+    from geosense.cli import main
 
     args = [str(p) for p in parts]
     with contextlib.redirect_stdout(sys.stderr):  # stdout is the demo's own summary (--json)

@@ -220,13 +220,29 @@ def _match_missing_pairs(idx: PhotoIndex, names: list[str], num_threads: int) ->
 
 
 def _incremental_map(
-    db_path: Path, image_dir: Path, names: list[str], *, num_threads: int, seed: int
+    db_path: Path,
+    image_dir: Path,
+    names: list[str],
+    *,
+    num_threads: int,
+    seed: int,
+    prefer: str | None = None,
 ) -> Any | None:
-    """pycolmap incremental mapping of ``names`` in ``db_path``; the largest model or None.
+    """pycolmap incremental mapping of ``names`` in ``db_path``; one model or None.
 
-    Default COLMAP settings first; when they place fewer than half the photos (small
-    clusters, narrow phone baselines) a second try with a relaxed initial pair (4 deg
+    A GPS cluster (500 m) can hold several places, so several models may come out: the one
+    containing ``prefer`` (the query) is taken, else the largest. Default COLMAP settings
+    first; when the chosen model lacks ``prefer`` or places fewer than half the photos (small
+    clusters, narrow phone baselines), a second try with a relaxed initial pair (4 deg
     triangulation angle, 50 inliers)."""
+
+    def has(rec: Any) -> bool:
+        im = rec.find_image_with_name(prefer) if prefer else None
+        return im is not None and im.has_pose
+
+    def rank(rec: Any) -> tuple[bool, int]:
+        return (has(rec), rec.num_reg_images())
+
     import pycolmap
 
     best = None
@@ -236,7 +252,7 @@ def _incremental_map(
         opts.num_threads = num_threads
         opts.random_seed = seed
         opts.extract_colors = False
-        opts.multiple_models = False
+        opts.multiple_models = prefer is not None
         opts.min_model_size = 2
         if relaxed:
             opts.mapper.init_min_tri_angle = 4.0
@@ -245,10 +261,12 @@ def _incremental_map(
         with tempfile.TemporaryDirectory(prefix="geosense-sfm-") as tmp:
             recs = pycolmap.incremental_mapping(db_path, image_dir, tmp, options=opts)
         if recs:
-            rec = max(recs.values(), key=lambda r: r.num_reg_images())
-            if best is None or rec.num_reg_images() > best.num_reg_images():
+            rec = max(recs.values(), key=rank)
+            if best is None or rank(rec) > rank(best):
                 best = rec
-        if best is not None and best.num_reg_images() >= max(2, (len(names) + 1) // 2):
+        if best is not None and (
+            has(best) or (prefer is None and best.num_reg_images() >= max(2, len(names) // 2))
+        ):
             break
         log.info("SfM registered %s of %d photos; retrying with a relaxed initial pair",
                  0 if best is None else best.num_reg_images(), len(names))  # fmt: skip
@@ -352,8 +370,9 @@ def build_scene_with_query(
             db_path, matching_options=mo, pairing_options=po, device=pycolmap.Device.cpu
         )
         rec = _incremental_map(
-            db_path, idx.photo_dir, [*names, query_name], num_threads=nt, seed=seed
-        )
+            db_path, idx.photo_dir, [*names, query_name], num_threads=nt, seed=seed,
+            prefer=query_name,
+        )  # fmt: skip
     if rec is None or sum(im.name in set(names) for im in rec.images.values()) < 2:
         return None, None
     scene = _make_scene(scene_key(names), list(names), rec, cached=False)

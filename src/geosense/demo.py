@@ -49,16 +49,16 @@ class DemoConfig:
     """Sizes of the demo (defaults fit ``make demo`` in 10 minutes on 2 cores).
 
     poses : poses of the simulated walk. Default 12.
-    photos : photos in the simulated collection (10 per scene). Default 40.
-    queries : query photos to geotag. Default 4.
+    photos : photos in the simulated collection (10 per scene). Default 30.
+    queries : query photos to geotag. Default 3.
     seed : seed of both simulations and of the evaluation. Default 0.
     signs_mode : ``"images"`` (whole pipeline, text spotting on the photos) or ``"text"``
         (ground-truth words only). Default ``"images"``.
     """
 
     poses: int = 12
-    photos: int = 40
-    queries: int = 4
+    photos: int = 30
+    queries: int = 3
     seed: int = 0
     signs_mode: str = "images"
 

@@ -12,8 +12,8 @@ def demo(
         Path("demo-output"), "-o", "--out", help="Folder for the map, datasets and report."
     ),
     poses: int = typer.Option(12, help="Poses of the simulated walk."),
-    photos: int = typer.Option(40, help="Photos in the simulated collection."),
-    queries: int = typer.Option(4, help="Query photos to geotag."),
+    photos: int = typer.Option(30, help="Photos in the simulated collection."),
+    queries: int = typer.Option(3, help="Query photos to geotag."),
     seed: int = typer.Option(0, help="Seed of the simulations and the evaluation."),
     mode: str = typer.Option("images", help="Sign mode: images (whole pipeline) or text."),
     as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),

@@ -418,6 +418,7 @@ class SignsEvaluation:
                     "association_failure_rate",
                 )
             }
+            doc["ground_truth_text"]["per_pose_error_m"] = [p.get("error_m") for p in self.baseline]
         doc["per_pose"] = self.per_pose
         doc["parameters"] = self.parameters
         doc["geosense_version"] = __version__

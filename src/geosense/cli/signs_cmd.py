@@ -2,8 +2,82 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Any
+
 import typer
+
+from geosense.cli._common import print_json
 
 app = typer.Typer(
     help="Sign localization: read signs, locate from words and bearings.", no_args_is_help=True
 )
+
+
+@app.command("locate")
+def locate(
+    obs_file: Path | None = typer.Argument(
+        None, help='OBS.json: {"observations": [{"text", "bearing_deg", "confidence"}], "gps"}.'
+    ),
+    map_dir: Path = typer.Option(..., "--map", help="Map folder (`geosense map build`)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
+    as_geojson: bool = typer.Option(False, "--geojson", help="Print a GeoJSON FeatureCollection."),
+    seed: int | None = typer.Option(None, "--seed", help="Random seed (reproducible runs)."),
+    config: Path | None = typer.Option(None, "--config", help="Engine settings (JSON file)."),
+    paper: bool = typer.Option(False, "--paper", help="The paper's method, none of ours."),
+    settings: list[str] | None = typer.Option(
+        None, "--set", help="Override one setting, e.g. --set n_particles=2000 (repeatable)."
+    ),
+) -> None:
+    """Locate the observer from words read on signs and the compass bearings they were seen at."""
+    from geosense.maps import LandmarkMap
+    from geosense.signs.locate import load_observations, locate_signs
+
+    cfg = _engine_config(config, paper, settings or [])
+    fmt = _output_format(as_json, as_geojson)
+    if obs_file is None:
+        from geosense.errors import InputError
+
+        raise InputError("give an observation file (OBS.json)")
+    obs = load_observations(obs_file)
+    est = locate_signs(LandmarkMap.load(map_dir), obs, rng=seed, config=cfg)
+    _print_estimate(est, fmt)
+
+
+# ------------------------------------------------------------------------------ helpers
+def _engine_config(path: Path | None, paper: bool, settings: list[str]) -> Any:
+    from geosense.signs.config import SignConfig
+
+    base = SignConfig.paper() if paper else SignConfig()
+    cfg = SignConfig.load(path, base) if path is not None else base
+    return cfg.with_settings(settings)
+
+
+def _output_format(as_json: bool, as_geojson: bool) -> str:
+    if as_json and as_geojson:
+        from geosense.errors import InputError
+
+        raise InputError("--json and --geojson exclude each other")
+    return "json" if as_json else "geojson" if as_geojson else "text"
+
+
+def _print_estimate(est: Any, fmt: str) -> None:
+    if fmt == "json":
+        print_json(est.to_json())
+        return
+    if fmt == "geojson":
+        print_json(est.to_geojson())
+        return
+    if est.ok:
+        n_ok = sum(a.status == "matched" for a in est.associations)
+        typer.echo(
+            f"ok: {est.lat:.6f}, {est.lon:.6f} (radius {est.radius_m:.1f} m; "
+            f"{n_ok} of {len(est.associations)} words matched)"
+        )
+    else:
+        typer.echo(f"unknown: {est.reason}" + (f" ({est.detail})" if est.detail else ""))
+    for a in est.associations:
+        where = f"-> {a.name} [{a.landmark_id}] p={a.probability:.2f}" if a.landmark_id else ""
+        typer.echo(f"  {a.text!r} at {a.bearing_deg:.1f} deg: {a.status} {where}".rstrip())
+    for rank, h in enumerate(est.hypotheses[1:], start=2):
+        typer.echo(f"  hypothesis {rank}: {h.lat:.6f}, {h.lon:.6f} p={h.probability:.3f}")

@@ -1,0 +1,545 @@
+"""Word -> candidate landmarks with probabilities (paper 1, section IV, eq. 6).
+
+The probability of landmark ``l`` given text ``t`` is a Gaussian on a Levenshtein distance
+score ``s``, zero when the sign cannot be read from the observation's bearing:
+
+    p(t | l) = N(s; 0, sigma)   if visible(l, beta)   else 0
+
+Two scores (``SignConfig.match``):
+
+``"paper"``
+    ``s`` = raw Levenshtein distance between the text and the landmark's full (normalized) text.
+``"tokens"`` (default)
+    ``s`` = the smallest of
+      * the full-string distance and the distance with spaces removed (``"volks bank"``), and
+      * the token-wise distance: each word read is matched to its closest word of the name, the
+        edits summed, plus ``partial_penalty`` when the name has words that were not read
+        (a sign reading ``"VOLKSBANK"`` for ``"Volksbank Freiburg"``),
+    with edits scaled by ``edit_scale_chars / length``: one typo in ``"volksbank"`` (9 letters)
+    costs less than one in ``"bar"``.
+
+Then the top ``n`` landmarks whose relative probability ``exp(-s^2 / 2 sigma^2)`` is above
+``min_match_prob`` are kept; an observation with no candidate is discarded.
+
+Speed: everything is computed on the map's unique words and unique texts, never per landmark
+in Python. A word is compared (rapidfuzz ``process.cdist``, C++) only with dictionary words of
+compatible length, and only texts sharing a close word are scored; this stays at a few
+milliseconds per observation on maps of 10^5 - 10^6 names (``benchmarks/bench_signs.py``).
+
+Co-occurrence (``SignConfig.cooccurrence``, our addition): before cutting to ``top_n``, a
+candidate is kept only if some candidate of another observation lies within the sum of their
+reading ranges, because the observer stands within range of every sign it read. Chains with
+hundreds of branches then keep the branch that is near the other signs.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geosense.geo import angle_diff_deg
+from geosense.signs.config import SignConfig
+from geosense.signs.words import CleanReading, Vocabulary, max_correction_edits
+
+if TYPE_CHECKING:
+    from geosense.maps import LandmarkMap
+
+__all__ = [
+    "MatchIndex",
+    "Observation",
+    "associate",
+    "match_text",
+    "prune_cooccurrence",
+    "visible",
+]
+
+
+# ----------------------------------------------------------------------------------- data
+@dataclass(frozen=True)
+class Observation:
+    """An observation ready for the particle filter: candidates and their probabilities.
+
+    Attributes
+    ----------
+    reading:
+        The cleaned reading it came from.
+    bearing_deg:
+        Compass bearing of the observation, degrees.
+    candidates:
+        ``(K,)`` landmark indices into the map, best first.
+    probs:
+        ``(K,)`` relative probabilities ``p(t | l)`` in ``(0, 1]`` (1 = exact match).
+    support:
+        ``(K,)`` number of other observations with a candidate within reading range (0 when
+        the co-occurrence check did not run).
+    confidence:
+        Word confidence in ``[0, 1]``.
+    """
+
+    reading: CleanReading
+    bearing_deg: float
+    candidates: NDArray[np.intp]
+    probs: NDArray[np.float64]
+    support: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, np.intp))
+    confidence: float = 1.0
+
+    def __len__(self) -> int:
+        return len(self.candidates)
+
+    @property
+    def text(self) -> str:
+        return self.reading.text
+
+    @property
+    def pairs(self) -> list[tuple[int, float]]:
+        """``[(landmark_index, p), ...]`` (the DESIGN.md shape)."""
+        return [(int(i), float(p)) for i, p in zip(self.candidates, self.probs, strict=True)]
+
+    def weights(self, mixture: str = "probability") -> NDArray[np.float64]:
+        """Mixture weights over candidates summing to 1 (eq. 5): uniform ``1/|a_i|`` (paper)
+        or proportional to ``probs``."""
+        if not len(self.candidates):
+            return np.zeros(0)
+        if mixture == "uniform":
+            return np.full(len(self.candidates), 1.0 / len(self.candidates))
+        return self.probs / self.probs.sum()
+
+
+# ------------------------------------------------------------------------------ the index
+def _csr(groups: Sequence[Sequence[int]]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    ptr = np.zeros(len(groups) + 1, dtype=np.intp)
+    ptr[1:] = np.cumsum([len(g) for g in groups])
+    flat = np.fromiter((x for g in groups for x in g), dtype=np.intp, count=int(ptr[-1]))
+    return ptr, flat
+
+
+def _invert(ptr: NDArray[np.intp], flat: NDArray[np.intp], n_targets: int):
+    """Transpose a CSR relation rows -> targets into targets -> rows."""
+    rows = np.repeat(np.arange(len(ptr) - 1, dtype=np.intp), np.diff(ptr))
+    order = np.lexsort((rows, flat))
+    t_ptr = np.zeros(n_targets + 1, dtype=np.intp)
+    np.add.at(t_ptr, flat + 1, 1)
+    return np.cumsum(t_ptr), rows[order]
+
+
+def _gather(ptr: NDArray[np.intp], flat: NDArray[np.intp], rows: NDArray[np.intp]):
+    """CSR rows ``rows`` -> (concatenated members, segment start offsets, segment lengths)."""
+    lens = ptr[rows + 1] - ptr[rows]
+    starts = np.zeros(len(rows), dtype=np.intp)
+    if len(rows) > 1:
+        starts[1:] = np.cumsum(lens)[:-1]
+    total = int(lens.sum())
+    idx = np.repeat(ptr[rows] - starts, lens) + np.arange(total, dtype=np.intp)
+    return flat[idx], starts, lens
+
+
+@dataclass
+class MatchIndex:
+    """Matching structures of one map, built once (:meth:`for_map` caches them per map).
+
+    ``texts`` are the map's unique normalized texts; CSR relations link texts to their words
+    (``vocab`` indices) and to the landmarks carrying them.
+    """
+
+    vocab: Vocabulary
+    texts: NDArray[np.object_]
+    texts_nospace: NDArray[np.object_]
+    text_chars: NDArray[np.intp]
+    text_ntok: NDArray[np.intp]
+    text_tok_ptr: NDArray[np.intp]
+    text_tok: NDArray[np.intp]
+    tok_text_ptr: NDArray[np.intp]
+    tok_text: NDArray[np.intp]
+    text_lm_ptr: NDArray[np.intp]
+    text_lm: NDArray[np.intp]
+    by_len: NDArray[np.intp]
+    by_len_start: NDArray[np.intp]
+
+    @classmethod
+    def build(cls, texts_per_landmark: Sequence[Sequence[str]], *, normalized: bool = True):
+        """From ``(N,)`` tuples of texts per landmark: normalized (``LandmarkMap.norm``) or
+        raw (``LandmarkMap.texts``, ``normalized=False``; each distinct text is normalized
+        once, which matters on maps of a million landmarks)."""
+        from geosense.text import normalize_text
+
+        text_id: dict[str, int] = {}
+        norm_cache: dict[str, str] = {}
+        tuple_cache: dict[tuple[str, ...], list[int]] = {}
+        lm_texts: list[list[int]] = []
+        for ts in texts_per_landmark:
+            key = tuple(ts)
+            ids = tuple_cache.get(key)
+            if ids is None:
+                found = []
+                for t in key:
+                    if not normalized:
+                        n = norm_cache.get(t)
+                        if n is None:
+                            n = norm_cache[t] = normalize_text(t) if t else ""
+                        t = n
+                    if t:
+                        found.append(text_id.setdefault(t, len(text_id)))
+                ids = tuple_cache[key] = sorted(set(found))
+            lm_texts.append(ids)
+        texts = np.empty(len(text_id), dtype=object)
+        texts[:] = list(text_id)
+        vocab = Vocabulary.from_texts(texts.tolist(), normalized=True)
+        tok_groups = [[vocab.index[w] for w in dict.fromkeys(t.split())] for t in texts]
+        text_tok_ptr, text_tok = _csr(tok_groups)
+        tok_text_ptr, tok_text = _invert(text_tok_ptr, text_tok, len(vocab))
+        lm_ptr, lm_flat = _csr(lm_texts)
+        text_lm_ptr, text_lm = _invert(lm_ptr, lm_flat, len(texts))
+        nospace = np.empty(len(texts), dtype=object)
+        nospace[:] = [t.replace(" ", "") for t in texts]
+        chars = np.asarray([len(t) for t in texts], dtype=np.intp)
+        by_len = np.argsort(chars, kind="stable").astype(np.intp)
+        max_len = int(chars.max()) if len(chars) else 0
+        by_len_start = np.searchsorted(chars[by_len], np.arange(max_len + 2)).astype(np.intp)
+        return cls(
+            vocab=vocab,
+            texts=texts,
+            texts_nospace=nospace,
+            text_chars=chars,
+            text_ntok=np.diff(text_tok_ptr),
+            text_tok_ptr=text_tok_ptr,
+            text_tok=text_tok,
+            tok_text_ptr=tok_text_ptr,
+            tok_text=tok_text,
+            text_lm_ptr=text_lm_ptr,
+            text_lm=text_lm,
+            by_len=by_len,
+            by_len_start=by_len_start,
+        )
+
+    @classmethod
+    def for_map(cls, m: LandmarkMap) -> MatchIndex:
+        """The index of ``m``, built on first use and cached for the map's lifetime."""
+        key = id(m)
+        hit = _INDEX_CACHE.get(key)
+        if hit is not None and hit[0]() is m:
+            return hit[1]
+        idx = cls.build(m.texts, normalized=False)
+        _INDEX_CACHE[key] = (weakref.ref(m, lambda _r, k=key: _INDEX_CACHE.pop(k, None)), idx)
+        return idx
+
+    def landmarks_of(self, text_ids: NDArray[np.intp], scores: NDArray[np.float64]):
+        """Spread text scores to landmarks: ``(landmark indices, best score per landmark)``."""
+        lms, _, lens = _gather(self.text_lm_ptr, self.text_lm, text_ids)
+        sc = np.repeat(scores, lens)
+        if not len(lms):
+            return lms, sc
+        order = np.lexsort((-sc, lms))
+        lms, sc = lms[order], sc[order]
+        first = np.ones(len(lms), dtype=bool)
+        first[1:] = lms[1:] != lms[:-1]
+        return lms[first], sc[first]
+
+
+_INDEX_CACHE: dict[int, tuple[Any, MatchIndex]] = {}
+
+
+# ---------------------------------------------------------------------------- text scores
+def _max_score(cfg: SignConfig) -> float:
+    """Largest distance score ``s`` whose relative probability passes ``min_match_prob``."""
+    p = max(cfg.min_match_prob, 1e-300)
+    return cfg.match_sigma * math.sqrt(-2.0 * math.log(p)) if p < 1 else 0.0
+
+
+def match_text(
+    tokens: Sequence[str], index: MatchIndex, config: SignConfig | None = None
+) -> tuple[NDArray[np.intp], NDArray[np.float64]]:
+    """Unique texts of the map that match ``tokens``: ``(text ids, relative probabilities)``.
+
+    Relative probability is ``exp(-s^2 / 2 sigma^2)``; only texts at or above
+    ``min_match_prob`` are returned.
+
+    >>> idx = MatchIndex.build([("volksbank freiburg",), ("volksbank",), ("cafe java",)])
+    >>> ids, p = match_text(["volksbank"], idx)
+    >>> sorted(zip(idx.texts[ids].tolist(), p.round(3).tolist()), key=lambda t: -t[1])
+    [('volksbank', 1.0), ('volksbank freiburg', 0.882)]
+    >>> ids, p = match_text(["volksbank"], idx, SignConfig(match="paper"))
+    >>> idx.texts[ids].tolist()
+    ['volksbank']
+    """
+    from rapidfuzz import process
+    from rapidfuzz.distance import Levenshtein
+
+    cfg = config or SignConfig()
+    tokens = [t for t in tokens if t]
+    if not tokens or not len(index.texts):
+        return np.zeros(0, np.intp), np.zeros(0)
+    query = " ".join(tokens)
+    s_max = _max_score(cfg)
+    if cfg.match == "paper":
+        k = math.floor(s_max)
+        n = len(query)
+        top = len(index.by_len_start) - 1
+        lo = index.by_len_start[min(max(n - k, 0), top)]
+        hi = index.by_len_start[min(n + k + 1, top)]
+        cand = index.by_len[lo:hi]
+        if not len(cand):
+            return np.zeros(0, np.intp), np.zeros(0)
+        d = process.cdist(
+            [query], index.texts[cand], scorer=Levenshtein.distance, score_cutoff=k, dtype=np.int32
+        )[0]
+        ok = d <= k
+        s = d[ok].astype(np.float64)
+        return cand[ok], np.exp(-0.5 * (s / cfg.match_sigma) ** 2)
+
+    scale = cfg.edit_scale_chars
+    q_chars = np.asarray([len(t) for t in tokens], dtype=np.float64)
+    total = float(q_chars.sum())
+    # per-word edit allowance: what the whole score budget allows, fewer than half the word's
+    # letters (a word further away than that counts as not read, like in the spell correction)
+    # and at most max_word_edits (which keeps the dictionary search fast)
+    budget = math.floor(s_max * total / scale)
+    allow = [min(max_correction_edits(t), budget, cfg.max_word_edits) for t in tokens]
+    per_word: list[tuple[NDArray[np.intp], NDArray[np.int32]]] = []
+    hits = []
+    for t, k in zip(tokens, allow, strict=True):
+        ids, d = index.vocab.within(t, max(k, 0))
+        per_word.append((ids, d))
+        if len(ids):
+            hits.append(ids)
+    if not hits:
+        return np.zeros(0, np.intp), np.zeros(0)
+    # a read word with no close word in a text costs its whole length (it is not explained)
+    caps = [len(t) for t in tokens]
+    if len(tokens) == 1:
+        cand = np.unique(_gather(index.tok_text_ptr, index.tok_text, per_word[0][0])[0])
+        tok_ok = np.ones(len(cand), dtype=bool)
+    else:
+        # a text that shares close words with only some of the read words pays at least the cap
+        # of each missing one in the token-wise score: skip texts that cannot pass that way
+        found, gain = [], []
+        for (ids, _), cap in zip(per_word, caps, strict=True):
+            if len(ids):
+                tj = np.unique(_gather(index.tok_text_ptr, index.tok_text, ids)[0])
+                found.append(tj)
+                gain.append(np.full(len(tj), float(cap)))
+        allt = np.concatenate(found)
+        cand, inv = np.unique(allt, return_inverse=True)
+        got = np.bincount(inv.reshape(-1), weights=np.concatenate(gain), minlength=len(cand))
+        lower = scale * (float(sum(caps)) - got) / total
+        tok_ok = lower <= s_max
+    # full strings, with and without spaces (every candidate: one C++ call each)
+    qn = query.replace(" ", "")
+    longer = np.maximum(index.text_chars[cand], len(query)).astype(np.float64)
+    # no text needs more edits than this to pass (rapidfuzz stops early above the cutoff)
+    cut = math.ceil(s_max * float(longer.max()) / scale) if len(cand) else 0
+    kw = {"scorer": Levenshtein.distance, "score_cutoff": cut, "dtype": np.int32}
+    d_full = process.cdist([query], index.texts[cand], **kw)[0]
+    d_ns = process.cdist([qn], index.texts_nospace[cand], **kw)[0]
+    s = scale * np.minimum(d_full, d_ns) / longer
+    # token-wise, for the texts that can pass that way: each read word to the closest word of
+    # the text, unread words of the text cost partial_penalty
+    sub = np.flatnonzero(tok_ok)
+    if len(sub):
+        members, starts, _ = _gather(index.text_tok_ptr, index.text_tok, cand[sub])
+        dist_sum = np.zeros(len(sub))
+        matched_words = np.zeros(len(sub), dtype=np.intp)
+        for j, (ids, d) in enumerate(per_word):
+            cap = caps[j]
+            dm = np.full(len(members), float(cap))
+            if len(ids):  # ids are sorted: look the text's words up among this word's hits
+                pos = np.minimum(np.searchsorted(ids, members), len(ids) - 1)
+                found = ids[pos] == members
+                dm[found] = np.minimum(d[pos[found]], cap)
+            best = np.minimum.reduceat(dm, starts) if len(members) else np.zeros(0)
+            dist_sum += best
+            matched_words += best < cap
+        s_tok = scale * dist_sum / total
+        s_tok += cfg.partial_penalty * (index.text_ntok[cand[sub]] > matched_words)
+        s[sub] = np.minimum(s[sub], s_tok)
+    p = np.exp(-0.5 * (s / cfg.match_sigma) ** 2)
+    ok = p >= cfg.min_match_prob
+    return cand[ok], p[ok]
+
+
+# ---------------------------------------------------------------------------- visibility
+def visible(
+    facing_deg: NDArray[np.float64], bearing: float, view_limit_deg: float = 90.0
+) -> NDArray[np.bool_]:
+    """Can a sign facing ``facing_deg`` be read when seen at compass bearing ``bearing``?
+
+    The observer looks along ``bearing``, so the sign must face back towards it, within
+    ``view_limit_deg``. A NaN facing (unknown) is readable from everywhere.
+
+    >>> visible(np.array([180.0, 0.0, 100.0, np.nan]), 0.0).tolist()
+    [True, False, True, True]
+    """
+    facing = np.asarray(facing_deg, dtype=np.float64)
+    diff = np.abs(angle_diff_deg(facing, bearing + 180.0))
+    return np.isnan(facing) | (diff <= view_limit_deg)
+
+
+# ---------------------------------------------------------------------------- association
+def associate(
+    reading: CleanReading,
+    m: LandmarkMap,
+    config: SignConfig | None = None,
+    *,
+    index: MatchIndex | None = None,
+    gps_xy: NDArray[np.float64] | None = None,
+    gps_accuracy_m: float | None = None,
+) -> Observation:
+    """Candidates of one cleaned reading, best first, before the co-occurrence check.
+
+    Keeps at most ``max_candidates`` (``top_n`` when the co-occurrence check is off); the
+    caller applies :func:`prune_cooccurrence` and the final ``top_n`` cut.
+    """
+    cfg = config or SignConfig()
+    index = index or MatchIndex.for_map(m)
+    r = reading.reading
+    empty = Observation(
+        reading, float(r.bearing_deg), np.zeros(0, np.intp), np.zeros(0), confidence=r.confidence
+    )
+    if reading.dropped or not reading.tokens:
+        return empty
+    text_ids, p_text = match_text(reading.tokens, index, cfg)
+    if reading.corrections and reading.raw_tokens:
+        # the correction may have picked the wrong dictionary word (a tie, or the right word one
+        # edit further): the words as read are matched too, each text keeps its better score
+        raw_ids, p_raw = match_text(reading.raw_tokens, index, cfg)
+        if len(raw_ids):
+            both = np.concatenate([text_ids, raw_ids])
+            pb = np.concatenate([p_text, p_raw])
+            order = np.lexsort((-pb, both))
+            both, pb = both[order], pb[order]
+            first = np.ones(len(both), dtype=bool)
+            first[1:] = both[1:] != both[:-1]
+            text_ids, p_text = both[first], pb[first]
+    if not len(text_ids):
+        return empty
+    lms, p = index.landmarks_of(text_ids, p_text)
+    limit = min(180.0, cfg.view_limit_deg + cfg.view_noise_sigmas * cfg.compass_sigma_deg)
+    keep = visible(m.facing_deg[lms], float(r.bearing_deg), limit)
+    if cfg.use_gps and gps_xy is not None and gps_accuracy_m is not None:
+        reach = _ranges(m, cfg)[lms] + cfg.gps_gate_sigmas * gps_accuracy_m
+        keep &= np.hypot(*(m.xy[lms] - gps_xy).T) <= reach
+    lms, p = lms[keep], p[keep]
+    order = np.lexsort((lms, -p))
+    limit = cfg.max_candidates if cfg.cooccurrence else cfg.top_n
+    order = order[:limit]
+    return replace(empty, candidates=lms[order], probs=p[order])
+
+
+def _ranges(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:
+    if cfg.range_m is not None:
+        return np.full(len(m), float(cfg.range_m))
+    return np.asarray(m.range_m, dtype=np.float64)
+
+
+def prune_cooccurrence(
+    observations: Sequence[Observation], m: LandmarkMap, config: SignConfig | None = None
+) -> list[Observation]:
+    """Keep candidates within reading range of some candidate of another observation, rank them
+    by (support, probability) and cut to ``top_n``.
+
+    ``support`` counts the other observations with such a candidate; observations of the same
+    text (one sign read twice) do not count for each other. When no candidate of
+    an observation has support, the observation is emptied (it cannot be seen from any place the
+    others can). With fewer than two non-empty observations nothing is pruned.
+    """
+    from scipy.spatial import cKDTree
+
+    cfg = config or SignConfig()
+    rng = _ranges(m, cfg)
+    live = [i for i, o in enumerate(observations) if len(o)]
+    out = list(observations)
+    if len(live) < 2 or not cfg.cooccurrence:
+        return [_cut(o, cfg.top_n) for o in out]
+    # coarse pass on a grid of cells as large as any two reading ranges: a candidate can only
+    # have a partner in its own or a neighbouring cell (and the relation is symmetric, so the
+    # exact pass only needs the candidates that survive the coarse one)
+    # observations of the same text (one sign read twice, or two signs of one street) are no
+    # evidence for each other: support comes from the others only
+    partners = {
+        i: [
+            j
+            for j in live
+            if j != i and observations[i].reading.tokens != observations[j].reading.tokens
+        ]
+        for i in live
+    }
+    coarse = _coarse_support(observations, live, partners, m, rng)
+    trees = {}
+    rmax = {}
+    for i in live:
+        sub = observations[i].candidates[coarse[i]]
+        trees[i] = cKDTree(m.xy[sub]) if len(sub) else None
+        rmax[i] = float(rng[sub].max()) if len(sub) else 0.0
+    for i in live:
+        o = observations[i]
+        if not partners[i]:
+            out[i] = _cut(o, cfg.top_n)
+            continue
+        idx = coarse[i]
+        support = np.zeros(len(o), dtype=np.intp)
+        if len(idx):
+            pts = m.xy[o.candidates[idx]]
+            reach_i = rng[o.candidates[idx]]
+            for j in partners[i]:
+                if trees[j] is None:
+                    continue
+                reach = reach_i + rmax[j]
+                d, _ = trees[j].query(pts, k=1, distance_upper_bound=float(reach.max()) + 1e-6)
+                support[idx] += d <= reach
+        keep = support > 0
+        order = np.lexsort((o.candidates[keep], -o.probs[keep], -support[keep]))[: cfg.top_n]
+        out[i] = replace(
+            o,
+            candidates=o.candidates[keep][order],
+            probs=o.probs[keep][order],
+            support=support[keep][order],
+        )
+    return out
+
+
+def _coarse_support(
+    observations: Sequence[Observation],
+    live: list[int],
+    partners: dict[int, list[int]],
+    m: LandmarkMap,
+    rng: NDArray[np.float64],
+) -> dict[int, NDArray[np.intp]]:
+    """Per live observation: indices of its candidates that have some candidate of another
+    observation in the same or a neighbouring grid cell (cells of twice the largest range)."""
+    cell = 2.0 * float(max(rng[observations[i].candidates].max() for i in live))
+    pts = {i: m.xy[observations[i].candidates] for i in live}
+    lo = np.min([p.min(0) for p in pts.values()], axis=0) - cell
+    hi = np.max([p.max(0) for p in pts.values()], axis=0) + cell
+    shape = np.ceil((hi - lo) / cell).astype(np.int64) + 1
+    cells = {i: np.floor((p - lo) / cell).astype(np.int64) for i, p in pts.items()}
+    if int(shape[0]) * int(shape[1]) > 16_000_000:  # candidates spread over a continent
+        return {i: np.arange(len(observations[i]), dtype=np.intp) for i in live}
+    occupied = {}
+    for j in live:
+        g = np.zeros((int(shape[0]), int(shape[1])), dtype=bool)
+        g[cells[j][:, 0], cells[j][:, 1]] = True
+        occupied[j] = g
+    out = {}
+    for i in live:
+        c = cells[i]
+        ok = np.zeros(len(c), dtype=bool)
+        for j in partners[i]:
+            g = occupied[j]
+            for dx, dy in _NEIGHBOURS:
+                ok |= g[c[:, 0] + dx, c[:, 1] + dy]
+        out[i] = np.flatnonzero(ok)
+    return out
+
+
+_NEIGHBOURS = np.asarray([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], dtype=np.int64)
+
+
+def _cut(o: Observation, n: int) -> Observation:
+    return replace(
+        o, candidates=o.candidates[:n], probs=o.probs[:n], support=np.zeros(min(n, len(o)), np.intp)
+    )

@@ -1,0 +1,180 @@
+"""Association (paper 1, eq. 6): Levenshtein Gaussian, partial reads, visibility, top n, the
+co-occurrence check, and speed on a large dictionary."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from geosense.geo import LocalFrame
+from geosense.maps import LandmarkMap
+from geosense.signs.association import (
+    MatchIndex,
+    associate,
+    match_text,
+    prune_cooccurrence,
+    visible,
+)
+from geosense.signs.config import SignConfig
+from geosense.signs.words import Reading, clean_readings
+
+FRAME = LocalFrame(48.0, 7.85)
+
+
+def random_names(n: int, seed: int = 0, n_words: int = 60_000) -> list[str]:
+    """``n`` random names of 1-3 words drawn from ``n_words`` random 4-10 letter words."""
+    rng = np.random.default_rng(seed)
+    letters = rng.integers(97, 123, size=(n_words, 10), dtype=np.uint8)
+    lens = rng.integers(4, 11, size=n_words)
+    words = [bytes(row[:k]).decode() for row, k in zip(letters, lens, strict=True)]
+    picks = rng.integers(0, n_words, size=(n, 3))
+    counts = rng.integers(1, 4, size=n)
+    return [" ".join(words[j] for j in row[:c]) for row, c in zip(picks, counts, strict=True)]
+
+
+def _map(names, xy=None, facing=None, rng_m=50.0):
+    n = len(names)
+    xy = np.zeros((n, 2)) if xy is None else np.asarray(xy, float)
+    facing = np.full(n, np.nan) if facing is None else np.asarray(facing, float)
+    return LandmarkMap.from_arrays(
+        frame=FRAME,
+        ids=[f"node/{i}" for i in range(n)],
+        names=list(names),
+        xy=xy,
+        facing_deg=facing,
+        range_m=np.full(n, rng_m),
+    )
+
+
+def _obs(m, text, bearing=0.0, cfg=None):
+    cfg = cfg or SignConfig()
+    idx = MatchIndex.for_map(m)
+    (c,) = clean_readings([Reading(text, bearing)], idx.vocab, cfg)
+    return associate(c, m, cfg, index=idx)
+
+
+def _names(m, o):
+    return [str(m.names[i]) for i in o.candidates]
+
+
+def test_exact_name_scores_one_and_ranks_first():
+    m = _map(["Cafe Java", "Cafe Jawa", "Java Bar"])
+    o = _obs(m, "Cafe Java")
+    assert _names(m, o)[0] == "Cafe Java"
+    assert o.probs[0] == pytest.approx(1.0)
+    assert np.all(np.diff(o.probs) <= 0)
+
+
+def test_partial_read_of_a_multi_word_name():
+    m = _map(["Volksbank Freiburg", "Sparkasse", "Volkshochschule"])
+    o = _obs(m, "VOLKSBANK")
+    assert _names(m, o)[0] == "Volksbank Freiburg"
+    assert 0.5 < o.probs[0] < 1.0  # partial: good but below an exact match
+
+
+def test_exact_name_beats_a_partial_match():
+    m = _map(["Volksbank Freiburg", "Volksbank"])
+    o = _obs(m, "Volksbank")
+    assert _names(m, o) == ["Volksbank", "Volksbank Freiburg"]
+
+
+def test_the_paper_score_does_not_match_partial_reads():
+    m = _map(["Volksbank Freiburg", "Volksbank"])
+    o = _obs(m, "Volksbank", cfg=SignConfig.paper())
+    assert _names(m, o) == ["Volksbank"]
+    # raw Levenshtein: one typo -> exp(-1/2)
+    _, p = match_text(["volksbamk"], MatchIndex.for_map(m), SignConfig.paper(spell_correct=False))
+    assert p.max() == pytest.approx(np.exp(-0.5))
+
+
+def test_misspelled_words_and_spaces_still_match():
+    m = _map(["Bäckerei Müller", "Metzgerei Maier", "Volks Bank"])
+    assert _names(m, _obs(m, "Backerei Mueller"))[0] == "Bäckerei Müller"
+    assert _names(m, _obs(m, "BAECKEREI"))[0] == "Bäckerei Müller"
+    assert _names(m, _obs(m, "Volks Bamk"))[0] == "Volks Bank"
+
+
+def test_a_word_from_elsewhere_has_no_candidate():
+    m = _map(["Cafe Java", "Volksbank Freiburg"])
+    assert len(_obs(m, "Quantenphysik")) == 0
+    assert len(_obs(m, "zz")) == 0
+
+
+def test_alternative_texts_brand_and_translations_match():
+    m = LandmarkMap.from_arrays(
+        frame=FRAME,
+        ids=["node/1"],
+        names=["Ratskeller"],
+        texts=[("Ratskeller", "City Hall Cellar")],
+        xy=np.zeros((1, 2)),
+        facing_deg=np.array([np.nan]),
+        range_m=np.array([40.0]),
+    )
+    assert _names(m, _obs(m, "City Hall Cellar")) == ["Ratskeller"]
+
+
+def test_visibility_follows_the_facing_of_the_sign():
+    # both face north (0): readable when looking south (bearing 180), not looking north
+    m = _map(["Cafe Java", "Cafe Java"], xy=[[0, 0], [100, 0]], facing=[0.0, 180.0])
+    looking_south = _obs(m, "Cafe Java", bearing=180.0)
+    looking_north = _obs(m, "Cafe Java", bearing=0.0)
+    assert looking_south.candidates.tolist() == [0]
+    assert looking_north.candidates.tolist() == [1]
+    assert visible(np.array([0.0]), 180.0 + 89.0, 90.0).tolist() == [True]
+    assert visible(np.array([0.0]), 180.0 + 91.0, 90.0).tolist() == [False]
+
+
+def test_top_n_and_threshold():
+    names = [f"Cafe Java {c}" for c in "abcdefghijklmnop"]
+    m = _map(names, rng_m=50.0)
+    o = _obs(m, "Cafe Java", cfg=SignConfig(top_n=5, cooccurrence=False))
+    assert len(o) == 5
+    strict = _obs(m, "Cafe Java", cfg=SignConfig(min_match_prob=0.95))
+    assert len(strict) == 0  # all are partial matches (p ~ 0.88)
+
+
+def test_cooccurrence_keeps_the_chain_branch_near_the_other_signs():
+    # 60 branches of a chain spread over 6 km; the observer also reads a unique sign that
+    # stands next to branch 37; top_n = 5 would otherwise keep an arbitrary 5 branches
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(-3000, 3000, size=(60, 2))
+    names = ["Starbucks"] * 60 + ["Cafe Java"]
+    xy = np.vstack([xy, xy[37] + [20.0, 5.0]])
+    m = _map(names, xy=xy, rng_m=40.0)
+    cfg = SignConfig(top_n=5)
+    obs = [_obs(m, "Starbucks", cfg=cfg), _obs(m, "Cafe Java", cfg=cfg)]
+    assert len(obs[0]) == 60
+    pruned = prune_cooccurrence(obs, m, cfg)
+    assert pruned[0].candidates.tolist() == [37]
+    assert pruned[0].support.tolist() == [1]
+    # the paper's global top n: 5 arbitrary branches, probably not the right one
+    paper = prune_cooccurrence(obs, m, cfg.replace(cooccurrence=False))
+    assert len(paper[0]) == 5
+
+
+def test_an_observation_far_from_all_others_is_emptied():
+    m = _map(["Cafe Java", "Volksbank", "Apotheke"], xy=[[0, 0], [30, 0], [5000, 0]])
+    cfg = SignConfig()
+    obs = [_obs(m, t, cfg=cfg) for t in ("Cafe Java", "Volksbank", "Apotheke")]
+    pruned = prune_cooccurrence(obs, m, cfg)
+    assert [len(o) for o in pruned] == [1, 1, 0]
+
+
+@pytest.mark.slow
+def test_association_is_fast_on_a_large_dictionary():
+    """10^5 distinct names: a few ms per word (generous bound for loaded CI machines)."""
+    names = random_names(100_000, seed=1)
+    rng = np.random.default_rng(1)
+    m = _map(names, xy=rng.uniform(-5000, 5000, (100_000, 2)))
+    idx = MatchIndex.for_map(m)
+    cfg = SignConfig()
+    queries = [names[i] for i in rng.integers(0, len(names), 30)]
+    t0 = time.process_time()
+    for q in queries:
+        (c,) = clean_readings([Reading(q, 0.0)], idx.vocab, cfg)
+        o = associate(c, m, cfg, index=idx)
+        assert q in {str(m.names[i]) for i in o.candidates}
+    per_query_ms = (time.process_time() - t0) / len(queries) * 1000
+    assert per_query_ms < 100, per_query_ms

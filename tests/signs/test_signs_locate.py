@@ -1,0 +1,207 @@
+"""The pipeline: observations -> Estimate, the "unknown" rules, GPS prior, input validation,
+configuration."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from geosense.errors import InputError
+from geosense.geo import bearing_deg
+from geosense.signs.config import SignConfig
+from geosense.signs.locate import load_observations, locate_signs, parse_observations
+from geosense.signs.synth import replicate_map, three_sign_map
+from geosense.signs.words import Reading
+
+TRUE_XY = np.array([2.0, -4.0])
+
+
+@pytest.fixture(scope="module")
+def m3():
+    return three_sign_map()
+
+
+def _readings(m, xy=TRUE_XY, texts=("Cafe Java", "VOLKSBANK", "Bäckerei Müller")):
+    b = bearing_deg(xy, m.xy)
+    return [Reading(t, float(bb)) for t, bb in zip(texts, b, strict=True)]
+
+
+def test_locate_three_signs_end_to_end(m3):
+    est = locate_signs(m3, _readings(m3), rng=0)
+    assert est.status == "ok" and est.reason is None
+    assert np.hypot(*(est.xy - TRUE_XY)) < 2.0
+    lat, lon = m3.frame.to_latlon(*TRUE_XY)
+    assert abs(est.lat - lat) < 3e-5 and abs(est.lon - lon) < 3e-5
+    assert [a.landmark_id for a in est.associations] == ["node/1", "node/2", "node/3"]
+    assert all(a.status == "matched" and a.probability > 0.9 for a in est.associations)
+    assert est.hypotheses[0].landmarks == ("node/1", "node/2", "node/3")
+    assert est.radius_m is not None and 0 < est.radius_m < 10
+
+
+def test_json_and_geojson_documents(m3):
+    est = locate_signs(m3, _readings(m3), rng=0)
+    doc = json.loads(json.dumps(est.to_json()))
+    assert set(doc) >= {"status", "reason", "lat", "lon", "radius_m", "hypotheses", "associations"}
+    assert set(doc["hypotheses"][0]) >= {"lat", "lon", "probability", "landmarks"}
+    assert set(doc["associations"][0]) >= {"text", "landmark_id", "name", "probability"}
+    gj = json.loads(json.dumps(est.to_geojson()))
+    assert gj["type"] == "FeatureCollection"
+    roles = [f["properties"]["role"] for f in gj["features"]]
+    assert roles[0] == "estimate" and "hypothesis" in roles and roles.count("landmark") == 3
+
+
+def test_dicts_and_seeds(m3):
+    obs = [{"text": r.text, "bearing_deg": r.bearing_deg} for r in _readings(m3)]
+    a = locate_signs(m3, obs, rng=5)
+    b = locate_signs(m3, obs, rng=np.random.default_rng(5))
+    assert a.lat == b.lat and a.lon == b.lon
+
+
+def test_one_surviving_observation_is_not_enough(m3):
+    est = locate_signs(m3, _readings(m3)[:1], rng=0)
+    assert est.status == "unknown" and est.reason == "not enough data"
+    assert est.lat is None and est.hypotheses == ()
+
+
+def test_words_that_match_nothing_are_unknown(m3):
+    obs = [Reading("Quantenphysik", 10.0), Reading("Hyperraum", 200.0)]
+    est = locate_signs(m3, obs, rng=0)
+    assert est.status == "unknown" and est.reason == "not enough data"
+    assert [a.status for a in est.associations] == ["no candidate", "no candidate"]
+
+
+def test_filtered_words_are_reported(m3):
+    obs = [*_readings(m3)[:2], Reading("gaummm", 10.0), Reading("Cafe Java", 10.0, 0.2)]
+    est = locate_signs(m3, obs, rng=0)
+    assert est.ok
+    assert [a.status for a in est.associations][2:] == ["no usable word", "confidence below 0.5"]
+
+
+def test_text_in_fewer_than_half_the_images_is_unknown(m3):
+    r = _readings(m3)
+    obs = [Reading(x.text, x.bearing_deg, image=0) for x in r]
+    assert locate_signs(m3, obs, rng=0, n_images=2).ok  # 1 of 2: half is enough
+    est = locate_signs(m3, obs, rng=0, n_images=3)  # 1 of 3
+    assert est.status == "unknown" and est.reason == "not enough data"
+    assert "1 of 3 images" in est.detail
+    obs2 = [Reading(x.text, x.bearing_deg, image=i) for i, x in enumerate(r)]
+    assert locate_signs(m3, obs2, rng=0, n_images=6).ok  # 3 of 6
+
+
+def test_gps_prior_resolves_a_replicated_map(m3):
+    big = replicate_map(m3, 9, spacing_m=1000.0)
+    truth = TRUE_XY + big.xy[3 * 4] - m3.xy[0]  # copy 4
+    obs = _readings(m3)
+    lat, lon = big.frame.to_latlon(*(truth + np.array([20.0, -15.0])))
+    est = locate_signs(big, obs, rng=0, gps={"lat": float(lat), "lon": float(lon),
+                                             "accuracy_m": 30.0})  # fmt: skip
+    assert est.ok and np.hypot(*(est.xy - truth)) < 3.0
+    # a fix outside the map's frame
+    far = locate_signs(big, obs, rng=0, gps={"lat": 10.0, "lon": 10.0, "accuracy_m": 5.0})
+    assert far.status == "unknown" and far.reason == "gps outside the map"
+
+
+@pytest.mark.parametrize(
+    ("doc", "msg"),
+    [
+        ([], "JSON object"),
+        ({}, 'missing field "observations"'),
+        ({"observations": {}}, "must be a list"),
+        ({"observations": []}, "empty"),
+        ({"observations": [5]}, "must be an object"),
+        ({"observations": [{"bearing_deg": 1}]}, "missing field 'text'"),
+        ({"observations": [{"text": "a"}]}, "missing field 'bearing_deg'"),
+        ({"observations": [{"text": 3, "bearing_deg": 1}]}, "text must be a string"),
+        ({"observations": [{"text": "a", "bearing_deg": "north"}]}, "must be a number"),
+        ({"observations": [{"text": "a", "bearing_deg": float("nan")}]}, "finite"),
+        ({"observations": [{"text": "a", "bearing_deg": 360}]}, "[0, 360)"),
+        ({"observations": [{"text": "a", "bearing_deg": -1}]}, "[0, 360)"),
+        ({"observations": [{"text": "a", "bearing_deg": True}]}, "must be a number"),
+        ({"observations": [{"text": "a", "bearing_deg": 1, "confidence": 2}]}, "[0, 1]"),
+        ({"observations": [{"text": "a", "bearing_deg": 1, "image": -1}]}, "image"),
+        ({"observations": [{"text": "a", "bearing_deg": 1}], "n_images": 2}, "image index"),
+        ({"observations": [{"text": "a", "bearing_deg": 1, "image": 3}], "n_images": 2}, ">="),
+        ({"observations": [{"text": "a", "bearing_deg": 1}], "gps": 5}, "gps"),
+        ({"observations": [{"text": "a", "bearing_deg": 1}], "gps": {"lat": 1}}, "lon"),
+        (
+            {
+                "observations": [{"text": "a", "bearing_deg": 1}],
+                "gps": {"lat": 91, "lon": 0, "accuracy_m": 5},
+            },
+            "out of range",
+        ),
+        (
+            {
+                "observations": [{"text": "a", "bearing_deg": 1}],
+                "gps": {"lat": 1, "lon": 0, "accuracy_m": 0},
+            },
+            "accuracy_m",
+        ),
+    ],
+)
+def test_bad_observation_documents(doc, msg):
+    with pytest.raises(InputError) as e:
+        parse_observations(doc)
+    assert msg in str(e.value)
+    assert "\n" not in str(e.value)
+
+
+def test_observation_file_errors(tmp_path):
+    with pytest.raises(InputError, match="not found"):
+        load_observations(tmp_path / "nope.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"observations": [', encoding="utf-8")
+    with pytest.raises(InputError, match="not valid JSON"):
+        load_observations(bad)
+    with pytest.raises(InputError, match="folder"):
+        load_observations(tmp_path)
+    ok = tmp_path / "ok.json"
+    ok.write_text(
+        json.dumps({"observations": [{"text": "a", "bearing_deg": 1.5, "confidence": None}],
+                    "gps": None, "extra": 1}),
+        encoding="utf-8",
+    )  # fmt: skip
+    s = load_observations(ok)
+    assert s.readings[0].confidence == 1.0 and s.gps is None
+
+
+def test_empty_reading_list_is_an_input_error(m3):
+    with pytest.raises(InputError, match="empty"):
+        locate_signs(m3, [], rng=0)
+
+
+def test_config_defaults_presets_and_overrides(tmp_path):
+    d = SignConfig()
+    assert (d.min_confidence, d.spell_correct, d.trim_percentile) == (0.5, True, 1.0)
+    p = SignConfig.paper()
+    assert (p.match, p.mixture, p.cooccurrence, p.use_gps, p.mode_score) == (
+        "paper", "uniform", False, False, "mean"
+    )  # fmt: skip
+    assert d.replace(n_particles=10).n_particles == 10
+    assert d.with_settings(["match=paper", "range_m=null", "top_n=3"]).top_n == 3
+    with pytest.raises(InputError, match="unknown key"):
+        d.replace(nparticles=3)
+    with pytest.raises(InputError, match="integer"):
+        d.replace(n_particles=2.5)
+    with pytest.raises(InputError, match="match"):
+        d.replace(match="fuzzy")
+    with pytest.raises(InputError, match="finite"):
+        d.replace(compass_sigma_deg=float("nan"))
+    with pytest.raises(InputError, match="key=value"):
+        d.with_settings(["oops"])
+    f = tmp_path / "c.json"
+    f.write_text(json.dumps({"preset": "paper", "n_particles": 300}), encoding="utf-8")
+    c = SignConfig.load(f)
+    assert c.match == "paper" and c.n_particles == 300
+    f.write_text("[", encoding="utf-8")
+    with pytest.raises(InputError, match="cannot read config"):
+        SignConfig.load(f)
+
+
+def test_paper_preset_runs_end_to_end(m3):
+    est = locate_signs(m3, _readings(m3, texts=("Cafe Java", "Volksbank Freiburg",
+                                                "Baeckerei Mueller")),
+                       rng=0, config=SignConfig.paper())  # fmt: skip
+    assert est.ok and np.hypot(*(est.xy - TRUE_XY)) < 3.0

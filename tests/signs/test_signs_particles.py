@@ -1,0 +1,201 @@
+"""The importance-sampling filter (paper 1, section III-B, eq. 3-5): proposal geometry, the
+sensor model, trimming, log-space robustness, modes, and a seeded convergence test."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from geosense.geo import bearing_deg
+from geosense.signs.association import Observation
+from geosense.signs.config import SignConfig
+from geosense.signs.particles import estimate_pose, weighted_quantile
+from geosense.signs.synth import three_sign_map
+from geosense.signs.words import CleanReading, Reading
+
+TRUE_XY = np.array([2.0, -4.0])
+
+
+def _obs(cands, bearing, probs=None, conf=1.0) -> Observation:
+    cands = np.asarray(cands, dtype=np.intp)
+    probs = np.ones(len(cands)) if probs is None else np.asarray(probs, float)
+    r = CleanReading(Reading("x", bearing, conf), ("x",))
+    return Observation(r, float(bearing), cands, probs, confidence=conf)
+
+
+def _three_sign_obs(xy=TRUE_XY, noise=None):
+    m = three_sign_map()
+    b = bearing_deg(xy, m.xy)
+    if noise is not None:
+        b = b + noise
+    return m, [_obs([i], float(b[i]) % 360) for i in range(3)]
+
+
+def test_convergence_on_the_three_sign_map_is_seeded_and_accurate():
+    m, obs = _three_sign_obs()
+    errs = []
+    for seed in range(5):
+        r = estimate_pose(obs, m.xy, m.range_m, np.random.default_rng(seed), SignConfig())
+        errs.append(float(np.hypot(*(r.xy - TRUE_XY))))
+        assert r.modes[0].landmarks == (0, 1, 2)
+    assert max(errs) < 2.0, errs
+    # reproducible with a seed
+    a = estimate_pose(obs, m.xy, m.range_m, np.random.default_rng(7), SignConfig())
+    b = estimate_pose(obs, m.xy, m.range_m, np.random.default_rng(7), SignConfig())
+    assert np.array_equal(a.xy, b.xy) and a.radius_m == b.radius_m
+
+
+def test_error_shrinks_with_more_particles():
+    m, obs = _three_sign_obs()
+
+    def mean_err(n):
+        cfg = SignConfig(n_particles=n)
+        rs = [estimate_pose(obs, m.xy, m.range_m, np.random.default_rng(s), cfg) for s in range(8)]
+        return float(np.mean([np.hypot(*(r.xy - TRUE_XY)) for r in rs]))
+
+    assert mean_err(4000) < mean_err(100)
+    assert mean_err(4000) < 1.0
+
+
+def test_refinement_round_stays_in_the_mode():
+    m, obs = _three_sign_obs()
+    cfg = SignConfig(refine=True)
+    r = estimate_pose(obs, m.xy, m.range_m, np.random.default_rng(0), cfg)
+    assert r.modes[0].landmarks == (0, 1, 2)
+    assert np.hypot(*(r.xy - TRUE_XY)) < 2.0 and r.radius_m > 0
+
+
+def test_noisy_bearings_still_converge_near_the_truth():
+    rng = np.random.default_rng(3)
+    errs = []
+    for k in range(10):
+        m, obs = _three_sign_obs(noise=rng.normal(0, 8.0, 3))
+        r = estimate_pose(obs, m.xy, m.range_m, np.random.default_rng(k), SignConfig())
+        errs.append(float(np.hypot(*(r.xy - TRUE_XY))))
+    assert np.mean(errs) < 5.0, errs
+
+
+def test_proposal_puts_particles_on_the_observed_ray_within_range():
+    # one observation, one landmark: the particles are the proposal itself (eq. 3)
+    m = three_sign_map()
+    cfg = SignConfig(compass_sigma_deg=1e-6, avoid_buildings=False)
+    r = estimate_pose([_obs([0], 180.0)], m.xy, m.range_m, np.random.default_rng(0), cfg)
+    rel = r.particles - m.xy[0]
+    # looking south (180) at the sign: the observer stands straight north of it ...
+    assert np.allclose(rel[:, 0], 0.0, atol=1e-4)
+    d = rel[:, 1]
+    assert d.min() >= 0 and d.max() <= m.range_m[0]  # ... U(0, range) away
+    assert abs(d.mean() - m.range_m[0] / 2) < 2.5
+
+
+def test_the_paper_likelihood_is_zero_beyond_range():
+    m, obs = _three_sign_obs()
+    cfg = SignConfig.paper(trim_percentile=0.0)
+    r = estimate_pose(obs, m.xy, m.range_m, np.random.default_rng(0), cfg)
+    far = np.hypot(*(r.particles[:, None, :] - m.xy[None]).transpose(2, 0, 1)).max(axis=1)
+    # a particle farther than range from every other sign than its own has zero weight
+    d = np.hypot(*(r.particles[:, None, :] - m.xy[None]).transpose(2, 0, 1))
+    out_of_all = (d > m.range_m[None]).sum(axis=1) >= 2
+    assert np.all(r.weights[out_of_all] == 0.0)
+    assert far.shape == (cfg.n_particles,)
+
+
+def test_a_false_observation_cannot_veto_the_right_place():
+    # three right observations and a wrong one: sign 0 again, at a bearing 120 deg off
+    m, obs = _three_sign_obs()
+    wrong = _obs([0], (float(bearing_deg(TRUE_XY, m.xy[0])) + 120.0) % 360)
+    r = estimate_pose([*obs, wrong], m.xy, m.range_m, np.random.default_rng(1), SignConfig())
+    assert np.hypot(*(r.xy - TRUE_XY)) < 3.0
+    assert r.modes[0].landmarks == (0, 1, 2, -1)  # the wrong one is left unexplained
+
+
+def test_the_paper_trimmed_estimator_softens_a_veto():
+    # a wrong observation of a sign 300 m away (out of range of the truth): untrimmed, every
+    # particle near the truth gets weight 0; trimmed (the paper), the lowest likelihood values
+    # are raised to the percentile floor, so those particles keep a positive weight
+    m, obs = _three_sign_obs()
+    xy = np.vstack([m.xy, [[0.0, 300.0]]])
+    rng_m = np.append(m.range_m, 50.0)
+    wrong = _obs([3], 10.0)
+    cfg = SignConfig.paper()
+    r = estimate_pose([*obs, wrong], xy, rng_m, np.random.default_rng(1), cfg)
+    near = np.hypot(*(r.particles - TRUE_XY).T) < 3.0
+    assert near.any() and np.all(r.weights[near] > 0)
+    assert r.weights[near].sum() > 0.1
+    assert np.hypot(*(r.xy - TRUE_XY)) < 3.0
+    # untrimmed, every particle has a zero factor: nothing is left to estimate from
+    untrimmed = estimate_pose(
+        [*obs, wrong], xy, rng_m, np.random.default_rng(1), cfg.replace(trim_percentile=0.0)
+    )
+    assert np.allclose(untrimmed.weights, 1.0 / cfg.n_particles)
+
+
+def test_many_observations_stay_finite_in_log_space():
+    m, obs = _three_sign_obs()
+    many = obs * 12  # 36 observations: the product of likelihoods underflows in linear space
+    r = estimate_pose(many, m.xy, m.range_m, np.random.default_rng(0), SignConfig())
+    assert np.all(np.isfinite(r.weights)) and r.weights.sum() == pytest.approx(1.0)
+    assert np.hypot(*(r.xy - TRUE_XY)) < 2.0
+
+
+def test_modes_follow_data_associations_and_the_best_is_ranked_first():
+    # a second copy of the three signs 300 m east, seen from the same bearings: two equally
+    # good modes; each hypothesis is one copy, probabilities add up
+    m = three_sign_map()
+    xy = np.vstack([m.xy, m.xy + np.array([300.0, 0.0])])
+    rng_m = np.concatenate([m.range_m, m.range_m])
+    b = bearing_deg(TRUE_XY, m.xy)
+    obs = [_obs([i, i + 3], float(b[i])) for i in range(3)]
+    r = estimate_pose(obs, xy, rng_m, np.random.default_rng(0), SignConfig(n_particles=3000))
+    keys = {md.landmarks for md in r.modes[:2]}
+    assert keys == {(0, 1, 2), (3, 4, 5)}
+    p = [md.probability for md in r.modes[:2]]
+    assert abs(p[0] - p[1]) < 0.3 and sum(p) > 0.9
+    centers = sorted(float(md.xy[0]) for md in r.modes[:2])
+    assert abs(centers[0] - TRUE_XY[0]) < 3 and abs(centers[1] - TRUE_XY[0] - 300) < 3
+
+
+def test_gps_prior_picks_the_right_copy():
+    m = three_sign_map()
+    xy = np.vstack([m.xy, m.xy + np.array([300.0, 0.0])])
+    rng_m = np.concatenate([m.range_m, m.range_m])
+    b = bearing_deg(TRUE_XY, m.xy)
+    obs = [_obs([i, i + 3], float(b[i])) for i in range(3)]
+    gps = TRUE_XY + np.array([315.0, 10.0])
+    for seed in range(3):
+        r = estimate_pose(
+            obs, xy, rng_m, np.random.default_rng(seed), SignConfig(),
+            gps_xy=gps, gps_accuracy_m=30.0,
+        )  # fmt: skip
+        assert r.modes[0].landmarks == (3, 4, 5)
+        assert np.hypot(*(r.xy - TRUE_XY - np.array([300.0, 0.0]))) < 3.0
+
+
+def test_radius_reflects_the_spread():
+    m, obs = _three_sign_obs()
+    tight = estimate_pose(obs, m.xy, m.range_m, np.random.default_rng(0), SignConfig())
+    loose = estimate_pose(
+        obs, m.xy, m.range_m, np.random.default_rng(0), SignConfig(compass_sigma_deg=25.0)
+    )
+    assert 0 < tight.radius_m < loose.radius_m
+
+
+def test_mixture_weights_uniform_or_by_probability():
+    o = _obs([1, 2, 3], 0.0, probs=[1.0, 0.5, 0.5])
+    assert o.weights("uniform").tolist() == pytest.approx([1 / 3] * 3)
+    assert o.weights("probability").tolist() == pytest.approx([0.5, 0.25, 0.25])
+
+
+def test_weighted_quantile():
+    v = np.array([5.0, 1.0, 3.0])
+    assert weighted_quantile(v, np.array([0.0, 1.0, 0.0]), 0.9) == 1.0
+    assert weighted_quantile(v, np.ones(3), 1.0) == 5.0
+    assert math.isnan(weighted_quantile(np.zeros(0), np.zeros(0), 0.5))
+
+
+def test_needs_an_observation():
+    m = three_sign_map()
+    with pytest.raises(ValueError):
+        estimate_pose([], m.xy, m.range_m, np.random.default_rng(0))

@@ -7,11 +7,13 @@ from typing import Any
 
 import typer
 
+from geosense.cli import signs_read
 from geosense.cli._common import print_json
 
 app = typer.Typer(
     help="Sign localization: read signs, locate from words and bearings.", no_args_is_help=True
 )
+app.command("read")(signs_read.read)
 
 
 @app.command("locate")
@@ -28,6 +30,16 @@ def locate(
     settings: list[str] | None = typer.Option(
         None, "--set", help="Override one setting, e.g. --set n_particles=2000 (repeatable)."
     ),
+    image: list[Path] | None = typer.Option(
+        None, "--image", help="Photo of signs (repeatable; instead of OBS.json)."
+    ),
+    heading: list[float] | None = typer.Option(
+        None, "--heading", help="Compass heading of each --image (default: EXIF)."
+    ),
+    fov_deg: float | None = typer.Option(None, "--fov-deg", help="Field of view if no EXIF."),
+    engine: str = typer.Option("rapidocr", "--engine", help="OCR: rapidocr | tesseract."),
+    lang: str | None = typer.Option(None, "--lang", help="Tesseract languages (rus+eng)."),
+    bearing: str = typer.Option("word", "--bearing", help="word (per box) | photo (paper)."),
 ) -> None:
     """Locate the observer from words read on signs and the compass bearings they were seen at."""
     from geosense.maps import LandmarkMap
@@ -35,10 +47,22 @@ def locate(
 
     cfg = _engine_config(config, paper, settings or [])
     fmt = _output_format(as_json, as_geojson)
+    if image:
+        res = signs_read.locate_images_cmd(
+            map_dir, image, heading, fov_deg=fov_deg, engine=engine, lang=lang,
+            bearing=bearing, seed=seed, config=cfg,
+        )  # fmt: skip
+        if fmt == "json":
+            print_json(res.to_dict())
+            return
+        _print_estimate(res.estimate, fmt)
+        if fmt == "text":
+            signs_read.print_images_words(res)
+        return
     if obs_file is None:
         from geosense.errors import InputError
 
-        raise InputError("give an observation file (OBS.json)")
+        raise InputError("give an observation file (OBS.json) or --image photos")
     obs = load_observations(obs_file)
     est = locate_signs(LandmarkMap.load(map_dir), obs, rng=seed, config=cfg)
     _print_estimate(est, fmt)

@@ -359,3 +359,11 @@ def _unknown(clean: Sequence[Any], obs: Sequence[Any], reason: str, detail: str)
         associations=assocs,
         observations=tuple(obs),
     )
+
+
+def locate_images(map: LandmarkMap, images: Sequence[Any], headings_deg: Any = None, **kwargs: Any):
+    """Photos + headings -> text spotting -> :func:`locate_signs`; see
+    :func:`geosense.signs.locate_images.locate_images` (where it lives, with its options)."""
+    from geosense.signs.locate_images import locate_images as _locate_images
+
+    return _locate_images(map, images, headings_deg, **kwargs)

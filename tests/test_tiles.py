@@ -101,3 +101,20 @@ def test_cli_split(tmp_path, capsys):
     assert "tiles" in capsys.readouterr().out
     assert TileSet.load(tmp_path / "t").tiles
     assert main(["map", "split", str(src), "-o", str(tmp_path / "no" / "t")]) == 2
+
+
+def test_cli_locate_on_tiles(munich_map, munich_tiles, tmp_path, capsys):
+    import json
+
+    from geosense.signs.synth import generate_poses
+
+    pose = generate_poses(munich_map, 1, np.random.default_rng(11))[0]
+    obs = tmp_path / "obs.json"
+    obs.write_text(json.dumps(pose.to_json()))
+    rc = main(
+        ["signs", "locate", "--map", str(munich_tiles.path), str(obs), "--json", "--seed", "1"]
+    )
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["status"] == "ok"
+    assert float(haversine_m(pose.lat, pose.lon, doc["lat"], doc["lon"])) < 15.0

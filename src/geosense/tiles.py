@@ -362,7 +362,7 @@ def locate_tiled(
     *,
     rng: np.random.Generator,
     config: Any = None,
-    gps: Mapping[str, float] | None = None,
+    gps: Any = None,
     n_images: int | None = None,
     max_tiles: int = 3,
     tie_margin: float = 0.5,
@@ -370,7 +370,9 @@ def locate_tiled(
     """Sign localization over a tile set: route, solve each chosen tile, keep the best.
 
     ``readings`` are :class:`~geosense.signs.words.Reading` objects or dicts with ``text`` and
-    ``bearing_deg``. Tiles whose router score is within ``tie_margin`` of the best (at most
+    ``bearing_deg``; ``gps`` a :class:`~geosense.signs.locate.GpsFix` or a dict with ``lat``,
+    ``lon``, ``accuracy_m`` (it also restricts the tiles to 3 sigma around it). Tiles whose
+    router score is within ``tie_margin`` of the best (at most
     ``max_tiles``) are solved. Returns ``(estimate, tile name or None)``. Every tile is solved
     with its own child generator spawned from ``rng``, so the result does not depend on the order
     tiles are solved in (they may be solved by different workers).
@@ -380,7 +382,8 @@ def locate_tiled(
     texts = [r["text"] if isinstance(r, Mapping) else r.text for r in readings]
     near = None
     if gps is not None:
-        near = (float(gps["lat"]), float(gps["lon"]), 3.0 * float(gps.get("accuracy_m", 50.0)))
+        g = gps if isinstance(gps, Mapping) else vars(gps)
+        near = (float(g["lat"]), float(g["lon"]), 3.0 * float(g.get("accuracy_m") or 50.0))
     scored = tiles.route(texts, max_tiles=max_tiles, near=near)
     chosen = [(t, sc) for t, sc in scored if sc >= scored[0][1] - tie_margin]
     children = rng.spawn(max(1, len(chosen)))

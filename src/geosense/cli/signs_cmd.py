@@ -21,7 +21,9 @@ def locate(
     obs_file: Path | None = typer.Argument(
         None, help='OBS.json: {"observations": [{"text", "bearing_deg", "confidence"}], "gps"}.'
     ),
-    map_dir: Path = typer.Option(..., "--map", help="Map folder (`geosense map build`)."),
+    map_dir: Path = typer.Option(
+        ..., "--map", help="Map folder (`geosense map build`) or tile folder (`map split`)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print the result as JSON."),
     as_geojson: bool = typer.Option(False, "--geojson", help="Print a GeoJSON FeatureCollection."),
     seed: int | None = typer.Option(None, "--seed", help="Random seed (reproducible runs)."),
@@ -64,7 +66,17 @@ def locate(
 
         raise InputError("give an observation file (OBS.json) or --image photos")
     obs = load_observations(obs_file)
-    est = locate_signs(LandmarkMap.load(map_dir), obs, rng=seed, config=cfg)
+    if (map_dir / "tiles.json").is_file():
+        import numpy as np
+
+        from geosense.tiles import TileSet, locate_tiled
+
+        est, _ = locate_tiled(
+            TileSet.load(map_dir), obs.readings, rng=np.random.default_rng(seed), config=cfg,
+            gps=obs.gps, n_images=obs.n_images,
+        )  # fmt: skip
+    else:
+        est = locate_signs(LandmarkMap.load(map_dir), obs, rng=seed, config=cfg)
     _print_estimate(est, fmt)
 
 

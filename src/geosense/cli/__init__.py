@@ -51,10 +51,16 @@ def _root(
     )
 
 
+def _is_usage_error(exc: BaseException) -> bool:
+    """A Click/Typer usage error (bad option, missing argument): it prints itself."""
+    mod = type(exc).__module__
+    return (mod.startswith("click") or mod.startswith("typer")) and hasattr(exc, "show")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console-script entry point; returns the process exit code."""
     try:
-        app(args=argv, standalone_mode=False)
+        rc = app(args=argv, standalone_mode=False)
     except GeosenseError as exc:
         print(f"geosense: error: {exc}", file=sys.stderr)
         return exc.exit_code
@@ -66,14 +72,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("geosense: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # click usage errors carry their own exit code
-        import click
-
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            return exc.exit_code
+    except Exception as exc:
+        if _is_usage_error(exc):
+            exc.show()  # type: ignore[attr-defined]
+            return int(getattr(exc, "exit_code", 2))
         raise
-    return 0
+    return int(rc) if isinstance(rc, int) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

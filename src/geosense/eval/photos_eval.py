@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from geosense.config import from_dict
 from geosense.errors import GeosenseError, InputError
 from geosense.eval import metrics
 from geosense.eval.datasets import PhotosDataset
@@ -42,10 +43,7 @@ class PhotosEvalConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PhotosEvalConfig:
         """Build from a dict; unknown keys are an :class:`InputError`."""
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise InputError(f"unknown photo-evaluation settings: {', '.join(sorted(unknown))}")
-        return cls(**d)
+        return from_dict(cls, d, what="photo-evaluation settings", lists_to_tuples=False)
 
 
 Geotagger = Callable[[Any, Path], dict[str, Any]]

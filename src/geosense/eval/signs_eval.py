@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from geosense.config import from_dict
 from geosense.errors import InputError
 from geosense.eval import metrics
 from geosense.eval.datasets import SignsDataset
@@ -62,10 +63,7 @@ class SignsEvalConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SignsEvalConfig:
         """Build from a dict; unknown keys are an :class:`InputError`."""
-        unknown = set(d) - set(cls.__dataclass_fields__)
-        if unknown:
-            raise InputError(f"unknown sign-evaluation settings: {', '.join(sorted(unknown))}")
-        return cls(**d)
+        return from_dict(cls, d, what="sign-evaluation settings", lists_to_tuples=False)
 
 
 @dataclass(frozen=True)

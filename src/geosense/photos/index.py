@@ -24,7 +24,7 @@ import os
 import shutil
 import tempfile
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geosense.atomic import output_dir, write_json
+from geosense.config import from_dict
 from geosense.errors import IndexError_, InputError
 from geosense.photos.collection import PhotoRecord, file_sha256, image_size, scan_collection
 
@@ -101,11 +102,7 @@ class IndexConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> IndexConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise InputError(f"unknown index config keys: {', '.join(unknown)}")
-        return cls(**d)
+        return from_dict(cls, d, what="index config keys", lists_to_tuples=False)
 
     def extraction_options(self) -> Any:
         import pycolmap

@@ -17,12 +17,13 @@ from __future__ import annotations
 import logging
 import os
 import time
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from geosense.config import from_dict
 from geosense.errors import InputError
 from geosense.geo import LocalFrame
 from geosense.photos.collection import file_sha256
@@ -126,11 +127,7 @@ class PhotoConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PhotoConfig:
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise InputError(f"unknown photo config keys: {', '.join(unknown)}")
-        return cls(**d)
+        return from_dict(cls, d, what="photo config keys", lists_to_tuples=False)
 
 
 def _unknown(reason: str, **kw: Any) -> GeoContext:

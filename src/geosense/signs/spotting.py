@@ -26,12 +26,13 @@ import re
 import time
 import unicodedata
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from geosense.config import from_dict
 from geosense.errors import InputError
 from geosense.signs.camera import (
     DEFAULT_HFOV_DEG,
@@ -208,15 +209,7 @@ class SpottingConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SpottingConfig:
         """Build from a dict; unknown keys are errors."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - known)
-        if unknown:
-            raise InputError(f"unknown spotting setting(s): {', '.join(unknown)}")
-        d = dict(d)
-        for key in ("tesseract_langs", "det_extra_sides_px"):
-            if key in d:
-                d[key] = tuple(d[key])
-        return cls(**d)
+        return from_dict(cls, d, what="spotting setting(s)")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

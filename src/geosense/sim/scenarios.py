@@ -15,7 +15,7 @@ import io
 import json
 import logging
 import sys
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from geosense.atomic import output_dir
+from geosense.config import from_dict
 from geosense.errors import InputError
 from geosense.geo import angle_diff_deg, bearing_deg, wrap_deg
 from geosense.maps import LandmarkMap
@@ -40,11 +41,7 @@ VERSION = 1
 
 
 def _from_dict(cls: type, d: dict[str, Any]) -> Any:
-    names = {f.name for f in fields(cls)}
-    bad = sorted(set(d) - names)
-    if bad:
-        raise InputError(f"unknown {cls.__name__} keys: {', '.join(bad)}")
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+    return from_dict(cls, d, what=f"{cls.__name__} keys")
 
 
 @dataclass(frozen=True)

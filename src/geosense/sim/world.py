@@ -22,7 +22,7 @@ from __future__ import annotations
 import hashlib
 import logging
 from collections import OrderedDict
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -30,7 +30,7 @@ import shapely
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from geosense.errors import InputError
+from geosense.config import from_dict
 from geosense.geo import bearing_deg
 from geosense.maps import LandmarkMap
 from geosense.sim import textures
@@ -130,11 +130,7 @@ class WorldConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> WorldConfig:
         """Build from a dict; unknown keys are an :class:`InputError`."""
-        names = {f.name for f in fields(cls)}
-        bad = sorted(set(d) - names)
-        if bad:
-            raise InputError(f"unknown world config keys: {', '.join(bad)}")
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+        return from_dict(cls, d, what="world config keys")
 
 
 @dataclass(eq=False)

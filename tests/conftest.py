@@ -37,9 +37,8 @@ def osm_dir(shared_data: Path) -> Path:
 @pytest.fixture(scope="session")
 def munich_map(osm_dir: Path, tmp_path_factory: pytest.TempPathFactory):
     """The Munich Altstadt landmark map, built once per test session."""
-    from geosense.osm.build import build_map
-
     from geosense.maps import LandmarkMap
+    from geosense.osm.build import build_map
 
     out = tmp_path_factory.mktemp("maps") / "munich"
     build_map(osm_dir / "munich_altstadt.osm.pbf").save(out)
@@ -49,9 +48,8 @@ def munich_map(osm_dir: Path, tmp_path_factory: pytest.TempPathFactory):
 @pytest.fixture(scope="session")
 def helsinki_map(osm_dir: Path, tmp_path_factory: pytest.TempPathFactory):
     """The Helsinki landmark map, built once per test session."""
-    from geosense.osm.build import build_map
-
     from geosense.maps import LandmarkMap
+    from geosense.osm.build import build_map
 
     out = tmp_path_factory.mktemp("maps") / "helsinki"
     build_map(osm_dir / "helsinki.osm.pbf").save(out)

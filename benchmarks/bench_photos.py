@@ -55,9 +55,9 @@ def _pycolmap_align(idx, gt, tags, k, res, rng) -> dict[str, Any]:
     2-D tags at height 0, and with 3-D tags (true height + the same noise) for comparison."""
     import pycolmap
 
+    from geosense.photos.groundtruth import heading_error_deg
     from geosense.photos.index import extract_query_features
     from geosense.photos.scene import load_scene, match_query, register_query
-    from geosense.photos.strecha import heading_error_deg
 
     scene = load_scene(idx, res["details"]["scene_key"])
     q = extract_query_features(idx.photo_dir / gt.names[k], idx.config)
@@ -92,15 +92,15 @@ def _pycolmap_align(idx, gt, tags, k, res, rng) -> dict[str, Any]:
 
 
 def fountain(data: Path, work: Path, first_octave: int, n_queries: int) -> dict[str, Any]:
-    from geosense.photos.index import IndexConfig, build_index, extract_query_features, retrieve
-    from geosense.photos.locate import PhotoConfig, geotag_photo
-    from geosense.photos.strecha import (
+    from geosense.photos.groundtruth import (
         floor_error,
         heading_error_deg,
         load_ground_truth,
         noisy_tags,
         write_tagged_copies,
     )
+    from geosense.photos.index import IndexConfig, build_index, extract_query_features, retrieve
+    from geosense.photos.locate import PhotoConfig, geotag_photo
 
     ds = data / "multiview" / "strecha_fountain_P11"
     gt = load_ground_truth(ds)

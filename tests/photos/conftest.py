@@ -25,8 +25,8 @@ def fountain(fountain_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Si
     """All 11 fountain photos as 1024-px copies with 1 m Gaussian GPS noise in EXIF, indexed
     once per session. A query is located from the other ten (the index excludes a query's own
     photo), so every photo is a held-out query."""
+    from geosense.photos.groundtruth import load_ground_truth, noisy_tags, write_tagged_copies
     from geosense.photos.index import IndexConfig, build_index
-    from geosense.photos.strecha import load_ground_truth, noisy_tags, write_tagged_copies
 
     gt = load_ground_truth(fountain_dir)
     tags = noisy_tags(gt, FOUNTAIN_SIGMA_M, np.random.default_rng(FOUNTAIN_SEED))

@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from geosense.photos.groundtruth import floor_error, heading_error_deg
 from geosense.photos.locate import PhotoConfig, geotag_photo
-from geosense.photos.strecha import floor_error, heading_error_deg
 
 pytestmark = [pytest.mark.shared_data]
 

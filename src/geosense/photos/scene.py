@@ -340,8 +340,6 @@ def build_scene_with_query(
     pairwise matches. Returns ``(scene, registration)``; either may be ``None``."""
     import pycolmap
 
-    from geosense.photos.index import QUERY_IMAGE_ID
-
     _quiet_colmap()
     nt = idx.config.num_threads
     _match_missing_pairs(idx, names, nt)
@@ -351,11 +349,7 @@ def build_scene_with_query(
         db = pycolmap.Database.open(db_path)
         try:
             _copy_photos(src, db, idx, names)
-            cid = db.write_camera(query.camera)
-            qim = pycolmap.Image(name=query_name, camera_id=cid, image_id=QUERY_IMAGE_ID)
-            db.write_image(qim, True)
-            db.write_keypoints(QUERY_IMAGE_ID, query.keypoints)
-            db.write_descriptors(QUERY_IMAGE_ID, query.colmap_descriptors())
+            _write_query(db, query, query_name)
         finally:
             src.close()
             db.close()
@@ -533,11 +527,7 @@ def match_query(idx: PhotoIndex, query: Features, names: list[str]) -> list[NDAr
                 db.write_image(pycolmap.Image(name=n, camera_id=cid, image_id=iid), True)
                 db.write_keypoints(iid, src.read_keypoints(iid))
                 db.write_descriptors(iid, src.read_descriptors(iid))
-            cid = db.write_camera(query.camera)
-            qim = pycolmap.Image(name="__query__", camera_id=cid, image_id=QUERY_IMAGE_ID)
-            db.write_image(qim, True)
-            db.write_keypoints(QUERY_IMAGE_ID, query.keypoints)
-            db.write_descriptors(QUERY_IMAGE_ID, query.colmap_descriptors())
+            _write_query(db, query, "__query__")
         finally:
             src.close()
             db.close()
@@ -629,3 +619,15 @@ def register_query(
     return Registration(
         pose, centre, R[2].copy(), pts3d[mask], int(res["num_inliers"]), len(pairs), cam
     )
+
+
+def _write_query(db: Any, query: Any, name: str) -> None:
+    """Write the query photo's camera, image, keypoints and descriptors into a scratch database."""
+    import pycolmap
+
+    from geosense.photos.index import QUERY_IMAGE_ID
+
+    cid = db.write_camera(query.camera)
+    db.write_image(pycolmap.Image(name=name, camera_id=cid, image_id=QUERY_IMAGE_ID), True)
+    db.write_keypoints(QUERY_IMAGE_ID, query.keypoints)
+    db.write_descriptors(QUERY_IMAGE_ID, query.colmap_descriptors())

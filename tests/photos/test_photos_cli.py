@@ -97,6 +97,11 @@ def test_photos_cli_locate_bad_index_and_query(tmp_path, capsys, berlin_index, b
     assert code == 2
     _one_line_error(err)
 
+    code, _, err = _run(capsys, "photos", "locate", "--index", berlin_index.root,
+                        "--query-first-octave", "3", q)  # fmt: skip
+    assert code == 2 and "query_first_octave" in err
+    _one_line_error(err)
+
 
 def test_photos_cli_berlin_too_few_photos(capsys, berlin_index, berlin_dir):
     code, out, _ = _run(capsys, "photos", "index", berlin_dir, "-o", berlin_index.root, "--json")

@@ -50,12 +50,18 @@ def locate(
     no_cache: bool = typer.Option(False, "--no-cache", help="Reconstruct (AMIGO's way)."),
     top_k: int = typer.Option(20, help="Photos retrieved."),
     min_cluster: int = typer.Option(6, help="Smallest accepted GPS cluster."),
+    query_octave: int = typer.Option(
+        0, "--query-first-octave", help="SIFT first octave of the query (-1: as the index)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Where was the photo taken, which way was the camera looking, where is the scene."""
     from geosense.photos.locate import PhotoConfig, geotag_photo
 
-    cfg = PhotoConfig(top_k=top_k, min_cluster_photos=min_cluster, use_cache=not no_cache)
+    cfg = PhotoConfig(
+        top_k=top_k, min_cluster_photos=min_cluster, use_cache=not no_cache,
+        query_first_octave=query_octave,
+    )  # fmt: skip
     res = geotag_photo(index_dir, query, config=cfg)
     if as_json:
         print_json(res.to_dict())

@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -93,6 +93,12 @@ class PhotoConfig:
         and are fitted without the reflection test.
     allow_reflection:
         Also try a mirrored model in the similarity fit. Default True.
+    query_first_octave:
+        SIFT first octave for the query photo; ``None`` extracts it exactly like the
+        collection. Default 0: no upsampling, about 4x less SIFT time on a 1024-px query,
+        while the collection (and so every scene model) keeps its own setting, COLMAP's -1.
+        SIFT is scale-invariant, so the query's coarser features still match the
+        collection's; only its finest-scale ones are lost.
     seed:
         Seed of every random choice (SfM, RANSAC).
     """
@@ -113,6 +119,7 @@ class PhotoConfig:
     min_threshold_m: float = 2.0
     collinear_ratio: float = 0.02
     allow_reflection: bool = True
+    query_first_octave: int | None = 0
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -124,6 +131,10 @@ class PhotoConfig:
             raise InputError("min_cluster_photos must be >= 2 (a similarity needs two tags)")
         if self.ransac_threshold_m is not None and self.ransac_threshold_m <= 0:
             raise InputError("ransac_threshold_m must be positive")
+        if self.query_first_octave not in (None, -1, 0, 1):
+            raise InputError(
+                f"query_first_octave must be -1, 0, 1 or None, got {self.query_first_octave}"
+            )
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PhotoConfig:
@@ -162,7 +173,10 @@ def geotag_photo(
         timing["cpu_s"] = round(time.process_time() - c0, 4)
         return now
 
-    q = extract_query_features(image, idx.config)
+    q_cfg = idx.config
+    if config.query_first_octave is not None:
+        q_cfg = replace(q_cfg, first_octave=config.query_first_octave)
+    q = extract_query_features(image, q_cfg)
     t = lap("features_s", t0)
     q_sha = file_sha256(image)
     exclude: set[str] = set()

@@ -63,6 +63,7 @@ def test_read_text_output_and_no_text_image(sign_jpg, tmp_path, capsys):
         (["--heading", "10", "--heading", "20"], "heading"),
         (["--engine", "easyocr"], "unknown OCR engine"),
         (["--fov-deg", "0"], "field of view"),
+        (["--scripts", "klingon"], "unknown script language"),
     ],
 )
 def test_read_bad_options_exit_2(sign_jpg, capsys, args, message):

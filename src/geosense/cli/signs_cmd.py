@@ -41,6 +41,9 @@ def locate(
     fov_deg: float | None = typer.Option(None, "--fov-deg", help="Field of view if no EXIF."),
     engine: str = typer.Option("rapidocr", "--engine", help="OCR: rapidocr | tesseract."),
     lang: str | None = typer.Option(None, "--lang", help="Tesseract languages (rus+eng)."),
+    scripts: str | None = typer.Option(
+        None, "--scripts", help="Scripts to re-read, e.g. kor,tha (default: from the map)."
+    ),
     bearing: str = typer.Option("word", "--bearing", help="word (per box) | photo (paper)."),
 ) -> None:
     """Locate the observer from words read on signs and the compass bearings they were seen at."""
@@ -52,7 +55,7 @@ def locate(
     if image:
         res = signs_read.locate_images_cmd(
             map_dir, image, heading, fov_deg=fov_deg, engine=engine, lang=lang,
-            bearing=bearing, seed=seed, config=cfg,
+            scripts=scripts, bearing=bearing, seed=seed, config=cfg,
         )  # fmt: skip
         if fmt == "json":
             print_json(res.to_dict())

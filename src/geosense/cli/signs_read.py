@@ -9,10 +9,22 @@ import typer
 
 from geosense.cli._common import print_json
 
+SCRIPTS_HELP = (
+    "Re-read low-confidence lines in these scripts with Tesseract, e.g. kor,tha,hin "
+    "(RapidOCR's model reads Latin, Chinese and Japanese only)."
+)
 
-def spotting_config(engine: str, lang: str | None) -> Any:
-    """A :class:`SpottingConfig` from the ``--engine`` / ``--lang`` options."""
+
+def spotting_config(
+    engine: str, lang: str | None, scripts: str | None = None, *, map_names: Any = None
+) -> Any:
+    """A :class:`SpottingConfig` from the ``--engine`` / ``--lang`` / ``--scripts`` options.
+
+    ``scripts``: comma-separated Tesseract codes, ``"none"``, or ``None`` = automatic (the
+    scripts of ``map_names`` when a map is used, else none).
+    """
     from geosense.errors import InputError
+    from geosense.signs.scripts import check_langs, map_script_langs
     from geosense.signs.spotting import SpottingConfig
 
     over: dict[str, Any] = {"engine": engine}
@@ -20,6 +32,11 @@ def spotting_config(engine: str, lang: str | None) -> Any:
         if engine != "tesseract":
             raise InputError("--lang applies to --engine tesseract only")
         over["tesseract_langs"] = tuple(x for x in lang.split("+") if x)
+    if scripts is None:
+        if map_names is not None:
+            over["script_langs"] = map_script_langs(map_names)
+    elif scripts.strip().lower() != "none":
+        over["script_langs"] = check_langs(scripts.replace("+", ",").split(","))
     return SpottingConfig(**over)
 
 
@@ -38,12 +55,13 @@ def read(
     ),
     engine: str = typer.Option("rapidocr", "--engine", help="OCR engine: rapidocr | tesseract."),
     lang: str | None = typer.Option(None, "--lang", help="Tesseract languages, e.g. rus+eng."),
+    scripts: str | None = typer.Option(None, "--scripts", help=SCRIPTS_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON list, one object per image."),
 ) -> None:
     """Read the words on street photos: text, confidence, box and bearing."""
     from geosense.signs.spotting import spot_many
 
-    cfg = spotting_config(engine, lang)
+    cfg = spotting_config(engine, lang, scripts)
     res = spot_many(images, headings_deg=heading or None, hfov_deg=fov_deg, config=cfg)
     if as_json:
         print_json([r.to_dict() for r in res])
@@ -68,6 +86,7 @@ def locate_images_cmd(
     fov_deg: float | None,
     engine: str,
     lang: str | None,
+    scripts: str | None,
     bearing: str,
     seed: int | None,
     config: Any,
@@ -82,13 +101,14 @@ def locate_images_cmd(
             f"{len(images)} --image but {len(headings)} --heading: give one heading per image "
             "(or none, to use EXIF GPSImgDirection)"
         )
+    m = LandmarkMap.load(map_dir)
     return locate_images(
-        LandmarkMap.load(map_dir),
+        m,
         images,
         headings or None,
         rng=seed,
         config=config,
-        spotting=spotting_config(engine, lang),
+        spotting=spotting_config(engine, lang, scripts, map_names=m.names),
         hfov_deg=fov_deg,
         bearing=bearing,  # type: ignore[arg-type]
         progress=len(images) > 2,

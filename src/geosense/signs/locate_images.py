@@ -21,6 +21,7 @@ import numpy as np
 from geosense.errors import InputError
 from geosense.signs.camera import check_heading, heading_from_exif
 from geosense.signs.images import LoadedImage, load_image
+from geosense.signs.scripts import map_script_langs
 from geosense.signs.spotting import SpotResult, SpottingConfig, get_engine, spot
 
 if TYPE_CHECKING:
@@ -136,7 +137,9 @@ def locate_images(
     rng, config, gps:
         Passed to :func:`~geosense.signs.locate.locate_signs`.
     spotting, hfov_deg:
-        Text-spotting settings and field of view (default: EXIF, else
+        Text-spotting settings (default: :class:`SpottingConfig` with the script re-reading
+        languages the map's place names call for, :func:`~geosense.signs.scripts.
+        map_script_langs`) and field of view (default: EXIF, else
         :data:`~geosense.signs.camera.DEFAULT_HFOV_DEG`).
     unit, bearing:
         One reading per ``"line"`` (default) or ``"word"``; bearing of each reading from its
@@ -156,7 +159,10 @@ def locate_images(
         raise InputError("no images given")
     loaded = [im if isinstance(im, LoadedImage) else load_image(im) for im in images]
     heads = _headings(loaded, headings_deg)
-    scfg = spotting or SpottingConfig()
+    if spotting is None:
+        # scripts the shipped recognizer cannot read, when the map's names use them
+        spotting = SpottingConfig(script_langs=map_script_langs(map.names))
+    scfg = spotting
     eng = get_engine(scfg)
     spots = tuple(
         spot(im, heading_deg=h, hfov_deg=hfov_deg, config=scfg, engine=eng)

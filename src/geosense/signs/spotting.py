@@ -43,6 +43,12 @@ from geosense.signs.camera import (
     hfov_from_exif,
 )
 from geosense.signs.images import LoadedImage, from_array, load_image
+from geosense.signs.scripts import (
+    SCRIPT_OF_LANG,
+    best_script_reading,
+    check_langs,
+    line_crop,
+)
 
 log = logging.getLogger(__name__)
 
@@ -173,6 +179,17 @@ class SpottingConfig:
     tesseract_psm:
         Tesseract page segmentation mode for whole photos (3 = automatic; 11, "sparse text",
         found nothing on clean synthetic signs).
+    script_langs:
+        Tesseract languages (``"kor"``, ``"tha"``, ``"hin"``, ``"rus"``, ...) of scripts the
+        RapidOCR model cannot read; low-confidence lines get a second reading in each (see
+        :mod:`geosense.signs.scripts`). Default none; the photos -> position pipeline picks
+        them from the map's place names.
+    script_reread_below:
+        Lines read less confidently than this get the script re-reading. Default 0.85.
+    script_min_confidence:
+        A script reading must be at least this confident (and beat the first). Default 0.75.
+    script_min_height_px:
+        Line crops are upscaled to at least this height for the re-reading. Default 96.
     threads:
         ONNX Runtime / Tesseract threads (0 = all cores).
     """
@@ -189,6 +206,10 @@ class SpottingConfig:
     rec_min_height_px: int = 48
     tesseract_langs: tuple[str, ...] = ("deu", "eng", "rus")
     tesseract_psm: int = 3
+    script_langs: tuple[str, ...] = ()
+    script_reread_below: float = 0.85
+    script_min_confidence: float = 0.75
+    script_min_height_px: int = 96
     threads: int = 0
 
     def __post_init__(self) -> None:
@@ -205,6 +226,12 @@ class SpottingConfig:
             raise InputError(f"det_extra_sides_px must be at least 16: {self.det_extra_sides_px}")
         if self.max_upscale < 1.0:
             raise InputError(f"max_upscale must be >= 1: {self.max_upscale}")
+        unknown = [x for x in self.script_langs if x not in SCRIPT_OF_LANG]
+        if unknown:
+            raise InputError(
+                f"unknown script language(s) {', '.join(map(str, unknown))}; known: "
+                f"{', '.join(sorted(SCRIPT_OF_LANG))}"
+            )
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SpottingConfig:
@@ -651,6 +678,9 @@ def spot(
         ):
             raw, mode = [_scaled_line(crop, rscale)], "recognize"
 
+    if config.script_langs and raw:
+        raw = reread_scripts(img.rgb, raw, config)
+
     words: list[Word] = []
     lines: list[Line] = []
     for ln in raw:
@@ -689,6 +719,42 @@ def spot(
         mode=mode if words else "none",
         elapsed_s=time.perf_counter() - t0,
     )
+
+
+def reread_scripts(
+    rgb: NDArray[np.uint8], raw: Sequence[RawLine], config: SpottingConfig
+) -> list[RawLine]:
+    """Give every line read less confidently than ``config.script_reread_below`` a second
+    reading in ``config.script_langs`` (:func:`geosense.signs.scripts.best_script_reading`);
+    the line keeps its detected quad, the reading brings its own word boxes. ``raw`` is in
+    the pixels of ``rgb``."""
+    langs = check_langs(config.script_langs)
+    out = []
+    for ln in raw:
+        if ln.confidence >= config.script_reread_below:
+            out.append(ln)
+            continue
+        crop, ox, oy, s = line_crop(rgb, _quad_box(ln.quad), config.script_min_height_px)
+        best = best_script_reading(
+            crop, langs, min_confidence=max(config.script_min_confidence, ln.confidence)
+        )
+        if best is None:
+            out.append(ln)
+            continue
+        text, conf, pieces = best
+        quads = tuple(
+            (
+                t,
+                c,
+                np.array(
+                    [[b[0], b[1]], [b[2], b[1]], [b[2], b[3]], [b[0], b[3]]], np.float64
+                ) / s + (ox, oy),
+            )
+            for t, c, b in pieces
+        )  # fmt: skip
+        log.debug("script re-reading %r (%.2f) -> %r (%.2f)", ln.text, ln.confidence, text, conf)
+        out.append(RawLine(text, conf, ln.quad, quads))
+    return out
 
 
 def _clip_box(b: Sequence[float], width: int, height: int) -> Box:

@@ -13,7 +13,11 @@ pipeline on every pose of a walk, OCR once per photo, then the engine four ways:
 line or per word, bearing from the box (per word) or the photo heading (the paper). It reports
 mean/median error, unknown rate, text-spotting failures (no text in >= half the photos) and
 association failures (the top hypothesis uses none of the landmarks truly in view), and the
-phone GPS error of the same poses.
+phone GPS error of the same poses; once with the default spotting and once with ``--fast``.
+
+Readers: RapidOCR as shipped; geosense's default; its fast profile (``SpottingConfig.fast()``,
+the one meant for the 300 ms goal); the default plus script re-reading in kor/tha/hin (real
+set only); Tesseract.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import asdict
 from pathlib import Path
 
 import cv2
@@ -39,6 +44,9 @@ from geosense.signs.spotting import SpottingConfig, get_engine, spot
 from geosense.signs.spotting_eval import count_read, label_words, load_scene_text
 
 Reader = Callable[[np.ndarray], list[str]]
+SCRIPTS = ("kor", "tha", "hin")
+"""Script re-reading languages of the ``+scripts`` reader: the scripts in scene_text that
+RapidOCR's model cannot read (one fixed list for every image, no per-image hints)."""
 
 
 def rapidocr_defaults() -> Reader:
@@ -105,8 +113,9 @@ def sim_frames(dataset: Path | None, n_frames: int) -> list[tuple[str, np.ndarra
     return frames[:n_frames]
 
 
-def walk(dataset: Path, map_dir: Path) -> dict:
-    """The whole pipeline on a simulated walk, four ways (see the module docstring)."""
+def walk(dataset: Path, map_dir: Path, spotting: SpottingConfig | None = None) -> dict:
+    """The whole pipeline on a simulated walk, four ways (see the module docstring), with
+    the default spotting settings or ``spotting`` (the fast profile)."""
     from geosense.geo import haversine_m
     from geosense.maps import LandmarkMap
     from geosense.signs.locate import locate_signs
@@ -114,13 +123,14 @@ def walk(dataset: Path, map_dir: Path) -> dict:
 
     m = LandmarkMap.load(map_dir)
     poses = [json.loads(x) for x in (dataset / "poses.jsonl").read_text().splitlines()]
-    eng = get_engine(SpottingConfig())
+    scfg = spotting or SpottingConfig()
+    eng = get_engine(scfg)
     spots, secs = {}, []
     for p in poses:
         for ph in p["photos"]:
             t0 = time.perf_counter()
             spots[ph["image"]] = spot(
-                dataset / ph["image"], heading_deg=ph["heading_deg"], engine=eng
+                dataset / ph["image"], heading_deg=ph["heading_deg"], config=scfg, engine=eng
             )
             secs.append(time.perf_counter() - t0)
     gps = [float(haversine_m(p["gps"]["lat"], p["gps"]["lon"], p["lat"], p["lon"])) for p in poses]
@@ -161,8 +171,10 @@ def walk(dataset: Path, map_dir: Path) -> dict:
                 "association_failure_rate": assoc_fail / n,
                 "better_than_gps_rate": better / n,
             }
-    print(f"walk {dataset}: {len(poses)} poses, {len(secs)} photos, phone GPS mean error "
-          f"{out['gps_mean_error_m']:.1f} m")  # fmt: skip
+    out["spotting"] = asdict(scfg)
+    label = "default" if spotting is None else "given"
+    print(f"walk {dataset} ({label} spotting): {len(poses)} poses, {len(secs)} photos, "
+          f"phone GPS mean error {out['gps_mean_error_m']:.1f} m")  # fmt: skip
     print(f"{'variant':24s} {'mean m':>7s} {'med m':>6s} {'unknown':>8s} {'spot f':>7s} "
           f"{'assoc f':>8s} {'< GPS':>6s}")  # fmt: skip
     for name, v in out["variants"].items():
@@ -186,7 +198,8 @@ def main() -> None:
     if args.walk_only:
         if args.walk is None:
             sys.exit("--walk-only needs --walk and --map")
-        save("ocr_walk", walk(args.walk, args.map))
+        save("ocr_walk", {"default": walk(args.walk, args.map),
+                          "fast": walk(args.walk, args.map, SpottingConfig.fast())})  # fmt: skip
         return
     sets = {
         "real scene_text": real_frames(),
@@ -195,13 +208,19 @@ def main() -> None:
     readers = {
         "rapidocr-defaults": rapidocr_defaults,
         "geosense-rapidocr": lambda: geosense_reader(SpottingConfig()),
-        "geosense-rapidocr-960": lambda: geosense_reader(SpottingConfig(det_limit_side_px=960)),
+        "geosense-rapidocr-fast": lambda: geosense_reader(SpottingConfig.fast()),
+        "geosense-rapidocr+scripts": lambda: geosense_reader(SpottingConfig(script_langs=SCRIPTS)),
         "geosense-tesseract": lambda: geosense_reader(SpottingConfig(engine="tesseract")),
     }
-    results: dict = {"load_average_at_start": os.getloadavg()[0], "sets": {}}
+    # the script re-reading is for the multilingual real set; a Munich walk's map asks for none
+    skip = {"simulated 640x480": {"geosense-rapidocr+scripts"}}
+    results: dict = {"load_average_at_start": os.getloadavg()[0], "scripts": SCRIPTS, "sets": {}}
     for set_name, frames in sets.items():
         results["sets"][set_name] = {"frames": len(frames), "engines": {}}
         for name, make in readers.items():
+            if name in skip.get(set_name, ()):
+                continue
+            print(f"{set_name}: {name} ...", flush=True)
             results["sets"][set_name]["engines"][name] = run(make(), frames)
     results["load_average_at_end"] = os.getloadavg()[0]
     print(f"{'set':20s} {'engine':24s} {'read':>9s} {'recall':>7s} {'x dflt':>7s} {'med ms':>8s}")
@@ -214,17 +233,21 @@ def main() -> None:
                 f"{r['recall']:7.3f} {ratio:7.2f} {r['median_ms']:8.0f}"
             )
             r["recall_ratio_vs_rapidocr_defaults"] = ratio
-        worse = [
-            img
-            for img, v in s["engines"]["geosense-rapidocr"]["per_image"].items()
-            if v["read"] < base["per_image"][img]["read"]
-        ]
-        s["images_where_geosense_reads_fewer_than_defaults"] = worse
-        print(f"{set_name}: images where geosense-rapidocr reads fewer than defaults: {worse}")
+        for eng in ("geosense-rapidocr", "geosense-rapidocr+scripts"):
+            if eng not in s["engines"]:
+                continue
+            worse = [
+                img
+                for img, v in s["engines"][eng]["per_image"].items()
+                if v["read"] < base["per_image"][img]["read"]
+            ]
+            s[f"images_where_{eng}_reads_fewer_than_defaults"] = worse
+            print(f"{set_name}: images where {eng} reads fewer than defaults: {worse}")
     la0, la1 = results["load_average_at_start"], results["load_average_at_end"]
     print(f"load average {la0:.1f} -> {la1:.1f}")
     if args.walk is not None:
         results["walk"] = walk(args.walk, args.map)
+        results["walk_fast"] = walk(args.walk, args.map, SpottingConfig.fast())
     save("ocr", results)
 
 

@@ -209,3 +209,30 @@ def test_merge_lines_prefers_long_confident_readings():
     a = [line("Hotel Post", 0.95, 0, 100)]
     b = [line("Ho", 0.99, 0, 20), line("Bar", 0.9, 200, 240)]
     assert [ln.text for ln in merge_lines([a, b])] == ["Hotel Post", "Bar"]
+
+
+def test_fast_profile_reads_a_frame_at_its_own_size():
+    from geosense.signs.spotting import detection_scale
+
+    fast = SpottingConfig.fast()
+    assert not fast.use_cls and fast.max_upscale == 1.0
+    assert detection_scale(640, 480, fast.det_limit_side_px, fast.max_upscale) == 1.0
+    assert detection_scale(4000, 3000, fast.det_limit_side_px, fast.max_upscale) == 0.24
+    assert SpottingConfig.fast(det_limit_side_px=640).det_limit_side_px == 640
+    rgb, _ = scene([("Café Müller", (30, 100)), ("Bäckerei", (420, 300))])
+    words = {w.text for w in spot(rgb, config=fast).words}
+    assert {"Café", "Müller", "Bäckerei"} <= words, words
+
+
+def test_rapidocr_sessions_do_not_spin():
+    # idle ONNX Runtime threads of one session spinning slow the next on 2 cores
+    eng = get_engine(SpottingConfig())
+    parts = [
+        getattr(e, name)
+        for e in (eng._det, eng._rec)
+        for name in ("text_det", "text_cls", "text_rec")
+    ]
+    sessions = [p.session.session for p in parts if p is not None]
+    assert len(sessions) == 4  # det, cls, rec of the detecting engine + the crop recognizer
+    key = "session.intra_op.allow_spinning"
+    assert [s.get_session_options().get_session_config_entry(key) for s in sessions] == ["0"] * 4

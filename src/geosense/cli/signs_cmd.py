@@ -44,6 +44,7 @@ def locate(
     scripts: str | None = typer.Option(
         None, "--scripts", help="Scripts to re-read, e.g. kor,tha (default: from the map)."
     ),
+    fast: bool = typer.Option(False, "--fast", help="Fast text spotting (see signs read)."),
     bearing: str = typer.Option("word", "--bearing", help="word (per box) | photo (paper)."),
 ) -> None:
     """Locate the observer from words read on signs and the compass bearings they were seen at."""
@@ -55,7 +56,7 @@ def locate(
     if image:
         res = signs_read.locate_images_cmd(
             map_dir, image, heading, fov_deg=fov_deg, engine=engine, lang=lang,
-            scripts=scripts, bearing=bearing, seed=seed, config=cfg,
+            scripts=scripts, fast=fast, bearing=bearing, seed=seed, config=cfg,
         )  # fmt: skip
         if fmt == "json":
             print_json(res.to_dict())

@@ -15,10 +15,19 @@ SCRIPTS_HELP = (
 )
 
 
+FAST_HELP = "Fast profile: no upscaling, no direction classifier (~3x faster, fewer words)."
+
+
 def spotting_config(
-    engine: str, lang: str | None, scripts: str | None = None, *, map_names: Any = None
+    engine: str,
+    lang: str | None,
+    scripts: str | None = None,
+    *,
+    fast: bool = False,
+    map_names: Any = None,
 ) -> Any:
-    """A :class:`SpottingConfig` from the ``--engine`` / ``--lang`` / ``--scripts`` options.
+    """A :class:`SpottingConfig` from the ``--engine`` / ``--lang`` / ``--scripts`` /
+    ``--fast`` options.
 
     ``scripts``: comma-separated Tesseract codes, ``"none"``, or ``None`` = automatic (the
     scripts of ``map_names`` when a map is used, else none).
@@ -37,7 +46,7 @@ def spotting_config(
             over["script_langs"] = map_script_langs(map_names)
     elif scripts.strip().lower() != "none":
         over["script_langs"] = check_langs(scripts.replace("+", ",").split(","))
-    return SpottingConfig(**over)
+    return SpottingConfig.fast(**over) if fast else SpottingConfig(**over)
 
 
 def read(
@@ -56,12 +65,13 @@ def read(
     engine: str = typer.Option("rapidocr", "--engine", help="OCR engine: rapidocr | tesseract."),
     lang: str | None = typer.Option(None, "--lang", help="Tesseract languages, e.g. rus+eng."),
     scripts: str | None = typer.Option(None, "--scripts", help=SCRIPTS_HELP),
+    fast: bool = typer.Option(False, "--fast", help=FAST_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON list, one object per image."),
 ) -> None:
     """Read the words on street photos: text, confidence, box and bearing."""
     from geosense.signs.spotting import spot_many
 
-    cfg = spotting_config(engine, lang, scripts)
+    cfg = spotting_config(engine, lang, scripts, fast=fast)
     res = spot_many(images, headings_deg=heading or None, hfov_deg=fov_deg, config=cfg)
     if as_json:
         print_json([r.to_dict() for r in res])
@@ -87,6 +97,7 @@ def locate_images_cmd(
     engine: str,
     lang: str | None,
     scripts: str | None,
+    fast: bool,
     bearing: str,
     seed: int | None,
     config: Any,
@@ -108,7 +119,7 @@ def locate_images_cmd(
         headings or None,
         rng=seed,
         config=config,
-        spotting=spotting_config(engine, lang, scripts, map_names=m.names),
+        spotting=spotting_config(engine, lang, scripts, fast=fast, map_names=m.names),
         hfov_deg=fov_deg,
         bearing=bearing,  # type: ignore[arg-type]
         progress=len(images) > 2,

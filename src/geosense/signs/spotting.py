@@ -19,13 +19,14 @@ Pixel boxes are ``(x0, y0, x1, y1)`` in the *original* (upright) image, ``x`` ri
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import logging
 import os
 import re
 import time
 import unicodedata
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
 
@@ -165,6 +166,9 @@ class SpottingConfig:
         Extra detection passes at these longer-side sizes (only those larger than the main
         pass's image); small text the main pass misses is found there. Lines found in several
         passes are merged, the most confident reading kept.
+    use_cls:
+        Run RapidOCR's text-direction classifier (turns upside-down lines). Default True;
+        street photos are upright, so the fast profile skips it.
     det_box_thresh, det_unclip_ratio, det_thresh:
         RapidOCR DB-detector thresholds (box score, box growth, pixel probability).
     crop_max_side_px:
@@ -199,6 +203,7 @@ class SpottingConfig:
     max_upscale: float = 4.0
     det_limit_side_px: int = 1280
     det_extra_sides_px: tuple[int, ...] = ()
+    use_cls: bool = True
     det_box_thresh: float = 0.5
     det_unclip_ratio: float = 1.6
     det_thresh: float = 0.3
@@ -232,6 +237,13 @@ class SpottingConfig:
                 f"unknown script language(s) {', '.join(map(str, unknown))}; known: "
                 f"{', '.join(sorted(SCRIPT_OF_LANG))}"
             )
+
+    @classmethod
+    def fast(cls, **over: Any) -> SpottingConfig:
+        """The fast profile (``--fast``): detection never upscales (a 640x480 frame is read
+        at its own size, big photos at 960 px), no direction classifier. About 3x faster on
+        640x480 frames than the default, for fewer words (docs/text-spotting.md)."""
+        return cls(**{"det_limit_side_px": 960, "max_upscale": 1.0, "use_cls": False, **over})
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SpottingConfig:
@@ -275,6 +287,39 @@ def _threads(n: int) -> int:
     return n if n > 0 else max(1, os.cpu_count() or 1)
 
 
+@contextlib.contextmanager
+def _no_thread_spinning() -> Iterator[None]:
+    """ONNX Runtime sessions created inside get ``session.intra_op.allow_spinning = 0``.
+
+    RapidOCR runs three sessions (detection, direction, recognition), each with its own
+    thread pool; by default idle pool threads spin, and on a 2-core machine the detector's
+    spinning threads slow the recognizer that runs next (measured: 345 -> 248 ms median per
+    640x480 frame at native size). RapidOCR 3.x does not expose the option, so its session-
+    options builder is wrapped while the engines are created; if that hook is gone (another
+    RapidOCR version) the engines are built unchanged.
+    """
+    try:
+        from rapidocr.inference_engine.onnxruntime import main as ort_main
+
+        cls = ort_main.OrtInferSession
+        orig = cls.__dict__["_init_sess_opts"]
+    except (ImportError, AttributeError, KeyError):
+        yield
+        return
+    build = orig.__func__ if isinstance(orig, staticmethod) else orig
+
+    def patched(cfg: Any) -> Any:
+        opts = build(cfg)
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        return opts
+
+    cls._init_sess_opts = staticmethod(patched)
+    try:
+        yield
+    finally:
+        cls._init_sess_opts = orig
+
+
 class RapidOcrEngine:
     """RapidOCR (PP-OCR models shipped in the wheel). Two engine instances: one for detection +
     recognition, one for recognition only, with every call's options passed explicitly
@@ -295,7 +340,12 @@ class RapidOcrEngine:
             "EngineConfig.onnxruntime.inter_op_num_threads": 1,
         }
         self._cfg = config
-        self._det = RapidOCR(
+        with _no_thread_spinning():
+            self._det, self._rec = self._engines(RapidOCR, common, config)
+
+    @staticmethod
+    def _engines(rapid: Any, common: dict[str, Any], config: SpottingConfig) -> tuple[Any, Any]:
+        det = rapid(
             params={
                 **common,
                 "Global.max_side_len": 100_000,
@@ -307,14 +357,22 @@ class RapidOcrEngine:
                 "Det.thresh": float(config.det_thresh),
             }
         )
-        self._rec = RapidOCR(params={**common, "Global.use_det": False, "Global.use_cls": False})
+        rec = rapid(params={**common, "Global.use_det": False, "Global.use_cls": False})
+        # RapidOCR 3.x creates its sessions on first use; create them now, while
+        # _no_thread_spinning applies
+        for eng, parts in ((det, ("det", "cls", "rec")), (rec, ("rec",))):
+            for part in parts:
+                load = getattr(eng, f"_load_{part}_model", None)
+                if callable(load):
+                    load()
+        return det, rec
 
     def read_lines(self, rgb: NDArray[np.uint8]) -> list[RawLine]:
         bgr = np.ascontiguousarray(rgb[:, :, ::-1])
         out = self._det(
             bgr,
             use_det=True,
-            use_cls=True,
+            use_cls=bool(self._cfg.use_cls),
             use_rec=True,
             return_word_box=True,
             return_single_char_box=False,

@@ -68,3 +68,28 @@ def test_per_image_expectations(scene_text, name):
     ours = next(o for it, _, o in scene_text if it.path.name == name)
     for word in EXPECT[name]:
         assert count_read([word], ours) == 1, (word, ours)
+
+
+@pytest.mark.slow
+def test_script_rereading_reads_more_and_never_fewer(scene_text):
+    from geosense.signs.scripts import installed_tesseract_langs
+
+    langs = ("kor", "tha", "hin")
+    missing = [x for x in langs if x not in installed_tesseract_langs()]
+    if missing:
+        pytest.skip(f"Tesseract data {', '.join(missing)} not installed (.ci/sysdeps.sh does)")
+    cfg = SpottingConfig(script_langs=langs)  # one fixed list for every image, no hints
+    eng = get_engine(cfg)
+    n = got = plain_got = 0
+    for it, base, plain in scene_text:
+        ours = [w.text for w in spot(it.path, config=cfg, engine=eng).words]
+        k = count_read(it.words, ours)
+        assert k >= count_read(it.words, base), (it.path.name, base, ours)
+        assert k >= count_read(it.words, plain), (it.path.name, plain, ours)
+        n, got, plain_got = (
+            n + len(label_words(it.words)),
+            got + k,
+            plain_got + count_read(it.words, plain),
+        )
+    # measured: 92/110 (0.836) against 86/110 without the re-reading
+    assert got / n >= 0.82 and got >= plain_got + 5, (got, plain_got, n)

@@ -11,10 +11,13 @@ query, in one run and side by side:
 * ``pycolmap_align``: the same scene geo-registered with ``pycolmap.align_reconstruction_to_
   locations`` (3-D Sim3 to the tags at height 0) instead of upright vector + 2-D similarity.
 
-Then the OpenSfM Berlin phone photos (real EXIF GPS, 3 photos): statuses with the default
-cluster rule and with ``min_cluster_photos=2`` (registration on real phone photos).
+Then: the floor's heading error over 200 noise seeds (how often even a perfect
+reconstruction is more than 5 deg off); the OpenSfM Berlin phone photos (real EXIF GPS, 3
+photos): statuses with the default cluster rule and with ``min_cluster_photos=2``
+(registration on real phone photos); and a simulated 40-photo Helsinki collection, where every
+query's cluster is AMIGO-sized (top 20), cached vs per-query SfM again.
 
-Run: ``.venv/bin/python benchmarks/bench_photos.py`` (about 5-10 min on 2 cores).
+Run: ``.venv/bin/python benchmarks/bench_photos.py`` (about 15-25 min on 2 cores).
 """
 
 from __future__ import annotations
@@ -227,6 +230,108 @@ def fountain(data: Path, work: Path, first_octave: int, n_queries: int) -> dict[
     return {"summary": summary, "per_query": rows}
 
 
+def floor_heading_stats(data: Path, n_seeds: int = 200) -> dict[str, Any]:
+    """How often a *perfect* reconstruction's heading error exceeds 5 deg on the fountain with
+    1 m tag noise: the floor over ``n_seeds`` noise draws (ground-truth cameras only, cheap)."""
+    from geosense.photos.groundtruth import floor_error, load_ground_truth, noisy_tags
+
+    gt = load_ground_truth(data / "multiview" / "strecha_fountain_P11")
+    per_query, per_seed_max, per_seed_median = [], [], []
+    for seed in range(n_seeds):
+        tags = noisy_tags(gt, SIGMA_M, np.random.default_rng(seed))
+        h = [
+            floor_error(gt, tags, k, threshold_m=3.0 * SIGMA_M, rng=np.random.default_rng(0))[1]
+            for k in range(len(gt.names))
+        ]
+        per_query += h
+        per_seed_max.append(max(h))
+        per_seed_median.append(float(np.median(h)))
+    q, mx, md = np.array(per_query), np.array(per_seed_max), np.array(per_seed_median)
+    out = {
+        "seeds": n_seeds,
+        "per_query_median_deg": float(np.median(q)),
+        "per_query_p90_deg": float(np.percentile(q, 90)),
+        "per_query_fraction_above_5deg": float((q > 5).mean()),
+        "per_seed_max_fraction_above_5deg": float((mx > 5).mean()),
+        "per_seed_median_fraction_above_5deg": float((md > 5).mean()),
+    }
+    print(f"  floor heading over {n_seeds} noise seeds: per query median "
+          f"{out['per_query_median_deg']:.2f} deg, {100 * out['per_query_fraction_above_5deg']:.1f}"
+          f"% of queries > 5 deg; the worst query of a seed > 5 deg in "
+          f"{100 * out['per_seed_max_fraction_above_5deg']:.1f}% of seeds")  # fmt: skip
+    return out
+
+
+def simulated(data: Path, work: Path, n_photos: int, n_queries: int) -> dict[str, Any]:
+    """Cached vs per-query SfM at AMIGO's cluster size: a simulated crowd-sourced collection
+    (Helsinki, 40 photos of 4 places in one 500 m cluster, so every query reconstructs its
+    top-20 retrieved photos). Per query: AMIGO's way (``use_cache=False``, pairwise matches
+    cleared first), then the cached scene (after one untimed call that builds it)."""
+    from geosense.eval.datasets import load_photos_dataset
+    from geosense.osm.build import build_map
+    from geosense.photos.index import build_index
+    from geosense.photos.locate import PhotoConfig, geotag_photo
+    from geosense.sim.scenarios import simulate_photos
+
+    m = build_map(data / "osm" / "helsinki.osm.pbf")
+    simulate_photos(m, work / "simp", photos=n_photos, queries=n_queries, seed=1, progress=False)
+    ds = load_photos_dataset(work / "simp")
+    t = time.perf_counter()
+    idx = build_index(ds.collection_dir, work / "simp_index", gps_csv=ds.collection_csv)
+    index_s = time.perf_counter() - t
+    rows = []
+    for q in ds.queries:
+        path = ds.root / q["name"]
+        _clear_matches(idx)
+        t = time.perf_counter()
+        rec = geotag_photo(idx, path, config=PhotoConfig(use_cache=False))
+        rec_s = time.perf_counter() - t
+        geotag_photo(idx, path, config=PhotoConfig(use_cache=True))  # builds the scene
+        t = time.perf_counter()
+        cached = geotag_photo(idx, path, config=PhotoConfig(use_cache=True))
+        cached_s = time.perf_counter() - t
+        row = {
+            "query": q["name"],
+            "reconstruct_status": rec.status,
+            "reconstruct_s": rec_s,
+            "reconstruct_cpu_s": rec.details["timing"]["cpu_s"],
+            "cached_status": cached.status,
+            "cached_s": cached_s,
+            "cached_cpu_s": cached.details["timing"]["cpu_s"],
+            "cached_scene": bool(cached.details.get("scene_cached")),
+            "cached_timing": cached.details.get("timing"),
+            "retried_with_index_features": "features_retry_s" in cached.details.get("timing", {}),
+            "retrieved": len(cached.candidates),
+            "cluster_photos": cached.cluster_photos,
+            "scene_registered": cached.details.get("scene_registered"),
+        }
+        rows.append(row)
+        print(f"  {q['name']}: reconstruct {rec_s:6.1f} s ({rec.status})  cached {cached_s:5.2f} s "
+              f"({cached.status}, scene {row['scene_registered']} photos)", flush=True)  # fmt: skip
+    both = [r for r in rows if r["reconstruct_status"] == r["cached_status"] == "ok"]
+    summary = {
+        "photos": n_photos,
+        "queries": n_queries,
+        "index_s": index_s,
+        "located_reconstruct": sum(r["reconstruct_status"] == "ok" for r in rows),
+        "located_cached": sum(r["cached_status"] == "ok" for r in rows),
+        "reconstruct_s_median": statistics.median(r["reconstruct_s"] for r in rows),
+        "cached_s_median": statistics.median(r["cached_s"] for r in rows),
+        "speedup_median": statistics.median(r["reconstruct_s"] / r["cached_s"] for r in both)
+        if both
+        else None,
+        "cpu_speedup_median": statistics.median(
+            r["reconstruct_cpu_s"] / r["cached_cpu_s"] for r in both
+        )
+        if both
+        else None,
+        "cached_scene_used": sum(r["cached_scene"] for r in rows),
+        "retried_with_index_features": sum(r["retried_with_index_features"] for r in rows),
+        "scene_registered_median": statistics.median(r["scene_registered"] or 0 for r in rows),
+    }
+    return {"summary": summary, "per_query": rows}
+
+
 def berlin(data: Path, work: Path) -> dict[str, Any]:
     from geosense.photos.index import IndexConfig, build_index
     from geosense.photos.locate import PhotoConfig, geotag_photo
@@ -261,6 +366,8 @@ def main() -> None:
     ap.add_argument("--first-octave", type=int, default=-1, help="SIFT first octave [-1]")
     ap.add_argument("--queries", type=int, default=11, help="fountain queries [all 11]")
     ap.add_argument("--no-berlin", action="store_true", help="skip the Berlin photos")
+    ap.add_argument("--no-sim", action="store_true", help="skip the simulated collection")
+    ap.add_argument("--sim-queries", type=int, default=8, help="simulated queries [8]")
     ap.add_argument("--name", default="photos", help="results/<name>.json [photos]")
     args = ap.parse_args()
     data = shared_data()
@@ -268,10 +375,15 @@ def main() -> None:
         work = Path(tmp)
         print("fountain-P11 (11 photos, leave-one-out):")
         f = fountain(data, work, args.first_octave, args.queries)
+        floor_stats = floor_heading_stats(data)
         b = None
         if not args.no_berlin:
             print("opensfm_berlin (3 phone photos):")
             b = berlin(data, work)
+        sim = None
+        if not args.no_sim:
+            print(f"simulated collection (Helsinki, 40 photos, {args.sim_queries} queries):")
+            sim = simulated(data, work, 40, args.sim_queries)
     s = f["summary"]
     s["load_average_1min_at_end"] = os.getloadavg()[0]
     print()
@@ -281,9 +393,18 @@ def main() -> None:
     if b is not None:
         print(f"{'berlin registration rate (min cluster 2)':42s} "
               f"{b['registration_rate_min_cluster_2']:12.3f}")  # fmt: skip
+    if sim is not None:
+        for key, val in sim["summary"].items():
+            label = f"sim {key}"
+            print(
+                f"{label:42s} {val:12.3f}"
+                if isinstance(val, float)
+                else f"{label:42s} {val!s:>12s}"
+            )
     params = {"seed": SEED, "sigma_m": SIGMA_M, "first_octave": args.first_octave,
               "queries": args.queries}  # fmt: skip
-    save(args.name, {"fountain": f, "berlin": b, "params": params})
+    save(args.name, {"fountain": f, "floor_heading": floor_stats, "berlin": b,
+                     "simulated": sim, "params": params})  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -66,3 +66,27 @@ def test_photos_level_rotation_flip_and_key():
     R = level_rotation(np.array([0.0, 0.0, -1.0]))
     np.testing.assert_allclose(R @ [0, 0, -1.0], [0, 0, 1.0], atol=1e-12)
     assert scene_key(["b", "a"]) == scene_key(["a", "b"]) != scene_key(["a", "c"])
+
+
+def test_photos_cached_scene_follows_the_verified_photos(tmp_path):
+    import json
+    from types import SimpleNamespace
+
+    from geosense.photos.scene import SCENE_FORMAT, SCENE_VERSION, find_cached_scene
+
+    idx = SimpleNamespace(scenes_dir=tmp_path)
+    # one 500 m cluster, two places: A (a1..a6) and B (b1..b6), each cached as its own model
+    for key, reg in {"A": ["a1", "a2", "a3", "a4", "a5", "a6"], "B": ["b1", "b2", "b3"]}.items():
+        (tmp_path / key).mkdir()
+        (tmp_path / key / "scene.json").write_text(json.dumps(
+            {"format": SCENE_FORMAT, "version": SCENE_VERSION, "key": key, "registered": reg}
+        ))  # fmt: skip
+    cluster = [f"a{i}" for i in range(1, 7)] + [f"b{i}" for i in range(1, 7)]
+    # a query of place B is served by B's model although A's shares more of the cluster
+    assert find_cached_scene(idx, cluster, verified=["b1", "b2"])["key"] == "B"
+    assert find_cached_scene(idx, cluster, verified=["a2", "a5", "b9"])["key"] == "A"
+    # without verified photos, overlap with the whole cluster decides (A holds half of it)
+    assert find_cached_scene(idx, cluster)["key"] == "A"
+    # a scene holding the query's own photo is never used; too little overlap -> None
+    assert find_cached_scene(idx, cluster, verified=["b1"], exclude={"b2"}) is None
+    assert find_cached_scene(idx, cluster, verified=["c1", "c2"]) is None

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from geosense.config import from_dict
 from geosense.errors import InputError
@@ -68,7 +69,9 @@ class PhotoConfig:
         Reuse and store scene models in ``INDEX/scenes``; False reconstructs for every query
         (AMIGO's way) and writes nothing.
     cache_min_overlap:
-        A cached scene is reused when it holds at least this fraction of the cluster.
+        A cached scene is reused when it registered at least this fraction of the retrieved
+        photos the query was verified against (see :func:`~geosense.photos.scene.
+        find_cached_scene`).
     exclude_query_photo:
         A query whose file is itself in the collection is located from the other photos
         (its own tag is not used). Default True.
@@ -141,6 +144,18 @@ class PhotoConfig:
         return from_dict(cls, d, what="photo config keys", lists_to_tuples=False)
 
 
+def credible_reach_m(tag_xy: NDArray[np.float64], cluster_radius_m: float) -> float:
+    """How far from the centroid of the fitted tags ``(N, 2)`` (metres) a geo-registered
+    position can credibly be: the tags' own spread plus twice the clustering radius. Beyond
+    it, the similarity is extrapolating a degenerate model (cameras or points near infinity).
+
+    >>> credible_reach_m(np.array([[0.0, 0.0], [20.0, 0.0]]), 500.0)
+    1010.0
+    """
+    c = tag_xy.mean(axis=0)
+    return float(np.max(np.linalg.norm(tag_xy - c, axis=1))) + 2.0 * cluster_radius_m
+
+
 def _unknown(reason: str, **kw: Any) -> GeoContext:
     log.info("unknown: %s", reason)
     return GeoContext(status="unknown", reason=reason, **kw)
@@ -176,18 +191,33 @@ def geotag_photo(
     q_cfg = idx.config
     if config.query_first_octave is not None:
         q_cfg = replace(q_cfg, first_octave=config.query_first_octave)
-    q = extract_query_features(image, q_cfg)
+    q = extract_query_features(image, q_cfg)  # also validates the file
     t = lap("features_s", t0)
     q_sha = file_sha256(image)
     exclude: set[str] = set()
     if config.exclude_query_photo:
         exclude = {p.name for p in idx.photos if p.sha256 == q_sha}
-    names = [
-        n
-        for n in retrieve(idx, q, top_k=config.top_k + len(exclude), verify=config.verify)
-        if n not in exclude
-    ][: config.top_k]
-    t = lap("retrieval_s", t)
+    while True:
+        names = [
+            n
+            for n in retrieve(idx, q, top_k=config.top_k + len(exclude), verify=config.verify)
+            if n not in exclude
+        ][: config.top_k]
+        t = lap("retrieval_s", t)
+        # geometric verification (RANSAC, two-view) of the best-ranked photos; their inlier
+        # matches are reused to register the query
+        top = names[: config.register_images]
+        matches = dict(zip(top, match_query(idx, q, top), strict=True)) if top else {}
+        verified = {n: len(m) for n, m in matches.items() if len(m) >= config.min_verified_matches}
+        t = lap("verification_s", t)
+        if verified or q_cfg == idx.config:
+            break
+        # the fast query features matched nothing: once more with the collection's own
+        # setting (finer features retrieve small or distant scenes better)
+        log.info("no verified match with the fast query features; retrying at the index's")
+        q_cfg = idx.config
+        q = extract_query_features(image, q_cfg)
+        t = lap("features_retry_s", t)
     recs = idx.by_name
     details: dict[str, Any] = {"excluded": sorted(exclude), "timing": timing}
     candidates = [
@@ -198,16 +228,9 @@ def geotag_photo(
     if not names:
         lap("end_s", t)
         return _unknown("no collection photo matches the query", **base)
-
-    # geometric verification (RANSAC, two-view) of the best-ranked photos; their inlier
-    # matches are reused to register the query
-    top = names[: config.register_images]
-    matches = dict(zip(top, match_query(idx, q, top), strict=True))
-    verified = {n: len(m) for n, m in matches.items() if len(m) >= config.min_verified_matches}
     details["verified"] = verified
     for c in candidates:
         c["verified_matches"] = len(matches[c["name"]]) if c["name"] in matches else None
-    t = lap("verification_s", t)
     if not verified:
         lap("end_s", t)
         return _unknown(
@@ -242,12 +265,22 @@ def geotag_photo(
     scene, reg = None, None
     if config.use_cache:
         meta = find_cached_scene(
-            idx, recon_names, exclude=exclude, min_overlap=config.cache_min_overlap
-        )
+            idx, recon_names, verified=sorted(verified), exclude=exclude,
+            min_overlap=config.cache_min_overlap,
+        )  # fmt: skip
         if meta is not None:
             scene = load_scene(idx, meta["key"])
             t = lap("scene_s", t)
             reg = register_query(scene, q, matches, **reg_opts)
+            if reg is None:
+                # too few 2D-3D matches through the verified photos: match the query to more
+                # of the scene's photos (a few pairs cost far less than a reconstruction)
+                more = [n for n in names if n in set(scene.registered) and n not in matches]
+                more = more[: config.register_images]
+                if more:
+                    matches.update(zip(more, match_query(idx, q, more), strict=True))
+                    reg = register_query(scene, q, matches, **reg_opts)
+                    details["register_extra_photos"] = more
             t = lap("register_s", t)
     if reg is None:
         # no cached model (or the query does not register into it): reconstruct the cluster
@@ -317,12 +350,26 @@ def geotag_photo(
     user_xy = fit.sim.apply(scene.level(reg.centre)[:2])
     vd = fit.sim.apply_vector(scene.level(reg.view_dir)[:2])
     heading = heading_from_vector(vd) if np.linalg.norm(vd) > 1e-6 else None
-    scene_xy = fit.sim.apply(scene.level(reg.points3D).mean(axis=0)[:2])
+    # the median of the matched points: a few points near infinity in a weak model must not
+    # drag the scene centre away
+    scene_xy = fit.sim.apply(np.median(scene.level(reg.points3D), axis=0)[:2])
+    reach = credible_reach_m(tag_xy[fit.inliers], config.cluster_radius_m)
+    centre = tag_xy[fit.inliers].mean(axis=0)
+    far = max(float(np.linalg.norm(user_xy - centre)), float(np.linalg.norm(scene_xy - centre)))
+    if not np.isfinite(far) or far > reach:
+        return _unknown(
+            f"degenerate geo-registration: it puts the user or the scene {far / 1000:.1f} km "
+            f"from the photos' GPS tags (more than {reach / 1000:.1f} km)",
+            **base,
+        )
     lat, lon = frame.to_latlon(user_xy[0], user_xy[1])
     slat, slon = frame.to_latlon(scene_xy[0], scene_xy[1])
     refined_names = [n for n in recon_names if n in registered]
     rxy = fit.sim.apply(scene.camera_centres(refined_names)[:, :2])
-    rlat, rlon = frame.to_latlon(rxy[:, 0], rxy[:, 1])
+    keep = np.isfinite(rxy).all(axis=1) & (np.linalg.norm(rxy - centre, axis=1) <= reach)
+    details["refined_dropped"] = [n for n, k in zip(refined_names, keep, strict=True) if not k]
+    refined_names = [n for n, k in zip(refined_names, keep, strict=True) if k]
+    rlat, rlon = frame.to_latlon(rxy[keep, 0], rxy[keep, 1])
     refined = [
         {"name": n, "lat": float(a), "lon": float(b)}
         for n, a, b in zip(refined_names, rlat, rlon, strict=True)

@@ -169,6 +169,13 @@ def scene_key(names: list[str]) -> str:
     return hashlib.sha1("\n".join(sorted(names)).encode()).hexdigest()[:16]
 
 
+def _model_key(rec: Any, names: list[str]) -> str:
+    """Cache key of a model: the collection photos it registered (not the whole cluster, so
+    the models of different places in one 500 m cluster are cached side by side)."""
+    wanted = set(names)
+    return scene_key([im.name for im in rec.images.values() if im.has_pose and im.name in wanted])
+
+
 def camera_axes(rec: Any) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Horizontal (x) and up (-y) image axes of every registered camera in model coordinates,
     ``(N, 3)`` each."""
@@ -292,8 +299,7 @@ def build_scene(idx: PhotoIndex, names: list[str], *, cache: bool = True, seed: 
     rec = reconstruct(idx, names, num_threads=idx.config.num_threads, seed=seed)
     if rec is None or rec.num_reg_images() < 2:
         return None
-    key = scene_key(names)
-    scene = _make_scene(key, list(names), rec, cached=False)
+    scene = _make_scene(_model_key(rec, names), list(names), rec, cached=False)
     if cache:
         save_scene(idx, scene)
     return scene
@@ -369,7 +375,7 @@ def build_scene_with_query(
         )  # fmt: skip
     if rec is None or sum(im.name in set(names) for im in rec.images.values()) < 2:
         return None, None
-    scene = _make_scene(scene_key(names), list(names), rec, cached=False)
+    scene = _make_scene(_model_key(rec, names), list(names), rec, cached=False)
     if cache:
         save_scene(idx, scene)
     qim = rec.find_image_with_name(query_name)
@@ -429,21 +435,29 @@ def find_cached_scene(
     idx: PhotoIndex,
     cluster: list[str],
     *,
+    verified: list[str] | None = None,
     exclude: set[str] = frozenset(),  # type: ignore[assignment]
     min_overlap: float = 0.5,
     min_photos: int = 2,
 ) -> dict[str, Any] | None:
-    """The cached scene sharing most registered photos with ``cluster`` (at least
-    ``min_overlap`` of the cluster and ``min_photos``), never one containing an ``exclude``d
-    photo. ``None`` when there is none."""
-    best, best_n = None, 0
+    """The cached scene best placed to register the query, or ``None``.
+
+    It must have registered at least ``min_overlap`` of the ``verified`` photos (the retrieved
+    photos the query geometrically matches, whose matches become its 2D-3D correspondences;
+    the whole ``cluster`` when not given) and ``min_photos`` of the cluster, and no
+    ``exclude``d photo. Among those, most verified photos win, then most cluster photos. (A
+    500 m cluster can hold several places, each its own model: overlap with the whole cluster
+    would reject the right one and accept a neighbour's.)
+    """
+    target = set(verified) if verified else set(cluster)
     cl = set(cluster)
+    best, best_n = None, (0, 0)
     for d in cached_scenes(idx):
         reg = set(d.get("registered", []))
         if reg & set(exclude):
             continue
-        n = len(reg & cl)
-        if n >= max(min_photos, min_overlap * len(cl)) and n > best_n:
+        n = (len(reg & target), len(reg & cl))
+        if n[0] >= max(1.0, min_overlap * len(target)) and n[1] >= min_photos and n > best_n:
             best, best_n = d, n
     return best
 

@@ -293,6 +293,7 @@ def simulated(data: Path, work: Path, n_photos: int, n_queries: int) -> dict[str
         row = {
             "query": q["name"],
             "reconstruct_status": rec.status,
+            "reconstruct_reason": rec.reason,
             "reconstruct_s": rec_s,
             "reconstruct_cpu_s": rec.details["timing"]["cpu_s"],
             "cached_status": cached.status,

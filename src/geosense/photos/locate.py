@@ -275,7 +275,8 @@ def geotag_photo(
             if reg is None:
                 # too few 2D-3D matches through the verified photos: match the query to more
                 # of the scene's photos (a few pairs cost far less than a reconstruction)
-                more = [n for n in names if n in set(scene.registered) and n not in matches]
+                in_scene = set(scene.registered)
+                more = [n for n in names if n in in_scene and n not in matches]
                 more = more[: config.register_images]
                 if more:
                     matches.update(zip(more, match_query(idx, q, more), strict=True))

@@ -167,21 +167,20 @@ def check_langs(langs: Sequence[str]) -> tuple[str, ...]:
 def _tesseract_line(
     rgb: NDArray[np.uint8], lang: str
 ) -> tuple[str, float, list[tuple[str, float, tuple[float, float, float, float]]]]:
-    """One ``--psm 7`` (single line) Tesseract reading: text, mean word confidence in [0, 1],
-    and the word pieces ``(text, confidence, (x0, y0, x1, y1))`` in ``rgb`` pixels. Pieces
-    without a letter or digit (a stray quote or bar) are dropped."""
-    import pytesseract
-    from PIL import Image
+    """One single-line Tesseract reading (the ``tesseract`` engine's ``read_crop``, ``--psm
+    7``) in ``lang``: text, mean word confidence in [0, 1], and the word pieces ``(text,
+    confidence, (x0, y0, x1, y1))`` in ``rgb`` pixels. Pieces without a letter or digit (a
+    stray quote or bar) are dropped."""
+    from geosense.signs.spotting import SpottingConfig, get_engine
 
-    d = pytesseract.image_to_data(
-        Image.fromarray(rgb), lang=lang, config="--psm 7", output_type=pytesseract.Output.DICT
-    )
+    eng = get_engine(SpottingConfig(engine="tesseract", tesseract_langs=(lang,)))
+    line = eng.read_crop(rgb)
     pieces = []
-    for i, text in enumerate(d["text"]):
-        conf = float(d["conf"][i])
-        if conf >= 0 and any(char_script(c) or c.isdigit() for c in str(text)):
-            x, y, w, h = (float(d[k][i]) for k in ("left", "top", "width", "height"))
-            pieces.append((str(text).strip(), conf / 100.0, (x, y, x + w, y + h)))
+    for text, conf, quad in line.pieces if line is not None else ():
+        if any(char_script(c) or c.isdigit() for c in text):
+            x0, y0 = quad.min(axis=0)
+            x1, y1 = quad.max(axis=0)
+            pieces.append((text, conf, (float(x0), float(y0), float(x1), float(y1))))
     if not pieces:
         return "", 0.0, []
     conf = float(np.mean([p[1] for p in pieces]))

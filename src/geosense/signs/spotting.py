@@ -506,7 +506,7 @@ def _engine_key(config: SpottingConfig) -> tuple[Any, ...]:
     return ("tesseract", config.tesseract_langs, config.tesseract_psm, config.threads)
 
 
-@functools.lru_cache(maxsize=4)
+@functools.lru_cache(maxsize=8)
 def _cached_engine(key: tuple[Any, ...], config: SpottingConfig) -> OcrEngine:
     if key[0] == "rapidocr":
         return RapidOcrEngine(config)

@@ -101,7 +101,8 @@ class PhotoConfig:
         collection. Default 0: no upsampling, about 4x less SIFT time on a 1024-px query,
         while the collection (and so every scene model) keeps its own setting, COLMAP's -1.
         SIFT is scale-invariant, so the query's coarser features still match the
-        collection's; only its finest-scale ones are lost.
+        collection's; only its finest-scale ones are lost. A query these features verify
+        against no retrieved photo is tried once more with the collection's setting.
     seed:
         Seed of every random choice (SfM, RANSAC).
     """

@@ -195,6 +195,26 @@ def _make_scene(key: str, names: list[str], rec: Any, cached: bool) -> SceneMode
     return SceneModel(key, names, rec, up, level_rotation(up), cached, degenerate)
 
 
+def _match_pairs(
+    db_path: Path, pairs: list[tuple[str, str]], work_dir: Path, num_threads: int
+) -> None:
+    """pycolmap ``match_image_pairs`` (SIFT matching + two-view geometric verification, CPU)
+    on the named ``pairs`` of the photos in ``db_path``; the pair list is written to
+    ``work_dir``."""
+    import pycolmap
+
+    pairs_file = work_dir / "pairs.txt"
+    pairs_file.write_text("".join(f"{a} {b}\n" for a, b in pairs), encoding="utf-8")
+    mo = pycolmap.FeatureMatchingOptions()
+    mo.num_threads = num_threads
+    mo.use_gpu = False
+    po = pycolmap.ImportedPairingOptions()
+    po.match_list_path = pairs_file
+    pycolmap.match_image_pairs(
+        db_path, matching_options=mo, pairing_options=po, device=pycolmap.Device.cpu
+    )
+
+
 def _match_missing_pairs(idx: PhotoIndex, names: list[str], num_threads: int) -> int:
     import pycolmap
 
@@ -211,18 +231,9 @@ def _match_missing_pairs(idx: PhotoIndex, names: list[str], num_threads: int) ->
         db.close()
     if not missing:
         return 0
+    log.info("matching %d photo pairs", len(missing))
     with tempfile.TemporaryDirectory(prefix="geosense-pairs-") as tmp:
-        pairs_file = Path(tmp) / "pairs.txt"
-        pairs_file.write_text("".join(f"{a} {b}\n" for a, b in missing), encoding="utf-8")
-        mo = pycolmap.FeatureMatchingOptions()
-        mo.num_threads = num_threads
-        mo.use_gpu = False
-        po = pycolmap.ImportedPairingOptions()
-        po.match_list_path = pairs_file
-        log.info("matching %d photo pairs", len(missing))
-        pycolmap.match_image_pairs(
-            idx.db_path, matching_options=mo, pairing_options=po, device=pycolmap.Device.cpu
-        )
+        _match_pairs(idx.db_path, missing, Path(tmp), num_threads)
     return len(missing)
 
 
@@ -310,9 +321,12 @@ def query_image_name(query_sha256: str) -> str:
     return f"__query__{query_sha256[:12]}"
 
 
-def _copy_photos(src: Any, dst: Any, idx: PhotoIndex, names: list[str]) -> None:
-    """Cameras, images, keypoints, descriptors of ``names`` and the two-view geometries
-    between them, from the index database ``src`` into the scratch database ``dst``."""
+def _copy_photos(
+    src: Any, dst: Any, idx: PhotoIndex, names: list[str], *, geometries: bool = True
+) -> None:
+    """Cameras, images, keypoints, descriptors of ``names`` and (``geometries``) the matches
+    and two-view geometries between them, from the index database ``src`` into the scratch
+    database ``dst``."""
     import pycolmap
 
     ids = [idx.image_ids[n] for n in names]
@@ -322,6 +336,8 @@ def _copy_photos(src: Any, dst: Any, idx: PhotoIndex, names: list[str]) -> None:
         dst.write_image(pycolmap.Image(name=n, camera_id=cid, image_id=iid), True)
         dst.write_keypoints(iid, src.read_keypoints(iid))
         dst.write_descriptors(iid, src.read_descriptors(iid))
+    if not geometries:
+        return
     for a in range(len(ids)):
         for b in range(a + 1, len(ids)):
             i, j = ids[a], ids[b]
@@ -359,16 +375,7 @@ def build_scene_with_query(
         finally:
             src.close()
             db.close()
-        pairs = Path(tmp) / "pairs.txt"
-        pairs.write_text("".join(f"{query_name} {n}\n" for n in names), encoding="utf-8")
-        mo = pycolmap.FeatureMatchingOptions()
-        mo.num_threads = nt
-        mo.use_gpu = False
-        po = pycolmap.ImportedPairingOptions()
-        po.match_list_path = pairs
-        pycolmap.match_image_pairs(
-            db_path, matching_options=mo, pairing_options=po, device=pycolmap.Device.cpu
-        )
+        _match_pairs(db_path, [(query_name, n) for n in names], Path(tmp), nt)
         rec = _incremental_map(
             db_path, idx.photo_dir, [*names, query_name], num_threads=nt, seed=seed,
             prefer=query_name,
@@ -534,27 +541,12 @@ def match_query(idx: PhotoIndex, query: Features, names: list[str]) -> list[NDAr
         src = pycolmap.Database.open(idx.db_path)
         db = pycolmap.Database.open(db_path)
         try:
-            for n in names:
-                iid = idx.image_ids[n]
-                im = src.read_image(iid)
-                cid = db.write_camera(src.read_camera(im.camera_id))
-                db.write_image(pycolmap.Image(name=n, camera_id=cid, image_id=iid), True)
-                db.write_keypoints(iid, src.read_keypoints(iid))
-                db.write_descriptors(iid, src.read_descriptors(iid))
+            _copy_photos(src, db, idx, names, geometries=False)
             _write_query(db, query, "__query__")
         finally:
             src.close()
             db.close()
-        pairs = Path(tmp) / "pairs.txt"
-        pairs.write_text("".join(f"__query__ {n}\n" for n in names), encoding="utf-8")
-        mo = pycolmap.FeatureMatchingOptions()
-        mo.num_threads = idx.config.num_threads
-        mo.use_gpu = False
-        po = pycolmap.ImportedPairingOptions()
-        po.match_list_path = pairs
-        pycolmap.match_image_pairs(
-            db_path, matching_options=mo, pairing_options=po, device=pycolmap.Device.cpu
-        )
+        _match_pairs(db_path, [("__query__", n) for n in names], Path(tmp), idx.config.num_threads)
         db = pycolmap.Database.open(db_path)
         try:
             out = []

@@ -142,11 +142,9 @@ def installed_tesseract_langs() -> frozenset[str]:
         return frozenset()
 
 
-def check_langs(langs: Sequence[str]) -> tuple[str, ...]:
-    """Validate requested re-reading languages: known scripts, installed in Tesseract.
-
-    Raises :class:`InputError` naming the Debian package to install.
-    """
+def check_known(langs: Sequence[str]) -> tuple[str, ...]:
+    """The requested re-reading languages (stripped, duplicates dropped); :class:`InputError`
+    for a code not in :data:`SCRIPT_OF_LANG`."""
     langs = tuple(dict.fromkeys(str(x).strip() for x in langs if str(x).strip()))
     unknown = [x for x in langs if x not in SCRIPT_OF_LANG]
     if unknown:
@@ -154,6 +152,16 @@ def check_langs(langs: Sequence[str]) -> tuple[str, ...]:
             f"unknown script language(s) {', '.join(unknown)}; use Tesseract codes of scripts "
             f"RapidOCR cannot read: {', '.join(sorted(SCRIPT_OF_LANG))}"
         )
+    return langs
+
+
+def check_langs(langs: Sequence[str]) -> tuple[str, ...]:
+    """Validate requested re-reading languages: known scripts (:func:`check_known`),
+    installed in Tesseract.
+
+    Raises :class:`InputError` naming the Debian package to install.
+    """
+    langs = check_known(langs)
     have = installed_tesseract_langs()
     missing = [x for x in langs if x not in have]
     if missing:

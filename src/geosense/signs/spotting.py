@@ -44,12 +44,7 @@ from geosense.signs.camera import (
     hfov_from_exif,
 )
 from geosense.signs.images import LoadedImage, from_array, load_image
-from geosense.signs.scripts import (
-    SCRIPT_OF_LANG,
-    best_script_reading,
-    check_langs,
-    line_crop,
-)
+from geosense.signs.scripts import best_script_reading, check_known, check_langs, line_crop
 
 log = logging.getLogger(__name__)
 
@@ -231,12 +226,7 @@ class SpottingConfig:
             raise InputError(f"det_extra_sides_px must be at least 16: {self.det_extra_sides_px}")
         if self.max_upscale < 1.0:
             raise InputError(f"max_upscale must be >= 1: {self.max_upscale}")
-        unknown = [x for x in self.script_langs if x not in SCRIPT_OF_LANG]
-        if unknown:
-            raise InputError(
-                f"unknown script language(s) {', '.join(map(str, unknown))}; known: "
-                f"{', '.join(sorted(SCRIPT_OF_LANG))}"
-            )
+        check_known(self.script_langs)
 
     @classmethod
     def fast(cls, **over: Any) -> SpottingConfig:

@@ -17,6 +17,8 @@ EXPECT = {
     "japanese.jpg": ["港区", "MINATO", "LITTER"],
     "korean.png": ["Seoul", "Pyeongyang"],
     "demo_text_det.jpg": ["Octavia", "Hill", "Reformer", "Cadets", "1887-90"],
+    # along the plaque's rim (signs/rims.py)
+    "demo_text_det.jpg#rim": ["London", "Southwark", "People"],
     "demo_7.png": ["underground"],  # crops RapidOCR's defaults read nothing in
     "demo_3.png": ["London"],
     "demo_8.jpg": ["RONALDO"],
@@ -58,14 +60,15 @@ def test_recall_well_above_rapidocr_defaults(scene_text):
     base = sum(count_read(it.words, b) for it, b, _ in scene_text)
     ours = sum(count_read(it.words, o) for it, _, o in scene_text)
     assert n >= 100  # the whole labelled set is used
-    # measured: 86/110 (0.78) vs 68/110 (0.62) for the defaults; the goal is 0.90
-    assert ours / n >= 0.75 and ours >= base + 12, (ours, base, n)
+    # measured: 91/110 (0.83; 86 before rim text) vs 68/110 (0.62) for the defaults; the
+    # issue's goal is 0.90
+    assert ours / n >= 0.80 and ours >= base + 18, (ours, base, n)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(EXPECT))
 def test_per_image_expectations(scene_text, name):
-    ours = next(o for it, _, o in scene_text if it.path.name == name)
+    ours = next(o for it, _, o in scene_text if it.path.name == name.split("#")[0])
     for word in EXPECT[name]:
         assert count_read([word], ours) == 1, (word, ours)
 

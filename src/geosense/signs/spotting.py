@@ -12,7 +12,8 @@ tiny ones before detection, falls back to recognition-only for crop-like images 
 word) where detection finds nothing or reads worse, keeps whole lines and splits them into
 words with their own boxes, normalizes Unicode (NFC, no control or zero-width characters), and
 gives every word a compass bearing: photo heading + the angle of the box centre from the
-optical axis (:mod:`geosense.signs.camera`).
+optical axis (:mod:`geosense.signs.camera`). Text along the rims of round signs (plaques,
+roundels) is unrolled and read too (:mod:`geosense.signs.rims`).
 
 Pixel boxes are ``(x0, y0, x1, y1)`` in the *original* (upright) image, ``x`` right, ``y`` down.
 """
@@ -44,6 +45,7 @@ from geosense.signs.camera import (
     hfov_from_exif,
 )
 from geosense.signs.images import LoadedImage, from_array, load_image
+from geosense.signs.rims import find_round_signs, rim_strips
 from geosense.signs.scripts import best_script_reading, check_known, check_langs, line_crop
 
 log = logging.getLogger(__name__)
@@ -189,6 +191,15 @@ class SpottingConfig:
         A script reading must be at least this confident (and beat the first). Default 0.75.
     script_min_height_px:
         Line crops are upscaled to at least this height for the re-reading. Default 96.
+    rim_text:
+        Also read text along the rim of round signs (plaques, roundels; see
+        :mod:`geosense.signs.rims`). Default True: a photo without a round sign costs one
+        Hough transform (13 ms on a 640x480 frame).
+    rim_min_confidence:
+        A rim reading is kept only at this confidence or more (default 0.85); it replaces the
+        straight lines it overlaps when it reads more (confidence x length).
+    rim_max_circles:
+        At most this many round signs per photo are unrolled (default 2).
     threads:
         ONNX Runtime / Tesseract threads (0 = all cores).
     """
@@ -210,6 +221,9 @@ class SpottingConfig:
     script_reread_below: float = 0.85
     script_min_confidence: float = 0.75
     script_min_height_px: int = 96
+    rim_text: bool = True
+    rim_min_confidence: float = 0.85
+    rim_max_circles: int = 2
     threads: int = 0
 
     def __post_init__(self) -> None:
@@ -224,6 +238,10 @@ class SpottingConfig:
                 raise InputError(f"{name} must be at least 16 pixels: {getattr(self, name)}")
         if any(int(v) < 16 for v in self.det_extra_sides_px):
             raise InputError(f"det_extra_sides_px must be at least 16: {self.det_extra_sides_px}")
+        if not (0.0 <= self.rim_min_confidence <= 1.0):
+            raise InputError(f"rim_min_confidence must be in [0, 1]: {self.rim_min_confidence}")
+        if int(self.rim_max_circles) < 0:
+            raise InputError(f"rim_max_circles must be >= 0: {self.rim_max_circles}")
         if self.max_upscale < 1.0:
             raise InputError(f"max_upscale must be >= 1: {self.max_upscale}")
         check_known(self.script_langs)
@@ -257,6 +275,9 @@ class RawLine:
     confidence: float
     quad: NDArray[np.float64] = field(repr=False)
     pieces: tuple[tuple[str, float, NDArray[np.float64]], ...] = field(default=(), repr=False)
+    outline: NDArray[np.float64] | None = field(default=None, repr=False)
+    """``(N, 2)`` polygon of a curved line (rim text, :mod:`geosense.signs.rims`); ``quad``
+    is then its bounding box. ``None`` for straight lines."""
 
 
 class OcrEngine(Protocol):
@@ -728,6 +749,10 @@ def spot(
 
     if config.script_langs and raw:
         raw = reread_scripts(img.rgb, raw, config)
+    if config.rim_text and config.rim_max_circles > 0:
+        rims = read_rims(img.rgb, eng, config)
+        if rims:
+            raw, mode = add_lines(raw, rims), "detect"
 
     words: list[Word] = []
     lines: list[Line] = []
@@ -803,6 +828,66 @@ def reread_scripts(
         log.debug("script re-reading %r (%.2f) -> %r (%.2f)", ln.text, ln.confidence, text, conf)
         out.append(RawLine(text, conf, ln.quad, quads))
     return out
+
+
+def read_rims(rgb: NDArray[np.uint8], eng: OcrEngine, config: SpottingConfig) -> list[RawLine]:
+    """Lines read along the rims of the round signs in ``rgb`` (:mod:`geosense.signs.rims`):
+    confident ones (``config.rim_min_confidence``) of two or more characters, with their arc
+    outlines and word boxes in the pixels of ``rgb``."""
+    out = []
+    for circle in find_round_signs(rgb, max_circles=int(config.rim_max_circles)):
+        for strip in rim_strips(rgb, circle, min_height_px=config.rec_min_height_px):
+            for ln in eng.read_lines(strip.image):
+                text = clean_text(ln.text)
+                if ln.confidence < config.rim_min_confidence or len(text.replace(" ", "")) < 2:
+                    continue
+                outline = strip.outline(ln.quad)
+                pieces = tuple(
+                    (t, c, _corners(_quad_box(strip.outline(q, n=4)))) for t, c, q in ln.pieces
+                )
+                out.append(
+                    RawLine(ln.text, ln.confidence, _corners(_quad_box(outline)), pieces, outline)
+                )
+                log.debug("rim text (%s arc) %r (%.2f)", strip.which, text, ln.confidence)
+    return out
+
+
+def _corners(b: Box) -> NDArray[np.float64]:
+    """A box ``(x0, y0, x1, y1)`` as a ``(4, 2)`` quad (clockwise from top left)."""
+    return np.array([[b[0], b[1]], [b[2], b[1]], [b[2], b[3]], [b[0], b[3]]], np.float64)
+
+
+def _polygon(ln: RawLine) -> Any:
+    import shapely
+
+    poly = shapely.Polygon(ln.outline if ln.outline is not None else ln.quad)
+    return poly if poly.is_valid else poly.buffer(0)
+
+
+def add_lines(
+    raw: Sequence[RawLine], extra: Sequence[RawLine], *, overlap: float = 0.3
+) -> list[RawLine]:
+    """``raw`` plus the ``extra`` lines (rim text) that no better line covers.
+
+    An extra line that overlaps a line of ``raw`` (more than ``overlap`` of the smaller
+    outline's area; curved outlines are compared as polygons) replaces it when it reads more
+    (confidence x length) and is dropped otherwise. Extra lines that overlap each other keep
+    the better one.
+    """
+    kept = list(raw)
+    polys = [_polygon(ln) for ln in kept]
+    for ln in sorted(extra, key=lambda x: -_line_score(x)):
+        p = _polygon(ln)
+        hits = []
+        for i, q in enumerate(polys):
+            small = min(p.area, q.area)
+            if small > 0 and p.intersection(q).area / small > overlap:
+                hits.append(i)
+        if any(_line_score(kept[i]) >= _line_score(ln) for i in hits):
+            continue
+        kept = [k for i, k in enumerate(kept) if i not in hits] + [ln]
+        polys = [q for i, q in enumerate(polys) if i not in hits] + [p]
+    return kept
 
 
 def _clip_box(b: Sequence[float], width: int, height: int) -> Box:

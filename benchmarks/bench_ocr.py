@@ -17,7 +17,8 @@ phone GPS error of the same poses; once with the default spotting and once with 
 
 Readers: RapidOCR as shipped; geosense's default; its fast profile (``SpottingConfig.fast()``,
 the one meant for the 300 ms goal); the default plus script re-reading in kor/tha/hin (real
-set only); Tesseract.
+set only); Tesseract. ``--det-model/--rec-model [--rec-keys]`` add geosense with your own
+PP-OCR model files (``SpottingConfig.det_model`` ...), with and without the script re-reading.
 """
 
 from __future__ import annotations
@@ -192,7 +193,10 @@ def main() -> None:
     ap.add_argument("--walk", type=Path, default=None, help="a walk to run the pipeline on")
     ap.add_argument("--map", type=Path, default=None, help="the walk's map folder")
     ap.add_argument("--walk-only", action="store_true", help="only the pipeline part")
+    for opt in ("--det-model", "--rec-model", "--rec-keys"):
+        ap.add_argument(opt, default=None, help="also measure these PP-OCR model files")
     args = ap.parse_args()
+    own = {k: v for k in ("det_model", "rec_model", "rec_keys") if (v := getattr(args, k))}
     if args.walk is not None and args.map is None:
         sys.exit("--walk needs --map")
     if args.walk_only:
@@ -212,8 +216,13 @@ def main() -> None:
         "geosense-rapidocr+scripts": lambda: geosense_reader(SpottingConfig(script_langs=SCRIPTS)),
         "geosense-tesseract": lambda: geosense_reader(SpottingConfig(engine="tesseract")),
     }
+    if own:  # your own PP-OCR models, with and without the script re-reading
+        readers["geosense-own-models"] = lambda: geosense_reader(SpottingConfig(**own))
+        readers["geosense-own-models+scripts"] = lambda: geosense_reader(
+            SpottingConfig(script_langs=SCRIPTS, **own)
+        )
     # the script re-reading is for the multilingual real set; a Munich walk's map asks for none
-    skip = {"simulated 640x480": {"geosense-rapidocr+scripts"}}
+    skip = {"simulated 640x480": {"geosense-rapidocr+scripts", "geosense-own-models+scripts"}}
     results: dict = {"load_average_at_start": os.getloadavg()[0], "scripts": SCRIPTS, "sets": {}}
     for set_name, frames in sets.items():
         results["sets"][set_name] = {"frames": len(frames), "engines": {}}
@@ -223,19 +232,17 @@ def main() -> None:
             print(f"{set_name}: {name} ...", flush=True)
             results["sets"][set_name]["engines"][name] = run(make(), frames)
     results["load_average_at_end"] = os.getloadavg()[0]
-    print(f"{'set':20s} {'engine':24s} {'read':>9s} {'recall':>7s} {'x dflt':>7s} {'med ms':>8s}")
+    print(f"{'set':20s} {'engine':28s} {'read':>9s} {'recall':>7s} {'x dflt':>7s} {'med ms':>8s}")
     for set_name, s in results["sets"].items():
         base = s["engines"]["rapidocr-defaults"]
         for name, r in s["engines"].items():
             ratio = r["recall"] / base["recall"] if base["recall"] else float("nan")
             print(
-                f"{set_name:20s} {name:24s} {r['words_read']:4d}/{r['words_labelled']:<4d} "
+                f"{set_name:20s} {name:28s} {r['words_read']:4d}/{r['words_labelled']:<4d} "
                 f"{r['recall']:7.3f} {ratio:7.2f} {r['median_ms']:8.0f}"
             )
             r["recall_ratio_vs_rapidocr_defaults"] = ratio
-        for eng in ("geosense-rapidocr", "geosense-rapidocr+scripts"):
-            if eng not in s["engines"]:
-                continue
+        for eng in [e for e in s["engines"] if e.startswith("geosense-") and "tesseract" not in e]:
             worse = [
                 img
                 for img, v in s["engines"][eng]["per_image"].items()

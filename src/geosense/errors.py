@@ -28,3 +28,16 @@ class IndexError_(GeosenseError):
 
 class DatasetError(GeosenseError):
     """A simulated or evaluation dataset that is missing, malformed or incompatible."""
+
+
+def first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (its type name when the message is empty), for
+    the one-line errors a library's exception is turned into.
+
+    >>> first_line(RuntimeError("bad header\\n  at offset 12"))
+    'bad header'
+    >>> first_line(ValueError())
+    'ValueError'
+    """
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__

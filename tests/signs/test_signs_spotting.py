@@ -236,3 +236,54 @@ def test_rapidocr_sessions_do_not_spin():
     assert len(sessions) == 4  # det, cls, rec of the detecting engine + the crop recognizer
     key = "session.intra_op.allow_spinning"
     assert [s.get_session_options().get_session_config_entry(key) for s in sessions] == ["0"] * 4
+
+
+# ---- your own PP-OCR models (det_model / rec_model / rec_keys)
+
+
+def _shipped(name: str) -> str:
+    from pathlib import Path
+
+    import rapidocr
+
+    p = Path(rapidocr.__file__).parent / "models" / name
+    if not p.is_file():
+        pytest.skip(f"RapidOCR's wheel has no {name} (another RapidOCR version?)")
+    return str(p)
+
+
+def test_own_models_are_loaded_and_read():
+    """The shipped files given as 'own' models: a separate engine, the same words."""
+    rgb, _ = scene([("Stadtbibliothek", (60, 200))], font_px=44)
+    own = SpottingConfig(
+        det_model=_shipped("PP-OCRv6_det_small.onnx"),
+        rec_model=_shipped("PP-OCRv6_rec_small.onnx"),
+    )
+    assert get_engine(own) is not get_engine(SpottingConfig())
+    assert [w.text for w in spot(rgb, config=own).words] == ["Stadtbibliothek"]
+
+
+def test_own_model_errors_are_one_line(tmp_path):
+    text = tmp_path / "model.onnx"
+    text.write_text("not a model")
+    keys = tmp_path / "keys.txt"
+    keys.write_text("a\nb\n")
+    cases = [
+        ({"rec_model": str(tmp_path / "none.onnx")}, "rec model file not found"),
+        ({"rec_keys": str(keys)}, "rec_keys needs rec_model"),
+        ({"engine": "tesseract", "det_model": str(text)}, "rapidocr engine only"),
+    ]
+    for over, message in cases:
+        with pytest.raises(InputError, match=message):
+            SpottingConfig(**over)
+    cases = [
+        ({"rec_model": str(text)}, "cannot load the recognition model"),
+        ({"rec_model": str(text), "rec_keys": str(keys)}, "cannot load the OCR model"),
+        ({"det_model": str(text)}, "cannot load the OCR model"),
+        # the direction classifier is an ONNX model without a character list
+        ({"rec_model": _shipped("ch_ppocr_mobile_v2.0_cls_mobile.onnx")}, "no character dict"),
+    ]
+    for over, message in cases:
+        with pytest.raises(InputError, match=message) as exc:
+            get_engine(SpottingConfig(**over))
+        assert "\n" not in str(exc.value)

@@ -64,6 +64,8 @@ def test_read_text_output_and_no_text_image(sign_jpg, tmp_path, capsys):
         (["--engine", "easyocr"], "unknown OCR engine"),
         (["--fov-deg", "0"], "field of view"),
         (["--scripts", "klingon"], "unknown script language"),
+        (["--rec-model", "/no/such/rec.onnx"], "rec model file not found"),
+        (["--rec-keys", "/no/such/keys.txt"], "rec keys file not found"),
     ],
 )
 def test_read_bad_options_exit_2(sign_jpg, capsys, args, message):

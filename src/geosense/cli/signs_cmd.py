@@ -45,6 +45,9 @@ def locate(
         None, "--scripts", help="Scripts to re-read, e.g. kor,tha (default: from the map)."
     ),
     fast: bool = typer.Option(False, "--fast", help="Fast text spotting (see signs read)."),
+    det_model: Path | None = typer.Option(None, "--det-model", help=signs_read.DET_MODEL_HELP),
+    rec_model: Path | None = typer.Option(None, "--rec-model", help=signs_read.REC_MODEL_HELP),
+    rec_keys: Path | None = typer.Option(None, "--rec-keys", help=signs_read.REC_KEYS_HELP),
     bearing: str = typer.Option("word", "--bearing", help="word (per box) | photo (paper)."),
 ) -> None:
     """Locate the observer from words read on signs and the compass bearings they were seen at."""
@@ -57,6 +60,7 @@ def locate(
         res = signs_read.locate_images_cmd(
             map_dir, image, heading, fov_deg=fov_deg, engine=engine, lang=lang,
             scripts=scripts, fast=fast, bearing=bearing, seed=seed, config=cfg,
+            models=signs_read.model_options(det_model, rec_model, rec_keys),
         )  # fmt: skip
         if fmt == "json":
             print_json(res.to_dict())

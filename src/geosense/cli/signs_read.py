@@ -16,6 +16,17 @@ SCRIPTS_HELP = (
 
 
 FAST_HELP = "Fast profile: no upscaling, no direction classifier (~3x faster, fewer words)."
+DET_MODEL_HELP = "Your own PP-OCR detection model (ONNX) instead of the shipped one."
+REC_MODEL_HELP = "Your own PP-OCR recognition model (ONNX), e.g. a larger or per-script one."
+REC_KEYS_HELP = "Character dictionary of --rec-model, if the model does not carry one."
+
+
+def model_options(
+    det_model: Path | None, rec_model: Path | None, rec_keys: Path | None
+) -> dict[str, str]:
+    """The ``--det-model`` / ``--rec-model`` / ``--rec-keys`` options as SpottingConfig fields."""
+    given = {"det_model": det_model, "rec_model": rec_model, "rec_keys": rec_keys}
+    return {k: str(v) for k, v in given.items() if v is not None}
 
 
 def spotting_config(
@@ -25,9 +36,10 @@ def spotting_config(
     *,
     fast: bool = False,
     map_names: Any = None,
+    models: dict[str, str] | None = None,
 ) -> Any:
     """A :class:`SpottingConfig` from the ``--engine`` / ``--lang`` / ``--scripts`` /
-    ``--fast`` options.
+    ``--fast`` options and the model paths of :func:`model_options`.
 
     ``scripts``: comma-separated Tesseract codes, ``"none"``, or ``None`` = automatic (the
     scripts of ``map_names`` when a map is used, else none).
@@ -36,7 +48,7 @@ def spotting_config(
     from geosense.signs.scripts import check_langs, map_script_langs
     from geosense.signs.spotting import SpottingConfig
 
-    over: dict[str, Any] = {"engine": engine}
+    over: dict[str, Any] = {"engine": engine, **(models or {})}
     if lang:
         if engine != "tesseract":
             raise InputError("--lang applies to --engine tesseract only")
@@ -66,12 +78,16 @@ def read(
     lang: str | None = typer.Option(None, "--lang", help="Tesseract languages, e.g. rus+eng."),
     scripts: str | None = typer.Option(None, "--scripts", help=SCRIPTS_HELP),
     fast: bool = typer.Option(False, "--fast", help=FAST_HELP),
+    det_model: Path | None = typer.Option(None, "--det-model", help=DET_MODEL_HELP),
+    rec_model: Path | None = typer.Option(None, "--rec-model", help=REC_MODEL_HELP),
+    rec_keys: Path | None = typer.Option(None, "--rec-keys", help=REC_KEYS_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print a JSON list, one object per image."),
 ) -> None:
     """Read the words on street photos: text, confidence, box and bearing."""
     from geosense.signs.spotting import spot_many
 
-    cfg = spotting_config(engine, lang, scripts, fast=fast)
+    models = model_options(det_model, rec_model, rec_keys)
+    cfg = spotting_config(engine, lang, scripts, fast=fast, models=models)
     res = spot_many(images, headings_deg=heading or None, hfov_deg=fov_deg, config=cfg)
     if as_json:
         print_json([r.to_dict() for r in res])
@@ -101,6 +117,7 @@ def locate_images_cmd(
     bearing: str,
     seed: int | None,
     config: Any,
+    models: dict[str, str] | None = None,
 ) -> Any:
     """Run :func:`~geosense.signs.locate_images.locate_images` for ``signs locate --image``."""
     from geosense.errors import InputError
@@ -119,7 +136,9 @@ def locate_images_cmd(
         headings or None,
         rng=seed,
         config=config,
-        spotting=spotting_config(engine, lang, scripts, fast=fast, map_names=m.names),
+        spotting=spotting_config(
+            engine, lang, scripts, fast=fast, map_names=m.names, models=models
+        ),
         hfov_deg=fov_deg,
         bearing=bearing,  # type: ignore[arg-type]
         progress=len(images) > 2,

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from geosense.errors import MapError
+from geosense.errors import MapError, first_line
 from geosense.osm import tags as T
 
 log = logging.getLogger(__name__)
@@ -90,7 +90,7 @@ def read_osm(path: str | Path, *, progress: bool = False) -> OsmRecords:
     except MapError:
         raise
     except Exception as exc:  # pyosmium raises RuntimeError for truncated / non-OSM data
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        msg = first_line(exc)
         raise MapError(f"cannot read OSM file {path.name}: {msg}") from None
     finally:
         if bar is not None:

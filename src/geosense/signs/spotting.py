@@ -29,13 +29,14 @@ import time
 import unicodedata
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from geosense.config import from_dict
-from geosense.errors import InputError
+from geosense.errors import InputError, first_line
 from geosense.signs.camera import (
     DEFAULT_HFOV_DEG,
     check_heading,
@@ -200,6 +201,14 @@ class SpottingConfig:
         straight lines it overlaps when it reads more (confidence x length).
     rim_max_circles:
         At most this many round signs per photo are unrolled (default 2).
+    det_model, rec_model:
+        Your own PP-OCR detection / recognition models (ONNX files) for the ``rapidocr``
+        engine instead of the ones its wheel ships, for example a larger recognizer or one
+        trained for a script (Hangul, Cyrillic, ...). Default ``None``: the shipped PP-OCRv6
+        small models.
+    rec_keys:
+        The character dictionary of ``rec_model`` (one character per line, PaddleOCR's
+        format), needed when the model does not carry its own.
     threads:
         ONNX Runtime / Tesseract threads (0 = all cores).
     """
@@ -224,6 +233,9 @@ class SpottingConfig:
     rim_text: bool = True
     rim_min_confidence: float = 0.85
     rim_max_circles: int = 2
+    det_model: str | None = None
+    rec_model: str | None = None
+    rec_keys: str | None = None
     threads: int = 0
 
     def __post_init__(self) -> None:
@@ -245,6 +257,15 @@ class SpottingConfig:
         if self.max_upscale < 1.0:
             raise InputError(f"max_upscale must be >= 1: {self.max_upscale}")
         check_known(self.script_langs)
+        for name in ("det_model", "rec_model", "rec_keys"):
+            path = getattr(self, name)
+            if path is not None:
+                if self.engine != "rapidocr":
+                    raise InputError(f"{name} applies to the rapidocr engine only")
+                if not Path(path).is_file():
+                    raise InputError(f"{name.replace('_', ' ')} file not found: {path}")
+        if self.rec_keys is not None and self.rec_model is None:
+            raise InputError("rec_keys needs rec_model (the shipped model has its own)")
 
     @classmethod
     def fast(cls, **over: Any) -> SpottingConfig:
@@ -331,6 +352,19 @@ def _no_thread_spinning() -> Iterator[None]:
         cls._init_sess_opts = orig
 
 
+def _has_characters(model: str | os.PathLike[str]) -> bool:
+    """Whether an ONNX recognition model carries its character list (``character``
+    metadata, as PaddleOCR's exports do); an unreadable file is an :class:`InputError`."""
+    import onnxruntime as ort
+
+    try:
+        sess = ort.InferenceSession(str(model), providers=["CPUExecutionProvider"])
+    except Exception as exc:
+        msg = first_line(exc)
+        raise InputError(f"cannot load the recognition model {model}: {msg}") from None
+    return "character" in sess.get_modelmeta().custom_metadata_map
+
+
 class RapidOcrEngine:
     """RapidOCR (PP-OCR models shipped in the wheel). Two engine instances: one for detection +
     recognition, one for recognition only, with every call's options passed explicitly
@@ -350,9 +384,26 @@ class RapidOcrEngine:
             "EngineConfig.onnxruntime.intra_op_num_threads": threads,
             "EngineConfig.onnxruntime.inter_op_num_threads": 1,
         }
+        if config.det_model:
+            common["Det.model_path"] = str(config.det_model)
+        if config.rec_model:
+            common["Rec.model_path"] = str(config.rec_model)
+            if config.rec_keys:
+                common["Rec.rec_keys_path"] = str(config.rec_keys)
+            elif not _has_characters(config.rec_model):
+                raise InputError(
+                    f"recognition model {config.rec_model} carries no character dictionary: "
+                    "give its keys file (rec_keys, --rec-keys)"
+                )
         self._cfg = config
-        with _no_thread_spinning():
-            self._det, self._rec = self._engines(RapidOCR, common, config)
+        try:
+            with _no_thread_spinning():
+                self._det, self._rec = self._engines(RapidOCR, common, config)
+        except Exception as exc:  # a user's model file that ONNX Runtime cannot load
+            if not (config.det_model or config.rec_model):
+                raise
+            msg = first_line(exc)
+            raise InputError(f"cannot load the OCR model(s): {msg}") from None
 
     @staticmethod
     def _engines(rapid: Any, common: dict[str, Any], config: SpottingConfig) -> tuple[Any, Any]:
@@ -512,6 +563,9 @@ def _engine_key(config: SpottingConfig) -> tuple[Any, ...]:
             config.det_box_thresh,
             config.det_unclip_ratio,
             config.det_thresh,
+            config.det_model,
+            config.rec_model,
+            config.rec_keys,
             config.threads,
         )
     return ("tesseract", config.tesseract_langs, config.tesseract_psm, config.threads)

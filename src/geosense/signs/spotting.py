@@ -243,15 +243,14 @@ class SpottingConfig:
             raise InputError(
                 f"unknown OCR engine {self.engine!r}; choose one of {', '.join(ENGINES)}"
             )
-        if not (0.0 <= self.min_confidence <= 1.0):
-            raise InputError(f"min_confidence must be in [0, 1]: {self.min_confidence}")
+        for name in ("min_confidence", "rim_min_confidence"):
+            if not (0.0 <= getattr(self, name) <= 1.0):
+                raise InputError(f"{name} must be in [0, 1]: {getattr(self, name)}")
         for name in ("det_limit_side_px", "crop_max_side_px"):
             if int(getattr(self, name)) < 16:
                 raise InputError(f"{name} must be at least 16 pixels: {getattr(self, name)}")
         if any(int(v) < 16 for v in self.det_extra_sides_px):
             raise InputError(f"det_extra_sides_px must be at least 16: {self.det_extra_sides_px}")
-        if not (0.0 <= self.rim_min_confidence <= 1.0):
-            raise InputError(f"rim_min_confidence must be in [0, 1]: {self.rim_min_confidence}")
         if int(self.rim_max_circles) < 0:
             raise InputError(f"rim_max_circles must be >= 0: {self.rim_max_circles}")
         if self.max_upscale < 1.0:

@@ -58,10 +58,7 @@ class RimStrip:
 
     def to_image(self, uv: NDArray[np.float64]) -> NDArray[np.float64]:
         """Strip pixels ``(N, 2)`` ``(u, v)`` -> photo pixels ``(N, 2)`` ``(x, y)``."""
-        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
-        theta = self.theta0 + uv[:, 0] * self.dtheta
-        rho = self.r_top + uv[:, 1] * self.dr
-        return np.column_stack([self.cx + rho * np.cos(theta), self.cy + rho * np.sin(theta)])
+        return _arc_points(uv, self.cx, self.cy, self.theta0, self.dtheta, self.r_top, self.dr)
 
     def outline(self, quad: NDArray[np.float64], n: int = 8) -> NDArray[np.float64]:
         """The photo outline ``(2 n, 2)`` of a strip quad ``(4, 2)`` (its bounding box in the
@@ -73,6 +70,23 @@ class RimStrip:
         top = np.column_stack([us, np.full(n, v0)])
         bottom = np.column_stack([us[::-1], np.full(n, v1)])
         return self.to_image(np.concatenate([top, bottom]))
+
+
+def _arc_points(
+    uv: NDArray[np.float64],
+    cx: float,
+    cy: float,
+    theta0: float,
+    dtheta: float,
+    r_top: float,
+    dr: float,
+) -> NDArray[np.float64]:
+    """Strip pixels ``(N, 2)`` -> photo pixels ``(N, 2)`` for the arc described in
+    :class:`RimStrip`."""
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    theta = theta0 + uv[:, 0] * dtheta
+    rho = r_top + uv[:, 1] * dr
+    return np.column_stack([cx + rho * np.cos(theta), cy + rho * np.sin(theta)])
 
 
 def find_round_signs(
@@ -143,8 +157,7 @@ def rim_strips(
         ("upper", 1.5 * np.pi - half, dth, r_out, -dr),  # west -> north -> east, tops out
         ("lower", 0.5 * np.pi + half, -dth, r_in, dr),  # west -> south -> east, tops in
     ):
-        empty = np.zeros((0, 0, 3), np.uint8)
-        xy = RimStrip(empty, cx, cy, theta0, dtheta, r_top, d_r, which).to_image(grid)
+        xy = _arc_points(grid, cx, cy, theta0, dtheta, r_top, d_r)
         mx = xy[:, 0].reshape(height, width).astype(np.float32)
         my = xy[:, 1].reshape(height, width).astype(np.float32)
         img = cv2.remap(rgb, mx, my, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)

@@ -476,7 +476,7 @@ class RapidOcrEngine:
         if not txts or not str(txts[0]).strip():
             return None
         h, w = rgb.shape[:2]
-        quad = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
+        quad = _corners((0.0, 0.0, float(w), float(h)))
         return RawLine(str(txts[0]), float(out.scores[0]), quad)
 
 
@@ -531,12 +531,9 @@ class TesseractEngine:
             pieces = []
             for i in idx:
                 x, y, w, h = (float(d[k][i]) for k in ("left", "top", "width", "height"))
-                quad = np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]], np.float64)
+                quad = _corners((x, y, x + w, y + h))
                 pieces.append((str(d["text"][i]).strip(), float(d["conf"][i]) / 100.0, quad))
-            allq = np.concatenate([p[2] for p in pieces])
-            x0, y0 = allq.min(axis=0)
-            x1, y1 = allq.max(axis=0)
-            quad = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], np.float64)
+            quad = _corners(_quad_box(np.concatenate([p[2] for p in pieces])))
             conf = float(np.mean([p[1] for p in pieces]))
             lines.append(RawLine(" ".join(p[0] for p in pieces), conf, quad, tuple(pieces)))
         return lines
@@ -549,7 +546,7 @@ class TesseractEngine:
         if not lines:
             return None
         h, w = rgb.shape[:2]
-        quad = np.array([[0, 0], [w, 0], [w, h], [0, h]], dtype=np.float64)
+        quad = _corners((0.0, 0.0, float(w), float(h)))
         pieces = tuple(p for ln in lines for p in ln.pieces)
         conf = float(np.mean([p[1] for p in pieces]))
         return RawLine(" ".join(ln.text for ln in lines), conf, quad, pieces)
@@ -600,6 +597,11 @@ def clean_text(text: str) -> str:
     text = unicodedata.normalize("NFC", _INVISIBLE.sub("", text))
     text = "".join(" " if unicodedata.category(c)[0] in "CZ" else c for c in text)
     return " ".join(text.split())
+
+
+def _corners(b: Box) -> NDArray[np.float64]:
+    """A box ``(x0, y0, x1, y1)`` as a ``(4, 2)`` quad (clockwise from top left)."""
+    return np.array([[b[0], b[1]], [b[2], b[1]], [b[2], b[3]], [b[0], b[3]]], np.float64)
 
 
 def _quad_box(q: NDArray[np.float64]) -> Box:
@@ -868,16 +870,7 @@ def reread_scripts(
             out.append(ln)
             continue
         text, conf, pieces = best
-        quads = tuple(
-            (
-                t,
-                c,
-                np.array(
-                    [[b[0], b[1]], [b[2], b[1]], [b[2], b[3]], [b[0], b[3]]], np.float64
-                ) / s + (ox, oy),
-            )
-            for t, c, b in pieces
-        )  # fmt: skip
+        quads = tuple((t, c, _corners(b) / s + (ox, oy)) for t, c, b in pieces)
         log.debug("script re-reading %r (%.2f) -> %r (%.2f)", ln.text, ln.confidence, text, conf)
         out.append(RawLine(text, conf, ln.quad, quads))
     return out
@@ -903,11 +896,6 @@ def read_rims(rgb: NDArray[np.uint8], eng: OcrEngine, config: SpottingConfig) ->
                 )
                 log.debug("rim text (%s arc) %r (%.2f)", strip.which, text, ln.confidence)
     return out
-
-
-def _corners(b: Box) -> NDArray[np.float64]:
-    """A box ``(x0, y0, x1, y1)`` as a ``(4, 2)`` quad (clockwise from top left)."""
-    return np.array([[b[0], b[1]], [b[2], b[1]], [b[2], b[3]], [b[0], b[3]]], np.float64)
 
 
 def _polygon(ln: RawLine) -> Any:

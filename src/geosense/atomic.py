@@ -7,6 +7,7 @@ file system). Folders are built in a temporary sibling folder and renamed at the
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import os
 import shutil
@@ -16,6 +17,15 @@ from pathlib import Path
 from typing import Any
 
 from geosense.errors import InputError
+
+
+def sha256_file(path: str | os.PathLike[str]) -> str:
+    """Hex SHA-256 of a file's bytes, read in 1 MiB blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def check_parent(path: str | os.PathLike[str]) -> Path:

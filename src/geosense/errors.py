@@ -22,8 +22,11 @@ class MapError(GeosenseError):
     """A landmark map that cannot be built or loaded (bad OSM file, missing or corrupt map)."""
 
 
-class IndexError_(GeosenseError):
+class PhotoIndexError(GeosenseError):
     """A photo index that is missing, corrupt or incompatible."""
+
+
+IndexError_ = PhotoIndexError  # deprecated name (it read like the builtin), kept for one release
 
 
 class DatasetError(GeosenseError):

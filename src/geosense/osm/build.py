@@ -8,7 +8,6 @@ placed along their streets.
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import math
 from dataclasses import dataclass
@@ -20,6 +19,7 @@ import shapely
 from numpy.typing import NDArray
 
 from geosense._version import __version__
+from geosense.atomic import sha256_file
 from geosense.errors import MapError
 from geosense.geo import LocalFrame, bearing_deg
 from geosense.maps import Buildings, LandmarkMap, Streets, _obj, project_many
@@ -66,15 +66,6 @@ class MapConfig:
     street_sign_spacing_m: float = 120.0
     street_sign_merge_m: float = 40.0
     max_extent_m: float = 1_000_000.0
-
-
-def sha256_file(path: Path) -> str:
-    """Hex SHA-256 of a file, read in 1 MiB blocks."""
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def build_map(

@@ -13,7 +13,6 @@ and counted.
 from __future__ import annotations
 
 import csv
-import hashlib
 import logging
 import math
 import os
@@ -24,6 +23,7 @@ from typing import Any
 import piexif
 from PIL import Image, UnidentifiedImageError
 
+from geosense.atomic import sha256_file
 from geosense.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -64,15 +64,6 @@ class PhotoRecord:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PhotoRecord:
         return cls(**d)
-
-
-def file_sha256(path: str | os.PathLike[str]) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def image_size(path: str | os.PathLike[str]) -> tuple[int, int]:
@@ -264,5 +255,5 @@ def scan_collection(
         lat, lon, acc = tag if tag is not None else (None, None, None)
         if tag is not None and acc is None:
             acc = DEFAULT_ACCURACY_M
-        records.append(PhotoRecord(name, lat, lon, acc, source, w, h, file_sha256(path)))
+        records.append(PhotoRecord(name, lat, lon, acc, source, w, h, sha256_file(path)))
     return records

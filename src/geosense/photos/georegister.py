@@ -175,7 +175,7 @@ def ransac_similarity(
 def collinearity(xy: NDArray[np.float64]) -> float:
     """Ratio of the minor to the major standard deviation of points ``(N, 2)`` (0 = on a line).
 
-    >>> collinearity(np.array([[0.0, 0], [1, 1], [2, 2]]))
+    >>> round(collinearity(np.array([[0.0, 0], [1, 1], [2, 2]])), 12)
     0.0
     """
     xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)

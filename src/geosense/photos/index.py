@@ -31,10 +31,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from geosense.atomic import output_dir, write_json
+from geosense.atomic import output_dir, sha256_file, write_json
 from geosense.config import from_dict
 from geosense.errors import IndexError_, InputError
-from geosense.photos.collection import PhotoRecord, file_sha256, image_size, scan_collection
+from geosense.photos.collection import PhotoRecord, image_size, scan_collection
 
 log = logging.getLogger(__name__)
 
@@ -523,4 +523,4 @@ def retrieve(
 
 def photo_sha256(path: str | os.PathLike[str]) -> str:
     """Hash used to recognise a query that is itself part of the collection."""
-    return file_sha256(path)
+    return sha256_file(path)

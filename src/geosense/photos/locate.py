@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from geosense.atomic import sha256_file
 from geosense.config import from_dict
 from geosense.errors import InputError
 from geosense.geo import LocalFrame
-from geosense.photos.collection import file_sha256
 from geosense.photos.georegister import (
     GeoContext,
     collinearity,
@@ -194,7 +194,7 @@ def geotag_photo(
         q_cfg = replace(q_cfg, first_octave=config.query_first_octave)
     q = extract_query_features(image, q_cfg)  # also validates the file
     t = lap("features_s", t0)
-    q_sha = file_sha256(image)
+    q_sha = sha256_file(image)
     exclude: set[str] = set()
     if config.exclude_query_photo:
         exclude = {p.name for p in idx.photos if p.sha256 == q_sha}

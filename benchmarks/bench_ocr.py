@@ -40,9 +40,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import save, shared_data
 
-from geosense.signs.images import load_image
-from geosense.signs.spotting import SpottingConfig, get_engine, spot
-from geosense.signs.spotting_eval import count_read, label_words, load_scene_text
+from geosense.spotting import SpottingConfig, get_engine, spot
+from geosense.spotting.evaluate import count_read, label_words, load_scene_text
+from geosense.spotting.images import load_image
 
 Reader = Callable[[np.ndarray], list[str]]
 SCRIPTS = ("kor", "tha", "hin")
@@ -119,8 +119,8 @@ def walk(dataset: Path, map_dir: Path, spotting: SpottingConfig | None = None) -
     the default spotting settings or ``spotting`` (the fast profile)."""
     from geosense.geo import haversine_m
     from geosense.maps import LandmarkMap
+    from geosense.signs.from_photos import readings_from_spots
     from geosense.signs.locate import locate_signs
-    from geosense.signs.locate_images import readings_from_spots
 
     m = LandmarkMap.load(map_dir)
     poses = [json.loads(x) for x in (dataset / "poses.jsonl").read_text().splitlines()]

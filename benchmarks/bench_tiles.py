@@ -21,8 +21,9 @@ from _common import save, shared_data
 from geosense.geo import haversine_m
 from geosense.osm.build import build_map
 from geosense.signs.locate import locate_signs
-from geosense.signs.synth import generate_poses
-from geosense.tiles import TileSet, locate_tiled, write_tiles
+from geosense.signs.tiled import locate_tiled
+from geosense.sim.sign_observations import generate_poses
+from geosense.tiles import TileSet, write_tiles
 
 N_POSES = 60
 TILE_M = 1500.0

@@ -10,7 +10,8 @@ from geosense.cli import main
 from geosense.errors import InputError, MapError
 from geosense.geo import haversine_m
 from geosense.maps import LandmarkMap
-from geosense.tiles import TileSet, default_margin_m, locate_tiled, split_map, write_tiles
+from geosense.signs.tiled import locate_tiled
+from geosense.tiles import TileSet, default_margin_m, split_map, write_tiles
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +53,7 @@ def test_tile_folders_are_maps(munich_tiles):
 
 def test_tiled_locate_matches_whole_map(munich_map, munich_tiles):
     from geosense.signs.locate import locate_signs
-    from geosense.signs.synth import generate_poses
+    from geosense.sim.sign_observations import generate_poses
 
     poses = generate_poses(munich_map, 12, np.random.default_rng(3))
     err_whole, err_tiled = [], []
@@ -94,7 +95,7 @@ def test_bad_tiles(tmp_path, munich_map):
 
 def test_cli_split(tmp_path, capsys):
     src = tmp_path / "m"
-    from geosense.signs.synth import three_sign_map
+    from geosense.sim.sign_observations import three_sign_map
 
     three_sign_map().save(src)
     assert main(["map", "split", str(src), "-o", str(tmp_path / "t"), "--tile-m", "500"]) == 0
@@ -106,11 +107,11 @@ def test_cli_split(tmp_path, capsys):
 def test_cli_locate_on_tiles(munich_map, munich_tiles, tmp_path, capsys):
     import json
 
-    from geosense.signs.synth import generate_poses
+    from geosense.sim.sign_observations import generate_poses
 
     pose = generate_poses(munich_map, 1, np.random.default_rng(11))[0]
     obs = tmp_path / "obs.json"
-    obs.write_text(json.dumps(pose.to_json()))
+    obs.write_text(json.dumps(pose.to_dict()))
     rc = main(
         ["signs", "locate", "--map", str(munich_tiles.path), str(obs), "--json", "--seed", "1"]
     )

@@ -24,7 +24,7 @@ _EXPORTS: dict[str, str] = {
     "LandmarkMap": "geosense.maps",
     "build_map": "geosense.osm.build",
     "locate_signs": "geosense.signs.locate",
-    "Estimate": "geosense.signs.particles",
+    "Estimate": "geosense.signs.results",
     "geotag_photo": "geosense.photos.locate",
     "GeoContext": "geosense.photos.georegister",
     "GeosenseError": "geosense.errors",

@@ -15,9 +15,9 @@ tiles can explain the words a user read, so a request touches only a handful of 
       router.parquet        normalized word -> tile numbers
       t_<i>_<j>/            a map folder per tile (``geosense map info`` works on it)
 
-``geosense map split MAP -o TILES`` writes it; :func:`locate_tiled` routes, solves the chosen tiles
-(each one an independent job that a worker pool or another machine can run) and keeps the best
-answer.
+``geosense map split MAP -o TILES`` writes it; :func:`geosense.signs.tiled.locate_tiled` routes,
+solves the chosen tiles (each one an independent job that a worker pool or another machine can
+run) and keeps the best answer. This module is the map layer only: it imports no localizer.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -347,60 +347,22 @@ def _load_tile(path: str) -> LandmarkMap:
     return LandmarkMap.load(path)
 
 
-def _rank_key(est: Any, router_score: float) -> tuple[float, float, float, float]:
-    """Best answer first: solved, most observations explained, best router score, tightest
-    radius."""
-    if not est.ok or not est.hypotheses:
-        return (1.0, 0.0, 0.0, math.inf)
-    explained = sum(x is not None for x in est.hypotheses[0].landmarks)
-    return (0.0, -float(explained), -router_score, float(est.radius_m or math.inf))
+def __getattr__(name: str) -> Any:
+    """The sign localizer over a tile set moved to :mod:`geosense.signs.tiled`; the old name
+    ``geosense.tiles.locate_tiled`` stays for one release (a map layer imports no localizer:
+    the new module is looked up only when the old name is used)."""
+    if name == "locate_tiled":
+        import importlib
+        import warnings
 
-
-def locate_tiled(
-    tiles: TileSet,
-    readings: Sequence[Any],
-    *,
-    rng: np.random.Generator,
-    config: Any = None,
-    gps: Any = None,
-    n_images: int | None = None,
-    max_tiles: int = 3,
-    tie_margin: float = 0.5,
-) -> tuple[Any, str | None]:
-    """Sign localization over a tile set: route, solve each chosen tile, keep the best.
-
-    ``readings`` are :class:`~geosense.signs.words.Reading` objects or dicts with ``text`` and
-    ``bearing_deg``; ``gps`` a :class:`~geosense.signs.locate.GpsFix` or a dict with ``lat``,
-    ``lon``, ``accuracy_m`` (it also restricts the tiles to 3 sigma around it). Tiles whose
-    router score is within ``tie_margin`` of the best (at most
-    ``max_tiles``) are solved. Returns ``(estimate, tile name or None)``. Every tile is solved
-    with its own child generator spawned from ``rng``, so the result does not depend on the order
-    tiles are solved in (they may be solved by different workers).
-    """
-    from geosense.signs.locate import locate_signs
-
-    texts = [r["text"] if isinstance(r, Mapping) else r.text for r in readings]
-    near = None
-    if gps is not None:
-        g = gps if isinstance(gps, Mapping) else vars(gps)
-        near = (float(g["lat"]), float(g["lon"]), 3.0 * float(g.get("accuracy_m") or 50.0))
-    scored = tiles.route(texts, max_tiles=max_tiles, near=near)
-    chosen = [(t, sc) for t, sc in scored if sc >= scored[0][1] - tie_margin]
-    children = rng.spawn(max(1, len(chosen)))
-    results = []
-    for (k, sc), child in zip(chosen, children, strict=False):
-        est = locate_signs(
-            tiles.tile_map(k), readings, rng=child, config=config, gps=gps, n_images=n_images
+        warnings.warn(
+            "geosense.tiles.locate_tiled moved to geosense.signs.tiled.locate_tiled; the old "
+            "path goes in the next release",
+            DeprecationWarning,
+            stacklevel=2,
         )
-        results.append((_rank_key(est, sc), est, tiles.tiles[k].name))
-    if not results:
-        # no tile knows any of the words: let one tile produce the engine's own "unknown" answer
-        est = locate_signs(
-            tiles.tile_map(0), readings, rng=children[0], config=config, gps=gps, n_images=n_images
-        )
-        return est, None
-    best = min(results, key=lambda r: r[0])
-    return best[1], best[2]
+        return importlib.import_module("geosense.signs.tiled").locate_tiled
+    raise AttributeError(f"module 'geosense.tiles' has no attribute {name!r}")
 
 
-__all__ = ["TileInfo", "TileSet", "locate_tiled", "split_map", "write_tiles"]
+__all__ = ["TileInfo", "TileSet", "split_map", "write_tiles"]

@@ -9,7 +9,7 @@ import pytest
 
 from geosense.cli import main
 from geosense.geo import bearing_deg
-from geosense.signs.synth import three_sign_map
+from geosense.sim.sign_observations import three_sign_map
 
 
 @pytest.fixture(scope="module")

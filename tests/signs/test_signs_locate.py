@@ -8,12 +8,13 @@ import json
 import numpy as np
 import pytest
 
+from geosense import config
 from geosense.errors import InputError
 from geosense.geo import bearing_deg
 from geosense.signs.config import SignConfig
 from geosense.signs.locate import load_observations, locate_signs, parse_observations
-from geosense.signs.synth import replicate_map, three_sign_map
 from geosense.signs.words import Reading
+from geosense.sim.sign_observations import replicate_map, three_sign_map
 
 TRUE_XY = np.array([2.0, -4.0])
 
@@ -42,7 +43,7 @@ def test_locate_three_signs_end_to_end(m3):
 
 def test_json_and_geojson_documents(m3):
     est = locate_signs(m3, _readings(m3), rng=0)
-    doc = json.loads(json.dumps(est.to_json()))
+    doc = json.loads(json.dumps(est.to_dict()))
     assert set(doc) >= {"status", "reason", "lat", "lon", "radius_m", "hypotheses", "associations"}
     assert set(doc["hypotheses"][0]) >= {"lat", "lon", "probability", "landmarks"}
     assert set(doc["associations"][0]) >= {"text", "landmark_id", "name", "probability"}
@@ -179,9 +180,13 @@ def test_config_defaults_presets_and_overrides(tmp_path):
     assert (p.match, p.mixture, p.cooccurrence, p.use_gps, p.mode_score) == (
         "paper", "uniform", False, False, "mean"
     )  # fmt: skip
+    assert config.load(SignConfig, {"preset": "paper"}) == p
+    assert SignConfig.paper(trim_percentile=0.0).trim_percentile == 0.0
     assert d.replace(n_particles=10).n_particles == 10
-    assert d.with_settings(["match=paper", "range_m=null", "top_n=3"]).top_n == 3
-    with pytest.raises(InputError, match="unknown key"):
+    over = config.settings(["match=paper", "range_m=null", "top_n=3"])
+    c = config.load(SignConfig, over, base=d)
+    assert (c.top_n, c.match, c.range_m) == (3, "paper", None)
+    with pytest.raises(InputError, match="unknown settings"):
         d.replace(nparticles=3)
     with pytest.raises(InputError, match="integer"):
         d.replace(n_particles=2.5)
@@ -189,15 +194,31 @@ def test_config_defaults_presets_and_overrides(tmp_path):
         d.replace(match="fuzzy")
     with pytest.raises(InputError, match="finite"):
         d.replace(compass_sigma_deg=float("nan"))
+    with pytest.raises(InputError, match="n_particles must be >= 1"):
+        d.replace(n_particles=0)
     with pytest.raises(InputError, match="key=value"):
-        d.with_settings(["oops"])
+        config.settings(["oops"])
     f = tmp_path / "c.json"
     f.write_text(json.dumps({"preset": "paper", "n_particles": 300}), encoding="utf-8")
-    c = SignConfig.load(f)
+    c = config.load_file(SignConfig, f)
     assert c.match == "paper" and c.n_particles == 300
     f.write_text("[", encoding="utf-8")
     with pytest.raises(InputError, match="cannot read config"):
-        SignConfig.load(f)
+        config.load_file(SignConfig, f)
+
+
+def test_deprecated_config_loaders_still_work(tmp_path):
+    d = SignConfig()
+    f = tmp_path / "c.json"
+    f.write_text(json.dumps({"preset": "paper", "n_particles": 300}), encoding="utf-8")
+    with pytest.deprecated_call():
+        assert SignConfig.load(f).n_particles == 300
+    with pytest.deprecated_call():
+        assert d.with_settings(["top_n=3"]).top_n == 3
+    with pytest.deprecated_call():
+        assert SignConfig.from_dict({"preset": "paper"}).match == "paper"
+    with pytest.deprecated_call():
+        assert d.overlay({"n_particles": 7}).n_particles == 7
 
 
 def test_paper_preset_runs_end_to_end(m3):

@@ -12,8 +12,8 @@ from geosense.geo import bearing_deg
 from geosense.signs.association import Observation
 from geosense.signs.config import SignConfig
 from geosense.signs.particles import estimate_pose, weighted_quantile
-from geosense.signs.synth import three_sign_map
 from geosense.signs.words import CleanReading, Reading
+from geosense.sim.sign_observations import three_sign_map
 
 TRUE_XY = np.array([2.0, -4.0])
 

@@ -16,7 +16,7 @@ import pytest
 
 from geosense.signs.config import SignConfig
 from geosense.signs.locate import locate_signs
-from geosense.signs.synth import generate_poses, visible_landmarks
+from geosense.sim.sign_observations import generate_poses, visible_landmarks
 
 pytestmark = pytest.mark.shared_data
 

@@ -1,5 +1,5 @@
 """Building raster and line of sight (geosense.signs.sight), and the synthetic observation
-generator (geosense.signs.synth)."""
+generator (geosense.sim.sign_observations)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from geosense.maps import Buildings
 from geosense.signs.config import SignConfig
 from geosense.signs.locate import locate_signs
 from geosense.signs.sight import Sight
-from geosense.signs.synth import generate_poses, replicate_map, three_sign_map, typo
+from geosense.sim.sign_observations import generate_poses, replicate_map, three_sign_map, typo
 
 
 def _square(x0, y0, s):
@@ -71,7 +71,7 @@ def test_generator_without_buildings_and_its_json():
     for p in poses:
         assert len(p.readings) == 3
         assert np.allclose([r.bearing_deg for r in p.readings], p.true_bearings_deg)
-        doc = p.to_json()
+        doc = p.to_dict()
         assert len(doc["observations"]) == 3 and doc["gps"] is None
     with pytest.raises(ValueError, match="found only"):
         generate_poses(m, 2, np.random.default_rng(0), n_visible=4, max_tries=2)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from geosense.geo import haversine_m
+from geosense.signs.from_photos import locate_images, readings_from_spots
 from geosense.signs.locate import locate_signs
-from geosense.signs.locate_images import locate_images, readings_from_spots
 
 
 @pytest.fixture(scope="module")

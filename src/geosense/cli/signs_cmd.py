@@ -51,15 +51,22 @@ def locate(
     bearing: str = typer.Option("word", "--bearing", help="word (per box) | photo (paper)."),
 ) -> None:
     """Locate the observer from words read on signs and the compass bearings they were seen at."""
+    from geosense.errors import InputError
     from geosense.maps import LandmarkMap
-    from geosense.signs.locate import load_observations, locate_signs
+    from geosense.signs.locate import as_generator, load_observations, locate_signs
 
+    # every input is checked before the map loads or an OCR engine starts
     cfg = _engine_config(config, paper, settings or [])
     fmt = _output_format(as_json, as_geojson)
+    rng = as_generator(seed)
+    if image and obs_file is not None:
+        raise InputError(
+            f"give either an observation file ({obs_file}) or --image photos, not both"
+        )
     if image:
         res = signs_read.locate_images_cmd(
             map_dir, image, heading, fov_deg=fov_deg, engine=engine, lang=lang,
-            scripts=scripts, fast=fast, bearing=bearing, seed=seed, config=cfg,
+            scripts=scripts, fast=fast, bearing=bearing, rng=rng, config=cfg,
             models=signs_read.model_options(det_model, rec_model, rec_keys),
         )  # fmt: skip
         if fmt == "json":
@@ -69,32 +76,34 @@ def locate(
         if fmt == "text":
             signs_read.print_images_words(res)
         return
+    if heading or fov_deg is not None:
+        raise InputError("--heading and --fov-deg apply to --image photos only")
     if obs_file is None:
-        from geosense.errors import InputError
-
         raise InputError("give an observation file (OBS.json) or --image photos")
     obs = load_observations(obs_file)
     if (map_dir / "tiles.json").is_file():
-        import numpy as np
-
-        from geosense.tiles import TileSet, locate_tiled
+        from geosense.signs.tiled import locate_tiled
+        from geosense.tiles import TileSet
 
         est, _ = locate_tiled(
-            TileSet.load(map_dir), obs.readings, rng=np.random.default_rng(seed), config=cfg,
-            gps=obs.gps, n_images=obs.n_images,
+            TileSet.load(map_dir), obs.readings, rng=rng, config=cfg, gps=obs.gps,
+            n_images=obs.n_images,
         )  # fmt: skip
     else:
-        est = locate_signs(LandmarkMap.load(map_dir), obs, rng=seed, config=cfg)
+        est = locate_signs(LandmarkMap.load(map_dir), obs, rng=rng, config=cfg)
     _print_estimate(est, fmt)
 
 
 # ------------------------------------------------------------------------------ helpers
 def _engine_config(path: Path | None, paper: bool, settings: list[str]) -> Any:
+    """``--paper`` (the preset), then the ``--config`` file, then each ``--set``."""
+    from geosense import config as cfgload
     from geosense.signs.config import SignConfig
 
-    base = SignConfig.paper() if paper else SignConfig()
-    cfg = SignConfig.load(path, base) if path is not None else base
-    return cfg.with_settings(settings)
+    cfg = SignConfig.paper() if paper else SignConfig()
+    if path is not None:
+        cfg = cfgload.load_file(SignConfig, path, base=cfg)
+    return cfgload.load(SignConfig, cfgload.settings(settings), base=cfg)
 
 
 def _output_format(as_json: bool, as_geojson: bool) -> str:
@@ -107,7 +116,7 @@ def _output_format(as_json: bool, as_geojson: bool) -> str:
 
 def _print_estimate(est: Any, fmt: str) -> None:
     if fmt == "json":
-        print_json(est.to_json())
+        print_json(est.to_dict())
         return
     if fmt == "geojson":
         print_json(est.to_geojson())

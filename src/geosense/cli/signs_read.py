@@ -44,9 +44,11 @@ def spotting_config(
     ``scripts``: comma-separated Tesseract codes, ``"none"``, or ``None`` = automatic (the
     scripts of ``map_names`` when a map is used, else none).
     """
+    from geosense import config as cfgload
     from geosense.errors import InputError
-    from geosense.signs.scripts import check_langs, map_script_langs
-    from geosense.signs.spotting import SpottingConfig
+    from geosense.signs.from_photos import map_script_langs
+    from geosense.spotting.config import SpottingConfig
+    from geosense.spotting.langs import check_langs
 
     over: dict[str, Any] = {"engine": engine, **(models or {})}
     if lang:
@@ -58,7 +60,7 @@ def spotting_config(
             over["script_langs"] = map_script_langs(map_names)
     elif scripts.strip().lower() != "none":
         over["script_langs"] = check_langs(scripts.replace("+", ",").split(","))
-    return SpottingConfig.fast(**over) if fast else SpottingConfig(**over)
+    return cfgload.load(SpottingConfig, {"preset": "fast" if fast else "default", **over})
 
 
 def read(
@@ -84,7 +86,7 @@ def read(
     as_json: bool = typer.Option(False, "--json", help="Print a JSON list, one object per image."),
 ) -> None:
     """Read the words on street photos: text, confidence, box and bearing."""
-    from geosense.signs.spotting import spot_many
+    from geosense.spotting.pipeline import spot_many
 
     models = model_options(det_model, rec_model, rec_keys)
     cfg = spotting_config(engine, lang, scripts, fast=fast, models=models)
@@ -115,30 +117,40 @@ def locate_images_cmd(
     scripts: str | None,
     fast: bool,
     bearing: str,
-    seed: int | None,
+    rng: Any,
     config: Any,
     models: dict[str, str] | None = None,
 ) -> Any:
-    """Run :func:`~geosense.signs.locate_images.locate_images` for ``signs locate --image``."""
+    """Run :func:`~geosense.signs.from_photos.locate_images` for ``signs locate --image``:
+    the options, photos and headings are checked before the map loads."""
     from geosense.errors import InputError
     from geosense.maps import LandmarkMap
-    from geosense.signs.locate_images import locate_images
+    from geosense.signs.from_photos import check_reading_options, locate_images
+    from geosense.spotting.camera import check_heading, check_hfov
+    from geosense.spotting.images import load_image
 
+    check_reading_options("line", bearing)
     if headings and len(headings) != len(images):
         raise InputError(
             f"{len(images)} --image but {len(headings)} --heading: give one heading per image "
             "(or none, to use EXIF GPSImgDirection)"
         )
+    for h in headings or ():
+        check_heading(h)
+    if fov_deg is not None:
+        check_hfov(fov_deg)
+    cfg = spotting_config(engine, lang, scripts, fast=fast, models=models)
+    loaded = [load_image(p) for p in images]
     m = LandmarkMap.load(map_dir)
+    if scripts is None:  # the scripts the map's place names are written in
+        cfg = spotting_config(engine, lang, None, fast=fast, map_names=m.names, models=models)
     return locate_images(
         m,
-        images,
+        loaded,
         headings or None,
-        rng=seed,
+        rng=rng,
         config=config,
-        spotting=spotting_config(
-            engine, lang, scripts, fast=fast, map_names=m.names, models=models
-        ),
+        spotting=cfg,
         hfov_deg=fov_deg,
         bearing=bearing,  # type: ignore[arg-type]
         progress=len(images) > 2,

@@ -116,11 +116,8 @@ def _unknown(reason: str, detail: str) -> dict[str, Any]:
 
 
 def estimate_doc(est: Any) -> dict[str, Any]:
-    """The JSON document of an ``Estimate`` (``to_dict()`` or ``to_json()``), or a dict."""
-    for meth in ("to_dict", "to_json"):
-        if hasattr(est, meth):
-            return dict(getattr(est, meth)())
-    return dict(est)
+    """The JSON document of a sign-localization result (its ``to_dict()``)."""
+    return dict(est.to_dict())
 
 
 def _gps_arg(pose: dict[str, Any], use_gps: bool) -> Any:
@@ -154,7 +151,7 @@ def text_locator(engine_config: Any = None, *, use_gps: bool = False) -> Locator
 
 def images_locator(engine_config: Any = None, *, use_gps: bool = False) -> Locator:
     """Locator running the whole pipeline on the pose's photos
-    (:func:`geosense.signs.locate.locate_images`)."""
+    (:func:`geosense.signs.from_photos.locate_images`)."""
 
     def run(lmap: Any, ds: SignsDataset, pose: dict[str, Any], rng: np.random.Generator) -> PoseRun:
         fn = _images_pipeline()
@@ -176,39 +173,21 @@ def images_locator(engine_config: Any = None, *, use_gps: bool = False) -> Locat
 
 
 def _images_pipeline() -> Callable[..., Any]:
-    try:
-        from geosense.signs.locate_images import locate_images
+    from geosense.signs.from_photos import locate_images
 
-        return locate_images
-    except ImportError:
-        from geosense.signs import locate as L
-
-        if not hasattr(L, "locate_images"):
-            raise InputError(
-                "the images pipeline (geosense.signs locate_images) is absent"
-            ) from None
-        return L.locate_images  # type: ignore[no-any-return]
+    return locate_images
 
 
 def _pose_run_from_images_result(res: Any, n_images: int) -> PoseRun:
-    """Adapt what ``locate_images`` returns: an ``Estimate``, or ``(Estimate, words)``."""
-    est, words = res if isinstance(res, tuple) else (res, getattr(res, "words", None))
-    doc = estimate_doc(est)
-    wlist: list[dict[str, Any]] = []
+    """Adapt what ``locate_images`` returns (an ``ImagesEstimate``: ``to_dict()`` with
+    ``words_per_image``, and ``words``, the readings sent to the engine)."""
+    doc = estimate_doc(res)
+    wlist: list[dict[str, Any]] = [dict(w) for w in res.words]
     counts = [0] * n_images
-    for w in words or doc.get("words", []) or []:
-        d = (
-            w
-            if isinstance(w, dict)
-            else {
-                k: getattr(w, k, None)
-                for k in ("text", "bearing_deg", "image", "box", "confidence")
-            }
-        )
+    for d in wlist:
         img = d.get("image")
         if isinstance(img, int) and 0 <= img < n_images:
             counts[img] += 1
-        wlist.append(d)
     if doc.get("words_per_image") is not None:  # what text spotting read, per photo
         counts = [int(c) for c in doc["words_per_image"]]
     doc.pop("images", None)  # per-photo OCR details: too bulky for results.json

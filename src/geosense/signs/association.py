@@ -98,8 +98,19 @@ class Observation:
 
     @property
     def pairs(self) -> list[tuple[int, float]]:
-        """``[(landmark_index, p), ...]`` (the DESIGN.md shape)."""
+        """``[(landmark_index, p), ...]``: each candidate with its relative probability."""
         return [(int(i), float(p)) for i, p in zip(self.candidates, self.probs, strict=True)]
+
+    def to_dict(self) -> dict[str, Any]:
+        """Text, bearing, confidence and the ``candidates`` / ``probs`` / ``support`` lists."""
+        return {
+            "text": self.text,
+            "bearing_deg": self.bearing_deg,
+            "confidence": self.confidence,
+            "candidates": [int(i) for i in self.candidates],
+            "probs": [float(p) for p in self.probs],
+            "support": [int(v) for v in self.support],
+        }
 
     def weights(self, mixture: str = "probability") -> NDArray[np.float64]:
         """Mixture weights over candidates summing to 1 (eq. 5): uniform ``1/|a_i|`` (paper)

@@ -1,21 +1,25 @@
 """Every tunable of the sign localization engine, in one frozen dataclass.
 
-:class:`SignConfig` holds the documented defaults; :meth:`SignConfig.paper` is the preset that
-reproduces paper 1 (sections III-B and IV) step by step, with none of our refinements. Both are
-overridable key by key (``SignConfig().replace(n_particles=500)``, a JSON file, or the CLI's
-``--set key=value``); unknown keys are errors.
+:class:`SignConfig` holds the documented defaults; :meth:`SignConfig.paper` (preset
+``"paper"``) reproduces paper 1 (sections III-B and IV) step by step, with none of our
+refinements. Both are overridable key by key (``SignConfig().replace(n_particles=500)``, a JSON
+file, or the CLI's ``--set key=value``) through the project's one loader,
+:func:`geosense.config.load`: unknown keys, wrongly typed values and non-finite numbers are
+errors, and the class checks the ranges.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
 import math
+import warnings
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar, Literal
 
+from geosense import config as _config
 from geosense.errors import InputError
+
+__all__ = ["MATCH_MODES", "MIXTURE_MODES", "MODE_SCORES", "SignConfig"]
 
 MATCH_MODES = ("tokens", "paper")
 MIXTURE_MODES = ("probability", "uniform")
@@ -138,13 +142,15 @@ class SignConfig:
         fraction of the images -> ``"unknown"``, reason ``"not enough data"``.
     """
 
+    CONFIG_NAME: ClassVar[str] = "sign config"
+
     # words
     min_confidence: float = 0.5
     min_word_chars: int = 2
     max_char_run: int = 2
     spell_correct: bool = True
     # association
-    match: str = "tokens"
+    match: Literal["tokens", "paper"] = "tokens"
     match_sigma: float = 1.0
     edit_scale_chars: float = 6.0
     partial_penalty: float = 0.5
@@ -159,7 +165,7 @@ class SignConfig:
     n_particles: int = 1000
     compass_sigma_deg: float = 10.0
     range_m: float | None = None
-    mixture: str = "probability"
+    mixture: Literal["probability", "uniform"] = "probability"
     outlier_prob: float = 0.05
     trim_percentile: float = 1.0
     use_confidence: bool = True
@@ -170,7 +176,7 @@ class SignConfig:
     sight_cell_m: float = 1.0
     refine: bool = False
     # output
-    mode_score: str = "mean"
+    mode_score: Literal["mean", "sum"] = "mean"
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
     max_hypotheses: int = 5
@@ -225,118 +231,81 @@ class SignConfig:
         if self.partial_penalty < 0:
             raise bad("partial_penalty must be >= 0")
 
-    # ----------------------------------------------------------------------- presets / I/O
+    # ----------------------------------------------------------------------- presets
+    @classmethod
+    def presets(cls) -> dict[str, SignConfig]:
+        """Named presets for ``{"preset": NAME}`` (a ``--config`` file): ``"paper"``."""
+        return {"paper": cls(**_PAPER)}
+
     @classmethod
     def paper(cls, **overrides: Any) -> SignConfig:
         """The method of paper 1 exactly: raw Levenshtein on the full name, uniform mixture,
         global top-n without co-occurrence, no GPS, no buildings, no refinement, confidence only
-        as the 50 % filter, estimate = the mode with the highest average weight."""
-        base = cls(
-            match="paper",
-            mixture="uniform",
-            cooccurrence=False,
-            use_confidence=False,
-            outlier_prob=0.0,
-            use_gps=False,
-            avoid_buildings=False,
-            line_of_sight=False,
-            view_noise_sigmas=0.0,
-            refine=False,
-            mode_score="mean",
-            min_mode_fraction=0.0,
-        )
-        return base.replace(**overrides) if overrides else base
+        as the 50 % filter, estimate = the mode with the highest average weight. ``overrides``
+        change single settings (checked like :meth:`replace`)."""
+        return _config.load(cls, overrides, base=cls(**_PAPER))
 
     def replace(self, **overrides: Any) -> SignConfig:
-        """A copy with some fields changed; unknown keys and wrongly typed values raise
-        ``InputError``."""
-        known = {f.name: f for f in fields(self)}
-        coerced = {}
-        for key, value in overrides.items():
-            if key not in known:
-                raise InputError(f"sign config: unknown key {key!r}")
-            coerced[key] = _coerce(key, value, known[key].default)
-        return dataclasses.replace(self, **coerced)
+        """A copy with some settings changed, checked by :func:`geosense.config.load`
+        (unknown keys and wrongly typed values raise ``InputError``).
+
+        >>> SignConfig().replace(n_particles=500, range_m=None).n_particles
+        500
+        >>> SignConfig().replace(particles=500)
+        Traceback (most recent call last):
+        ...
+        geosense.errors.InputError: sign config: unknown settings: particles
+        """
+        return _config.load(SignConfig, overrides, base=self)
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The settings as a JSON-ready dict."""
+        return _config.to_dict(self)
 
+    # ------------------------------------------------- deprecated loaders (one release)
     def overlay(self, data: dict[str, Any]) -> SignConfig:
-        """Apply a config document: ``"preset": "paper" | "default"`` (optional) picks the
-        starting point instead of ``self``, the other keys override it."""
-        if not isinstance(data, dict):
-            raise InputError("sign config must be a JSON object")
-        preset = data.get("preset")
-        if preset not in (None, "default", "paper"):
-            raise InputError(f"sign config: unknown preset {preset!r} (default, paper)")
-        start = SignConfig.paper() if preset == "paper" else SignConfig() if preset else self
-        return start.replace(**{k: v for k, v in data.items() if k != "preset"})
+        """Deprecated: ``geosense.config.load(SignConfig, data, base=self)``."""
+        _deprecated("SignConfig.overlay(data)", "geosense.config.load(SignConfig, data, base=cfg)")
+        return _config.load(SignConfig, data, base=self)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> SignConfig:
-        """Build from a mapping (see :meth:`overlay`).
-
-        >>> SignConfig.from_dict({"n_particles": 500}).n_particles
-        500
-        >>> SignConfig.from_dict({"preset": "paper"}).match
-        'paper'
-        >>> SignConfig.from_dict({"particles": 500})
-        Traceback (most recent call last):
-        ...
-        geosense.errors.InputError: sign config: unknown key 'particles'
-        """
-        return cls().overlay(data)
+        """Deprecated: ``geosense.config.load(SignConfig, data)``."""
+        _deprecated("SignConfig.from_dict(data)", "geosense.config.load(SignConfig, data)")
+        return _config.load(cls, data)
 
     @classmethod
     def load(cls, path: str | Path, base: SignConfig | None = None) -> SignConfig:
-        """Read a JSON config file (keys as in this class; ``"preset": "paper"`` allowed) on
-        top of ``base`` (default: the defaults)."""
-        path = Path(path)
-        try:
-            data = json.loads(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError(f"config file not found: {path}") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise InputError(f"cannot read config {path}: {exc}") from None
-        return (base or cls()).overlay(data)
+        """Deprecated: ``geosense.config.load_file(SignConfig, path, base=base)``."""
+        _deprecated("SignConfig.load(path)", "geosense.config.load_file(SignConfig, path)")
+        return _config.load_file(cls, path, base=base)
 
     def with_settings(self, settings: list[str]) -> SignConfig:
-        """Apply ``key=value`` strings (the CLI's ``--set``); values are parsed as JSON when
-        they can be (``n_particles=500``, ``range_m=null``, ``match="paper"``, ``match=paper``).
-        """
-        over: dict[str, Any] = {}
-        for s in settings:
-            key, sep, raw = s.partition("=")
-            if not sep or not key.strip():
-                raise InputError(f"--set expects key=value, got {s!r}")
-            try:
-                value = json.loads(raw)
-            except json.JSONDecodeError:
-                value = raw
-            over[key.strip()] = value
-        return self.replace(**over) if over else self
+        """Deprecated: ``geosense.config.load(SignConfig, geosense.config.settings(pairs),
+        base=self)``."""
+        _deprecated("SignConfig.with_settings(pairs)", "geosense.config.settings(pairs)")
+        return _config.load(SignConfig, _config.settings(settings), base=self)
 
 
-def _coerce(key: str, value: Any, default: Any) -> Any:
-    """Type-check a config value against the default's type (ints accepted for floats)."""
-    if key == "range_m":
-        if value is None:
-            return None
-        default = 1.0
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise InputError(f"sign config: {key} must be true or false, got {value!r}")
-        return value
-    if isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(f"sign config: {key} must be an integer, got {value!r}")
-        return value
-    if isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise InputError(f"sign config: {key} must be a number, got {value!r}")
-        return float(value)
-    if isinstance(default, str):
-        if not isinstance(value, str):
-            raise InputError(f"sign config: {key} must be a string, got {value!r}")
-        return value
-    return value  # pragma: no cover
+_PAPER: dict[str, Any] = {
+    "match": "paper",
+    "mixture": "uniform",
+    "cooccurrence": False,
+    "use_confidence": False,
+    "outlier_prob": 0.0,
+    "use_gps": False,
+    "avoid_buildings": False,
+    "line_of_sight": False,
+    "view_noise_sigmas": 0.0,
+    "refine": False,
+    "mode_score": "mean",
+    "min_mode_fraction": 0.0,
+}
+
+
+def _deprecated(old: str, new: str) -> None:
+    warnings.warn(
+        f"{old} is deprecated, use {new}; it goes in the next release",
+        DeprecationWarning,
+        stacklevel=3,
+    )

@@ -1,4 +1,4 @@
-"""Importance-sampling pose estimation (paper 1, section III-B, eq. 1-5).
+"""Importance-sampling pose estimation (paper 1, section III-B, eq. 1-5): the filter only.
 
 Given observations ``z_1..z_n`` (a bearing ``beta_i`` and a set of candidate landmarks ``a_i``
 each), the belief ``p(x | z_1:n, m) ~ prod_i p(z_i | x, m)`` (eq. 1) is multi-modal, one mode per
@@ -10,8 +10,10 @@ combination of data associations. It is approximated by weighted samples:
   stands at ``x = l - d * (sin b, cos b)``.
 * **Weight** (eq. 4-5): the product over the *other* observations of their mixture likelihood
   ``p(z_j | x) = sum_a w_a U(|l_a - x|; 0, range_a) N(beta_j; bearing(x -> l_a), sigma^2)``,
-  in log space, vectorized over particles x observations x candidates. The paper's mixture
-  weights are uniform, ``w_a = 1 / |a_j|``; ``mixture="probability"`` uses ``p(t | l)``.
+  in log space, vectorized over particles x observations x candidates (in chunks of at most
+  :data:`CHUNK_CELLS` such cells, so memory stays bounded for any number of particles). The
+  paper's mixture weights are uniform, ``w_a = 1 / |a_j|``; ``mixture="probability"`` uses
+  ``p(t | l)``.
 * **Trimmed estimator**: for each observation, likelihood values below the ``trim_percentile``
   percentile of its positive values are raised to that percentile, so one false association
   (or one misread word) lowers a particle's weight but cannot zero it.
@@ -25,6 +27,9 @@ Our additions, each switchable in :class:`~geosense.signs.config.SignConfig`: co
 outlier mixing, a GPS prior, a building line-of-sight test (:mod:`geosense.signs.sight`), and a
 refinement round that re-samples the chosen mode from a Gaussian fit and weighs the samples with
 *all* observations.
+
+The result types a user sees (:class:`~geosense.signs.results.Estimate` and its parts) live in
+:mod:`geosense.signs.results`; this module returns the filter's own :class:`FilterResult`.
 """
 
 from __future__ import annotations
@@ -37,30 +42,67 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from geosense.signs._deprecated import moved
 from geosense.signs.association import Observation
 from geosense.signs.config import SignConfig
 
 __all__ = [
-    "Association",
-    "Estimate",
+    "CHUNK_CELLS",
     "FilterResult",
-    "Hypothesis",
+    "GpsPrior",
     "Mode",
+    "SightModel",
     "estimate_pose",
     "weighted_quantile",
 ]
 
+__getattr__ = moved(
+    __name__, {n: "geosense.signs.results" for n in ("Association", "Estimate", "Hypothesis")}
+)
+
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
+
+CHUNK_CELLS = 1 << 20
+"""Particles are weighed in chunks of at most this many particle x observation x candidate
+cells (each intermediate array is then at most ~16 MB); a default pose (1000 particles, a few
+observations of up to 20 candidates) is one chunk."""
+
+_IMPORTANT_LOG = 14.0
+"""Particles whose log weight is more than this below the best are negligible (e^-14 ~ 1e-6)
+and skip the line-of-sight test (a penalty could only lower them further)."""
+
+_BLOCKED_FACTOR = 0.02
+"""Likelihood factor of an association whose line of sight crosses a building (not 0: the map's
+footprints and sign positions are approximate)."""
+_INSIDE_FACTOR = 0.02
+"""Weight factor of a particle that stands inside a building."""
 
 
 class SightModel(Protocol):
-    """What the filter needs from a building model (see :mod:`geosense.signs.sight`)."""
+    """What the filter needs from a building model (see :mod:`geosense.signs.sight`):
+    ``check_views`` False keeps only the inside-a-building test."""
+
+    check_views: bool
 
     def inside(self, xy: NDArray[np.float64]) -> NDArray[np.bool_]: ...
 
     def blocked(
         self, a: NDArray[np.float64], b: NDArray[np.float64], landmarks: NDArray[np.intp]
     ) -> NDArray[np.bool_]: ...
+
+
+@dataclass(frozen=True)
+class GpsPrior:
+    """A GPS fix in the map's local frame: ``xy`` ``(2,)`` metres, 1-sigma ``accuracy_m``."""
+
+    xy: NDArray[np.float64]
+    accuracy_m: float
+
+    def log_density(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``(P,)`` unnormalized log density at particles ``x`` ``(P, 2)`` (the accuracy is
+        taken as at least 1 m)."""
+        d2 = ((x - self.xy) ** 2).sum(axis=1)
+        return -0.5 * d2 / max(self.accuracy_m, 1.0) ** 2
 
 
 # --------------------------------------------------------------------------------- results
@@ -78,6 +120,16 @@ class Mode:
     n_particles: int
     radius_m: float
 
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "landmarks": list(self.landmarks),
+            "xy": [float(v) for v in self.xy],
+            "probability": self.probability,
+            "mean_weight": self.mean_weight,
+            "n_particles": self.n_particles,
+            "radius_m": self.radius_m,
+        }
+
 
 @dataclass(frozen=True)
 class FilterResult:
@@ -94,161 +146,15 @@ class FilterResult:
     labels: NDArray[np.intp] = field(repr=False)
     """``(P,)`` index of each particle's mode in ``modes`` (-1: not a reported mode)."""
 
-
-@dataclass(frozen=True)
-class Hypothesis:
-    """A ranked location hypothesis (one data-association mode)."""
-
-    lat: float
-    lon: float
-    probability: float
-    radius_m: float
-    landmarks: tuple[str | None, ...]
-    """OSM id of the landmark each observation is associated with (None: unexplained)."""
-    names: tuple[str | None, ...]
-    mean_weight: float = 0.0
-    n_particles: int = 0
-
-    def to_json(self) -> dict[str, Any]:
+    def to_dict(self) -> dict[str, Any]:
+        """The estimate, its modes and association probabilities (not the particles)."""
         return {
-            "lat": self.lat,
-            "lon": self.lon,
-            "probability": self.probability,
+            "xy": [float(v) for v in self.xy],
             "radius_m": self.radius_m,
-            "landmarks": [x for x in self.landmarks if x is not None],
-            "per_observation": list(self.landmarks),
-            "mean_weight": self.mean_weight,
-            "n_particles": self.n_particles,
+            "modes": [md.to_dict() for md in self.modes],
+            "assoc_prob": [float(v) for v in self.assoc_prob],
+            "n_particles": len(self.particles),
         }
-
-
-@dataclass(frozen=True)
-class Association:
-    """What one input reading became."""
-
-    text: str
-    cleaned: str
-    bearing_deg: float
-    status: str
-    """``matched``, ``unexplained`` (candidates, but not in the estimate's mode), ``no candidate``
-    or the reason it was dropped by the word filters."""
-    landmark_id: str | None = None
-    name: str | None = None
-    probability: float = 0.0
-    lat: float | None = None
-    lon: float | None = None
-    n_candidates: int = 0
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "text": self.text,
-            "cleaned": self.cleaned,
-            "bearing_deg": self.bearing_deg,
-            "status": self.status,
-            "landmark_id": self.landmark_id,
-            "name": self.name,
-            "probability": self.probability,
-            "n_candidates": self.n_candidates,
-        }
-
-
-@dataclass(frozen=True)
-class Estimate:
-    """Where the observer stands: the result of :func:`geosense.locate_signs`.
-
-    ``status`` is ``"ok"`` or ``"unknown"`` (then ``reason`` says why, e.g. ``"not enough
-    data"``, ``detail`` gives the numbers, and ``lat``, ``lon``, ``radius_m`` are None).
-    """
-
-    status: str
-    reason: str | None = None
-    detail: str | None = None
-    lat: float | None = None
-    lon: float | None = None
-    radius_m: float | None = None
-    xy: NDArray[np.float64] | None = field(default=None, repr=False)
-    hypotheses: tuple[Hypothesis, ...] = ()
-    associations: tuple[Association, ...] = ()
-    observations: tuple[Observation, ...] = field(default=(), repr=False)
-    result: FilterResult | None = field(default=None, repr=False)
-
-    @property
-    def ok(self) -> bool:
-        return self.status == "ok"
-
-    def to_json(self) -> dict[str, Any]:
-        """The ``--json`` document (see the issue / DESIGN.md section 4)."""
-        return {
-            "status": self.status,
-            "reason": self.reason,
-            "detail": self.detail,
-            "lat": self.lat,
-            "lon": self.lon,
-            "radius_m": self.radius_m,
-            "hypotheses": [h.to_json() for h in self.hypotheses],
-            "associations": [a.to_json() for a in self.associations],
-        }
-
-    def to_geojson(self) -> dict[str, Any]:
-        """A FeatureCollection: the estimate, the hypotheses and the matched landmarks."""
-        feats: list[dict[str, Any]] = []
-        if self.ok and self.lat is not None and self.lon is not None:
-            feats.append(
-                _point(
-                    self.lon,
-                    self.lat,
-                    role="estimate",
-                    status=self.status,
-                    radius_m=self.radius_m,
-                )
-            )
-        else:
-            feats.append(
-                {
-                    "type": "Feature",
-                    "geometry": None,
-                    "properties": {
-                        "role": "estimate",
-                        "status": self.status,
-                        "reason": self.reason,
-                    },
-                }
-            )
-        for rank, h in enumerate(self.hypotheses):
-            feats.append(
-                _point(
-                    h.lon,
-                    h.lat,
-                    role="hypothesis",
-                    rank=rank,
-                    probability=h.probability,
-                    radius_m=h.radius_m,
-                    landmarks=[x for x in h.landmarks if x is not None],
-                )
-            )
-        for a in self.associations:
-            if a.status == "matched" and a.lat is not None and a.lon is not None:
-                feats.append(
-                    _point(
-                        a.lon,
-                        a.lat,
-                        role="landmark",
-                        id=a.landmark_id,
-                        name=a.name,
-                        text=a.text,
-                        bearing_deg=a.bearing_deg,
-                        probability=a.probability,
-                    )
-                )
-        return {"type": "FeatureCollection", "features": feats}
-
-
-def _point(lon: float, lat: float, **props: Any) -> dict[str, Any]:
-    return {
-        "type": "Feature",
-        "geometry": {"type": "Point", "coordinates": [lon, lat]},
-        "properties": props,
-    }
 
 
 # ---------------------------------------------------------------------------------- maths
@@ -278,7 +184,8 @@ def _logsumexp(a: NDArray[np.float64], axis: int) -> NDArray[np.float64]:
     return out
 
 
-@dataclass
+# ------------------------------------------------------------------------------- problem
+@dataclass(frozen=True)
 class _Problem:
     """Observations padded into ``(n, K)`` arrays."""
 
@@ -291,6 +198,11 @@ class _Problem:
     beta: NDArray[np.float64]  # (n,) radians
     eps: NDArray[np.float64]  # (n,) outlier probability of each observation
     log_u0: NDArray[np.float64]  # (n,) log density of a random (outlier) observation
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(n, K)``: observations and (padded) candidates per observation."""
+        return (int(self.cand.shape[0]), int(self.cand.shape[1]))
 
 
 def _problem(
@@ -328,6 +240,43 @@ def _problem(
     )
 
 
+@dataclass(frozen=True)
+class _Likelihood:
+    """Everything a particle's weight depends on besides its position."""
+
+    problem: _Problem
+    sigma: float
+    """Compass noise, radians."""
+    floor: NDArray[np.float64]
+    """``(n,)`` trim floor of each observation's log likelihood (:func:`_floors`)."""
+    sight: SightModel | None
+    gps: GpsPrior | None
+
+
+@dataclass(frozen=True)
+class _Proposal:
+    """Particles drawn by eq. 3: positions ``x`` ``(P, 2)``, the observation ``own`` ``(P,)``
+    each was proposed from, and the candidate slot ``slot`` ``(P,)`` of its landmark."""
+
+    x: NDArray[np.float64]
+    own: NDArray[np.intp]
+    slot: NDArray[np.intp]
+
+
+@dataclass(frozen=True)
+class _Reduced:
+    """Per particle and observation ``(P, n)``: the log mixture likelihood (before outliers
+    and trimming), the best candidate slot and its log term."""
+
+    raw: NDArray[np.float64]
+    best_k: NDArray[np.intp]
+    best_t: NDArray[np.float64]
+
+    def take(self, rows: NDArray[np.intp]) -> _Reduced:
+        return _Reduced(self.raw[rows], self.best_k[rows], self.best_t[rows])
+
+
+# --------------------------------------------------------------------------- likelihoods
 def _terms(
     x: NDArray[np.float64], pb: _Problem, sigma: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -343,69 +292,75 @@ def _terms(
     return t, db
 
 
-def _apply_sight(
+def _penalize_blocked(
     t: NDArray[np.float64],
     db: NDArray[np.float64],
     x: NDArray[np.float64],
-    rows: NDArray[np.intp],
     pb: _Problem,
     sigma: float,
     sight: SightModel,
 ) -> None:
-    """Penalize, in place, the terms of particles ``rows`` whose line of sight is blocked."""
-    sub = t[rows]
-    active = np.isfinite(sub) & (np.abs(db[rows]) < 3.0 * sigma)
+    """Multiply, in place, the terms whose line of sight crosses a building by
+    :data:`_BLOCKED_FACTOR` (only terms that matter: finite, bearing within 3 sigma)."""
+    active = np.isfinite(t) & (np.abs(db) < 3.0 * sigma)
     p_i, o_i, k_i = np.nonzero(active)
     if len(p_i):
-        hit = sight.blocked(x[rows[p_i]], pb.lxy[o_i, k_i], pb.cand[o_i, k_i])
-        sub[p_i[hit], o_i[hit], k_i[hit]] += math.log(_BLOCKED_FACTOR)
-        t[rows] = sub
+        hit = sight.blocked(x[p_i], pb.lxy[o_i, k_i], pb.cand[o_i, k_i])
+        t[p_i[hit], o_i[hit], k_i[hit]] += math.log(_BLOCKED_FACTOR)
 
 
-_IMPORTANT_LOG = 14.0
-"""Particles whose log weight is more than this below the best are negligible (e^-14 ~ 1e-6)
-and skip the line-of-sight test (a penalty could only lower them further)."""
-
-
-_BLOCKED_FACTOR = 0.02
-"""Likelihood factor of an association whose line of sight crosses a building (not 0: the map's
-footprints and sign positions are approximate)."""
-_INSIDE_FACTOR = 0.02
-"""Weight factor of a particle that stands inside a building."""
+def _reduce(
+    x: NDArray[np.float64], pb: _Problem, sigma: float, sight: SightModel | None = None
+) -> _Reduced:
+    """:class:`_Reduced` of particles ``x`` ``(P, 2)``, computed in chunks of at most
+    :data:`CHUNK_CELLS` particle x observation x candidate cells; with ``sight``, blocked
+    lines of sight are penalized first (:func:`_penalize_blocked`)."""
+    n, k = pb.shape
+    p = len(x)
+    step = max(1, CHUNK_CELLS // max(1, n * k))
+    raw = np.empty((p, n))
+    best_k = np.empty((p, n), dtype=np.intp)
+    best_t = np.empty((p, n))
+    for lo in range(0, p, step):
+        xc = x[lo : lo + step]
+        t, db = _terms(xc, pb, sigma)
+        if sight is not None:
+            _penalize_blocked(t, db, xc, pb, sigma, sight)
+        raw[lo : lo + step] = _logsumexp(t, axis=2)
+        bk = np.argmax(t, axis=2)
+        best_k[lo : lo + step] = bk
+        best_t[lo : lo + step] = np.take_along_axis(t, bk[..., None], axis=2)[..., 0]
+    return _Reduced(raw, best_k, best_t)
 
 
 def _factors(
-    t: NDArray[np.float64], pb: _Problem, floor: NDArray[np.float64]
+    red: _Reduced, pb: _Problem, floor: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
     """Per-observation log likelihood factors ``(P, n)`` and the best-explaining candidate slot
     per observation (``-1`` when no candidate explains it better than an outlier would).
 
     ``p(z | x) = (1 - eps) * mixture + eps * u0`` (``u0``: density of a random observation;
     ``eps = 0`` in the paper), then raised to the trim floor."""
-    raw = _logsumexp(t, axis=2)
-    best_k = np.argmax(t, axis=2)
-    best_t = np.take_along_axis(t, best_k[..., None], axis=2)[..., 0]
     eps = pb.eps[None, :]
     with np.errstate(divide="ignore"):
         log_keep = np.log1p(-np.minimum(eps, 1.0 - 1e-12))
         log_out = np.log(eps) + pb.log_u0[None, :]
-    mixed = np.where(eps > 0, np.logaddexp(log_keep + raw, log_out), raw)
+    mixed = np.where(eps > 0, np.logaddexp(log_keep + red.raw, log_out), red.raw)
     lf = floor[None, :]
     fac = np.maximum(mixed, lf)
-    explained = (best_t >= lf) & (log_keep + best_t >= log_out)
-    slot = np.where(explained, best_k, -1)
+    explained = (red.best_t >= lf) & (log_keep + red.best_t >= log_out)
+    slot = np.where(explained, red.best_k, -1)
     return fac, slot
 
 
 def _floors(
-    t: NDArray[np.float64],
+    raw: NDArray[np.float64],
     own: NDArray[np.intp] | None,
     pct: float,
     log_u0: NDArray[np.float64],
 ) -> NDArray[np.float64]:
-    """Trim floor per observation: the ``pct`` percentile of its positive likelihood values over
-    the particles it did not propose (``-inf``: no trimming)."""
-    raw = _logsumexp(t, axis=2)
+    """Trim floor per observation: the ``pct`` percentile of its positive likelihood values
+    ``raw`` ``(P, n)`` over the particles it did not propose (``-inf``: no trimming)."""
     n = raw.shape[1]
     out = np.empty(n)
     for j in range(n):
@@ -421,6 +376,88 @@ def _floors(
     return out
 
 
+def _prior(x: NDArray[np.float64], lik: _Likelihood) -> NDArray[np.float64]:
+    """``(P,)`` log prior of particles ``x``: the GPS fix, and standing inside a building."""
+    out = np.zeros(len(x))
+    if lik.gps is not None:
+        out += lik.gps.log_density(x)
+    if lik.sight is not None:
+        out += np.where(lik.sight.inside(x), math.log(_INSIDE_FACTOR), 0.0)
+    return out
+
+
+def _log_weights(
+    red: _Reduced,
+    x: NDArray[np.float64],
+    own: NDArray[np.intp] | None,
+    lik: _Likelihood,
+) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """Log weights ``(P,)`` (likelihood factors and prior) and best-candidate slots
+    ``(P, n)``; ``own`` is each particle's proposing observation, left out of its weight."""
+    fac, slot = _factors(red, lik.problem, lik.floor)
+    if own is not None:
+        fac[np.arange(len(x)), own] = 0.0  # the proposing observation is not in its own weight
+    logw = fac.sum(axis=1)
+    if lik.gps is not None or lik.sight is not None:
+        logw = logw + _prior(x, lik)
+    return logw, slot
+
+
+def _weigh(
+    x: NDArray[np.float64],
+    own: NDArray[np.intp] | None,
+    lik: _Likelihood,
+    red: _Reduced | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """Log weights ``(P,)`` and best-candidate slots ``(P, n)`` of particles ``x``: the
+    likelihood of every observation but the proposing one (``own``; None: all), the prior,
+    and, with a line-of-sight model, the blocked views of the particles that matter
+    (within :data:`_IMPORTANT_LOG` of the best) weighed again. ``red``: :func:`_reduce` of
+    ``x`` when already computed."""
+    pb = lik.problem
+    if red is None:
+        red = _reduce(x, pb, lik.sigma)
+    logw, slot = _log_weights(red, x, own, lik)
+    if lik.sight is not None and lik.sight.check_views:
+        rows = np.flatnonzero(logw >= np.max(logw) - _IMPORTANT_LOG)
+        seen = _reduce(x[rows], pb, lik.sigma, lik.sight)
+        logw[rows], slot[rows] = _log_weights(
+            seen, x[rows], own[rows] if own is not None else None, lik
+        )
+    return logw, slot
+
+
+def _normalize(logw: NDArray[np.float64]) -> NDArray[np.float64]:
+    m = float(np.max(logw))
+    if not math.isfinite(m):
+        return np.full(len(logw), 1.0 / len(logw))
+    w = np.exp(logw - m)
+    return w / w.sum()
+
+
+def _association_keys(slot: NDArray[np.intp], pb: _Problem) -> NDArray[np.intp]:
+    """``(P, n)`` landmark index explaining each observation (``-1``: none) from the slots."""
+    n = slot.shape[1]
+    return np.where(slot >= 0, pb.cand[np.arange(n)[None, :], np.maximum(slot, 0)], -1)
+
+
+# ------------------------------------------------------------------------------- proposal
+def _propose(pb: _Problem, n_particles: int, sigma: float, rng: np.random.Generator) -> _Proposal:
+    """Eq. 3: per particle an observation at random, a landmark of it by the mixture weights,
+    a distance within its range, and the bearing with compass noise."""
+    n, _ = pb.shape
+    p = n_particles
+    own = rng.integers(0, n, size=p)
+    u = rng.random(p)
+    k = np.minimum((u[:, None] > pb.cum[own]).sum(axis=1), pb.valid[own].sum(axis=1) - 1)
+    lm_xy = pb.lxy[own, k]
+    d = rng.random(p) * pb.rng_m[own, k]
+    b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
+    x = lm_xy - d[:, None] * np.stack([np.sin(b), np.cos(b)], axis=1)
+    return _Proposal(x=x, own=own, slot=k)
+
+
+# ---------------------------------------------------------------------------------- modes
 @dataclass
 class _Groups:
     """Particles grouped by data association (vectorized)."""
@@ -459,6 +496,135 @@ def _modes(keys: NDArray[np.intp], xy: NDArray[np.float64], w: NDArray[np.float6
     return _Groups(inv, keys[first], sums, counts, np.stack([gx, gy], axis=1))
 
 
+def _rank(gr: _Groups, p: int, cfg: SignConfig) -> NDArray[np.intp]:
+    """Group indices, best first: eligible modes (enough particles, positive weight) by
+    ``mode_score``, then the rest by weight."""
+    min_count = max(2, math.ceil(cfg.min_mode_fraction * p))
+    ok = (gr.counts >= min_count) & (gr.sums > 0)
+    score = gr.sums / gr.counts if cfg.mode_score == "mean" else gr.sums
+    # lexsort: last key is primary
+    return np.lexsort((-gr.sums, -np.where(ok, score, -1.0), ~ok)).astype(np.intp)
+
+
+def _radius(
+    x: NDArray[np.float64], w: NDArray[np.float64], center: NDArray[np.float64], cfg: SignConfig
+) -> float:
+    if not len(x):
+        return float("nan")
+    d = np.hypot(*(x - center).T)
+    return weighted_quantile(d, w, cfg.radius_quantile)
+
+
+def _fold_modes(
+    gr: _Groups, order: NDArray[np.intp], max_hypotheses: int
+) -> tuple[list[int], NDArray[np.intp]]:
+    """The hypotheses among the ranked groups, and the hypothesis group each group folds into.
+
+    Walking down the ranking, a group becomes a hypothesis unless it is the same association
+    as a kept one with fewer observations explained (``-1`` where the kept one has a
+    landmark); then it folds into that one. After ``max_hypotheses`` are kept, the remaining
+    groups only fold (``-1``: into none). Returns ``(kept groups, home group per group)``."""
+    kept: list[int] = []
+    home_of = np.full(len(gr.sums), -1, dtype=np.intp)
+    pos = 0
+    while pos < len(order) and len(kept) < max_hypotheses:
+        g = int(order[pos])
+        pos += 1
+        kg = gr.keys[g]
+        home = next((h for h in kept if np.all((kg == -1) | (kg == gr.keys[h]))), None)
+        if home is None:
+            kept.append(g)
+            home = g
+        home_of[g] = home
+    if pos < len(order):  # the rest only fold into the kept hypotheses (vectorized)
+        rest = np.asarray(order[pos:], dtype=np.intp)
+        kk = gr.keys[kept]  # (H, n)
+        kr = gr.keys[rest]  # (R, n)
+        fits = ((kr[:, None, :] == -1) | (kr[:, None, :] == kk[None, :, :])).all(axis=2)
+        has = fits.any(axis=1)
+        home_of[rest[has]] = np.asarray(kept, dtype=np.intp)[fits[has].argmax(axis=1)]
+    return kept, home_of
+
+
+@dataclass(frozen=True)
+class _Chosen:
+    """The estimate's mode: its position, and the particles and weights its radius uses."""
+
+    xy: NDArray[np.float64]
+    x: NDArray[np.float64]
+    w: NDArray[np.float64]
+
+
+def _ranked_modes(
+    gr: _Groups,
+    kept: list[int],
+    home_of: NDArray[np.intp],
+    x: NDArray[np.float64],
+    w: NDArray[np.float64],
+    best: _Chosen,
+    radius_m: float,
+    cfg: SignConfig,
+) -> tuple[tuple[Mode, ...], NDArray[np.intp]]:
+    """The :class:`Mode` of every hypothesis (the first at the estimate, with its radius) and
+    each particle's hypothesis rank (``-1``: none)."""
+    p = len(x)
+    rank_of = {h: r for r, h in enumerate(kept)}
+    grp_rank = np.asarray([rank_of.get(int(h), -1) for h in home_of], dtype=np.intp)
+    labels = grp_rank[gr.inv]
+    modes = []
+    for rank, g in enumerate(kept):
+        gsel = gr.inv == g
+        m_xy = best.xy if rank == 0 else gr.xy[g]
+        r = radius_m if rank == 0 else _radius(x[gsel], w[gsel], m_xy, cfg)
+        modes.append(
+            Mode(
+                landmarks=tuple(int(v) for v in gr.keys[g]),
+                xy=np.asarray(m_xy, np.float64),
+                probability=float(gr.sums[home_of == g].sum()),
+                mean_weight=float(gr.sums[g] / gr.counts[g] * p),
+                n_particles=int(gr.counts[g]),
+                radius_m=r,
+            )
+        )
+    return tuple(modes), labels
+
+
+# ---------------------------------------------------------------------------------- refine
+def _refine(
+    key: NDArray[np.intp],
+    mode: _Chosen,
+    lik: _Likelihood,
+    rng: np.random.Generator,
+    n_particles: int,
+) -> _Chosen:
+    """One more importance-sampling round inside the chosen mode: Gaussian proposal fitted to
+    the mode's particles (inflated), weights = all observations' likelihoods / proposal."""
+    mode_x, mode_w = mode.x, mode.w
+    s = mode_w.sum()
+    wn = mode_w / s if s > 0 else np.full(len(mode_w), 1.0 / len(mode_w))
+    mu = (mode_x * wn[:, None]).sum(0)
+    dx = mode_x - mu
+    cov = (dx * wn[:, None]).T @ dx
+    cov = 4.0 * cov + np.eye(2) * 1.0  # inflate x2 in std, at least 1 m
+    m = max(200, n_particles // 2)
+    try:
+        chol = np.linalg.cholesky(cov)
+    except np.linalg.LinAlgError:
+        return _Chosen(mu, mode_x, mode_w)
+    z = rng.standard_normal((m, 2))
+    x = mu + z @ chol.T
+    log_q = -0.5 * (z**2).sum(1) - math.log(2 * math.pi) - math.log(np.linalg.det(chol))
+    logw, slot = _weigh(x, None, lik)
+    lab = _association_keys(slot, lik.problem)
+    logw = logw - log_q
+    same = np.all(lab == key[None, :], axis=1)
+    if same.sum() < 10:
+        return _Chosen(mu, mode_x, mode_w)
+    w = _normalize(np.where(same, logw, -np.inf))
+    est = (x * w[:, None]).sum(0)
+    return _Chosen(est, x[same], w[same])
+
+
 # --------------------------------------------------------------------------------- filter
 def estimate_pose(
     observations: Sequence[Observation],
@@ -481,230 +647,61 @@ def estimate_pose(
         ``(N, 2)`` landmark positions (local metres) and ``(N,)`` reading ranges of the map.
     rng:
         The random generator (seed it for reproducible runs).
+    config:
+        Filter settings (default :class:`~geosense.signs.config.SignConfig`).
     gps_xy, gps_accuracy_m:
-        Optional GPS prior (used when ``config.use_gps``).
+        Optional GPS prior: ``(2,)`` local metres and its 1-sigma accuracy (used when
+        ``config.use_gps``).
     sight:
-        Optional building model (used when ``config.line_of_sight``).
+        Optional building model (used when ``config.avoid_buildings`` or
+        ``config.line_of_sight``).
+
+    Steps: propose (eq. 3), weigh (eq. 4-5, trimmed), group the particles by data
+    association and rank the groups, optionally refine the best, then fold the ranked groups
+    into at most ``max_hypotheses`` hypotheses.
     """
     cfg = config or SignConfig()
     obs = [o for o in observations if len(o)]
     if not obs:
         raise ValueError("estimate_pose needs at least one observation with candidates")
     pb = _problem(obs, np.asarray(xy, np.float64), np.asarray(ranges, np.float64), cfg)
-    sight = sight if (cfg.line_of_sight or cfg.avoid_buildings) else None
-    use_gps = cfg.use_gps and gps_xy is not None and gps_accuracy_m is not None
     sigma = math.radians(cfg.compass_sigma_deg)
-    n = len(obs)
     p = cfg.n_particles
 
-    # ---- proposal (eq. 3): one observation at random, a landmark of it, distance, bearing
-    own = rng.integers(0, n, size=p)
-    u = rng.random(p)
-    k = np.minimum((u[:, None] > pb.cum[own]).sum(axis=1), pb.valid[own].sum(axis=1) - 1)
-    lm_xy = pb.lxy[own, k]
-    d = rng.random(p) * pb.rng_m[own, k]
-    b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
-    x = lm_xy - d[:, None] * np.stack([np.sin(b), np.cos(b)], axis=1)
-
-    # ---- weights (eq. 4-5), trimmed, in log space
-    t, db = _terms(x, pb, sigma)
-    floor = _floors(t, own, cfg.trim_percentile, pb.log_u0)
-    gps_use = gps_xy if use_gps else None
-    logw, slot = _weigh(t, db, x, own, pb, sigma, floor, sight, gps_use, gps_accuracy_m)
+    prop = _propose(pb, p, sigma, rng)
+    red = _reduce(prop.x, pb, sigma)
+    use_gps = cfg.use_gps and gps_xy is not None and gps_accuracy_m is not None
+    lik = _Likelihood(
+        problem=pb,
+        sigma=sigma,
+        floor=_floors(red.raw, prop.own, cfg.trim_percentile, pb.log_u0),
+        sight=sight if (cfg.line_of_sight or cfg.avoid_buildings) else None,
+        gps=GpsPrior(np.asarray(gps_xy, np.float64), float(gps_accuracy_m)) if use_gps else None,
+    )
+    logw, slot = _weigh(prop.x, prop.own, lik, red)
     w = _normalize(logw)
 
-    keys = np.where(slot >= 0, pb.cand[np.arange(n)[None, :], np.maximum(slot, 0)], -1)
-    keys[np.arange(p), own] = pb.cand[own, k]
-    gr = _modes(keys, x, w)
+    keys = _association_keys(slot, pb)
+    keys[np.arange(p), prop.own] = pb.cand[prop.own, prop.slot]
+    gr = _modes(keys, prop.x, w)
     order = _rank(gr, p, cfg)
     g0 = int(order[0])
-    est_xy = gr.xy[g0]
     sel = gr.inv == g0
-    mode_x, mode_w = x[sel], w[sel]
+    best = _Chosen(gr.xy[g0], prop.x[sel], w[sel])
     if cfg.refine:
-        est_xy, mode_x, mode_w = _refine(
-            gr.keys[g0],
-            mode_x,
-            mode_w,
-            pb,
-            sigma,
-            floor,
-            sight,
-            rng,
-            cfg,
-            gps_xy if use_gps else None,
-            gps_accuracy_m,
-        )
-    radius = _radius(mode_x, mode_w, est_xy, cfg)
+        best = _refine(gr.keys[g0], best, lik, rng, cfg.n_particles)
+    radius = _radius(best.x, best.w, best.xy, cfg)
 
-    # hypotheses: the ranked modes, each absorbing the lower-ranked modes that are the same
-    # association with fewer observations explained (-1 where it has a landmark)
-    kept: list[int] = []
-    mass: dict[int, float] = {}
-    labels = np.full(p, -1, dtype=np.intp)
-    home_of = np.full(len(gr.sums), -1, dtype=np.intp)
-    pos = 0
-    while pos < len(order) and len(kept) < cfg.max_hypotheses:
-        g = int(order[pos])
-        pos += 1
-        kg = gr.keys[g]
-        home = next((h for h in kept if np.all((kg == -1) | (kg == gr.keys[h]))), None)
-        if home is None:
-            kept.append(g)
-            home = g
-        home_of[g] = home
-    if pos < len(order):  # the rest only fold into the kept hypotheses (vectorized)
-        rest = np.asarray(order[pos:], dtype=np.intp)
-        kk = gr.keys[kept]  # (H, n)
-        kr = gr.keys[rest]  # (R, n)
-        fits = ((kr[:, None, :] == -1) | (kr[:, None, :] == kk[None, :, :])).all(axis=2)
-        has = fits.any(axis=1)
-        home_of[rest[has]] = np.asarray(kept, dtype=np.intp)[fits[has].argmax(axis=1)]
-    for h in kept:
-        mass[h] = float(gr.sums[home_of == h].sum())
-    rank_of = {h: r for r, h in enumerate(kept)}
-    grp_rank = np.asarray([rank_of.get(int(h), -1) for h in home_of], dtype=np.intp)
-    labels = grp_rank[gr.inv]
-    modes = []
-    for rank, g in enumerate(kept):
-        gsel = gr.inv == g
-        m_xy = est_xy if rank == 0 else gr.xy[g]
-        r = radius if rank == 0 else _radius(x[gsel], w[gsel], m_xy, cfg)
-        modes.append(
-            Mode(
-                landmarks=tuple(int(v) for v in gr.keys[g]),
-                xy=np.asarray(m_xy, np.float64),
-                probability=mass[g],
-                mean_weight=float(gr.sums[g] / gr.counts[g] * p),
-                n_particles=int(gr.counts[g]),
-                radius_m=r,
-            )
-        )
+    kept, home_of = _fold_modes(gr, order, cfg.max_hypotheses)
+    modes, labels = _ranked_modes(gr, kept, home_of, prop.x, w, best, radius, cfg)
     # posterior probability of each observation's association in the best mode
-    best_key = gr.keys[g0]
-    assoc = ((keys == best_key[None, :]) * w[:, None]).sum(axis=0)
+    assoc = ((keys == gr.keys[g0][None, :]) * w[:, None]).sum(axis=0)
     return FilterResult(
-        xy=np.asarray(est_xy, np.float64),
+        xy=np.asarray(best.xy, np.float64),
         radius_m=radius,
-        modes=tuple(modes),
+        modes=modes,
         assoc_prob=assoc,
-        particles=x,
+        particles=prop.x,
         weights=w,
         labels=labels,
     )
-
-
-def _weigh(
-    t: NDArray[np.float64],
-    db: NDArray[np.float64],
-    x: NDArray[np.float64],
-    own: NDArray[np.intp] | None,
-    pb: _Problem,
-    sigma: float,
-    floor: NDArray[np.float64],
-    sight: SightModel | None,
-    gps_xy: NDArray[np.float64] | None,
-    gps_accuracy_m: float | None,
-) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
-    """Log weights ``(P,)`` and best-candidate slots ``(P, n)``; ``own`` is each particle's
-    proposing observation (excluded from its weight), None to use all observations."""
-    p = len(x)
-    fac, slot = _factors(t, pb, floor)
-    if own is not None:
-        fac[np.arange(p), own] = 0.0  # the proposing observation is not in its own weight
-    logw = fac.sum(axis=1)
-    if gps_xy is not None or sight is not None:
-        logw = logw + _prior(x, gps_xy, gps_accuracy_m, sight)
-    if sight is not None and getattr(sight, "check_views", True):
-        rows = np.flatnonzero(logw >= np.max(logw) - _IMPORTANT_LOG)
-        _apply_sight(t, db, x, rows, pb, sigma, sight)
-        f2, s2 = _factors(t[rows], pb, floor)
-        if own is not None:
-            f2[np.arange(len(rows)), own[rows]] = 0.0
-        logw[rows] = f2.sum(axis=1) + _prior(x[rows], gps_xy, gps_accuracy_m, sight)
-        slot[rows] = s2
-    return logw, slot
-
-
-def _normalize(logw: NDArray[np.float64]) -> NDArray[np.float64]:
-    m = float(np.max(logw))
-    if not math.isfinite(m):
-        return np.full(len(logw), 1.0 / len(logw))
-    w = np.exp(logw - m)
-    return w / w.sum()
-
-
-def _prior(
-    x: NDArray[np.float64],
-    gps_xy: NDArray[np.float64] | None,
-    gps_accuracy_m: float | None,
-    sight: SightModel | None,
-) -> NDArray[np.float64]:
-    out = np.zeros(len(x))
-    if gps_xy is not None and gps_accuracy_m is not None:
-        d2 = ((x - gps_xy) ** 2).sum(axis=1)
-        out -= 0.5 * d2 / max(gps_accuracy_m, 1.0) ** 2
-    if sight is not None:
-        out += np.where(sight.inside(x), math.log(_INSIDE_FACTOR), 0.0)
-    return out
-
-
-def _rank(gr: _Groups, p: int, cfg: SignConfig) -> NDArray[np.intp]:
-    """Group indices, best first: eligible modes (enough particles, positive weight) by
-    ``mode_score``, then the rest by weight."""
-    min_count = max(2, math.ceil(cfg.min_mode_fraction * p))
-    ok = (gr.counts >= min_count) & (gr.sums > 0)
-    score = gr.sums / gr.counts if cfg.mode_score == "mean" else gr.sums
-    # lexsort: last key is primary
-    return np.lexsort((-gr.sums, -np.where(ok, score, -1.0), ~ok)).astype(np.intp)
-
-
-def _radius(
-    x: NDArray[np.float64], w: NDArray[np.float64], center: NDArray[np.float64], cfg: SignConfig
-) -> float:
-    if not len(x):
-        return float("nan")
-    d = np.hypot(*(x - center).T)
-    return weighted_quantile(d, w, cfg.radius_quantile)
-
-
-def _refine(
-    key: NDArray[np.intp],
-    mode_x: NDArray[np.float64],
-    mode_w: NDArray[np.float64],
-    pb: _Problem,
-    sigma: float,
-    floor: NDArray[np.float64],
-    sight: SightModel | None,
-    rng: np.random.Generator,
-    cfg: SignConfig,
-    gps_xy: NDArray[np.float64] | None,
-    gps_accuracy_m: float | None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """One more importance-sampling round inside the chosen mode: Gaussian proposal fitted to
-    the mode's particles (inflated), weights = all observations' likelihoods / proposal."""
-    s = mode_w.sum()
-    wn = mode_w / s if s > 0 else np.full(len(mode_w), 1.0 / len(mode_w))
-    mu = (mode_x * wn[:, None]).sum(0)
-    dx = mode_x - mu
-    cov = (dx * wn[:, None]).T @ dx
-    cov = 4.0 * cov + np.eye(2) * 1.0  # inflate x2 in std, at least 1 m
-    m = max(200, cfg.n_particles // 2)
-    try:
-        chol = np.linalg.cholesky(cov)
-    except np.linalg.LinAlgError:
-        return mu, mode_x, mode_w
-    z = rng.standard_normal((m, 2))
-    x = mu + z @ chol.T
-    log_q = -0.5 * (z**2).sum(1) - math.log(2 * math.pi) - math.log(np.linalg.det(chol))
-    t, db = _terms(x, pb, sigma)
-    logw, slot = _weigh(t, db, x, None, pb, sigma, floor, sight, gps_xy, gps_accuracy_m)
-    n = len(key)
-    lab = np.where(slot >= 0, pb.cand[np.arange(n)[None, :], np.maximum(slot, 0)], -1)
-    logw = logw - log_q
-    same = np.all(lab == key[None, :], axis=1)
-    if same.sum() < 10:
-        return mu, mode_x, mode_w
-    w = _normalize(np.where(same, logw, -np.inf))
-    est = (x * w[:, None]).sum(0)
-    return est, x[same], w[same]

@@ -56,6 +56,9 @@ class Sight:
         ``max_dist_m`` nothing is blocked (signs are read from less than that).
     """
 
+    check_views = True
+    """The filter applies :meth:`blocked` (see :class:`SightView` for the inside-only use)."""
+
     def __init__(
         self,
         buildings: Buildings,

@@ -20,6 +20,7 @@ import math
 from collections import Counter
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -52,12 +53,26 @@ class Reading:
         OCR confidence in ``[0, 1]`` (1 for text typed by a person).
     image:
         Index of the image it was read in, when known (for the "text in half the images" rule).
+    count:
+        How many identical readings (same text, bearing and image) this one stands for
+        (:func:`geosense.signs.observations.merge_identical`); 1 for a single reading.
     """
 
     text: str
     bearing_deg: float
     confidence: float = 1.0
     image: int | None = None
+    count: int = 1
+
+    def to_dict(self) -> dict[str, Any]:
+        """One entry of an ``OBS.json`` ``"observations"`` list."""
+        return {
+            "text": self.text,
+            "bearing_deg": self.bearing_deg,
+            "confidence": self.confidence,
+            "image": self.image,
+            "count": self.count,
+        }
 
 
 @dataclass(frozen=True)
@@ -80,6 +95,15 @@ class CleanReading:
     def text(self) -> str:
         """The cleaned text: surviving tokens joined by single spaces."""
         return " ".join(self.tokens)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "reading": self.reading.to_dict(),
+            "tokens": list(self.tokens),
+            "corrections": [list(c) for c in self.corrections],
+            "dropped": self.dropped,
+            "raw_tokens": list(self.raw_tokens),
+        }
 
 
 def has_char_run(word: str, max_run: int = 2) -> bool:

@@ -6,24 +6,24 @@ import io
 import math
 
 import numpy as np
-import piexif
 import pytest
 from PIL import Image
+from spotting_exif import exif_bytes
 
 from geosense.errors import InputError
-from geosense.signs.camera import (
+from geosense.spotting.camera import (
     DEFAULT_HFOV_DEG,
     check_heading,
     column_bearing_deg,
     heading_from_exif,
     hfov_from_exif,
 )
-from geosense.signs.images import from_array, load_image
+from geosense.spotting.images import from_array, load_image
 
 
-def _jpeg(path, size=(64, 48), exif: dict | None = None, color=(200, 30, 30)) -> None:
+def _jpeg(path, size=(64, 48), exif: bytes | None = None, color=(200, 30, 30)) -> None:
     im = Image.new("RGB", size, color)
-    kw = {"exif": piexif.dump(exif)} if exif else {}
+    kw = {"exif": exif} if exif else {}
     im.save(path, "JPEG", **kw)
 
 
@@ -38,16 +38,16 @@ def test_load_rgb_jpeg(tmp_path):
 
 def test_rgba_is_composited_on_white(tmp_path):
     p = tmp_path / "t.png"
-    a = np.zeros((10, 10, 4), np.uint8)
-    a[:, :5] = (0, 0, 0, 255)  # left half opaque black, right half transparent
+    a = np.zeros((20, 20, 4), np.uint8)
+    a[:, :10] = (0, 0, 0, 255)  # left half opaque black, right half transparent
     Image.fromarray(a, "RGBA").save(p)
     rgb = load_image(p).rgb
-    assert rgb[5, 2].tolist() == [0, 0, 0] and rgb[5, 8].tolist() == [255, 255, 255]
+    assert rgb[10, 4].tolist() == [0, 0, 0] and rgb[10, 16].tolist() == [255, 255, 255]
 
 
 def test_exif_orientation_applied(tmp_path):
     p = tmp_path / "rot.jpg"
-    _jpeg(p, size=(80, 40), exif={"0th": {piexif.ImageIFD.Orientation: 6}})
+    _jpeg(p, size=(80, 40), exif=exif_bytes(orientation=6))
     img = load_image(p)
     assert (img.width, img.height) == (40, 80)
 
@@ -58,7 +58,7 @@ def test_exif_orientation_applied(tmp_path):
         (lambda p: None, "not found"),
         (lambda p: p.mkdir(), "folder"),
         (lambda p: p.write_bytes(b""), "empty"),
-        (lambda p: p.write_text("hello, I am not a photo\n"), "not an image"),
+        (lambda p: p.write_text("hello, I am not a photo\n"), "not a readable image"),
     ],
 )
 def test_bad_files_raise_input_error(tmp_path, make, message):
@@ -84,7 +84,12 @@ def test_from_array_rejects_bad_shapes():
         from_array(np.zeros((4, 4, 2), np.uint8))
     with pytest.raises(InputError, match="zero size"):
         from_array(np.zeros((3, 0, 3), np.uint8))
-    assert from_array(np.zeros((3, 5), np.uint8)).rgb.shape == (3, 5, 3)
+    assert from_array(np.zeros((30, 50), np.uint8)).rgb.shape == (30, 50, 3)
+    # sizes no OCR engine can take are refused before one sees them
+    with pytest.raises(InputError, match="too small"):
+        from_array(np.zeros((1, 5000, 3), np.uint8))
+    with pytest.raises(InputError, match="too elongated"):
+        from_array(np.zeros((20, 2000, 3), np.uint8))
 
 
 def test_hfov_from_35mm_equivalent_uses_the_diagonal():
@@ -108,14 +113,7 @@ def test_hfov_from_focal_plane_and_resized_copy():
 
 def test_exif_fov_and_heading_read_from_file(tmp_path):
     p = tmp_path / "cam.jpg"
-    exif = {
-        "Exif": {piexif.ExifIFD.FocalLengthIn35mmFilm: 24},
-        "GPS": {
-            piexif.GPSIFD.GPSImgDirection: (12345, 100),
-            piexif.GPSIFD.GPSImgDirectionRef: b"T",
-        },
-    }
-    _jpeg(p, size=(300, 200), exif=exif)
+    _jpeg(p, size=(300, 200), exif=exif_bytes(focal_35mm=24, direction=(12345, 100)))
     img = load_image(p)
     assert heading_from_exif(img.exif) == pytest.approx(123.45)
     assert hfov_from_exif(img.exif, img.width, img.height) == pytest.approx(

@@ -3,21 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
-import piexif
 import pytest
 from PIL import Image, ImageDraw, ImageFont
+from spotting_exif import exif_bytes
 
 from geosense.errors import InputError
-from geosense.signs.camera import column_bearing_deg
-from geosense.signs.spotting import (
-    RawLine,
-    SpottingConfig,
-    _split_words,
-    clean_text,
-    get_engine,
-    merge_lines,
-    spot,
-)
+from geosense.spotting import RawLine, SpottingConfig, get_engine, spot
+from geosense.spotting.assembly import clean_text, merge_lines, split_words
+from geosense.spotting.camera import column_bearing_deg
 
 FONT = "/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf"
 
@@ -89,11 +82,8 @@ def test_no_heading_no_bearing_and_no_text_is_not_fatal():
 def test_heading_from_exif_and_huge_image_boxes_in_original_pixels(tmp_path):
     rgb, boxes = scene([("BUCHHANDLUNG", (600, 1300))], size=(4000, 3000), font_px=160)
     p = tmp_path / "big.jpg"
-    exif = {
-        "GPS": {piexif.GPSIFD.GPSImgDirection: (2700, 10)},
-        "Exif": {piexif.ExifIFD.FocalLengthIn35mmFilm: 26},
-    }
-    Image.fromarray(rgb).save(p, "JPEG", quality=90, exif=piexif.dump(exif))
+    exif = exif_bytes(focal_35mm=26, direction=(2700, 10))
+    Image.fromarray(rgb).save(p, "JPEG", quality=90, exif=exif)
     r = spot(p)
     assert r.heading_deg == pytest.approx(270.0) and 60 < r.hfov_deg < 75
     w = next(w for w in r.words if w.text == "BUCHHANDLUNG")
@@ -178,7 +168,7 @@ def test_tesseract_reads_cyrillic_when_installed():
 def test_bad_settings_and_inputs():
     with pytest.raises(InputError, match="unknown OCR engine"):
         SpottingConfig(engine="easyocr")
-    with pytest.raises(InputError, match="unknown spotting setting"):
+    with pytest.raises(InputError, match="unknown settings"):
         SpottingConfig.from_dict({"min_confidance": 0.3})
     with pytest.raises(InputError, match="heading"):
         spot(np.zeros((20, 20, 3), np.uint8), heading_deg=400.0, engine=FakeEngine())
@@ -189,7 +179,7 @@ def test_bad_settings_and_inputs():
 def test_clean_text_and_word_split():
     assert clean_text("Cafe\u0301\u200b  Kiosk\tNr.\u00a01") == "Café Kiosk Nr. 1"
     q = np.array([[0, 0], [110, 0], [110, 20], [0, 20]], float)
-    words = _split_words(RawLine("Hotel  Post", 0.8, q))  # no pieces: proportional split
+    words = split_words(RawLine("Hotel  Post", 0.8, q))  # no pieces: proportional split
     assert [w[0] for w in words] == ["Hotel", "Post"]
     assert words[0][2][2] == pytest.approx(55.0) and words[1][2][0] == pytest.approx(66.0)
     # engine pieces that line up with the text give the word boxes; CJK characters merge
@@ -198,7 +188,7 @@ def test_clean_text_and_word_split():
         for i in range(4)
     ]
     pieces = tuple((c, 0.9, cq[i]) for i, c in enumerate("港区東京"))
-    words = _split_words(RawLine("港区 東京", 0.9, q, pieces))
+    words = split_words(RawLine("港区 東京", 0.9, q, pieces))
     assert [(w[0], w[2][0], w[2][2]) for w in words] == [("港区", 0, 20), ("東京", 20, 40)]
 
 
@@ -212,7 +202,7 @@ def test_merge_lines_prefers_long_confident_readings():
 
 
 def test_fast_profile_reads_a_frame_at_its_own_size():
-    from geosense.signs.spotting import detection_scale
+    from geosense.spotting.pipeline import detection_scale
 
     fast = SpottingConfig.fast()
     assert not fast.use_cls and fast.max_upscale == 1.0

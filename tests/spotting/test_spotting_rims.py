@@ -1,4 +1,4 @@
-"""Rim text of round signs (geosense.signs.rims): the geometry of the unrolled strips, and
+"""Rim text of round signs (geosense.spotting.rims): the geometry of the unrolled strips, and
 real OCR of words written along the arcs of a drawn plaque and of the real blue plaque."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from PIL import Image, ImageDraw, ImageFont
 
-from geosense.signs.rims import BAND, find_round_signs, rim_strips
-from geosense.signs.spotting import SpottingConfig, get_engine, spot
-from geosense.signs.spotting_eval import count_read
+from geosense.spotting import SpottingConfig, get_engine, spot
+from geosense.spotting.evaluate import count_read
+from geosense.spotting.rims import BAND, find_round_signs, rim_strips
 
 FONT = "/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf"
 CX, CY, R = 320.0, 240.0, 180.0
@@ -111,7 +111,7 @@ def test_reads_words_along_both_arcs(plaque):
 
 @pytest.mark.slow
 def test_real_blue_plaque_rim(shared_data):
-    from geosense.signs.images import load_image
+    from geosense.spotting.images import load_image
 
     img = load_image(shared_data / "scene_text" / "mmocr_demo" / "demo_text_det.jpg")
     cfg = SpottingConfig()

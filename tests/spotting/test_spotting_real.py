@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from geosense.signs.images import load_image
-from geosense.signs.spotting import SpottingConfig, get_engine, spot
-from geosense.signs.spotting_eval import count_read, label_words, load_scene_text
+from geosense.spotting import SpottingConfig, get_engine, spot
+from geosense.spotting.evaluate import count_read, label_words, load_scene_text
+from geosense.spotting.images import load_image
 
 # words that must be read in these images (display form; compared normalized)
 EXPECT = {
@@ -75,7 +75,7 @@ def test_per_image_expectations(scene_text, name):
 
 @pytest.mark.slow
 def test_script_rereading_reads_more_and_never_fewer(scene_text):
-    from geosense.signs.scripts import installed_tesseract_langs
+    from geosense.spotting.langs import installed_tesseract_langs
 
     langs = ("kor", "tha", "hin")
     missing = [x for x in langs if x not in installed_tesseract_langs()]

@@ -1,20 +1,21 @@
-"""Script re-reading (geosense.signs.scripts): script detection, language choice from a map,
-clear errors, and real Korean / Thai / Devanagari signs read with Tesseract's second opinion."""
+"""Script re-reading (geosense.spotting.langs and .reread): script detection, language choice
+from a map, clear errors, and real Korean / Thai / Devanagari signs read with Tesseract's second
+opinion."""
 
 from __future__ import annotations
 
 import pytest
 
 from geosense.errors import InputError
-from geosense.signs import scripts
-from geosense.signs.scripts import (
+from geosense.spotting import SpottingConfig, get_engine, spot
+from geosense.spotting import langs as spotting_langs
+from geosense.spotting.evaluate import count_read
+from geosense.spotting.langs import (
     char_script,
     check_langs,
     langs_for_texts,
     script_fraction,
 )
-from geosense.signs.spotting import SpottingConfig, get_engine, spot
-from geosense.signs.spotting_eval import count_read
 
 
 def test_char_script_and_fraction():
@@ -47,7 +48,7 @@ def test_langs_for_texts_follow_the_names_scripts():
 def test_check_langs_errors(monkeypatch):
     with pytest.raises(InputError, match="unknown script language"):
         check_langs(["klingon"])
-    monkeypatch.setattr(scripts, "installed_tesseract_langs", lambda: frozenset({"eng"}))
+    monkeypatch.setattr(spotting_langs, "installed_tesseract_langs", lambda: frozenset({"eng"}))
     with pytest.raises(InputError, match="apt install tesseract-ocr-kor"):
         check_langs(["kor"])
     with pytest.raises(InputError, match="unknown script language"):
@@ -58,7 +59,7 @@ def test_spotting_config_from_map_names(monkeypatch):
     from geosense.cli.signs_read import spotting_config
 
     monkeypatch.setattr(
-        scripts, "installed_tesseract_langs", lambda: frozenset({"eng", "rus", "kor"})
+        spotting_langs, "installed_tesseract_langs", lambda: frozenset({"eng", "rus", "kor"})
     )
     moscow = ["Альфа-Банк", "Кофе Хаус", "Шоколадница"]
     assert spotting_config("rapidocr", None, map_names=moscow).script_langs == ("rus",)
@@ -68,7 +69,7 @@ def test_spotting_config_from_map_names(monkeypatch):
 
 
 def _need_langs(*langs: str) -> None:
-    have = scripts.installed_tesseract_langs()
+    have = spotting_langs.installed_tesseract_langs()
     missing = [x for x in langs if x not in have]
     if missing:
         pytest.skip(f"Tesseract data {', '.join(missing)} not installed (.ci/sysdeps.sh does)")

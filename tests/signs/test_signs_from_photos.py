@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
-import piexif
 import pytest
 from PIL import Image, ImageDraw, ImageFont
 
 from geosense.errors import InputError
 from geosense.geo import LocalFrame, bearing_deg
 from geosense.maps import LandmarkMap
-from geosense.signs.camera import column_angle_deg
-from geosense.signs.locate_images import locate_images, readings_from_spots
+from geosense.signs.from_photos import locate_images, readings_from_spots
+from geosense.spotting.camera import column_angle_deg
 
 FONT = "/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf"
 SHOPS = {
@@ -57,8 +56,11 @@ def photo(path, text: str | None, heading: float, observer=(0.0, 0.0), exif_head
         d.text((x, 195), text, font=f, fill=(30, 30, 90))
     kw = {}
     if exif_heading is not None:
-        gps = {piexif.GPSIFD.GPSImgDirection: (round(exif_heading * 100), 100)}
-        kw["exif"] = piexif.dump({"GPS": gps})
+        from PIL.TiffImagePlugin import IFDRational
+
+        exif = Image.Exif()
+        exif.get_ifd(0x8825)[0x11] = IFDRational(round(exif_heading * 100), 100)  # direction
+        kw["exif"] = exif.tobytes()
     im.save(path, "JPEG", quality=92, **kw)
     return path
 

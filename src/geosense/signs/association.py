@@ -457,6 +457,9 @@ def prune_cooccurrence(
     text (one sign read twice) do not count for each other. When no candidate of
     an observation has support, the observation is emptied (it cannot be seen from any place the
     others can). With fewer than two non-empty observations nothing is pruned.
+
+    Cost: one grid lookup per candidate and neighbouring cell, then one KD-tree query per
+    observation over the candidates of all the others (not one per pair of observations).
     """
     from scipy.spatial import cKDTree
 
@@ -466,42 +469,50 @@ def prune_cooccurrence(
     out = list(observations)
     if len(live) < 2 or not cfg.cooccurrence:
         return [_cut(o, cfg.top_n) for o in out]
+    # observations of the same text (one sign read twice, or two signs of one street) are no
+    # evidence for each other: support comes from the other texts only
+    text_id: dict[tuple[str, ...], int] = {}
+    group = {i: text_id.setdefault(observations[i].reading.tokens, len(text_id)) for i in live}
     # coarse pass on a grid of cells as large as any two reading ranges: a candidate can only
     # have a partner in its own or a neighbouring cell (and the relation is symmetric, so the
     # exact pass only needs the candidates that survive the coarse one)
-    # observations of the same text (one sign read twice, or two signs of one street) are no
-    # evidence for each other: support comes from the others only
-    partners = {
-        i: [
-            j
-            for j in live
-            if j != i and observations[i].reading.tokens != observations[j].reading.tokens
-        ]
-        for i in live
-    }
-    coarse = _coarse_support(observations, live, partners, m, rng)
-    trees = {}
-    rmax = {}
-    for i in live:
-        sub = observations[i].candidates[coarse[i]]
-        trees[i] = cKDTree(m.xy[sub]) if len(sub) else None
-        rmax[i] = float(rng[sub].max()) if len(sub) else 0.0
+    coarse = _coarse_support(observations, live, group, m, rng)
+    # exact pass: per observation j, one KD-tree of its surviving candidates, queried with the
+    # surviving candidates of every observation of another text
+    askers = [i for i in live if len(coarse[i])]
+    owner = np.concatenate(
+        [np.full(len(coarse[i]), k, np.intp) for k, i in enumerate(askers)]
+        or [np.zeros(0, np.intp)]
+    )
+    cand = np.concatenate(
+        [observations[i].candidates[coarse[i]] for i in askers] or [np.zeros(0, np.intp)]
+    )
+    pts, reach_c = m.xy[cand], rng[cand]
+    asker_group = np.asarray([group[i] for i in askers], dtype=np.intp)[owner]
+    hits = np.zeros(len(cand), dtype=np.intp)
+    for j in live:
+        sub = observations[j].candidates[coarse[j]]
+        if not len(sub):
+            continue
+        sel = np.flatnonzero(asker_group != group[j])
+        if not len(sel):
+            continue
+        reach = reach_c[sel] + float(rng[sub].max())
+        d, _ = cKDTree(m.xy[sub]).query(
+            pts[sel], k=1, distance_upper_bound=float(reach.max()) + 1e-6
+        )
+        hits[sel] += d <= reach
+    starts = np.concatenate([[0], np.cumsum([len(coarse[i]) for i in askers])])
+    support_of = {i: hits[starts[k] : starts[k + 1]] for k, i in enumerate(askers)}
+    n_groups_live = np.bincount(np.asarray(list(group.values())), minlength=len(text_id))
     for i in live:
         o = observations[i]
-        if not partners[i]:
+        if n_groups_live[group[i]] == len(live):  # no observation of another text
             out[i] = _cut(o, cfg.top_n)
             continue
-        idx = coarse[i]
         support = np.zeros(len(o), dtype=np.intp)
-        if len(idx):
-            pts = m.xy[o.candidates[idx]]
-            reach_i = rng[o.candidates[idx]]
-            for j in partners[i]:
-                if trees[j] is None:
-                    continue
-                reach = reach_i + rmax[j]
-                d, _ = trees[j].query(pts, k=1, distance_upper_bound=float(reach.max()) + 1e-6)
-                support[idx] += d <= reach
+        if i in support_of:
+            support[coarse[i]] = support_of[i]
         keep = support > 0
         order = np.lexsort((o.candidates[keep], -o.probs[keep], -support[keep]))[: cfg.top_n]
         out[i] = replace(
@@ -513,15 +524,26 @@ def prune_cooccurrence(
     return out
 
 
+def _lookup(keys: NDArray[np.int64], counts: NDArray[np.intp], q: NDArray[np.int64]):
+    """``counts`` of the sorted unique ``keys`` at the queries ``q`` (0 where absent)."""
+    pos = np.minimum(np.searchsorted(keys, q), len(keys) - 1)
+    return np.where(keys[pos] == q, counts[pos], 0)
+
+
 def _coarse_support(
     observations: Sequence[Observation],
     live: list[int],
-    partners: dict[int, list[int]],
+    group: dict[int, int],
     m: LandmarkMap,
     rng: NDArray[np.float64],
 ) -> dict[int, NDArray[np.intp]]:
-    """Per live observation: indices of its candidates that have some candidate of another
-    observation in the same or a neighbouring grid cell (cells of twice the largest range)."""
+    """Per live observation: indices of its candidates that have some candidate of an
+    observation of another text (``group``) in the same or a neighbouring grid cell (cells of
+    twice the largest range).
+
+    The cells each observation occupies are counted per cell, over all observations and over
+    each text's own: a candidate's 3 x 3 block holds another text's candidate exactly when the
+    two counts differ there."""
     cell = 2.0 * float(max(rng[observations[i].candidates].max() for i in live))
     pts = {i: m.xy[observations[i].candidates] for i in live}
     lo = np.min([p.min(0) for p in pts.values()], axis=0) - cell
@@ -530,20 +552,22 @@ def _coarse_support(
     cells = {i: np.floor((p - lo) / cell).astype(np.int64) for i, p in pts.items()}
     if int(shape[0]) * int(shape[1]) > 16_000_000:  # candidates spread over a continent
         return {i: np.arange(len(observations[i]), dtype=np.intp) for i in live}
-    occupied = {}
-    for j in live:
-        g = np.zeros((int(shape[0]), int(shape[1])), dtype=bool)
-        g[cells[j][:, 0], cells[j][:, 1]] = True
-        occupied[j] = g
+    n_cells = int(shape[0]) * int(shape[1])
+    key = {i: np.unique(c[:, 0] * shape[1] + c[:, 1]) for i, c in cells.items()}
+    all_keys, all_n = np.unique(np.concatenate([key[j] for j in live]), return_counts=True)
+    text_keys, text_n = np.unique(
+        np.concatenate([group[j] * n_cells + key[j] for j in live]), return_counts=True
+    )
     out = {}
     for i in live:
         c = cells[i]
-        ok = np.zeros(len(c), dtype=bool)
-        for j in partners[i]:
-            g = occupied[j]
-            for dx, dy in _NEIGHBOURS:
-                ok |= g[c[:, 0] + dx, c[:, 1] + dy]
-        out[i] = np.flatnonzero(ok)
+        others = np.zeros(len(c), dtype=np.intp)
+        for dx, dy in _NEIGHBOURS:
+            k = (c[:, 0] + dx) * shape[1] + (c[:, 1] + dy)
+            others += _lookup(all_keys, all_n, k) - _lookup(
+                text_keys, text_n, group[i] * n_cells + k
+            )
+        out[i] = np.flatnonzero(others > 0)
     return out
 
 

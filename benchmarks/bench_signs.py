@@ -1,4 +1,4 @@
-"""Sign localization engine: per-pose latency and accuracy (issue 3).
+"""Sign localization engine: per-pose latency and accuracy.
 
 * Munich Altstadt and Helsinki centre (real OSM maps): ground-truth text from true positions
   (3 visible signs within 40 m, buildings blocking the view, 8 deg compass noise, chains and
@@ -15,6 +15,13 @@ load average, because shared machines make wall-clock noisy.
 
 Run: ``.venv/bin/python benchmarks/bench_signs.py [--poses N] [--quick]``; writes
 ``benchmarks/results/signs.json``. Goals: <= 10 ms per pose at city scale, <= 50 ms at 10^6.
+
+``--observations``: instead, the cost of one ``geosense signs locate`` run (a child process:
+wall time and peak memory) against the number of observations in the file, distinct names
+(random Munich landmarks at random bearings) and copies of one word; writes
+``benchmarks/results/signs_observations.json``. With ``--against SRC`` (the ``src`` folder of
+another version, e.g. ``git archive COMMIT src | tar -x -C /tmp/old``), every case also runs
+with that version, alternating in the same run, and the ratios are reported.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ from geosense.signs.association import MatchIndex
 from geosense.signs.config import SignConfig
 from geosense.signs.locate import locate_signs
 from geosense.signs.sight import Sight
-from geosense.signs.synth import generate_poses, replicate_map, typo
+from geosense.sim.sign_observations import generate_poses, replicate_map, typo
 
 CITIES = {"munich": "munich_altstadt.osm.pbf", "helsinki": "helsinki.osm.pbf"}
 
@@ -114,11 +121,95 @@ def _gps_fixes(m: LandmarkMap, poses: list, rng: np.random.Generator, sigma_m: f
     return fixes
 
 
+def _child(args: list[str], src: Path | None = None) -> dict[str, Any]:
+    """Run ``python -m geosense.cli ARGS`` (from the ``src`` folder ``src`` when given); its
+    exit code, wall time and peak memory."""
+    import subprocess
+
+    env = dict(os.environ)
+    if src is not None:
+        env["PYTHONPATH"] = str(src)
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "geosense.cli", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=env,
+    )
+    assert proc.stderr is not None
+    err = proc.stderr.read().decode("utf-8", "replace").strip()
+    _, status, usage = os.wait4(proc.pid, 0)
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    return {
+        "exit_code": proc.returncode,
+        "wall_s": time.perf_counter() - t0,
+        "max_rss_mb": usage.ru_maxrss / 1024.0,
+        "stderr": err.splitlines()[-1] if err else "",
+    }
+
+
+AGAINST_MAX_OBS = 3000
+"""``--against`` runs only the cases with at most this many entries."""
+
+
+def _show(label: str, r: dict[str, Any]) -> None:
+    print(
+        f"  {label:34s} exit {r['exit_code']}  {r['wall_s']:7.2f} s  "
+        f"{r['max_rss_mb']:7.0f} MB  {r['stderr'][:60]}"
+    )
+
+
+def observations_scaling(against: Path | None) -> None:
+    """``signs locate`` cost against the number of observations (see the module docstring)."""
+    import json
+    import tempfile
+
+    results: dict[str, Any] = {"load_average_start": list(os.getloadavg())}
+    m = build_map(shared_data() / "osm" / CITIES["munich"])
+    rng = np.random.default_rng(0)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        m.save(root / "map")
+        cases: dict[str, list[dict[str, Any]]] = {}
+        for n in (10, 50, 100, 200, 1000):
+            idx = rng.choice(len(m), n)
+            cases[f"{n} distinct"] = [
+                {"text": str(m.names[i]), "bearing_deg": float(rng.uniform(0, 360))} for i in idx
+            ]
+        for n in (1000, 3000, 10_000):
+            cases[f"{n} copies of one word"] = [{"text": str(m.names[10]), "bearing_deg": 42.0}] * n
+        for label, obs in cases.items():
+            f = root / "obs.json"
+            f.write_text(json.dumps({"observations": obs}), encoding="utf-8")
+            args = ["signs", "locate", "--map", str(root / "map"), str(f), "--seed", "1"]
+            results[label] = r = _child(args)
+            _show(label, r)
+            # the unbounded version needed ~8 GB for 10 000 copies: not on a shared machine
+            if against is not None and len(obs) <= AGAINST_MAX_OBS:
+                results[f"{label} (against)"] = o = _child(args, against)
+                _show(f"{label} (against)", o)
+                r["wall_ratio_to_against"] = r["wall_s"] / o["wall_s"]
+                r["rss_ratio_to_against"] = r["max_rss_mb"] / o["max_rss_mb"]
+                print(
+                    f"  {'':34s} ratio: {r['wall_ratio_to_against']:.2f}x time, "
+                    f"{r['rss_ratio_to_against']:.2f}x memory"
+                )
+    results["load_average_end"] = list(os.getloadavg())
+    save("signs_observations", results)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=200, help="poses per city (default 200)")
     ap.add_argument("--quick", action="store_true", help="60 poses, no 10^6 mutated map")
+    ap.add_argument(
+        "--observations", action="store_true", help="signs locate cost vs observation count"
+    )
+    ap.add_argument("--against", type=Path, help="with --observations: another version's src")
     args = ap.parse_args()
+    if args.observations:
+        observations_scaling(args.against)
+        return
     n = 60 if args.quick else args.poses
     results: dict[str, Any] = {"load_average_start": list(os.getloadavg())}
     default, paper = SignConfig(), SignConfig.paper()

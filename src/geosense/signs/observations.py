@@ -51,7 +51,7 @@ __all__ = [
 MAX_OBSERVATIONS = 200
 """Most distinct observations (after merging identical ones) one request may hold. A phone
 sends tens; the filter's work grows with their number (the co-occurrence check with its
-square), and 200 take about a second (docs/signs.md)."""
+square), and 200 take 0.7 s in-process (docs/signs.md)."""
 MAX_READINGS = 100_000
 """Most entries in an ``"observations"`` list, before merging."""
 MAX_FILE_BYTES = 64 * 1024 * 1024

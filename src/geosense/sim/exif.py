@@ -1,27 +1,58 @@
-"""EXIF for simulated photos: camera, focal length (real and 35 mm equivalent), GPS."""
+"""EXIF for simulated photos, written and read with PIL only: camera, focal length (real and
+35 mm equivalent), GPS position and, where the phone measured it, the compass direction.
+
+Tags written (standard EXIF 2.3 numbers):
+
+==========================  ======  =========================================================
+IFD0                        0x010F  Make ``geosense``, 0x0110 Model ``geosense-sim``,
+                                    0x0131 Software ``geosense simulate``
+Exif IFD (0x8769)           0x9003  DateTimeOriginal; 0x920A FocalLength (mm, rational);
+                                    0xA405 FocalLengthIn35mmFilm; 0xA002/0xA003 pixel size;
+                                    0xA20E/0xA20F focal-plane resolution (px/cm), 0xA210 = 3
+GPS IFD (0x8825)            0x0000  GPSVersionID 2.3.0.0; 0x0001-0x0004 latitude/longitude
+                                    (ref + degrees/minutes/seconds); 0x001F
+                                    GPSHPositioningError (m); 0x0010 GPSImgDirectionRef ``T``
+                                    and 0x0011 GPSImgDirection (deg, true north) when a
+                                    compass heading is given
+==========================  ======  =========================================================
+"""
 
 from __future__ import annotations
 
+import io
 import math
 from fractions import Fraction
 
-import piexif
+from PIL import Image, TiffImagePlugin
 
 SENSOR_WIDTH_MM = 6.17
 """Simulated sensor width (a 1/2.3" phone sensor); focal_mm = focal_px * width_mm / width_px."""
 
+EXIF_IFD = 0x8769
+GPS_IFD = 0x8825
+_MAKE, _MODEL, _SOFTWARE = 0x010F, 0x0110, 0x0131
+_DATETIME_ORIGINAL, _FOCAL_LENGTH, _FOCAL_35MM = 0x9003, 0x920A, 0xA405
+_PIXEL_X, _PIXEL_Y = 0xA002, 0xA003
+_FP_X_RES, _FP_Y_RES, _FP_RES_UNIT = 0xA20E, 0xA20F, 0xA210
+_GPS_VERSION, _LAT_REF, _LAT, _LON_REF, _LON = 0x0000, 0x0001, 0x0002, 0x0003, 0x0004
+_IMG_DIRECTION_REF, _IMG_DIRECTION, _H_POSITIONING_ERROR = 0x0010, 0x0011, 0x001F
 
-def _rat(x: float, den: int = 10000) -> tuple[int, int]:
+
+def _rat(x: float, den: int = 10000) -> TiffImagePlugin.IFDRational:
     fr = Fraction(x).limit_denominator(den)
-    return fr.numerator, fr.denominator
+    return TiffImagePlugin.IFDRational(fr.numerator, fr.denominator)
 
 
-def _dms(deg: float) -> tuple[tuple[int, int], tuple[int, int], tuple[int, int]]:
+def _dms(deg: float) -> tuple[TiffImagePlugin.IFDRational, ...]:
     deg = abs(deg)
     d = int(deg)
     m = int((deg - d) * 60)
     s = (deg - d - m / 60) * 3600
-    return (d, 1), (m, 1), (round(s * 10000), 10000)
+    return (
+        TiffImagePlugin.IFDRational(d, 1),
+        TiffImagePlugin.IFDRational(m, 1),
+        TiffImagePlugin.IFDRational(round(s * 10000), 10000),
+    )
 
 
 def focal_mm(width_px: int, hfov_deg: float) -> tuple[float, float]:
@@ -41,51 +72,81 @@ def make_exif(
     *,
     datetime: str,
     gps: tuple[float, float, float] | None = None,
+    heading_deg: float | None = None,
 ) -> bytes:
-    """EXIF bytes: Make/Model, size, FocalLength, FocalLengthIn35mmFilm, DateTimeOriginal and,
-    when ``gps=(lat, lon, accuracy_m)`` is given, GPS latitude/longitude/altitude and
-    ``GPSHPositioningError``."""
+    """EXIF bytes (``b"Exif\\0\\0"`` + TIFF) for PIL's ``Image.save(..., exif=...)``.
+
+    Parameters
+    ----------
+    width, height : image size in pixels.
+    hfov_deg : horizontal field of view in degrees (gives FocalLength and the 35 mm value).
+    datetime : ``"YYYY:MM:DD HH:MM:SS"`` for DateTimeOriginal.
+    gps : ``(lat_deg, lon_deg, accuracy_m)``: GPS latitude/longitude and
+        ``GPSHPositioningError``; ``None`` writes no position.
+    heading_deg : compass direction of the camera in degrees clockwise from true north, written
+        as ``GPSImgDirection`` with ``GPSImgDirectionRef = "T"``; ``None`` writes none.
+
+    >>> data = make_exif(640, 480, 65.0, datetime="2024:06:01 10:00:00",
+    ...                  gps=(48.137, 11.575, 7.0), heading_deg=123.4)
+    >>> buf = io.BytesIO()
+    >>> Image.new("RGB", (640, 480)).save(buf, "JPEG", exif=data)
+    >>> jpeg = buf.getvalue()
+    >>> [round(v, 6) for v in read_gps(jpeg)], read_heading(jpeg)
+    ([48.137, 11.575], 123.4)
+    """
     fmm, f35 = focal_mm(width, hfov_deg)
-    zeroth = {
-        piexif.ImageIFD.Make: b"geosense",
-        piexif.ImageIFD.Model: b"geosense-sim",
-        piexif.ImageIFD.Software: b"geosense simulate",
-    }
-    ex = {
-        piexif.ExifIFD.DateTimeOriginal: datetime.encode(),
-        piexif.ExifIFD.FocalLength: _rat(fmm),
-        piexif.ExifIFD.FocalLengthIn35mmFilm: round(f35),
-        piexif.ExifIFD.PixelXDimension: int(width),
-        piexif.ExifIFD.PixelYDimension: int(height),
-        piexif.ExifIFD.FocalPlaneXResolution: _rat(width / (SENSOR_WIDTH_MM / 10.0)),
-        piexif.ExifIFD.FocalPlaneYResolution: _rat(width / (SENSOR_WIDTH_MM / 10.0)),
-        piexif.ExifIFD.FocalPlaneResolutionUnit: 3,  # centimetres
-    }
-    g: dict[int, object] = {}
-    if gps is not None:
-        lat, lon, acc = gps
-        g = {
-            piexif.GPSIFD.GPSVersionID: (2, 3, 0, 0),
-            piexif.GPSIFD.GPSLatitudeRef: b"N" if lat >= 0 else b"S",
-            piexif.GPSIFD.GPSLatitude: _dms(lat),
-            piexif.GPSIFD.GPSLongitudeRef: b"E" if lon >= 0 else b"W",
-            piexif.GPSIFD.GPSLongitude: _dms(lon),
-            piexif.GPSIFD.GPSHPositioningError: _rat(max(acc, 0.0), 100),
-        }
-    return piexif.dump({"0th": zeroth, "Exif": ex, "GPS": g, "1st": {}, "thumbnail": None})
+    ex = Image.Exif()
+    ex[_MAKE] = "geosense"
+    ex[_MODEL] = "geosense-sim"
+    ex[_SOFTWARE] = "geosense simulate"
+    sub = ex.get_ifd(EXIF_IFD)
+    sub[_DATETIME_ORIGINAL] = datetime
+    sub[_FOCAL_LENGTH] = _rat(fmm)
+    sub[_FOCAL_35MM] = round(f35)
+    sub[_PIXEL_X] = int(width)
+    sub[_PIXEL_Y] = int(height)
+    sub[_FP_X_RES] = _rat(width / (SENSOR_WIDTH_MM / 10.0))
+    sub[_FP_Y_RES] = _rat(width / (SENSOR_WIDTH_MM / 10.0))
+    sub[_FP_RES_UNIT] = 3  # centimetres
+    if gps is not None or heading_deg is not None:
+        g = ex.get_ifd(GPS_IFD)
+        g[_GPS_VERSION] = b"\x02\x03\x00\x00"
+        if gps is not None:
+            lat, lon, acc = gps
+            g[_LAT_REF] = "N" if lat >= 0 else "S"
+            g[_LAT] = _dms(lat)
+            g[_LON_REF] = "E" if lon >= 0 else "W"
+            g[_LON] = _dms(lon)
+            g[_H_POSITIONING_ERROR] = _rat(max(acc, 0.0), 100)
+        if heading_deg is not None:
+            g[_IMG_DIRECTION_REF] = "T"
+            g[_IMG_DIRECTION] = _rat(float(heading_deg) % 360.0, 100)
+    return ex.tobytes()
+
+
+def _gps_ifd(jpeg: bytes) -> dict[int, object]:
+    with Image.open(io.BytesIO(jpeg)) as im:
+        return dict(im.getexif().get_ifd(GPS_IFD))
 
 
 def read_gps(jpeg: bytes) -> tuple[float, float] | None:
-    """``(lat, lon)`` from a JPEG's EXIF, or ``None`` (for tests and users checking datasets)."""
-    d = piexif.load(jpeg).get("GPS", {})
-    if piexif.GPSIFD.GPSLatitude not in d:
+    """``(lat, lon)`` in degrees from a JPEG's EXIF, or ``None`` (for tests and users checking
+    datasets)."""
+    g = _gps_ifd(jpeg)
+    if _LAT not in g or _LON not in g:
         return None
 
-    def val(v: tuple[tuple[int, int], ...]) -> float:
-        return sum(a / b / 60**i for i, (a, b) in enumerate(v))
+    def val(v: object) -> float:
+        return sum(float(x) / 60**i for i, x in enumerate(v))  # type: ignore[attr-defined]
 
-    lat = val(d[piexif.GPSIFD.GPSLatitude]) * (-1 if d[piexif.GPSIFD.GPSLatitudeRef] == b"S" else 1)
-    lon = val(d[piexif.GPSIFD.GPSLongitude]) * (
-        -1 if d[piexif.GPSIFD.GPSLongitudeRef] == b"W" else 1
-    )
+    lat = val(g[_LAT]) * (-1 if str(g.get(_LAT_REF, "N")).startswith("S") else 1)
+    lon = val(g[_LON]) * (-1 if str(g.get(_LON_REF, "E")).startswith("W") else 1)
     return lat, lon
+
+
+def read_heading(jpeg: bytes) -> float | None:
+    """``GPSImgDirection`` in degrees (true north) from a JPEG's EXIF, or ``None``."""
+    g = _gps_ifd(jpeg)
+    if _IMG_DIRECTION not in g:
+        return None
+    return float(g[_IMG_DIRECTION])  # type: ignore[arg-type]

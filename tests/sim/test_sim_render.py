@@ -11,9 +11,11 @@ from sim_synthetic import single_building_map, street_map
 from geosense.errors import InputError
 from geosense.geo import angle_diff_deg, bearing_deg
 from geosense.sim.render import Camera, RenderConfig, render
+from geosense.sim.map_error import OFF
 from geosense.sim.world import WorldConfig, build_world
 
-CLEAN = WorldConfig(p_no_sign=0.0, p_distractor=0.0, p_house_number=0.0)
+# the exact world (no map errors): these tests check the renderer's geometry against the map
+CLEAN = WorldConfig(p_no_sign=0.0, p_distractor=0.0, p_house_number=0.0, map_error=OFF)
 
 
 @pytest.fixture(scope="module")
@@ -110,13 +112,3 @@ def test_camera_validation():
         Camera(0, 0, 0, hfov_deg=0.0)
     with pytest.raises(InputError):
         Camera(0, 0, float("nan"))
-
-
-def test_render_speed_is_sane(world):
-    import time
-
-    cam = Camera(0.0, 0.0, 0.0)
-    render(world, cam)
-    t = time.process_time()
-    render(world, cam)
-    assert time.process_time() - t < 2.0  # generous: the benchmark measures the real number

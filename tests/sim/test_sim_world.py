@@ -9,12 +9,16 @@ from sim_synthetic import FRAME, street_map
 from geosense.errors import InputError
 from geosense.maps import LandmarkMap
 from geosense.sim import fonts, textures
+from geosense.sim.map_error import OFF
 from geosense.sim.world import WorldConfig, abbreviate, build_world
+
+EXACT = WorldConfig(map_error=OFF)
+"""The world built exactly from the map (the map-error model has its own tests)."""
 
 
 def test_heights_from_tags_levels_or_random():
     m = street_map()
-    w = build_world(m, seed=0)
+    w = build_world(m, seed=0, config=EXACT)
     assert w.height_m[0] == 15.0  # height tag
     assert w.height_m[1] == 12.0  # 4 levels x 3 m
     lo, hi = WorldConfig().random_height_m
@@ -68,7 +72,7 @@ def test_signs_face_the_street_and_fraction_without_sign():
         streets=st,
         buildings=b,
     )
-    w = build_world(m, seed=5, config=WorldConfig(p_upper=0, p_abbrev=0))
+    w = build_world(m, seed=5, config=WorldConfig(p_upper=0, p_abbrev=0, map_error=OFF))
     dc = w.decals
     signs = np.flatnonzero(dc.kinds == "sign")
     frac_without = 1 - len(signs) / len(m)

@@ -9,19 +9,19 @@ Each component draws a horizontal error vector with a uniformly random direction
 The expected error distance is
 ``p_core*s_c*sqrt(pi/2) + p_multi*s_m*sqrt(pi/2) + p_out*mean(outlier_range_m)``.
 
-Presets (defaults documented in ``docs/simulator.md``):
+Presets (defaults documented in ``docs/simulator.md``; in a config, ``{"preset": "crowd"}``):
 
 =============  =========================================  ==============
 name           use                                        mean error (m)
 =============  =========================================  ==============
-``PHONE``      one phone fix per pose / query baseline    ~25.7
-``CROWD``      EXIF tags of crowd-sourced photos (worse)  ~44.8
+``PHONE``      one phone fix per pose / query baseline    25.73
+``CROWD``      EXIF tags of crowd-sourced photos (worse)  44.68
 =============  =========================================  ==============
 
 The papers measured 27.0 m (phone GPS, Freiburg) and 38.6 m (phone GPS of AMIGO's queries).
 
->>> round(PHONE.mean_error_m(), 1), round(CROWD.mean_error_m(), 1)
-(25.7, 44.7)
+>>> round(PHONE.mean_error_m(), 2), round(CROWD.mean_error_m(), 2)
+(25.73, 44.68)
 """
 
 from __future__ import annotations
@@ -62,6 +62,15 @@ class GpsErrorModel:
         lo, hi = self.outlier_range_m
         if not 0 <= lo <= hi:
             raise InputError(f"bad outlier_range_m {self.outlier_range_m}")
+        for name in ("core_accuracy_m", "bad_accuracy_m"):
+            a, b = getattr(self, name)
+            if not 0 < a <= b:
+                raise InputError(f"{name} must be a range 0 < lo <= hi, got {(a, b)}")
+
+    @classmethod
+    def presets(cls) -> dict[str, GpsErrorModel]:
+        """``"phone"`` (:data:`PHONE`) and ``"crowd"`` (:data:`CROWD`)."""
+        return {"phone": PHONE, "crowd": CROWD}
 
     def mean_error_m(self) -> float:
         """Expected horizontal error distance in metres."""

@@ -10,7 +10,9 @@ tiles), the rest is sky. Pitch and roll are a pure camera rotation, i.e. a homog
 ``K R K0^-1``, applied with ``cv2.warpPerspective`` to an upright canvas rendered a little wider:
 the result is an exact pinhole image.
 
-Camera frame: x right, y down, z forward. World: x east, y north, z up (metres).
+Prisms span ``base_m`` to ``height_m`` (``base_m`` > 0 only for blade sign boards, which hide
+nothing below them). Camera frame: x right, y down, z forward. World: x east, y north, z up
+(metres).
 """
 
 from __future__ import annotations
@@ -245,8 +247,9 @@ def _render_upright(
         wk = np.maximum(wall_k, 0)
         depth_k = np.where(hit, tk * zfac[None, :], 1.0)
         hgt = np.where(hit, world.height_m[world.building[wk]], 0.0)
+        base = np.where(hit, world.base_m[world.building[wk]], 0.0)
         ytop = np.where(hit, (ch - hgt) * f / depth_k, np.inf).astype(np.float32)
-        ybot = np.where(hit, ch * f / depth_k, -np.inf).astype(np.float32)
+        ybot = np.where(hit, (ch - base) * f / depth_k, -np.inf).astype(np.float32)
         for j in range(k - 1, -1, -1):
             m = (yr[:, None] >= ytop[j][None, :]) & (yr[:, None] <= ybot[j][None, :])
             layer = np.where(m, np.int8(j), layer)
@@ -257,6 +260,7 @@ def _render_upright(
             depth=depth_k.astype(np.float32),
             ytop=ytop,
             ybot=ybot,
+            grounded=base <= 0.0,
         )
         _shade_walls(world, img, layer, cols, yr, cy0, ch, f)
         if cfg.draw_decals and len(world.decals):
@@ -275,6 +279,8 @@ class Columns:
     depth: NDArray[np.float32]
     ytop: NDArray[np.float32]
     ybot: NDArray[np.float32]
+    grounded: NDArray[np.bool_]
+    """The prism stands on the ground (a floating blade board hides nothing below it)."""
 
 
 def _sky(yr: NDArray[np.float32], f: float) -> NDArray[np.uint8]:
@@ -337,10 +343,12 @@ def _shade_walls(
             lv = _level(cols.depth[j, cb], ppm, f, len(mips))
             for L in np.unique(lv).tolist():
                 for c0, c1 in _runs(cb[lv == L]):
-                    # visible rows of layer j: from its top down to the top of nearer layers
+                    # visible rows of layer j: from its top down to the top of nearer
+                    # layers that stand on the ground
                     bot = cols.ybot[j, c0:c1]
                     if j:
-                        bot = np.minimum(bot, cols.ytop[:j, c0:c1].min(0))
+                        near = np.where(cols.grounded[:j, c0:c1], cols.ytop[:j, c0:c1], np.inf)
+                        bot = np.minimum(bot, near.min(0))
                     r0 = max(0, int(np.floor(cols.ytop[j, c0:c1].min() + cy0)))
                     r1 = min(h0, int(np.ceil(bot.max() + cy0)) + 1)
                     if r1 <= r0:

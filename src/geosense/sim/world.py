@@ -1,17 +1,27 @@
-"""A street-level world built from a :class:`~geosense.maps.LandmarkMap`.
+"""A street-level world built from a :class:`~geosense.maps.LandmarkMap`, deliberately not
+identical to it.
 
-Geometry is 2.5-D: buildings are vertical prisms (footprint x height) and everything the camera
-sees on them is a texture on a vertical wall segment. The world holds, structure-of-arrays:
+Geometry is 2.5-D: buildings are vertical prisms (footprint x height, from ``base_m`` up;
+``base_m`` is 0 except for blade sign boards) and everything the camera sees on them is a
+texture on a vertical wall segment. The world differs from the map the way the street differs
+from OpenStreetMap (offset and simplified outlines, missing and extra buildings, signs away
+from their nodes, on corner facades and on blade boards): :mod:`geosense.sim.map_error`. The
+world holds, structure-of-arrays:
 
 * **walls** ``F`` segments: ``p0, p1 (F, 2)`` m, outward unit ``normal (F, 2)``, ``length (F,)``,
   ``building (F,)`` index, ``u0 (F,)`` m (where the wall starts along the building's perimeter,
   the horizontal texture coordinate), ``street_facing (F,)`` bool;
-* **buildings** ``B``: ``height_m (B,)``, ``perimeter_m (B,)``, ``synthetic (B,)`` (frontage
-  blocks made up where a street has no mapped building), ``bseed (B,)``;
+* **buildings** ``B``: ``height_m (B,)`` (top), ``base_m (B,)`` (bottom), ``perimeter_m (B,)``,
+  ``synthetic (B,)`` (frontage blocks made up where a street has no mapped building),
+  ``unmapped (B,)`` (buildings the map lacks), ``pole (B,)``, ``blade (B,)`` (blade sign
+  boards), ``map_index (B,)`` (the map building it was built from, -1 for none),
+  ``bseed (B,)``; ``map_only (M,)`` lists the map buildings the world does not have;
 * **decals** ``D`` (sign boards, street-name plates, distractor texts, house numbers) on walls:
   ``wall (D,)``, ``u0, u1, v0, v1 (D,)`` m (u along the perimeter, v height), ``letter_m (D,)``,
   ``texts`` (exactly as painted), ``landmark_ids`` (``None`` for distractors), ``kinds``,
-  ``centre_xy (D, 2)`` m, ``centre_z (D,)`` m.
+  ``mount`` (``"facade"``, ``"corner"`` (a corner building's other street), ``"blade"``),
+  ``board (D,)`` (the physical board: a blade's two faces share one), ``centre_xy (D, 2)`` m,
+  ``centre_z (D,)`` m.
 
 Building heights: OSM ``height``, else ``building:levels`` x 3 m, else uniform random in
 ``WorldConfig.random_height_m``. Textures are generated lazily per wall (LRU-cached).
@@ -21,6 +31,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import math
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
@@ -30,11 +41,12 @@ import shapely
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from geosense.config import from_dict
-from geosense.geo import bearing_deg
+from geosense.geo import angle_diff_deg, bearing_deg
 from geosense.maps import LandmarkMap
-from geosense.sim import textures
+from geosense.sim import map_error, textures
 from geosense.sim.fonts import pick_font, sign_fonts
+from geosense.sim.map_error import MapErrorConfig
+from geosense.sim.settings import load_config
 
 log = logging.getLogger(__name__)
 
@@ -107,6 +119,7 @@ class WorldConfig:
     pole_spacing_m: street lamps / sign poles along roads, one per this many metres [30]
         (0 disables); 0.2 m square, 4-6 m high: thin foreground occluders.
     texture_cache: walls whose textures stay in memory [600].
+    map_error: how the world differs from the map [on]; see :mod:`geosense.sim.map_error`.
     """
 
     random_height_m: tuple[float, float] = (9.0, 21.0)
@@ -126,11 +139,18 @@ class WorldConfig:
     p_house_number: float = 0.5
     pole_spacing_m: float = 30.0
     texture_cache: int = 600
+    map_error: MapErrorConfig = field(default_factory=MapErrorConfig)
+
+    @classmethod
+    def presets(cls) -> dict[str, WorldConfig]:
+        """``"as_map"``: the world is built exactly from the map (no map errors)."""
+        return {"as_map": cls(map_error=map_error.OFF)}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> WorldConfig:
-        """Build from a dict; unknown keys are an :class:`InputError`."""
-        return from_dict(cls, d, what="world config keys")
+        """Build from a dict (:func:`geosense.sim.settings.load_config`); unknown keys, wrong
+        types and non-finite numbers are an :class:`InputError`."""
+        return load_config(cls, d)
 
 
 @dataclass(eq=False)
@@ -154,6 +174,11 @@ class World:
     bseed: NDArray[np.int64]
     first_wall: NDArray[np.intp]
     walk_xy: NDArray[np.float64]
+    base_m: NDArray[np.float64]
+    blade: NDArray[np.bool_]
+    unmapped: NDArray[np.bool_]
+    map_index: NDArray[np.intp]
+    map_only: NDArray[np.intp]
     decals: Decals
     wall_tree: cKDTree = field(repr=False)
     max_half_len: float = 0.0
@@ -173,7 +198,8 @@ class World:
             self._tex.move_to_end(wall)
             return hit
         b = int(self.building[wall])
-        make = textures.pole_texture if self.pole[b] else textures.facade_texture
+        plain = self.pole[b] or self.blade[b]
+        make = textures.pole_texture if plain else textures.facade_texture
         tex = make(
             int(self.bseed[b]),
             self.length[wall : wall + 1],
@@ -253,20 +279,25 @@ class World:
         return np.where(wall >= 0, dist, np.inf), wall
 
     def info(self) -> dict[str, Any]:
-        """Counts for logs and the dataset manifest."""
-        kinds = self.decals.kinds
+        """Counts for logs and the dataset manifest (``signs``: physical shop-sign boards)."""
+        dc = self.decals
+        kinds = dc.kinds
+        sign = kinds == "sign"
         return {
             "walls": len(self.p0),
-            "buildings": len(self.height_m),
+            "buildings": int(np.sum(~self.blade)),
             "synthetic_buildings": int(self.synthetic.sum()),
             "poles": int(self.pole.sum()),
-            "signs": int(np.sum(kinds == "sign")),
+            "signs": len(np.unique(dc.board[sign])),
             "street_plates": int(np.sum(kinds == "plate")),
             "distractors": int(np.sum((kinds == "distractor") | (kinds == "house_number"))),
-            "landmarks_without_sign": int(
-                len(self.map) - len(set(self.decals.landmark_index) - {-1})
-            ),
+            "landmarks_without_sign": int(len(self.map) - len(set(dc.landmark_index) - {-1})),
             "walk_positions": len(self.walk_xy),
+            "map_error": self.config.map_error.enabled,
+            "unmapped_buildings": int(self.unmapped.sum()),
+            "map_only_buildings": len(self.map_only),
+            "corner_signs": len(np.unique(dc.board[sign & (dc.mount == "corner")])),
+            "blade_signs": len(np.unique(dc.board[sign & (dc.mount == "blade")])),
         }
 
 
@@ -289,6 +320,8 @@ class Decals:
     text_rgb: list[tuple[int, int, int]]
     centre_xy: NDArray[np.float64]
     centre_z: NDArray[np.float64]
+    mount: NDArray[np.object_]
+    board: NDArray[np.intp]
 
     def __len__(self) -> int:
         return len(self.wall)
@@ -326,9 +359,12 @@ def intersect(
 def build_world(
     m: LandmarkMap, *, seed: int, config: WorldConfig | None = None, progress: bool = False
 ) -> World:
-    """Extrude the map's buildings, add frontage blocks, mount signs and distractors.
+    """Extrude the buildings (as the world has them), add frontage blocks and posts, mount
+    signs, street-name plates and distractors.
 
     Deterministic for ``(map, seed, config)``. ``progress`` shows a progress bar on stderr.
+    With ``config.map_error.enabled=False`` the world is the map exactly (the same world, for
+    the same seed, as before map errors existed).
     """
     import sys
 
@@ -338,52 +374,20 @@ def build_world(
     sign_fonts()  # fail early and clearly when no font is installed
     bar = tqdm(total=4, desc="build world", unit="stage", file=sys.stderr, disable=not progress)
     rng = np.random.default_rng([seed, 4242])
-    rings, heights, synthetic = _buildings(m, cfg, rng)
-    prings, pheights = _poles(m, cfg, np.random.default_rng([seed, 4343]), rings)
-    pole = np.r_[np.zeros(len(rings), bool), np.ones(len(prings), bool)]
-    rings = rings + prings
-    heights = np.concatenate([heights, pheights])
-    synthetic = np.r_[synthetic, np.zeros(len(prings), bool)]
+    err_rng = np.random.default_rng([seed, 4545])  # map errors draw apart: "off" stays as it was
+    bl = _buildings(m, cfg, rng, err_rng)
+    prings, pheights = _poles(m, cfg, np.random.default_rng([seed, 4343]), bl.rings)
+    bl = bl.extended(prings, pheights, kind="pole")
     bar.update(1)
-    walls = _walls(rings)
-    (p0, p1, normal, length, bidx, u0, first) = walls
-    perim = np.array([float(np.sum(length[first[b] : first[b + 1]])) for b in range(len(rings))])
-    mid = (p0 + p1) / 2
-    tree = cKDTree(mid if len(mid) else np.zeros((0, 2)))
-    facing = _street_facing(m, mid, normal)
-    bseed = np.array(
-        [
-            _stable_seed(seed, str(m.buildings.ids[b]) if b < len(m.buildings) else f"s{b}")
-            for b in range(len(rings))
-        ],
-        dtype=np.int64,
-    )
-    w = World(
-        map=m,
-        config=cfg,
-        seed=seed,
-        p0=p0,
-        p1=p1,
-        normal=normal,
-        length=length,
-        building=bidx,
-        u0=u0,
-        street_facing=facing,
-        height_m=heights,
-        perimeter_m=perim,
-        synthetic=synthetic,
-        pole=pole,
-        bseed=bseed,
-        first_wall=first,
-        walk_xy=np.zeros((0, 2)),
-        decals=_empty_decals(),
-        wall_tree=tree,
-        max_half_len=float(length.max() / 2) if len(length) else 0.0,
-    )
+    w = _extrude(m, cfg, seed, bl)
     bar.update(1)
-    w.walk_xy = _walk_positions(m, rings, rng)
+    w.walk_xy = _walk_positions(m, bl.rings[: bl.n_ground], rng)
     bar.update(1)
-    w.decals = _mount_decals(w, rng)
+    rows = _DecalRows(w)
+    blades = _mount_landmark_signs(w, rows, rng, err_rng)
+    _mount_wall_texts(w, rows, rng)
+    _build_blades(w, rows, blades)
+    w.decals = rows.finish()
     bar.update(1)
     bar.close()
     log.info("world: %s", w.info())
@@ -395,9 +399,48 @@ def _stable_seed(seed: int, key: str) -> int:
     return int.from_bytes(h, "little") & 0x7FFF_FFFF_FFFF_FFFF
 
 
+@dataclass(frozen=True)
+class _Prisms:
+    """Building prisms before extrusion: rings, heights and what each one is."""
+
+    rings: list[NDArray[np.float64]]
+    height_m: NDArray[np.float64]
+    kind: NDArray[np.object_]  # "mapped" | "frontage" | "unmapped" | "pole" | "blade"
+    map_index: NDArray[np.intp]
+    base_m: NDArray[np.float64]
+    map_only: NDArray[np.intp]
+
+    @property
+    def n_ground(self) -> int:
+        """Prisms standing on the ground (everything but blade boards)."""
+        return int(np.sum(self.kind != "blade"))
+
+    def extended(
+        self,
+        rings: list[NDArray[np.float64]],
+        height_m: NDArray[np.float64],
+        *,
+        kind: str,
+        base_m: NDArray[np.float64] | None = None,
+    ) -> _Prisms:
+        n = len(rings)
+        kinds = np.empty(n, dtype=object)
+        kinds[:] = kind
+        return _Prisms(
+            rings=self.rings + list(rings),
+            height_m=np.concatenate([self.height_m, np.asarray(height_m, np.float64)]),
+            kind=np.concatenate([self.kind, kinds]),
+            map_index=np.r_[self.map_index, np.full(n, -1, np.intp)],
+            base_m=np.r_[self.base_m, np.zeros(n) if base_m is None else base_m],
+            map_only=self.map_only,
+        )
+
+
 def _buildings(
-    m: LandmarkMap, cfg: WorldConfig, rng: np.random.Generator
-) -> tuple[list[NDArray[np.float64]], NDArray[np.float64], NDArray[np.bool_]]:
+    m: LandmarkMap, cfg: WorldConfig, rng: np.random.Generator, err_rng: np.random.Generator
+) -> _Prisms:
+    """The mapped buildings as the world has them, then frontage blocks, then (with map
+    errors) the buildings the map lacks."""
     bd = m.buildings
     rings = [np.asarray(r, np.float64) for r in bd.rings]
     h = np.asarray(bd.height_m, np.float64).copy()
@@ -405,11 +448,62 @@ def _buildings(
     h = np.where(np.isfinite(h) & (h > 2), h, lv * cfg.level_height_m)
     rnd = rng.uniform(*cfg.random_height_m, len(rings))
     h = np.where(np.isfinite(h) & (h > 2), h, rnd)
+    err = cfg.map_error
+    index = np.arange(len(rings), dtype=np.intp)
+    map_only = np.zeros(0, np.intp)
+    if err.enabled:
+        wo = map_error.world_outlines(rings, m.streets.lines, err, err_rng)
+        rings, index, map_only = wo.rings, wo.map_index, wo.map_only
+        h = h[index]
+    kinds = np.empty(len(rings), dtype=object)
+    kinds[:] = "mapped"
+    out = _Prisms(rings, h, kinds, index, np.zeros(len(rings)), map_only)
     extra, eh = _frontage(m, cfg, rng)
-    return (
-        rings + extra,
-        np.concatenate([h, eh]),
-        np.r_[np.zeros(len(rings), bool), np.ones(len(extra), bool)],
+    out = out.extended(extra, eh, kind="frontage")
+    if err.enabled:
+        n_new = round(err.p_world_only * len(bd))
+        new, nh = map_error.unmapped_buildings(
+            m.streets.lines, m.streets.width_m, out.rings, n_new, err, err_rng
+        )
+        out = out.extended(new, nh, kind="unmapped")
+    return out
+
+
+def _extrude(m: LandmarkMap, cfg: WorldConfig, seed: int, bl: _Prisms) -> World:
+    """Walls of every prism, their street-facing flags and texture seeds: the world without
+    walk positions and decals."""
+    (p0, p1, normal, length, bidx, u0, first) = _walls(bl.rings)
+    perim = np.array([float(np.sum(length[first[b] : first[b + 1]])) for b in range(len(bl.rings))])
+    mid = (p0 + p1) / 2
+    keys = [
+        str(m.buildings.ids[i]) if i >= 0 else f"s{b}" for b, i in enumerate(bl.map_index.tolist())
+    ]
+    return World(
+        map=m,
+        config=cfg,
+        seed=seed,
+        p0=p0,
+        p1=p1,
+        normal=normal,
+        length=length,
+        building=bidx,
+        u0=u0,
+        street_facing=_street_facing(m, mid, normal),
+        height_m=bl.height_m,
+        perimeter_m=perim,
+        synthetic=bl.kind == "frontage",
+        pole=bl.kind == "pole",
+        bseed=np.array([_stable_seed(seed, k) for k in keys], dtype=np.int64),
+        first_wall=first,
+        walk_xy=np.zeros((0, 2)),
+        base_m=bl.base_m,
+        blade=bl.kind == "blade",
+        unmapped=bl.kind == "unmapped",
+        map_index=bl.map_index,
+        map_only=bl.map_only,
+        decals=_empty_decals(),
+        wall_tree=cKDTree(mid if len(mid) else np.zeros((0, 2))),
+        max_half_len=float(length.max() / 2) if len(length) else 0.0,
     )
 
 
@@ -636,6 +730,8 @@ def _empty_decals() -> Decals:
         [],
         np.zeros((0, 2)),
         z,
+        np.zeros(0, object),
+        np.zeros(0, np.intp),
     )
 
 
@@ -690,32 +786,46 @@ def _contrast(colours: tuple, wall: tuple[float, float, float]) -> tuple:
     return board, text
 
 
-def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
-    m, cfg = w.map, w.config
-    rows: dict[str, list[Any]] = {
-        k: []
-        for k in (
-            "wall",
-            "u0",
-            "u1",
-            "v0",
-            "v1",
-            "letter_m",
-            "texts",
-            "landmark_ids",
-            "landmark_index",
-            "kinds",
-            "font",
-            "board_rgb",
-            "text_rgb",
-        )
-    }
-    used: dict[int, list[tuple[float, float, float, float]]] = {}
-    nf = len(sign_fonts())
-    fac = w.street_facing & ~w.pole[w.building]
+_DECAL_COLUMNS = (
+    "wall",
+    "u0",
+    "u1",
+    "v0",
+    "v1",
+    "letter_m",
+    "texts",
+    "landmark_ids",
+    "landmark_index",
+    "kinds",
+    "font",
+    "board_rgb",
+    "text_rgb",
+    "mount",
+    "board",
+)
+_BLADE_GAP_M = 0.15
+"""Gap between the facade and a blade board (the bracket)."""
+_BLADE_THICKNESS_M = 0.06
+_BLADE_MAX_M = 1.6
+"""Longest blade board (out of the facade)."""
 
-    def place(wall: int, centre_u: float, width: float, height: float, v0: float) -> tuple | None:
-        """Fit a (width x height) rectangle on ``wall`` near ``centre_u`` (local metres)."""
+
+class _DecalRows:
+    """The decal table being filled row by row, and the rectangles already taken per wall."""
+
+    def __init__(self, w: World) -> None:
+        self.w = w
+        self.used: dict[int, list[tuple[float, float, float, float]]] = {}
+        self.rows: dict[str, list[Any]] = {k: [] for k in _DECAL_COLUMNS}
+        self.n_boards = 0
+        self._styles: dict[int, tuple[float, float, float]] = {}
+
+    def place(
+        self, wall: int, centre_u: float, width: float, height: float, v0: float
+    ) -> tuple[float, float, float, float] | None:
+        """A free ``width x height`` rectangle ``(u0, u1, v0, v1)`` (wall-local metres) on
+        ``wall`` near ``centre_u`` and height ``v0``, now taken; ``None`` when none fits."""
+        w = self.w
         ln = float(w.length[wall])
         top = float(w.height_m[w.building[wall]]) - 0.3
         if width > ln - 0.2:
@@ -729,15 +839,21 @@ def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
                 r = (a, a + width, b0, b0 + height)
                 if all(
                     r[1] < q[0] or r[0] > q[1] or r[3] < q[2] or r[2] > q[3]
-                    for q in used.get(wall, [])
+                    for q in self.used.get(wall, [])
                 ):
-                    used.setdefault(wall, []).append(r)
+                    self.used.setdefault(wall, []).append(r)
                     return r
         return None
 
+    def new_board(self) -> int:
+        """A new physical board id."""
+        self.n_boards += 1
+        return self.n_boards - 1
+
     def add(
+        self,
         wall: int,
-        rect: tuple,
+        rect: tuple[float, float, float, float],
         letter: float,
         text: str,
         lid: str | None,
@@ -745,7 +861,12 @@ def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
         kind: str,
         font: int,
         colours: tuple,
+        *,
+        mount: str = "facade",
+        board: int | None = None,
     ) -> None:
+        """One decal row; ``rect`` in wall-local metres (see :meth:`place`)."""
+        w, rows = self.w, self.rows
         rows["wall"].append(wall)
         rows["u0"].append(float(w.u0[wall]) + rect[0])
         rows["u1"].append(float(w.u0[wall]) + rect[1])
@@ -759,33 +880,101 @@ def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
         rows["font"].append(font)
         rows["board_rgb"].append(colours[0])
         rows["text_rgb"].append(colours[1])
+        rows["mount"].append(mount)
+        rows["board"].append(self.new_board() if board is None else board)
 
-    styles: dict[int, tuple[float, float, float]] = {}
+    def wall_rgb(self, wall: int) -> tuple[float, float, float]:
+        """The base colour of the facade ``wall`` belongs to."""
+        b = int(self.w.building[wall])
+        if b not in self._styles:
+            rng = np.random.default_rng(int(self.w.bseed[b]))
+            self._styles[b] = textures.FacadeStyle.draw(rng).wall_rgb
+        return self._styles[b]
 
-    def wall_rgb(wall: int) -> tuple[float, float, float]:
-        b = int(w.building[wall])
-        if b not in styles:
-            styles[b] = textures.FacadeStyle.draw(np.random.default_rng(int(w.bseed[b]))).wall_rgb
-        return styles[b]
+    def finish(self) -> Decals:
+        """The :class:`Decals` table (centres from the world's current walls)."""
+        w, rows = self.w, self.rows
+        wall = np.asarray(rows["wall"], np.intp)
+        u0 = np.asarray(rows["u0"], np.float64)
+        u1 = np.asarray(rows["u1"], np.float64)
+        v0 = np.asarray(rows["v0"], np.float64)
+        v1 = np.asarray(rows["v1"], np.float64)
+        local = (u0 + u1) / 2 - w.u0[wall] if len(wall) else np.zeros(0)
+        e = (w.p1[wall] - w.p0[wall]) / np.maximum(w.length[wall], 1e-9)[:, None]
+        centre = w.p0[wall] + e * local[:, None] if len(wall) else np.zeros((0, 2))
+        return Decals(
+            wall=wall,
+            u0=u0,
+            u1=u1,
+            v0=v0,
+            v1=v1,
+            letter_m=np.asarray(rows["letter_m"], np.float64),
+            texts=rows["texts"],
+            landmark_ids=rows["landmark_ids"],
+            landmark_index=np.asarray(rows["landmark_index"], np.intp),
+            kinds=_objects(rows["kinds"]),
+            font=np.asarray(rows["font"], np.intp),
+            board_rgb=rows["board_rgb"],
+            text_rgb=rows["text_rgb"],
+            centre_xy=centre,
+            centre_z=(v0 + v1) / 2,
+            mount=_objects(rows["mount"]),
+            board=np.asarray(rows["board"], np.intp),
+        )
 
+
+def _objects(values: list[Any]) -> NDArray[np.object_]:
+    out = np.empty(len(values), dtype=object)
+    out[:] = values
+    return out
+
+
+# ------------------------------------------------------------------------ landmark signs
+@dataclass(frozen=True)
+class _SignSite:
+    """Where a landmark's board hangs: ``walls`` (the first decides the board's size) with
+    the wall-local centre ``centre_u`` (m) and ``mount`` of each; ``blade_m`` the length of a
+    blade board out of the first wall, or ``None`` for boards flat on the walls."""
+
+    walls: list[int]
+    centre_u: list[float]
+    mount: list[str]
+    blade_m: float | None = None
+
+
+@dataclass(frozen=True)
+class _BladePlan:
+    """A blade board to build once every flat decal is placed."""
+
+    wall: int
+    centre_u: float
+    v0: float
+    length_m: float
+    letter_m: float
+    text: str
+    landmark_id: str
+    landmark_index: int
+    font: int
+    colours: tuple
+    board: int
+
+
+def _mount_landmark_signs(
+    w: World, rows: _DecalRows, rng: np.random.Generator, err_rng: np.random.Generator
+) -> list[_BladePlan]:
+    """A board per landmark (shop signs, street-name plates) where the world hangs it;
+    returns the blade boards still to be built."""
+    m, cfg = w.map, w.config
+    sign_walls = w.street_facing & ~w.pole[w.building]
+    owners = _owner_buildings(w) if cfg.map_error.enabled else None
+    nf = len(sign_fonts())
+    blades: list[_BladePlan] = []
     for i in range(len(m)):
         if rng.random() < cfg.p_no_sign:
             continue
-        xy = m.xy[i]
-        cand = w.walls_near(xy, cfg.max_sign_distance_m)
-        cand = cand[fac[cand] & (w.length[cand] > 1.5)] if len(cand) else cand
-        if not len(cand):
+        site = _sign_site(w, i, sign_walls, owners, err_rng)
+        if site is None:
             continue
-        e = w.p1[cand] - w.p0[cand]
-        s = np.clip(np.sum((xy - w.p0[cand]) * e, 1) / np.maximum(np.sum(e * e, 1), 1e-9), 0, 1)
-        foot = w.p0[cand] + s[:, None] * e
-        dist = np.hypot(*(foot - xy).T)
-        nb = bearing_deg([0, 0], w.normal[cand])
-        mis = 1 - np.cos(np.radians(nb - m.facing_deg[i]))
-        k = int(np.argmin(dist + 8.0 * mis))
-        if dist[k] > cfg.max_sign_distance_m:
-            continue
-        wall = int(cand[k])
         plate = bool(m.is_street[i])
         text = (
             str(m.names[i])
@@ -794,112 +983,269 @@ def _mount_decals(w: World, rng: np.random.Generator) -> Decals:
         )
         if not text.strip():
             continue
-        font = int(rng.integers(nf))
-        fpath = pick_font(font, text)
-        font = sign_fonts().index(fpath)
+        font = sign_fonts().index(pick_font(int(rng.integers(nf)), text))
         lo, hi = cfg.plate_letter_m if plate else cfg.letter_m
         letter = float(rng.uniform(lo, hi))
-        ln = float(w.length[wall])
-        tw = textures.text_width_m(fpath, text, letter)
-        pad = 0.8 * letter
-        while tw + 2 * pad > ln - 0.3 and letter > lo + 1e-6:
-            letter = max(lo, letter * 0.85)
-            tw = textures.text_width_m(fpath, text, letter)
-            pad = 0.8 * letter
-        width = min(tw + 2 * pad, max(ln - 0.3, tw * 0.7 + 2 * pad))
-        height = letter * (1.9 if not plate else 2.0)
         v0 = float(rng.uniform(2.4, 2.9)) if plate else float(rng.uniform(2.8, 4.2))
-        rect = place(wall, s[k] * ln, width, height, v0)
-        if rect is None:
-            continue
+        first = site.walls[0]
+        board = _fit_board(sign_fonts()[font], text, letter, lo, float(w.length[first]), plate)
+        rect = None
+        if site.blade_m is None:
+            rect = rows.place(first, site.centre_u[0], board[1], board[2], v0)
+            if rect is None:
+                continue
         pal = PLATE_PALETTE if plate else BOARD_PALETTE
-        add(
-            wall,
-            rect,
-            letter,
-            text,
-            str(m.ids[i]),
-            i,
-            "plate" if plate else "sign",
-            font,
-            _contrast(pal[int(rng.integers(len(pal)))], wall_rgb(wall)),
-        )
+        colours = pal[int(rng.integers(len(pal)))]
+        kind = "plate" if plate else "sign"
+        if site.blade_m is not None:
+            blades.append(
+                _blade_plan(site, text, letter, v0, str(m.ids[i]), i, font, colours, rows)
+            )
+            continue
+        board_id = rows.new_board()
+        for k, wall in enumerate(site.walls):
+            r = rect if k == 0 else rows.place(wall, site.centre_u[k], *board[1:], v0)
+            if r is not None:
+                rows.add(
+                    wall,
+                    r,
+                    board[0],
+                    text,
+                    str(m.ids[i]),
+                    i,
+                    kind,
+                    font,
+                    _contrast(colours, rows.wall_rgb(wall)),
+                    mount=site.mount[k],
+                    board=board_id if k == 0 else None,
+                )
+    return blades
 
-    for wall in np.nonzero(fac & (w.length > 4.0))[0]:
-        ln = float(w.length[wall])
+
+def _fit_board(
+    font: Any, text: str, letter: float, min_letter: float, wall_m: float, plate: bool
+) -> tuple[float, float, float]:
+    """``(letter_m, width_m, height_m)`` of a flat board: letters shrunk (down to
+    ``min_letter``) until the text fits the wall, the board at most the wall's length."""
+    tw = textures.text_width_m(font, text, letter)
+    pad = 0.8 * letter
+    while tw + 2 * pad > wall_m - 0.3 and letter > min_letter + 1e-6:
+        letter = max(min_letter, letter * 0.85)
+        tw = textures.text_width_m(font, text, letter)
+        pad = 0.8 * letter
+    width = min(tw + 2 * pad, max(wall_m - 0.3, tw * 0.7 + 2 * pad))
+    return letter, width, letter * (2.0 if plate else 1.9)
+
+
+def _sign_site(
+    w: World,
+    i: int,
+    sign_walls: NDArray[np.bool_],
+    owners: NDArray[np.intp] | None,
+    err_rng: np.random.Generator,
+) -> _SignSite | None:
+    """Where landmark ``i``'s board hangs. Without map errors (``owners is None``): on the
+    street-facing wall within ``max_sign_distance_m`` nearest to the node, walls facing the
+    map's ``facing_deg`` preferred, at the foot of the node. With them: see
+    :mod:`geosense.sim.map_error` (the owner building's frontage, corner facades, blades,
+    along-wall shift)."""
+    m, cfg = w.map, w.config
+    xy = m.xy[i]
+    cand, limit = _owner_walls(w, owners, i, sign_walls), math.inf
+    if cand is None:
+        cand, limit = w.walls_near(xy, cfg.max_sign_distance_m), cfg.max_sign_distance_m
+        cand = cand[sign_walls[cand] & (w.length[cand] > 1.5)] if len(cand) else cand
+        if not len(cand):
+            return None
+    e = w.p1[cand] - w.p0[cand]
+    s = np.clip(np.sum((xy - w.p0[cand]) * e, 1) / np.maximum(np.sum(e * e, 1), 1e-9), 0, 1)
+    dist = np.hypot(*(w.p0[cand] + s[:, None] * e - xy).T)
+    nb = bearing_deg([0, 0], w.normal[cand])
+    mis = 1 - np.cos(np.radians(nb - m.facing_deg[i]))
+    k = int(np.argmin(dist + 8.0 * mis))
+    if dist[k] > limit:
+        return None
+    if owners is None:
+        return _SignSite([int(cand[k])], [float(s[k] * w.length[cand[k]])], ["facade"])
+    err = cfg.map_error
+    picks, mounts = [k], ["facade"]
+    if not m.is_street[i]:
+        turn = np.abs(angle_diff_deg(nb, nb[k]))
+        same = w.building[cand] == w.building[cand[k]]
+        other = np.flatnonzero(same & (turn >= 45.0) & (w.length[cand] >= 3.0))
+        if len(other):
+            j = int(other[np.argmin(dist[other])])
+            u = err_rng.random()
+            if u < err.p_corner_secondary:
+                picks, mounts = [j], ["corner"]
+            elif u < err.p_corner_secondary + err.p_corner_both:
+                picks, mounts = [k, j], ["facade", "corner"]
+    centre = [
+        float(s[p] * w.length[cand[p]] + err_rng.normal(0.0, err.sign_shift_sigma_m)) for p in picks
+    ]
+    blade = None
+    if not m.is_street[i] and err_rng.random() < err.p_blade:
+        blade = float(err_rng.uniform(*err.blade_width_m))
+        picks, mounts, centre = picks[:1], ["blade"], centre[:1]
+    return _SignSite([int(cand[p]) for p in picks], centre, mounts, blade)
+
+
+def _owner_walls(
+    w: World, owners: NDArray[np.intp] | None, i: int, sign_walls: NDArray[np.bool_]
+) -> NDArray[np.intp] | None:
+    """The street-facing walls of the building that holds landmark ``i``'s node, or
+    ``None`` (no map errors, no such building, or it has no street-facing wall)."""
+    if owners is None or owners[i] < 0:
+        return None
+    b = int(owners[i])
+    walls = np.arange(w.first_wall[b], w.first_wall[b + 1], dtype=np.intp)
+    walls = walls[sign_walls[walls] & (w.length[walls] > 1.5)]
+    return walls if len(walls) else None
+
+
+def _owner_buildings(w: World) -> NDArray[np.intp]:
+    """``(N,)`` the world building built from the map building that contains (within 1 m)
+    each landmark's node, or -1."""
+    m = w.map
+    owner = np.full(len(m), -1, np.intp)
+    if not len(m) or not len(m.buildings):
+        return owner
+    world_of = np.full(len(m.buildings), -1, np.intp)
+    built = np.flatnonzero(w.map_index >= 0)
+    world_of[w.map_index[built]] = built
+    pts = shapely.points(m.xy)
+    li, bi = m.buildings.tree.query(pts, predicate="dwithin", distance=1.0)
+    d = shapely.distance(pts[li], m.buildings.polygons[bi])
+    order = np.argsort(-d, kind="stable")  # the nearest building is written last
+    owner[li[order]] = world_of[bi[order]]
+    return owner
+
+
+def _blade_plan(
+    site: _SignSite,
+    text: str,
+    letter: float,
+    v0: float,
+    lid: str,
+    li: int,
+    font: int,
+    colours: tuple,
+    rows: _DecalRows,
+) -> _BladePlan:
+    """A blade board of ``site.blade_m`` with ``text``: letters shrunk to fit its length."""
+    per_letter = textures.text_width_m(sign_fonts()[font], text, 1.0) + 1.6
+    # a long name gets a longer board (up to 1.6 m) before its letters go below 0.12 m
+    length = min(max(float(site.blade_m or 0.0), 0.12 * per_letter + 0.1), _BLADE_MAX_M)
+    letter = max(0.06, min(letter, (length - 0.1) / per_letter))
+    board = colours[0] if colours[0] is not None else (245, 245, 240)
+    ln = float(rows.w.length[site.walls[0]])
+    centre = min(max(site.centre_u[0], 0.3), max(ln - 0.3, 0.3))
+    return _BladePlan(
+        site.walls[0], centre, v0, length, letter, text, lid, li, font, (board, colours[1]),
+        rows.new_board(),
+    )  # fmt: skip
+
+
+def _build_blades(w: World, rows: _DecalRows, blades: list[_BladePlan]) -> None:
+    """Add each blade board to ``w`` as a thin floating prism perpendicular to its facade,
+    with the sign on both faces."""
+    if not blades:
+        return
+    rings, heights, bases = [], [], []
+    t = _BLADE_THICKNESS_M / 2
+    for bp in blades:
+        e = (w.p1[bp.wall] - w.p0[bp.wall]) / max(float(w.length[bp.wall]), 1e-9)
+        n = w.normal[bp.wall]
+        p = w.p0[bp.wall] + e * bp.centre_u
+        a, b = p + n * _BLADE_GAP_M, p + n * (_BLADE_GAP_M + bp.length_m)
+        rings.append(np.array([a - e * t, b - e * t, b + e * t, a + e * t, a - e * t]))
+        heights.append(bp.v0 + max(1.9 * bp.letter_m, 0.3))
+        bases.append(bp.v0)
+    (p0, p1, normal, length, bidx, u0, first) = _walls(rings)
+    n_walls, n_bld = len(w.p0), len(w.height_m)
+    w.p0, w.p1 = np.concatenate([w.p0, p0]), np.concatenate([w.p1, p1])
+    w.normal, w.length = np.concatenate([w.normal, normal]), np.concatenate([w.length, length])
+    w.building = np.concatenate([w.building, bidx + n_bld])
+    w.u0 = np.concatenate([w.u0, u0])
+    w.street_facing = np.r_[w.street_facing, np.zeros(len(p0), bool)]
+    w.first_wall = np.r_[w.first_wall[:-1], first + n_walls]
+    nb = len(blades)
+    w.height_m = np.r_[w.height_m, heights]
+    w.base_m = np.r_[w.base_m, bases]
+    w.perimeter_m = np.r_[w.perimeter_m, [2 * bp.length_m for bp in blades]]
+    for name in ("synthetic", "pole", "unmapped"):
+        setattr(w, name, np.r_[getattr(w, name), np.zeros(nb, bool)])
+    w.blade = np.r_[w.blade, np.ones(nb, bool)]
+    w.map_index = np.r_[w.map_index, np.full(nb, -1, np.intp)]
+    keys = [f"blade{n_bld + j}" for j in range(nb)]
+    w.bseed = np.r_[w.bseed, np.array([_stable_seed(w.seed, k) for k in keys], np.int64)]
+    w.wall_tree = cKDTree((w.p0 + w.p1) / 2)
+    w.max_half_len = float(w.length.max() / 2)
+    for j, bp in enumerate(blades):
+        for face in range(w.first_wall[n_bld + j], w.first_wall[n_bld + j + 1]):
+            rect = (0.02, float(w.length[face]) - 0.02, bp.v0, float(w.height_m[n_bld + j]))
+            rows.add(
+                int(face), rect, bp.letter_m, bp.text, bp.landmark_id, bp.landmark_index,
+                "sign", bp.font, bp.colours, mount="blade", board=bp.board,
+            )  # fmt: skip
+
+
+# ------------------------------------------------------------------ distractors, numbers
+@dataclass(frozen=True)
+class _SmallText:
+    """How a small text not in the map is painted: board width = text + ``pad`` letters,
+    height ``rows`` letters, bottom height range ``v_m``, letter range ``letter_m``."""
+
+    kind: str
+    letter_m: tuple[float, float]
+    pad: float
+    rows: float
+    v_m: tuple[float, float]
+
+
+_HOUSE_NUMBER = _SmallText("house_number", (0.1, 0.2), 1.0, 1.8, (2.2, 2.6))
+_DISTRACTOR = _SmallText("distractor", (0.1, 0.3), 1.2, 1.9, (1.0, 2.0))
+
+
+def _mount_wall_texts(w: World, rows: _DecalRows, rng: np.random.Generator) -> None:
+    """House numbers and distractor texts ("SALE", opening hours, ...) on street-facing
+    walls longer than 4 m."""
+    cfg = w.config
+    nf = len(sign_fonts())
+    fac = w.street_facing & ~w.pole[w.building]
+    for wall in np.nonzero(fac & (w.length > 4.0))[0].tolist():
         if rng.random() < cfg.p_house_number:
             text = str(int(rng.integers(1, 120))) + ("a" if rng.random() < 0.1 else "")
-            letter = float(rng.uniform(0.1, 0.2))
+            letter = float(rng.uniform(*_HOUSE_NUMBER.letter_m))
             font = int(rng.integers(nf))
-            tw = textures.text_width_m(sign_fonts()[font], text, letter)
-            rect = place(
-                int(wall),
-                float(rng.uniform(0.5, ln - 0.5)),
-                tw + 1.0 * letter,
-                1.8 * letter,
-                float(rng.uniform(2.2, 2.6)),
-            )
+            rect = _small_rect(w, rows, wall, text, letter, font, _HOUSE_NUMBER, rng)
             if rect is not None:
-                add(
-                    int(wall),
-                    rect,
-                    letter,
-                    text,
-                    None,
-                    -1,
-                    "house_number",
-                    font,
-                    PLATE_PALETTE[int(rng.integers(2))],
-                )
+                colours = PLATE_PALETTE[int(rng.integers(2))]
+                rows.add(wall, rect, letter, text, None, -1, "house_number", font, colours)
         if rng.random() < cfg.p_distractor:
             text = DISTRACTORS[int(rng.integers(len(DISTRACTORS)))]
-            letter = float(rng.uniform(0.1, 0.3))
+            letter = float(rng.uniform(*_DISTRACTOR.letter_m))
             font = sign_fonts().index(pick_font(int(rng.integers(nf)), text))
-            tw = textures.text_width_m(sign_fonts()[font], text, letter)
-            rect = place(
-                int(wall),
-                float(rng.uniform(0.5, ln - 0.5)),
-                tw + 1.2 * letter,
-                1.9 * letter,
-                float(rng.uniform(1.0, 2.0)),
-            )
+            rect = _small_rect(w, rows, wall, text, letter, font, _DISTRACTOR, rng)
             if rect is not None:
-                add(
-                    int(wall),
-                    rect,
-                    letter,
-                    text,
-                    None,
-                    -1,
-                    "distractor",
-                    font,
-                    _contrast(BOARD_PALETTE[int(rng.integers(len(BOARD_PALETTE)))], wall_rgb(wall)),
-                )
+                colours = BOARD_PALETTE[int(rng.integers(len(BOARD_PALETTE)))]
+                colours = _contrast(colours, rows.wall_rgb(wall))
+                rows.add(wall, rect, letter, text, None, -1, "distractor", font, colours)
 
-    wall = np.asarray(rows["wall"], np.intp)
-    u0 = np.asarray(rows["u0"], np.float64)
-    u1 = np.asarray(rows["u1"], np.float64)
-    v0 = np.asarray(rows["v0"], np.float64)
-    v1 = np.asarray(rows["v1"], np.float64)
-    local = (u0 + u1) / 2 - w.u0[wall] if len(wall) else np.zeros(0)
-    e = (w.p1[wall] - w.p0[wall]) / np.maximum(w.length[wall], 1e-9)[:, None]
-    centre = w.p0[wall] + e * local[:, None] if len(wall) else np.zeros((0, 2))
-    kinds = np.empty(len(wall), dtype=object)
-    kinds[:] = rows["kinds"]
-    return Decals(
-        wall=wall,
-        u0=u0,
-        u1=u1,
-        v0=v0,
-        v1=v1,
-        letter_m=np.asarray(rows["letter_m"], np.float64),
-        texts=rows["texts"],
-        landmark_ids=rows["landmark_ids"],
-        landmark_index=np.asarray(rows["landmark_index"], np.intp),
-        kinds=kinds,
-        font=np.asarray(rows["font"], np.intp),
-        board_rgb=rows["board_rgb"],
-        text_rgb=rows["text_rgb"],
-        centre_xy=centre,
-        centre_z=(v0 + v1) / 2,
-    )
+
+def _small_rect(
+    w: World,
+    rows: _DecalRows,
+    wall: int,
+    text: str,
+    letter: float,
+    font: int,
+    spec: _SmallText,
+    rng: np.random.Generator,
+) -> tuple[float, float, float, float] | None:
+    """A free rectangle for a small text at a random place along ``wall`` (see ``spec``)."""
+    ln = float(w.length[wall])
+    tw = textures.text_width_m(sign_fonts()[font], text, letter)
+    centre_u = float(rng.uniform(0.5, ln - 0.5))
+    v0 = float(rng.uniform(*spec.v_m))
+    return rows.place(wall, centre_u, tw + spec.pad * letter, spec.rows * letter, v0)

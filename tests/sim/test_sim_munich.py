@@ -7,7 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from geosense.sim.scenarios import PhotosConfig, SignsConfig, simulate_photos, simulate_signs
+from geosense.sim.scenarios import (
+    PhotoCollectionConfig,
+    SignWalkConfig,
+    simulate_photos,
+    simulate_signs,
+)
 from geosense.sim.world import build_world
 
 pytestmark = [pytest.mark.slow, pytest.mark.shared_data]
@@ -35,7 +40,7 @@ def test_munich_signs_walk(munich_map, munich_world, tmp_path):
         seed=0,
         world=munich_world,
         progress=False,
-        config=SignsConfig(width=512, height=384),
+        config=SignWalkConfig(width=512, height=384),
     )
     assert man["map_sha256"] == munich_map.meta["source_sha256"]
     poses = [json.loads(x) for x in (out / "poses.jsonl").read_text().splitlines()]
@@ -48,7 +53,7 @@ def test_munich_signs_walk(munich_map, munich_world, tmp_path):
 
 
 def test_munich_photo_scenes(munich_map, munich_world, tmp_path):
-    cfg = PhotosConfig(width=320, height=240)
+    cfg = PhotoCollectionConfig(width=320, height=240)
     man = simulate_photos(
         munich_map,
         tmp_path / "ph",

@@ -12,10 +12,18 @@ from geosense.errors import InputError
 from geosense.geo import haversine_m
 from geosense.sim import exif
 from geosense.sim.gps_error import CROWD, PHONE
-from geosense.sim.scenarios import PhotosConfig, SignsConfig, simulate_photos, simulate_signs
-from geosense.sim.world import build_world
+from geosense.sim.scenarios import (
+    PhotoCollectionConfig,
+    SignWalkConfig,
+    simulate_photos,
+    simulate_signs,
+)
+from geosense.sim.map_error import OFF
+from geosense.sim.world import WorldConfig, build_world
 
-SMALL = SignsConfig(width=320, height=240)
+# the protocol statistics are checked in the exact world (map errors have their own tests)
+EXACT = WorldConfig(map_error=OFF)
+SMALL = SignWalkConfig(width=320, height=240, world=EXACT)
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +33,7 @@ def smap():
 
 @pytest.fixture(scope="module")
 def sworld(smap):
-    return build_world(smap, seed=7)
+    return build_world(smap, seed=7, config=EXACT)
 
 
 @pytest.fixture(scope="module")
@@ -108,7 +116,7 @@ def test_gps_models_match_documented_means():
 
 def test_same_seed_same_bytes_other_seed_differs(smap, sworld, tmp_path):
     a = simulate_signs(smap, tmp_path / "a", poses=2, seed=11, config=SMALL, progress=False)
-    w2 = build_world(smap, seed=11)
+    w2 = build_world(smap, seed=11, config=EXACT)
     from geosense.sim.render import Camera, render
 
     render(w2, Camera(0.0, 0.0, 45.0, width=160, height=120))  # warm caches must not matter
@@ -137,13 +145,15 @@ def test_bad_arguments(smap, sworld, tmp_path):
         simulate_signs(smap, tmp_path / "full", poses=1, seed=1, world=sworld)
     assert (tmp_path / "full" / "keep.txt").read_text() == "x"
     with pytest.raises(InputError, match="unknown"):
-        SignsConfig.from_dict({"compass_sigma": 3})
+        SignWalkConfig.from_dict({"compass_sigma": 3})
     with pytest.raises(InputError, match="--queries"):
         simulate_photos(smap, tmp_path / "y", photos=3, queries=0, seed=1, world=sworld)
 
 
 def test_photos_dataset(smap, sworld, tmp_path):
-    cfg = PhotosConfig(width=320, height=240, photos_per_scene=8, min_scene_separation_m=30.0)
+    cfg = PhotoCollectionConfig(
+        width=320, height=240, photos_per_scene=8, min_scene_separation_m=30.0
+    )
     out = tmp_path / "photos"
     man = simulate_photos(
         smap, out, photos=17, queries=3, seed=5, config=cfg, world=sworld, progress=False
@@ -190,18 +200,20 @@ def test_photos_dataset(smap, sworld, tmp_path):
 )
 def test_signs_config_validation(bad):
     with pytest.raises(InputError):
-        SignsConfig.from_dict(bad)
+        SignWalkConfig.from_dict(bad)
 
 
 def test_photos_config_validation():
     with pytest.raises(InputError):
-        PhotosConfig.from_dict({"p_random": 1.5})
+        PhotoCollectionConfig.from_dict({"p_random": 1.5})
     with pytest.raises(InputError):
-        PhotosConfig.from_dict({"hfov_deg": [70, 50]})
+        PhotoCollectionConfig.from_dict({"hfov_deg": [70, 50]})
 
 
 def test_photos_deterministic(smap, sworld, tmp_path):
-    cfg = PhotosConfig(width=160, height=120, photos_per_scene=6, min_scene_separation_m=30.0)
+    cfg = PhotoCollectionConfig(
+        width=160, height=120, photos_per_scene=6, min_scene_separation_m=30.0
+    )
     for name in ("a", "b"):
         simulate_photos(
             smap,

@@ -87,3 +87,43 @@ def single_building_map(occluder: bool = False) -> LandmarkMap:
         buildings=b,
         meta={"source_sha256": "1" * 64},
     )
+
+
+def grid_map(blocks: int = 3, block_m: float = 100.0) -> LandmarkMap:
+    """A grid of ``blocks x blocks`` city blocks between streets every ``block_m`` metres
+    (junctions share their vertices), four shops per block, one on each side."""
+    lo, hi = 0.0, blocks * block_m
+    ticks = np.arange(blocks + 1) * block_m
+    lines = [np.array([[lo, y]] + [[x, y] for x in ticks[1:-1]] + [[hi, y]]) for y in ticks]
+    lines += [np.array([[x, lo]] + [[x, y] for y in ticks[1:-1]] + [[x, hi]]) for x in ticks]
+    rings, ids, names, xy, facing = [], [], [], [], []
+    k = 0
+    for i in range(blocks):
+        for j in range(blocks):
+            x0, y0 = ticks[i] + 9, ticks[j] + 9
+            x1, y1 = ticks[i + 1] - 9, ticks[j + 1] - 9
+            rings.append(box(x0, y0, x1, y1))
+            mx, my = (x0 + x1) / 2, (y0 + y1) / 2
+            for (px, py), f in (((mx, y0 + 1), 180.0), ((mx, y1 - 1), 0.0),
+                                ((x0 + 1, my), 270.0), ((x1 - 1, my), 90.0)):  # fmt: skip
+                ids.append(f"node/{500 + k}")
+                names.append(f"{NAMES[k % len(NAMES)]} {k}")
+                xy.append([px, py])
+                facing.append(f)
+                k += 1
+    nb = len(rings)
+    b = Buildings(
+        _obj([f"way/{i}" for i in range(nb)]), rings, np.full(nb, 14.0), np.full(nb, np.nan)
+    )
+    st = Streets(
+        _obj([f"way/{800 + s}" for s in range(len(lines))]),
+        _obj([f"Gasse {s}" for s in range(len(lines))]),
+        _obj(["residential"] * len(lines)),
+        np.full(len(lines), 8.0),
+        lines,
+    )
+    return LandmarkMap.from_arrays(
+        frame=FRAME, ids=ids, names=names, xy=np.array(xy), facing_deg=np.array(facing),
+        range_m=np.full(len(ids), 40.0), streets=st, buildings=b,
+        meta={"source_sha256": "2" * 64},
+    )  # fmt: skip

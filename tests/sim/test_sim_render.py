@@ -10,8 +10,8 @@ from sim_synthetic import single_building_map, street_map
 
 from geosense.errors import InputError
 from geosense.geo import angle_diff_deg, bearing_deg
-from geosense.sim.render import Camera, RenderConfig, render
 from geosense.sim.map_error import OFF
+from geosense.sim.render import Camera, RenderConfig, render
 from geosense.sim.world import WorldConfig, build_world
 
 # the exact world (no map errors): these tests check the renderer's geometry against the map

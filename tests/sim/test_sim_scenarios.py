@@ -12,13 +12,13 @@ from geosense.errors import InputError
 from geosense.geo import haversine_m
 from geosense.sim import exif
 from geosense.sim.gps_error import CROWD, PHONE
+from geosense.sim.map_error import OFF
 from geosense.sim.scenarios import (
     PhotoCollectionConfig,
     SignWalkConfig,
     simulate_photos,
     simulate_signs,
 )
-from geosense.sim.map_error import OFF
 from geosense.sim.world import WorldConfig, build_world
 
 # the protocol statistics are checked in the exact world (map errors have their own tests)
@@ -229,3 +229,94 @@ def test_photos_deterministic(smap, sworld, tmp_path):
     assert len(files) >= 11
     for f in files:
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
+
+
+def _pixels(jpeg: bytes) -> bytes:
+    """A JPEG without its EXIF (APP1) segment: what the pixels are made of."""
+    out, i = bytearray(jpeg[:2]), 2
+    while i < len(jpeg):
+        marker = jpeg[i + 1]
+        if marker == 0xDA:  # start of scan: the rest is image data
+            return bytes(out + jpeg[i:])
+        n = int.from_bytes(jpeg[i + 2 : i + 4], "big")
+        if marker != 0xE1:
+            out += jpeg[i : i + 2 + n]
+        i += 2 + n
+    return bytes(out)
+
+
+def test_photo_compass_on_a_share_of_the_photos(smap, sworld, tmp_path):
+    from geosense.geo import angle_diff_deg
+
+    base = PhotoCollectionConfig(width=160, height=120, photos_per_scene=8,
+                                 min_scene_separation_m=30.0)  # fmt: skip
+    runs = {}
+    for name, share, qshare in (("none", 0.0, 0.0), ("coll", 1.0, 0.0), ("half", 0.5, 1.0)):
+        cfg = PhotoCollectionConfig(**{**base.__dict__, "compass_share": share,
+                                       "query_compass_share": qshare})  # fmt: skip
+        out = tmp_path / name
+        simulate_photos(smap, out, photos=40, queries=3, seed=5, config=cfg, world=sworld,
+                        progress=False)  # fmt: skip
+        runs[name] = out
+    truth = {
+        n: [json.loads(x) for x in (runs[n] / "collection_truth.jsonl").read_text().splitlines()]
+        for n in runs
+    }
+    # every collection photo of "coll" has a compass, no query; the error is the phone's
+    errs = []
+    for row in truth["coll"]:
+        h = exif.read_heading((runs["coll"] / "collection" / row["name"]).read_bytes())
+        assert h is not None and h == pytest.approx(row["exif_heading_deg"], abs=0.006)
+        errs.append(float(angle_diff_deg(h, row["heading_deg"])))
+    assert 5.0 < np.mean(np.abs(errs)) < 30.0 and max(np.abs(errs)) <= 60.0 + 0.01
+    for q in (runs["coll"] / "queries").glob("*.jpg"):
+        assert exif.read_heading(q.read_bytes()) is None
+    assert all("exif_heading_deg" not in r for r in truth["none"])
+    n_half = sum("exif_heading_deg" in r for r in truth["half"])
+    assert 8 <= n_half <= 32  # 40 draws at 0.5
+    qtruth = [json.loads(x) for x in (runs["half"] / "truth.jsonl").read_text().splitlines()]
+    assert all("exif_heading_deg" in t for t in qtruth)
+    # the compass changes the EXIF only: same pixels, same truth otherwise
+    for row in truth["none"]:
+        a = (runs["none"] / "collection" / row["name"]).read_bytes()
+        b = (runs["coll"] / "collection" / row["name"]).read_bytes()
+        assert _pixels(a) == _pixels(b)
+        assert exif.read_gps(a) == exif.read_gps(b)
+    strip = [{k: v for k, v in r.items() if k != "exif_heading_deg"} for r in truth["coll"]]
+    assert strip == truth["none"]
+
+
+def test_nested_config_edits_the_fields_value_and_refuses_nan():
+    from geosense.sim.settings import load_config, nest_dotted
+
+    cfg = PhotoCollectionConfig.from_dict({"gps": {"p_outlier": 0.25, "p_multipath": 0.35}})
+    assert cfg.gps.core_sigma_m == CROWD.core_sigma_m and cfg.query_gps == PHONE
+    assert PhotoCollectionConfig.from_dict({"query_gps": {"preset": "crowd"}}).query_gps == CROWD
+    with pytest.raises(InputError, match="finite"):
+        SignWalkConfig.from_dict({"compass_sigma_deg": float("nan")})
+    with pytest.raises(InputError, match="gps: core_sigma_m"):
+        SignWalkConfig.from_dict({"gps": {"core_sigma_m": float("inf")}})
+    with pytest.raises(InputError, match="integer"):
+        SignWalkConfig.from_dict({"min_targets": "2"})
+    nested = load_config(SignWalkConfig, nest_dotted(["world.map_error.enabled=false",
+                                                      "walk.steps=12"]))  # fmt: skip
+    assert not nested.world.map_error.enabled and nested.walk.steps == 12
+    assert nested.world.p_no_sign == SignWalkConfig().world.p_no_sign
+
+
+def test_old_config_names_are_deprecated_aliases():
+    import geosense.sim.scenarios as sc
+
+    with pytest.warns(DeprecationWarning, match="SignWalkConfig"):
+        assert sc.SignsConfig is SignWalkConfig
+    with pytest.warns(DeprecationWarning, match="PhotoCollectionConfig"):
+        assert sc.PhotosConfig is PhotoCollectionConfig
+
+
+def test_gps_means_are_what_the_model_computes():
+    import math
+
+    k = math.sqrt(math.pi / 2)
+    assert PHONE.mean_error_m() == pytest.approx(0.45 * 5 * k + 0.45 * 22 * k + 0.1 * 105)
+    assert round(PHONE.mean_error_m(), 2) == 25.73
+    assert round(CROWD.mean_error_m(), 2) == 44.68

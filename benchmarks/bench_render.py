@@ -8,12 +8,17 @@
    place of 12 crowd-sourced photos: registered photos, reprojection error, and the RMS of a
    3-D similarity fit of the SfM camera centres to the true positions (is the texture good
    enough, is the geometry an exact pinhole).
-3. Legibility: a simulated Munich walk (``simulate_signs``), every photo read by RapidOCR
+3. The tests' single-building scene (``tests/sim/sim_synthetic.py``): cold and warm CPU time
+   of one 1024x768 frame (the timing that used to be asserted in a test), and the warm render
+   of the Munich world with and without map errors on the same cameras, as a ratio.
+4. Legibility: a simulated Munich walk (``simulate_signs``), every photo read by RapidOCR
    (the real engine, models from its wheel); for every ground-truth-visible mapped sign
    (shop signs and street-name plates) whether one RapidOCR line inside the sign's box (or all
    of them joined) matches the painted text (normalized, rapidfuzz ratio >= 80), by distance.
 
-Run: ``.venv/bin/python benchmarks/bench_render.py [--poses 30] [--frames 20] [--no-ocr]``.
+Run: ``.venv/bin/python benchmarks/bench_render.py [--poses 30] [--frames 20] [--no-ocr]
+[--no-sfm]``; ``--samples docs/`` writes the sample frames of ``docs/simulator.md``. The load
+average (``os.getloadavg``) is recorded beside the timings.
 """
 
 from __future__ import annotations
@@ -81,6 +86,67 @@ def speed(world, n: int, rng: np.random.Generator) -> dict:
     out["warm_cpu_ratio_1024_over_640"] = a / b
     out["frames"] = n
     return out
+
+
+def synthetic_scene() -> dict:
+    """CPU time of the tests' single-building frame, first (textures made) and again."""
+    import cv2
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "sim"))
+    from sim_synthetic import single_building_map
+
+    from geosense.sim.map_error import OFF
+    from geosense.sim.render import Camera, render
+    from geosense.sim.world import WorldConfig, build_world
+
+    w = build_world(single_building_map(), seed=3, config=WorldConfig(map_error=OFF))
+    cam = Camera(0.0, 0.0, 0.0)
+    cv2.setNumThreads(1)
+    out = {}
+    for kind in ("cold", "warm"):
+        t = time.process_time()
+        render(w, cam)
+        out[f"{kind}_cpu_ms"] = 1000 * (time.process_time() - t)
+    cv2.setNumThreads(-1)
+    return out
+
+
+def map_error_ratio(m, seed: int, n: int, rng: np.random.Generator) -> dict:
+    """Warm render CPU time of the same cameras in the world with map errors over the exact
+    world (blade boards add walls), and the two world build times."""
+    import cv2
+
+    from geosense.sim.map_error import OFF
+    from geosense.sim.render import Camera, render
+    from geosense.sim.world import WorldConfig, build_world
+
+    t0 = time.process_time()
+    on = build_world(m, seed=seed)
+    t1 = time.process_time()
+    off = build_world(m, seed=seed, config=WorldConfig(map_error=OFF))
+    t2 = time.process_time()
+    cams = []
+    while len(cams) < n:
+        p = off.walk_xy[rng.integers(len(off.walk_xy))]
+        cams.append(Camera(float(p[0]), float(p[1]), float(rng.uniform(0, 360))))
+    cv2.setNumThreads(1)
+    cpu = {}
+    for name, w in (("on", on), ("off", off)):
+        for cam in cams:
+            render(w, cam)  # textures cached: the warm frame is timed below
+        t = time.process_time()
+        for cam in cams:
+            render(w, cam)
+        cpu[name] = 1000 * (time.process_time() - t) / n
+    cv2.setNumThreads(-1)
+    return {
+        "frames": n,
+        "warm_cpu_ms_map_error": cpu["on"],
+        "warm_cpu_ms_exact": cpu["off"],
+        "warm_cpu_ratio_map_error_over_exact": cpu["on"] / cpu["off"],
+        "world_build_cpu_s_map_error": t1 - t0,
+        "world_build_cpu_s_exact": t2 - t1,
+    }
 
 
 def legibility(m, world, poses: int, seed: int) -> dict:
@@ -154,7 +220,7 @@ def sfm(m, world, seed: int) -> dict:
 
     import pycolmap
 
-    from geosense.sim.scenarios import PhotosConfig, simulate_photos
+    from geosense.sim.scenarios import PhotoCollectionConfig, simulate_photos
 
     with tempfile.TemporaryDirectory() as d:
         ds = Path(d) / "ph"
@@ -166,7 +232,7 @@ def sfm(m, world, seed: int) -> dict:
             seed=seed,
             world=world,
             progress=False,
-            config=PhotosConfig(photos_per_scene=12, p_random=0.0),
+            config=PhotoCollectionConfig(photos_per_scene=12, p_random=0.0),
         )
         truth = {
             json.loads(x)["name"]: json.loads(x)
@@ -219,14 +285,19 @@ def samples(m, world, out_dir: Path, seed: int) -> list[str]:
     plate, an oblique partly hidden sign) and a crowd-sourced scene photo."""
     import cv2
 
-    from geosense.sim.scenarios import PhotosConfig, SignsConfig, simulate_photos, simulate_signs
+    from geosense.sim.scenarios import (
+        PhotoCollectionConfig,
+        SignWalkConfig,
+        simulate_photos,
+        simulate_signs,
+    )
 
     out_dir.mkdir(parents=True, exist_ok=True)
     written = []
     with tempfile.TemporaryDirectory() as d:
         ds = Path(d) / "walk"
         simulate_signs(
-            m, ds, poses=12, seed=seed, world=world, config=SignsConfig(), progress=False
+            m, ds, poses=12, seed=seed, world=world, config=SignWalkConfig(), progress=False
         )
         photos = [
             ph
@@ -261,7 +332,7 @@ def samples(m, world, out_dir: Path, seed: int) -> list[str]:
             queries=1,
             seed=seed,
             world=world,
-            config=PhotosConfig(photos_per_scene=10, p_random=0.0),
+            config=PhotoCollectionConfig(photos_per_scene=10, p_random=0.0),
             progress=False,
         )
         scene = ph_ds / "collection" / "c00000.jpg"
@@ -278,7 +349,37 @@ def samples(m, world, out_dir: Path, seed: int) -> list[str]:
             pil = Image.fromarray(small[..., ::-1]).quantize(colors=192, method=Image.MEDIANCUT)
             pil.save(out_dir / name, optimize=True)  # small files for the repository
             written.append(name)
+    for mount in ("blade", "corner"):
+        name = f"sim_{mount}.png"
+        if _mount_sample(world, mount, out_dir / name, np.random.default_rng(seed)):
+            written.append(name)
     return written
+
+
+def _mount_sample(world, mount: str, path: Path, rng: np.random.Generator) -> bool:
+    """A 512x384 view of a sign of ``mount`` ("blade": from along the street; "corner": the
+    facade facing the other street) from a sidewalk 6-14 m away."""
+    from PIL import Image
+
+    from geosense.geo import bearing_deg
+    from geosense.sim.render import Camera, render
+
+    dc = world.decals
+    for d in rng.permutation(np.flatnonzero((dc.mount == mount) & (dc.kinds == "sign"))):
+        c, n = dc.centre_xy[d], world.normal[dc.wall[d]]
+        dd = np.hypot(*(world.walk_xy - c).T)
+        near = np.flatnonzero((dd > 6) & (dd < 14))
+        ok = near[np.sum((world.walk_xy[near] - c) * n, 1) / dd[near] > 0.6]
+        if not len(ok):
+            continue
+        p = world.walk_xy[ok[0]]
+        cam = Camera(float(p[0]), float(p[1]), float(bearing_deg(p, c)), width=512, height=384)
+        fr = render(world, cam)
+        if any(v.decal == d and v.letter_px > 8 for v in fr.visible):
+            img = Image.fromarray(fr.image).quantize(colors=192, method=Image.MEDIANCUT)
+            img.save(path, optimize=True)
+            return True
+    return False
 
 
 def main() -> None:
@@ -287,6 +388,7 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--no-ocr", action="store_true")
+    ap.add_argument("--no-sfm", action="store_true")
     ap.add_argument("--samples", type=Path, default=None, help="write docs sample PNGs here")
     args = ap.parse_args()
     from geosense.maps import LandmarkMap
@@ -304,8 +406,16 @@ def main() -> None:
     if args.samples is not None:
         print("samples:", samples(m, world, args.samples, args.seed))
         return
+    import os
+
+    results["load_average_start"] = os.getloadavg()
     results["speed"] = speed(world, args.frames, np.random.default_rng(args.seed))
-    results["sfm"] = sfm(m, world, args.seed)
+    results["synthetic_scene"] = synthetic_scene()
+    results["map_error_render"] = map_error_ratio(
+        m, args.seed, args.frames, np.random.default_rng(args.seed + 1)
+    )
+    if not args.no_sfm:
+        results["sfm"] = sfm(m, world, args.seed)
     if not args.no_ocr:
         results["legibility"] = legibility(m, build_world(m, seed=args.seed), args.poses, args.seed)
     print(f"world build {results['world_build_s']:.1f} s  {results['world']}")
@@ -321,13 +431,20 @@ def main() -> None:
             f"{r['warm_wall_ms']['mean']:>8.0f}ms {r['warm_cpu_ms']['mean']:>7.0f}ms "
             f"{r['photometric_jpeg_cpu_ms']['mean']:>7.0f}ms {r['cold_over_warm_cpu']:>9.2f}"
         )
-    sf = results["sfm"]
+    sy, me = results["synthetic_scene"], results["map_error_render"]
     print(
-        f"SfM (pycolmap) on one simulated place: {sf.get('registered')}/{sf['photos']} photos "
-        f"registered, {sf.get('points3D')} points, reprojection "
-        f"{sf.get('mean_reprojection_error_px')} px, camera-centre similarity fit RMS "
-        f"{sf.get('camera_centre_fit_rms_m')} m, {sf['sfm_s']:.0f} s"
+        f"single-building test scene 1024x768: cold {sy['cold_cpu_ms']:.0f} ms, warm "
+        f"{sy['warm_cpu_ms']:.0f} ms CPU; Munich warm render with / without map errors: "
+        f"{me['warm_cpu_ratio_map_error_over_exact']:.2f} ({me['frames']} frames)"
     )
+    if "sfm" in results:
+        sf = results["sfm"]
+        print(
+            f"SfM (pycolmap) on one simulated place: {sf.get('registered')}/{sf['photos']} "
+            f"photos registered, {sf.get('points3D')} points, reprojection "
+            f"{sf.get('mean_reprojection_error_px')} px, camera-centre similarity fit RMS "
+            f"{sf.get('camera_centre_fit_rms_m')} m, {sf['sfm_s']:.0f} s"
+        )
     if "legibility" in results:
         lg = results["legibility"]
         print(f"legibility ({lg['photos']} photos, {lg['poses']} poses):")
@@ -337,6 +454,8 @@ def main() -> None:
             f"  by kind: {lg['read_fraction_by_kind']}  distractors read: "
             f"{lg['distractors_read_fraction']} (n={lg['distractors']})"
         )
+    results["load_average_end"] = os.getloadavg()
+    print(f"load average: start {results['load_average_start']}, end {results['load_average_end']}")
     save("render", results)
 
 

@@ -59,9 +59,10 @@ def row_map(n: int = 120, width_m: float = 12.0) -> LandmarkMap:
 
 def corner_map() -> LandmarkMap:
     """A corner building (5..30, 5..30) at the crossing of an east-west street (y = 0) and a
-    north-south street (x = 0); its shop's node is near the south wall, facing south."""
+    north-south street (x = 0); its shop's node is near the south wall, 5 m from the west wall,
+    facing south."""
     return _map(
-        [box(5, 5, 30, 30)], ["node/1"], ["Eckladen"], [[20.0, 7.0]], [180.0],
+        [box(5, 5, 30, 30)], ["node/1"], ["Eckladen"], [[10.0, 7.0]], [180.0],
         [[[-60.0, 0.0], [60.0, 0.0]], [[0.0, -60.0], [0.0, 60.0]]],
     )  # fmt: skip
 
@@ -235,3 +236,14 @@ def test_sign_shift_along_the_wall():
 def test_map_error_config_validation(bad):
     with pytest.raises(InputError):
         WorldConfig.from_dict({"map_error": bad})
+
+
+def test_a_far_facade_is_no_corner():
+    """The other street's facade 15 m from the shop: the shop does not have the corner."""
+    m = _map(
+        [box(5, 5, 30, 30)], ["node/1"], ["Mitte"], [[20.0, 7.0]], [180.0],
+        [[[-60.0, 0.0], [60.0, 0.0]], [[0.0, -60.0], [0.0, 60.0]]],
+    )  # fmt: skip
+    err = _errors(p_corner_secondary=1.0)
+    w = build_world(m, seed=0, config=WorldConfig(**QUIET, map_error=err))
+    assert set(w.decals.mount) == {"facade"}

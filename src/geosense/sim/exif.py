@@ -120,7 +120,7 @@ def make_exif(
             g[_H_POSITIONING_ERROR] = _rat(max(acc, 0.0), 100)
         if heading_deg is not None:
             g[_IMG_DIRECTION_REF] = "T"
-            g[_IMG_DIRECTION] = _rat(float(heading_deg) % 360.0, 100)
+            g[_IMG_DIRECTION] = _rat(round(float(heading_deg) % 360.0, 2) % 360.0, 100)
     return ex.tobytes()
 
 

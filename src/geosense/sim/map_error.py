@@ -28,9 +28,11 @@ The model (:class:`MapErrorConfig`, defaults in brackets, measured statistics in
   the frontage of the building that contains its node (any street-facing wall of it, the one
   facing the map's ``facing_deg`` preferred), else on the nearest street-facing wall as
   before; along the wall it is ``sign_shift_sigma_m`` [2] m (Gaussian) from the foot of the
-  node. On a corner building (a street-facing wall whose normal differs by at least 45 deg from
-  the chosen one), ``p_corner_secondary`` [0.3] of the signs hang on the secondary facade
-  instead and ``p_corner_both`` [0.25] on both. ``p_blade`` [0.15] of the signs are blade
+  node. On a corner building (a street-facing wall of the same building, at least 3 m long,
+  whose normal differs by at least 45 deg from the chosen one and which comes within
+  ``corner_reach_m`` [12] m of the sign: the shop has the corner), ``p_corner_secondary``
+  [0.2] of the signs hang on that secondary facade instead and ``p_corner_both`` [0.2] on
+  both. ``p_blade`` [0.15] of the signs are blade
   boards: a double-sided board ``blade_width_m`` [(0.6, 1.2)] m long sticking out of the facade
   (0.15 m gap), readable along the street.
 
@@ -68,7 +70,8 @@ class MapErrorConfig:
     world_only_size_m, world_only_height_m : their size and height [(4, 12)], [(3, 9)] m.
     sign_shift_sigma_m : along-wall offset of a sign from the foot of its node [2.0] m.
     p_corner_secondary, p_corner_both : on corner buildings, the sign on the other street's
-        facade instead / on both [0.3, 0.25].
+        facade instead / on both [0.2, 0.2].
+    corner_reach_m : how close the other facade must come to the sign [12] m.
     p_blade : share of shop signs that are blade boards [0.15].
     blade_width_m : length of a blade board out of the facade [(0.6, 1.2)] m.
     """
@@ -86,8 +89,9 @@ class MapErrorConfig:
     world_only_size_m: tuple[float, float] = (4.0, 12.0)
     world_only_height_m: tuple[float, float] = (3.0, 9.0)
     sign_shift_sigma_m: float = 2.0
-    p_corner_secondary: float = 0.3
-    p_corner_both: float = 0.25
+    p_corner_secondary: float = 0.2
+    p_corner_both: float = 0.2
+    corner_reach_m: float = 12.0
     p_blade: float = 0.15
     blade_width_m: tuple[float, float] = (0.6, 1.2)
 
@@ -107,7 +111,7 @@ class MapErrorConfig:
         lo, hi = self.blade_width_m
         if not 0.2 <= lo <= hi:
             raise InputError(f"map_error.blade_width_m must be 0.2 <= lo <= hi, got {(lo, hi)}")
-        for name in ("shift_wavelength_m", "jog_min_edge_m"):
+        for name in ("shift_wavelength_m", "jog_min_edge_m", "corner_reach_m"):
             if getattr(self, name) <= 0:
                 raise InputError(f"map_error.{name} must be > 0")
         for name in ("shift_jitter_m", "rotation_sigma_deg", "sign_shift_sigma_m"):

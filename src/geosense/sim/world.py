@@ -15,7 +15,8 @@ world holds, structure-of-arrays:
   ``synthetic (B,)`` (frontage blocks made up where a street has no mapped building),
   ``unmapped (B,)`` (buildings the map lacks), ``pole (B,)``, ``blade (B,)`` (blade sign
   boards), ``map_index (B,)`` (the map building it was built from, -1 for none),
-  ``bseed (B,)``; ``map_only (M,)`` lists the map buildings the world does not have;
+  ``jogged (B,)`` (its outline has a facade jog the map's lacks), ``bseed (B,)``;
+  ``map_only (M,)`` lists the map buildings the world does not have;
 * **decals** ``D`` (sign boards, street-name plates, distractor texts, house numbers) on walls:
   ``wall (D,)``, ``u0, u1, v0, v1 (D,)`` m (u along the perimeter, v height), ``letter_m (D,)``,
   ``texts`` (exactly as painted), ``landmark_ids`` (``None`` for distractors), ``kinds``,
@@ -179,6 +180,7 @@ class World:
     unmapped: NDArray[np.bool_]
     map_index: NDArray[np.intp]
     map_only: NDArray[np.intp]
+    jogged: NDArray[np.bool_]
     decals: Decals
     wall_tree: cKDTree = field(repr=False)
     max_half_len: float = 0.0
@@ -409,6 +411,7 @@ class _Prisms:
     map_index: NDArray[np.intp]
     base_m: NDArray[np.float64]
     map_only: NDArray[np.intp]
+    jogged: NDArray[np.bool_]
 
     @property
     def n_ground(self) -> int:
@@ -433,6 +436,7 @@ class _Prisms:
             map_index=np.r_[self.map_index, np.full(n, -1, np.intp)],
             base_m=np.r_[self.base_m, np.zeros(n) if base_m is None else base_m],
             map_only=self.map_only,
+            jogged=np.r_[self.jogged, np.zeros(n, bool)],
         )
 
 
@@ -451,13 +455,14 @@ def _buildings(
     err = cfg.map_error
     index = np.arange(len(rings), dtype=np.intp)
     map_only = np.zeros(0, np.intp)
+    jogged = np.zeros(len(rings), bool)
     if err.enabled:
         wo = map_error.world_outlines(rings, m.streets.lines, err, err_rng)
-        rings, index, map_only = wo.rings, wo.map_index, wo.map_only
+        rings, index, map_only, jogged = wo.rings, wo.map_index, wo.map_only, wo.jogged
         h = h[index]
     kinds = np.empty(len(rings), dtype=object)
     kinds[:] = "mapped"
-    out = _Prisms(rings, h, kinds, index, np.zeros(len(rings)), map_only)
+    out = _Prisms(rings, h, kinds, index, np.zeros(len(rings)), map_only, jogged)
     extra, eh = _frontage(m, cfg, rng)
     out = out.extended(extra, eh, kind="frontage")
     if err.enabled:
@@ -501,6 +506,7 @@ def _extrude(m: LandmarkMap, cfg: WorldConfig, seed: int, bl: _Prisms) -> World:
         unmapped=bl.kind == "unmapped",
         map_index=bl.map_index,
         map_only=bl.map_only,
+        jogged=bl.jogged,
         decals=_empty_decals(),
         wall_tree=cKDTree(mid if len(mid) else np.zeros((0, 2))),
         max_half_len=float(length.max() / 2) if len(length) else 0.0,
@@ -1072,7 +1078,12 @@ def _sign_site(
     if not m.is_street[i]:
         turn = np.abs(angle_diff_deg(nb, nb[k]))
         same = w.building[cand] == w.building[cand[k]]
-        other = np.flatnonzero(same & (turn >= 45.0) & (w.length[cand] >= 3.0))
+        foot = w.p0[cand[k]] + s[k] * e[k]
+        reach = shapely.distance(
+            shapely.points(foot), shapely.linestrings(np.stack([w.p0[cand], w.p1[cand]], 1))
+        )
+        corner = same & (turn >= 45.0) & (w.length[cand] >= 3.0) & (reach <= err.corner_reach_m)
+        other = np.flatnonzero(corner)
         if len(other):
             j = int(other[np.argmin(dist[other])])
             u = err_rng.random()
@@ -1173,7 +1184,7 @@ def _build_blades(w: World, rows: _DecalRows, blades: list[_BladePlan]) -> None:
     w.height_m = np.r_[w.height_m, heights]
     w.base_m = np.r_[w.base_m, bases]
     w.perimeter_m = np.r_[w.perimeter_m, [2 * bp.length_m for bp in blades]]
-    for name in ("synthetic", "pole", "unmapped"):
+    for name in ("synthetic", "pole", "unmapped", "jogged"):
         setattr(w, name, np.r_[getattr(w, name), np.zeros(nb, bool)])
     w.blade = np.r_[w.blade, np.ones(nb, bool)]
     w.map_index = np.r_[w.map_index, np.full(nb, -1, np.intp)]

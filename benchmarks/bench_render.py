@@ -456,7 +456,8 @@ def main() -> None:
         )
     results["load_average_end"] = os.getloadavg()
     print(f"load average: start {results['load_average_start']}, end {results['load_average_end']}")
-    save("render", results)
+    # a partial run does not overwrite the full results the docs quote
+    save("render" if not (args.no_ocr or args.no_sfm) else "render_quick", results)
 
 
 if __name__ == "__main__":

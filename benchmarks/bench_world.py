@@ -81,6 +81,16 @@ def signs(w) -> dict:
     out["node_distance_m_shop_signs"] = _dist([r["node_distance_m"] for r in shop])
     plates = [r["node_distance_m"] for r in rows if r["kind"] == "plate"]
     out["node_distance_m_plates"] = _dist(plates)
+    # how often the board does not face where the map's facing model says (any face > 60 deg)
+    from geosense.geo import angle_diff_deg
+
+    index = {str(i): k for k, i in enumerate(w.map.ids)}
+    off = [
+        min(abs(float(angle_diff_deg(f, w.map.facing_deg[index[r["landmark_id"]]])))
+            for f in r["facing_deg"]) > 60.0
+        for r in shop
+    ]  # fmt: skip
+    out["facing_off_by_over_60deg_share"] = round(float(np.mean(off)), 3) if off else None
     info = w.info()
     out["landmarks_without_sign"] = info["landmarks_without_sign"]
     out["landmarks_without_sign_share"] = round(info["landmarks_without_sign"] / len(w.map), 3)
@@ -180,7 +190,8 @@ def main() -> None:
                 f"   {k}: shop signs {s['shop_signs']} (facade {s['share_facade']}, corner "
                 f"{s['share_corner']}, blade {s['share_blade']}), node distance "
                 f"{s['node_distance_m_shop_signs']}, plates {s['node_distance_m_plates']}, "
-                f"without sign {s['landmarks_without_sign_share']}"
+                f"without sign {s['landmarks_without_sign_share']}, facing off > 60 deg "
+                f"{s['facing_off_by_over_60deg_share']}"
             )
         print(f"   walks: {r['walks']}")
         print(f"   protocol: {r['protocol']}")

@@ -263,48 +263,52 @@ def unmapped_buildings(
     n: int,
     cfg: MapErrorConfig,
     rng: np.random.Generator,
+    *,
+    batch: int = 256,
+    max_batches: int = 40,
 ) -> tuple[list[NDArray[np.float64]], NDArray[np.float64]]:
-    """Up to ``n`` small buildings beside streets, clear (2 m) of every ``existing`` ring and
-    of the carriageways: ``(rings, heights_m)``."""
-    lines = [
-        (np.asarray(s, np.float64), float(w))
-        for s, w in zip(street_lines, street_width_m, strict=True)
-        if len(s) >= 2
-    ]
+    """Up to ``n`` small buildings beside streets, clear (2 m) of every ``existing`` ring, of
+    the carriageways and of each other: ``(rings, heights_m)``. Candidates are drawn ``batch``
+    at a time (a random street point, side, size and set-back), at most ``max_batches``."""
+    pairs = zip(street_lines, street_width_m, strict=True)
+    lines = [(shapely.LineString(s), float(w)) for s, w in pairs if len(s) >= 2]
     if n <= 0 or not lines:
         return [], np.zeros(0)
-    lengths = np.array([shapely.LineString(s).length for s, _ in lines])
-    if lengths.sum() <= 0:
+    geoms = np.asarray([ln for ln, _ in lines], dtype=object)
+    width = np.asarray([w for _, w in lines])
+    cum = np.cumsum(shapely.length(geoms))
+    if cum[-1] <= 0:
         return [], np.zeros(0)
     blockers = [shapely.Polygon(r) for r in existing if len(r) >= 4]
-    blockers += [shapely.buffer(shapely.LineString(s), w / 2 + 1.0) for s, w in lines]
+    blockers += list(shapely.buffer(geoms, width / 2 + 1.0))
     tree = shapely.STRtree(blockers)
     placed: list[shapely.Polygon] = []
     rings: list[NDArray[np.float64]] = []
     lo, hi = cfg.world_only_size_m
-    for _ in range(60 * n):
+    for _ in range(max_batches):
         if len(rings) >= n:
             break
-        j = int(rng.choice(len(lines), p=lengths / lengths.sum()))
-        s, w = lines[j]
-        line = shapely.LineString(s)
-        at = float(rng.uniform(0, line.length))
-        p = shapely.get_coordinates(line.interpolate(at))[0]
-        q = shapely.get_coordinates(line.interpolate(min(at + 1.0, line.length)))[0]
+        j = np.minimum(np.searchsorted(cum, rng.uniform(0, cum[-1], batch)), len(geoms) - 1)
+        at = rng.uniform(0.0, 1.0, batch) * shapely.length(geoms[j])
+        p = shapely.get_coordinates(shapely.line_interpolate_point(geoms[j], at))
+        q = shapely.get_coordinates(shapely.line_interpolate_point(geoms[j], at + 1.0))
         d = q - p
-        if np.hypot(*d) < 1e-6:
-            continue
-        d = d / np.hypot(*d)
-        side = 1.0 if rng.random() < 0.5 else -1.0
-        nrm = np.array([d[1], -d[0]]) * side
-        length, depth = rng.uniform(lo, hi, 2)
-        start = p + nrm * (w / 2 + rng.uniform(2.0, 6.0))
-        corners = [start, start + d * length, start + d * length + nrm * depth, start + nrm * depth]
-        poly = shapely.Polygon(corners)
-        if len(tree.query(poly, predicate="dwithin", distance=2.0)) or any(
-            poly.distance(o) < 2.0 for o in placed
-        ):
-            continue
-        placed.append(poly)
-        rings.append(np.vstack([corners, corners[:1]]).astype(np.float64))
+        dn = np.hypot(d[:, 0], d[:, 1])
+        d = d / np.maximum(dn, 1e-9)[:, None]
+        side = np.where(rng.random(batch) < 0.5, 1.0, -1.0)
+        nrm = np.stack([d[:, 1], -d[:, 0]], axis=1) * side[:, None]
+        size = rng.uniform(lo, hi, (batch, 2))
+        start = p + nrm * (width[j] / 2 + rng.uniform(2.0, 6.0, batch))[:, None]
+        a, b = d * size[:, :1], nrm * size[:, 1:]
+        corners = np.stack([start, start + a, start + a + b, start + b, start], axis=1)
+        polys = shapely.polygons(corners)
+        hit = np.zeros(batch, bool)
+        hit[tree.query(polys, predicate="dwithin", distance=2.0)[0]] = True
+        for k in np.flatnonzero(~hit & (dn > 1e-6)).tolist():
+            if len(rings) >= n:
+                break
+            if placed and np.any(shapely.distance(polys[k], np.asarray(placed)) < 2.0):
+                continue
+            placed.append(polys[k])
+            rings.append(corners[k].astype(np.float64))
     return rings, rng.uniform(*cfg.world_only_height_m, len(rings))

@@ -14,10 +14,14 @@ from geosense.signs.locate_images import locate_images, readings_from_spots
 
 @pytest.fixture(scope="module")
 def walk(munich_map, tmp_path_factory):
-    from geosense.sim.scenarios import simulate_signs
+    from geosense.sim.map_error import OFF
+    from geosense.sim.scenarios import SignWalkConfig, simulate_signs
+    from geosense.sim.world import WorldConfig
 
     out = tmp_path_factory.mktemp("walk") / "munich20"
-    simulate_signs(munich_map, out, poses=20, seed=1, progress=False)
+    # the world exactly as the map (the simulator's map errors are the localizer's next step)
+    cfg = SignWalkConfig(world=WorldConfig(map_error=OFF))
+    simulate_signs(munich_map, out, poses=20, seed=1, config=cfg, progress=False)
     poses = [json.loads(s) for s in (out / "poses.jsonl").read_text().splitlines()]
     return out, poses
 

@@ -52,6 +52,14 @@ CASES = [
      {"c.json": '{"width": 4}'}, "too small"),
     ("config-walk-spacing", [*SIGNS, "--poses", "1", "--config", "c.json"],
      {"c.json": '{"walk": {"spacing_m": [5, 1]}}'}, "spacing_m"),
+    ("config-world-step", [*SIGNS, "--poses", "1", "--set", "world.frontage_step_m=0"], {},
+     "frontage_step_m"),
+    ("config-world-cache", [*SIGNS, "--poses", "1", "--set", "world.texture_cache=0"], {},
+     "texture_cache"),
+    ("config-jpeg-quality", [*SIGNS, "--poses", "1", "--config", "c.json"],
+     {"c.json": '{"photometric": {"jpeg_quality": [10, 500]}}'}, "jpeg_quality"),
+    ("config-photometric-nan", [*SIGNS, "--poses", "1", "--config", "c.json"],
+     {"c.json": '{"photometric": {"p_motion_blur": NaN}}'}, "p_motion_blur"),
     ("set-no-equals", [*SIGNS, "--poses", "1", "--set", "oops"], {}, "key=value"),
     ("set-bad-value", [*SIGNS, "--poses", "1", "--set", "world.map_error.p_blade=abc"], {},
      "p_blade must be a number"),
@@ -148,6 +156,6 @@ def test_bad_input_is_one_line_and_writes_nothing(inputs, tmp_path, case, args, 
 
 def test_table_counts():
     """The counts docs/simulator.md states."""
-    assert len(CASES) == 49
+    assert len(CASES) == 53
     assert len({c[0] for c in CASES}) == len(CASES)
     assert json.loads(NAN_JSON.replace("NaN", "null")) == {"compass_sigma_deg": None}

@@ -29,6 +29,25 @@ class PhotometricConfig:
     noise_sigma: tuple[float, float] = (1.5, 5.0)
     jpeg_quality: tuple[int, int] = (72, 92)
 
+    def __post_init__(self) -> None:
+        from geosense.errors import InputError
+
+        for name, lo_ok in (("temperature_k", 1000.0), ("blur_px", 0.0), ("noise_sigma", 0.0)):
+            lo, hi = getattr(self, name)
+            if not lo_ok <= lo <= hi:
+                raise InputError(f"photometric {name} must be a range {lo_ok:g} <= lo <= hi")
+        q0, q1 = self.jpeg_quality
+        if not 1 <= q0 <= q1 <= 100:
+            raise InputError(
+                f"photometric jpeg_quality must be 1 <= lo <= hi <= 100, got {(q0, q1)}"
+            )
+        if self.exposure_stops_sigma < 0 or not 0 <= self.vignette <= 1:
+            raise InputError("photometric exposure_stops_sigma must be >= 0 and vignette in [0, 1]")
+        if not 0 <= self.p_motion_blur <= 1:
+            raise InputError(
+                f"photometric p_motion_blur must be in [0, 1], got {self.p_motion_blur}"
+            )
+
 
 def white_balance(temperature_k: float) -> NDArray[np.float32]:
     """RGB gains of an uncorrected colour temperature (warm < 6500 K < cool).

@@ -42,6 +42,7 @@ import shapely
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from geosense.errors import InputError
 from geosense.geo import angle_diff_deg, bearing_deg
 from geosense.maps import LandmarkMap
 from geosense.sim import map_error, textures
@@ -141,6 +142,32 @@ class WorldConfig:
     pole_spacing_m: float = 30.0
     texture_cache: int = 600
     map_error: MapErrorConfig = field(default_factory=MapErrorConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("random_height_m", "frontage_height_m", "letter_m", "plate_letter_m"):
+            lo, hi = getattr(self, name)
+            if not 0 < lo <= hi:
+                raise InputError(f"world {name} must be a range 0 < lo <= hi, got {(lo, hi)}")
+        for name in (
+            "level_height_m",
+            "frontage_depth_m",
+            "frontage_step_m",
+            "max_sign_distance_m",
+        ):
+            if not getattr(self, name) > 0:
+                raise InputError(f"world {name} must be > 0, got {getattr(self, name)}")
+        for name in (
+            "p_no_sign",
+            "p_brand",
+            "p_upper",
+            "p_abbrev",
+            "p_distractor",
+            "p_house_number",
+        ):
+            if not 0 <= getattr(self, name) <= 1:
+                raise InputError(f"world {name} must be in [0, 1], got {getattr(self, name)}")
+        if self.sidewalk_m < 0 or self.pole_spacing_m < 0 or self.texture_cache < 1:
+            raise InputError("world sidewalk_m and pole_spacing_m must be >= 0, texture_cache >= 1")
 
     @classmethod
     def presets(cls) -> dict[str, WorldConfig]:

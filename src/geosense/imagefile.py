@@ -26,6 +26,11 @@ MAX_PIXELS = 200_000_000
 """Largest accepted image, pixels (a 200-megapixel phone sensor); more is a decompression bomb."""
 
 
+class ImageSizeError(InputError):
+    """An image whose size is outside :func:`check_size`'s limits (decompression bombs
+    included): a collection can skip such a photo where an unreadable one is an error."""
+
+
 @dataclass(frozen=True)
 class ImageInfo:
     """What the header of an accepted image says.
@@ -43,28 +48,28 @@ def check_size(width: int, height: int, *, name: str = "image") -> None:
     """Raise :class:`InputError` unless ``width x height`` pixels is a size we accept.
 
     >>> check_size(640, 480)
-    >>> check_size(5000, 1, name="strip.png")
+    >>> check_size(5000, 1, name="strip.png")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    geosense.errors.InputError: image too small: strip.png is 5000x1 px (each side must be >= 16 px)
+    geosense.imagefile.ImageSizeError: image too small: strip.png is 5000x1 px (each side must ...
     >>> check_size(4000, 100, name="a.png")
     Traceback (most recent call last):
     ...
-    geosense.errors.InputError: image too elongated: a.png is 4000x100 px (aspect 40.0 > 20)
+    geosense.imagefile.ImageSizeError: image too elongated: a.png is 4000x100 px (aspect 40.0 > 20)
     """
     if min(width, height) < MIN_SIDE_PX:
-        raise InputError(
+        raise ImageSizeError(
             f"image too small: {name} is {width}x{height} px "
             f"(each side must be >= {MIN_SIDE_PX} px)"
         )
     aspect = max(width, height) / min(width, height)
     if aspect > MAX_ASPECT:
-        raise InputError(
+        raise ImageSizeError(
             f"image too elongated: {name} is {width}x{height} px "
             f"(aspect {aspect:.1f} > {MAX_ASPECT:g})"
         )
     if width * height > MAX_PIXELS:
-        raise InputError(
+        raise ImageSizeError(
             f"image too large: {name} is {width}x{height} px "
             f"(more than {MAX_PIXELS // 1_000_000} megapixels)"
         )
@@ -105,7 +110,7 @@ def check_image_file(path: str | os.PathLike[str], *, decode: bool = False) -> I
         raise
     except Image.DecompressionBombError:
         limit_mp = 2 * (Image.MAX_IMAGE_PIXELS or 0) // 1_000_000
-        raise InputError(f"image too large: {p} (over {limit_mp} megapixels)") from None
+        raise ImageSizeError(f"image too large: {p} (over {limit_mp} megapixels)") from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
         reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         if isinstance(exc, UnidentifiedImageError):

@@ -1,4 +1,4 @@
-"""GPS clustering, the AMIGO upright vector and levelling."""
+"""GPS clustering, the AMIGO upright vector and levelling, the scene cache's choice."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from geosense.photos.scene import gps_clusters, level_rotation, scene_key, upright_vector
+from geosense.photos.cluster import gps_clusters
+from geosense.photos.sfm import level_rotation, scene_key, upright_vector
 
 
 def test_photos_clusters_single_linkage_largest_first():
@@ -72,14 +73,15 @@ def test_photos_cached_scene_follows_the_verified_photos(tmp_path):
     import json
     from types import SimpleNamespace
 
-    from geosense.photos.scene import SCENE_FORMAT, SCENE_VERSION, find_cached_scene
+    from geosense.photos.cache import SCENE_FORMAT, SCENE_VERSION, find_cached_scene
 
-    idx = SimpleNamespace(scenes_dir=tmp_path)
+    idx = SimpleNamespace(root=tmp_path, scenes_dir=tmp_path / "scenes")
     # one 500 m cluster, two places: A (a1..a6) and B (b1..b6), each cached as its own model
     for key, reg in {"A": ["a1", "a2", "a3", "a4", "a5", "a6"], "B": ["b1", "b2", "b3"]}.items():
-        (tmp_path / key).mkdir()
-        (tmp_path / key / "scene.json").write_text(json.dumps(
-            {"format": SCENE_FORMAT, "version": SCENE_VERSION, "key": key, "registered": reg}
+        (idx.scenes_dir / key).mkdir(parents=True)
+        (idx.scenes_dir / key / "scene.json").write_text(json.dumps(
+            {"format": SCENE_FORMAT, "version": SCENE_VERSION, "key": key, "registered": reg,
+             "files": {"model/cameras.bin": "0" * 64}}
         ))  # fmt: skip
     cluster = [f"a{i}" for i in range(1, 7)] + [f"b{i}" for i in range(1, 7)]
     # a query of place B is served by B's model although A's shares more of the cluster
@@ -90,3 +92,13 @@ def test_photos_cached_scene_follows_the_verified_photos(tmp_path):
     # a scene holding the query's own photo is never used; too little overlap -> None
     assert find_cached_scene(idx, cluster, verified=["b1"], exclude={"b2"}) is None
     assert find_cached_scene(idx, cluster, verified=["c1", "c2"]) is None
+
+
+def test_photos_scene_module_is_a_deprecated_alias():
+    import geosense.photos.scene as old
+    from geosense.photos import cluster
+
+    with pytest.warns(DeprecationWarning, match=r"geosense\.photos\.cluster\.gps_clusters"):
+        assert old.gps_clusters is cluster.gps_clusters
+    with pytest.raises(AttributeError):
+        old.no_such_name  # noqa: B018

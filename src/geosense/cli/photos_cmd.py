@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -13,27 +14,45 @@ app = typer.Typer(
     no_args_is_help=True,
 )
 
+_SET_HELP = "Change one setting, e.g. --set top_k=30 (repeatable; JSON values)."
+
+
+def _mapping(preset: str | None, pairs: list[str] | None, **options: Any) -> dict[str, Any]:
+    """The settings a user gave: ``--preset``, the explicit options, then ``--set`` pairs."""
+    from geosense.config import settings
+
+    out: dict[str, Any] = {} if preset is None else {"preset": preset}
+    out.update({k: v for k, v in options.items() if v is not None})
+    out.update(settings(pairs or []))
+    return out
+
 
 @app.command("index")
 def index(
     photo_dir: Path = typer.Argument(..., help="Folder of photos with GPS in EXIF."),
     out: Path = typer.Option(..., "-o", "--out", help="Index folder (new, or one to extend)."),
     gps: Path | None = typer.Option(None, "--gps", help="CSV name,lat,lon[,accuracy_m]."),
-    max_image_size: int = typer.Option(1600, help="Longer side (px) SIFT runs at."),
-    max_features: int = typer.Option(4096, help="SIFT features per photo."),
-    first_octave: int = typer.Option(-1, help="SIFT first octave (-1 upsamples; 0 is ~5x faster)."),
+    max_image_size: int | None = typer.Option(None, help="Longer side (px) SIFT runs at [1600]."),
+    max_features: int | None = typer.Option(None, help="SIFT features per photo [4096]."),
+    first_octave: int | None = typer.Option(
+        None, help="SIFT first octave (-1 upsamples; 0 is ~5x faster) [-1]."
+    ),
+    preset: str | None = typer.Option(None, "--preset", help="Named settings: fast."),
+    set_: list[str] | None = typer.Option(None, "--set", help=_SET_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
-    """Extract SIFT features and build the visual index; new photos are added incrementally."""
-    from geosense.photos.index import IndexConfig, PhotoIndex, build_index
+    """Extract SIFT features and build the visual index; new photos are added incrementally.
 
-    cfg = None
-    if not (out / "index.json").is_file():
-        cfg = IndexConfig(
-            max_image_size=max_image_size, max_num_features=max_features, first_octave=first_octave
-        )
-    build_index(photo_dir, out, gps, config=cfg)
-    info = PhotoIndex.load(out).info()
+    An existing index keeps its settings (giving different ones is an error). Photos of a
+    size COLMAP cannot take are skipped and counted.
+    """
+    from geosense.photos.index import build_index
+
+    given = _mapping(
+        preset, set_, max_image_size=max_image_size, max_num_features=max_features,
+        first_octave=first_octave,
+    )  # fmt: skip
+    info = build_index(photo_dir, out, gps, config=given or None).info()
     if as_json:
         print_json(info)
         return
@@ -41,6 +60,8 @@ def index(
     if info["no_gps"]:
         shown = ", ".join(info["no_gps"][:10]) + (" ..." if len(info["no_gps"]) > 10 else "")
         typer.echo(f"{len(info['no_gps'])} photos without GPS (not used to geotag): {shown}")
+    if info["skipped"]:
+        typer.echo(f"{info['n_skipped']} photos skipped (sizes COLMAP cannot take)")
 
 
 @app.command("locate")
@@ -48,23 +69,36 @@ def locate(
     query: Path = typer.Argument(..., help="Query photo."),
     index_dir: Path = typer.Option(..., "--index", help="Index folder (geosense photos index)."),
     no_cache: bool = typer.Option(False, "--no-cache", help="Reconstruct (AMIGO's way)."),
-    top_k: int = typer.Option(20, help="Photos retrieved."),
-    min_cluster: int = typer.Option(6, help="Smallest accepted GPS cluster."),
-    query_octave: int = typer.Option(
-        0, "--query-first-octave", help="SIFT first octave of the query (-1: as the index)."
+    top_k: int | None = typer.Option(None, help="Photos retrieved [20]."),
+    min_cluster: int | None = typer.Option(None, help="Smallest accepted GPS cluster [6]."),
+    query_octave: int | None = typer.Option(
+        None, "--query-first-octave", help="SIFT first octave of the query (-1: as the index) [0]."
     ),
+    seed: int | None = typer.Option(
+        None, "--seed", help="Random seed [0]: same seed, same numbers."
+    ),
+    preset: str | None = typer.Option(None, "--preset", help="Named settings: amigo."),
+    set_: list[str] | None = typer.Option(None, "--set", help=_SET_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
+    as_geojson: bool = typer.Option(False, "--geojson", help="Print GeoJSON."),
 ) -> None:
     """Where was the photo taken, which way was the camera looking, where is the scene."""
+    from geosense.config import load
+    from geosense.errors import InputError
     from geosense.photos.locate import PhotoConfig, geotag_photo
 
-    cfg = PhotoConfig(
-        top_k=top_k, min_cluster_photos=min_cluster, use_cache=not no_cache,
-        query_first_octave=query_octave,
+    if as_json and as_geojson:
+        raise InputError("--json and --geojson are exclusive: choose one")
+    given = _mapping(
+        preset, set_, top_k=top_k, min_cluster_photos=min_cluster,
+        query_first_octave=query_octave, seed=seed, use_cache=False if no_cache else None,
     )  # fmt: skip
-    res = geotag_photo(index_dir, query, config=cfg)
+    res = geotag_photo(index_dir, query, config=load(PhotoConfig, given))
     if as_json:
         print_json(res.to_dict())
+        return
+    if as_geojson:
+        print_json(res.to_geojson())
         return
     if not res.ok:
         typer.echo(f"unknown: {res.reason}")

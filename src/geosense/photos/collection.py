@@ -1,13 +1,21 @@
-"""Geotagged photo collections: find the photos in a folder, read their GPS tags.
+"""Geotagged photo collections: find the photos in a folder, check them, read their GPS tags.
 
 A collection is a folder of photos (``.jpg``, ``.jpeg``, ``.png``, ``.tif``) with GPS in EXIF;
 a CSV ``name,lat,lon[,accuracy_m]`` may supply or override the tags (``name`` is the file name
 relative to the folder). Photos without any tag are kept in the index (they can still be
 retrieved and reconstructed) but never take part in geo-registration.
 
-Every photo is opened with Pillow once: a file with an image extension that does not decode is
-a user error (:class:`~geosense.errors.InputError`), files with other extensions are ignored
-and counted.
+Every photo goes through :func:`geosense.imagefile.check_image_file` (fully decoded) before
+COLMAP sees it:
+
+* a photo of a size COLMAP cannot take (a side under 16 px, an aspect over 20, more than 200
+  megapixels or a decompression bomb) is **skipped and counted** (:class:`SkippedPhoto`);
+* a file with an image extension that does not decode (truncated, not an image) is a user
+  error (:class:`~geosense.errors.InputError`), as is a malformed GPS tag (a reference letter
+  other than N/S/E/W, a position out of range); files with other extensions are ignored and
+  counted.
+
+EXIF is read with Pillow (``Image.getexif().get_ifd(0x8825)``, the GPS IFD).
 """
 
 from __future__ import annotations
@@ -20,11 +28,11 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import piexif
-from PIL import Image, UnidentifiedImageError
+from PIL import ExifTags, Image, TiffImagePlugin
 
 from geosense.atomic import sha256_file
 from geosense.errors import InputError
+from geosense.imagefile import ImageSizeError, check_image_file
 
 log = logging.getLogger(__name__)
 
@@ -33,6 +41,9 @@ IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".tif", ".tiff")
 
 DEFAULT_ACCURACY_M = 10.0
 """Accuracy assumed for a GPS tag that states none (metres, 1 sigma); a typical phone fix."""
+
+_GPS_IFD = ExifTags.IFD.GPSInfo
+_G = ExifTags.GPS
 
 
 @dataclass(frozen=True)
@@ -66,68 +77,117 @@ class PhotoRecord:
         return cls(**d)
 
 
+@dataclass(frozen=True)
+class SkippedPhoto:
+    """A photo left out of the index: ``name`` (relative) and why (one line)."""
+
+    name: str
+    reason: str
+
+    def to_dict(self) -> dict[str, str]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class CollectionScan:
+    """What :func:`read_collection` found: the usable photos (``records``, collection order),
+    the ``skipped`` ones, and how many other (non-image) files the folder holds."""
+
+    root: Path
+    records: tuple[PhotoRecord, ...]
+    skipped: tuple[SkippedPhoto, ...]
+    other_files: int
+
+    def warnings(self) -> list[str]:
+        """One line per kind of thing left out (for the log, once the scan is accepted)."""
+        out = []
+        if self.skipped:
+            shown = ", ".join(f"{s.name} ({s.reason})" for s in self.skipped[:3])
+            more = f" and {len(self.skipped) - 3} more" if len(self.skipped) > 3 else ""
+            out.append(
+                f"skipped {len(self.skipped)} of {len(self.records) + len(self.skipped)} "
+                f"photos in {self.root} that COLMAP cannot take: {shown}{more}"
+            )
+        if self.other_files:
+            out.append(f"{self.other_files} non-image files in {self.root} ignored")
+        return out
+
+
 def image_size(path: str | os.PathLike[str]) -> tuple[int, int]:
-    """``(width, height)`` of an image; fully decodes it so truncated files are caught.
+    """``(width, height)`` of an image, fully decoded so truncated files are caught.
 
-    Raises :class:`InputError` when the file is not a readable image.
+    Raises :class:`InputError` when the file is not a readable image of an accepted size
+    (:func:`geosense.imagefile.check_image_file`).
     """
-    try:
-        with Image.open(path) as im:
-            im.load()
-            return int(im.width), int(im.height)
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
-        raise InputError(f"not a readable image: {path} ({exc})") from exc
+    info = check_image_file(path, decode=True)
+    return info.width, info.height
 
 
-def _rational(v: Any) -> float:
-    num, den = v
-    if den == 0:
-        raise ValueError("zero denominator")
-    return num / den
+# --------------------------------------------------------------------------------------------
+# EXIF GPS
+
+
+def _ref(value: Any) -> str:
+    if isinstance(value, bytes):
+        value = value.decode("ascii", errors="replace")
+    return str(value).strip("\x00 ").upper()
 
 
 def _dms(values: Any) -> float:
-    d, m, s = (_rational(v) for v in values)
+    d, m, s = (float(v) for v in values)
     return d + m / 60.0 + s / 3600.0
 
 
 def read_exif_gps(path: str | os.PathLike[str]) -> tuple[float, float, float | None] | None:
     """GPS ``(lat, lon, accuracy_m | None)`` from a photo's EXIF, or ``None`` without a tag.
 
-    A malformed or out-of-range GPS block counts as no tag (logged), not as an error.
+    No GPS block, no latitude/longitude, or a block of zero fractions (what cameras write
+    without a fix) is no tag. A tag that is there but wrong is an :class:`InputError` naming
+    the photo: a reference other than N/S (E/W), or a position out of range. An unreadable
+    ``GPSHPositioningError`` is ignored (the default accuracy applies).
     """
     try:
-        exif = piexif.load(str(path))
-    except Exception:  # piexif raises bare ValueError/struct.error/... on odd files
+        with Image.open(path) as im:
+            gps = dict(im.getexif().get_ifd(_GPS_IFD))
+    except (OSError, ValueError, SyntaxError, TypeError, KeyError):
+        return None  # no readable EXIF block at all: an untagged photo
+    if _G.GPSLatitude not in gps or _G.GPSLongitude not in gps:
         return None
-    gps = exif.get("GPS") or {}
     try:
-        lat = _dms(gps[piexif.GPSIFD.GPSLatitude])
-        lon = _dms(gps[piexif.GPSIFD.GPSLongitude])
-        if gps.get(piexif.GPSIFD.GPSLatitudeRef, b"N") in (b"S", "S"):
-            lat = -lat
-        if gps.get(piexif.GPSIFD.GPSLongitudeRef, b"E") in (b"W", "W"):
-            lon = -lon
-    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        lat, lon = _dms(gps[_G.GPSLatitude]), _dms(gps[_G.GPSLongitude])
+    except (TypeError, ValueError, ZeroDivisionError):
+        raise InputError(f"malformed EXIF GPS position in {path}") from None
+    if math.isnan(lat) or math.isnan(lon):
+        log.info("EXIF GPS of %s has zero fractions (no fix): untagged", path)
         return None
+    lat_ref = _ref(gps.get(_G.GPSLatitudeRef, "N")) or "N"
+    lon_ref = _ref(gps.get(_G.GPSLongitudeRef, "E")) or "E"
+    if lat_ref not in ("N", "S"):
+        raise InputError(f"EXIF GPSLatitudeRef of {path} must be N or S, got {lat_ref!r}")
+    if lon_ref not in ("E", "W"):
+        raise InputError(f"EXIF GPSLongitudeRef of {path} must be E or W, got {lon_ref!r}")
+    lat = -lat if lat_ref == "S" else lat
+    lon = -lon if lon_ref == "W" else lon
     if not (math.isfinite(lat) and math.isfinite(lon)) or abs(lat) > 90 or abs(lon) > 180:
-        log.warning("ignoring out-of-range EXIF GPS in %s", path)
-        return None
+        raise InputError(f"EXIF GPS position of {path} is out of range: {lat}, {lon}")
     acc = None
-    if piexif.GPSIFD.GPSHPositioningError in gps:
+    if _G.GPSHPositioningError in gps:
         try:
-            acc = _rational(gps[piexif.GPSIFD.GPSHPositioningError])
+            acc = float(gps[_G.GPSHPositioningError])
         except (TypeError, ValueError, ZeroDivisionError):
+            acc = None
+        if acc is not None and not (math.isfinite(acc) and acc > 0):
             acc = None
     return lat, lon, acc
 
 
-def _to_dms(value: float) -> tuple[tuple[int, int], tuple[int, int], tuple[int, int]]:
+def _to_dms(value: float) -> tuple[TiffImagePlugin.IFDRational, ...]:
     value = abs(value)
     d = int(value)
     m = int((value - d) * 60)
     s = (value - d - m / 60.0) * 3600.0
-    return (d, 1), (m, 1), (round(s * 1_000_000), 1_000_000)
+    rational = TiffImagePlugin.IFDRational
+    return rational(d, 1), rational(m, 1), rational(round(s * 1_000_000), 1_000_000)
 
 
 def write_gps_exif(
@@ -150,40 +210,62 @@ def write_gps_exif(
         if max_size and max(im.size) > max_size:
             s = max_size / max(im.size)
             im = im.resize((round(im.width * s), round(im.height * s)), Image.Resampling.LANCZOS)
-        exif: dict[str, Any] = {"0th": {}, "Exif": {}, "GPS": {}, "1st": {}}
+        exif = Image.Exif()
         if lat is not None and lon is not None:
-            g = exif["GPS"]
-            g[piexif.GPSIFD.GPSVersionID] = (2, 3, 0, 0)
-            g[piexif.GPSIFD.GPSLatitudeRef] = b"N" if lat >= 0 else b"S"
-            g[piexif.GPSIFD.GPSLatitude] = _to_dms(lat)
-            g[piexif.GPSIFD.GPSLongitudeRef] = b"E" if lon >= 0 else b"W"
-            g[piexif.GPSIFD.GPSLongitude] = _to_dms(lon)
+            g = exif.get_ifd(_GPS_IFD)
+            g[_G.GPSVersionID] = b"\x02\x03\x00\x00"
+            g[_G.GPSLatitudeRef] = "N" if lat >= 0 else "S"
+            g[_G.GPSLatitude] = _to_dms(lat)
+            g[_G.GPSLongitudeRef] = "E" if lon >= 0 else "W"
+            g[_G.GPSLongitude] = _to_dms(lon)
             if accuracy_m is not None:
-                g[piexif.GPSIFD.GPSHPositioningError] = (round(accuracy_m * 1000), 1000)
+                g[_G.GPSHPositioningError] = TiffImagePlugin.IFDRational(
+                    round(accuracy_m * 1000), 1000
+                )
         dst = Path(dst)
-        im.save(dst, "JPEG", quality=quality, exif=piexif.dump(exif))
+        im.save(dst, "JPEG", quality=quality, exif=exif)
     return dst
 
 
+# --------------------------------------------------------------------------------------------
+# CSV tags
+
+
 def read_gps_csv(path: str | os.PathLike[str]) -> dict[str, tuple[float, float, float | None]]:
-    """Read ``name,lat,lon[,accuracy_m]`` (header row required) -> ``{name: (lat, lon, acc)}``."""
+    """Read ``name,lat,lon[,accuracy_m]`` (header row required) -> ``{name: (lat, lon, acc)}``.
+
+    Raises :class:`InputError` (naming the file and line) for anything else: a missing or
+    unreadable file, not UTF-8, no ``name,lat,lon`` header, an empty or repeated name, a
+    number that does not parse, a position out of range, an accuracy that is not positive.
+    """
     path = Path(path)
     if not path.is_file():
         raise InputError(f"GPS CSV not found: {path}")
     out: dict[str, tuple[float, float, float | None]] = {}
     try:
-        with open(path, newline="", encoding="utf-8") as f:
+        with open(path, newline="", encoding="utf-8-sig") as f:
             reader = csv.DictReader(f)
             fields = set(reader.fieldnames or [])
             if not {"name", "lat", "lon"} <= fields:
-                raise InputError(f"{path}: header must contain name,lat,lon (got {sorted(fields)})")
-            for line, row in enumerate(reader, start=2):
+                shown = ", ".join(sorted(repr(x) for x in fields)[:6])
+                raise InputError(
+                    f"{path}: header must contain name,lat,lon (got {shown or 'none'})"
+                )
+            for row in reader:
+                line = reader.line_num
+                name = (row.get("name") or "").strip()
+                if not name:
+                    raise InputError(f"{path}:{line}: empty photo name")
+                if name in out:
+                    raise InputError(f"{path}:{line}: photo {name!r} is listed twice")
                 try:
                     lat, lon = float(row["lat"]), float(row["lon"])
                     acc_s = (row.get("accuracy_m") or "").strip()
                     acc = float(acc_s) if acc_s else None
-                except (TypeError, ValueError) as exc:
-                    raise InputError(f"{path}:{line}: bad number ({exc})") from exc
+                except (TypeError, ValueError):
+                    raise InputError(
+                        f"{path}:{line}: bad number (lat, lon and accuracy_m must be numbers)"
+                    ) from None
                 if (
                     not (math.isfinite(lat) and math.isfinite(lon))
                     or abs(lat) > 90
@@ -192,10 +274,18 @@ def read_gps_csv(path: str | os.PathLike[str]) -> dict[str, tuple[float, float, 
                     raise InputError(f"{path}:{line}: lat/lon out of range: {lat}, {lon}")
                 if acc is not None and not (math.isfinite(acc) and acc > 0):
                     raise InputError(f"{path}:{line}: accuracy_m must be positive: {acc}")
-                out[str(row["name"]).strip()] = (lat, lon, acc)
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not a UTF-8 CSV file") from exc
+                out[name] = (lat, lon, acc)
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not a UTF-8 CSV file") from None
+    except csv.Error as exc:
+        raise InputError(f"{path}: not a readable CSV file ({exc})") from None
+    except OSError as exc:
+        raise InputError(f"cannot read GPS CSV {path} ({exc.strerror or 'I/O error'})") from None
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# Folders
 
 
 def list_photos(photo_dir: str | os.PathLike[str]) -> tuple[list[str], int]:
@@ -215,16 +305,23 @@ def list_photos(photo_dir: str | os.PathLike[str]) -> tuple[list[str], int]:
     return names, others
 
 
-def scan_collection(
+def read_collection(
     photo_dir: str | os.PathLike[str],
     gps_csv: str | os.PathLike[str] | None = None,
     *,
     names: list[str] | None = None,
-) -> list[PhotoRecord]:
-    """Read every photo's size, hash and GPS tag (CSV rows override EXIF).
+) -> CollectionScan:
+    """Check every photo and read its size, hash and GPS tag (CSV rows override EXIF).
 
-    ``names`` restricts the scan to those photos (relative names). Raises :class:`InputError`
-    for a missing or empty folder, an undecodable photo, or a CSV naming unknown photos.
+    ``names`` restricts the scan to those photos (relative names). Nothing is logged: the
+    caller logs :meth:`CollectionScan.warnings` once it accepts the scan, so a user error is
+    the only line a failed run prints.
+
+    Raises
+    ------
+    InputError
+        A missing or empty folder, an undecodable photo, a malformed EXIF GPS tag, a bad CSV
+        or one naming photos not in the folder, or no usable photo at all.
     """
     root = Path(photo_dir)
     all_names, others = list_photos(root)
@@ -233,18 +330,22 @@ def scan_collection(
             f"no photos ({'/'.join(e[1:] for e in IMAGE_EXTENSIONS)}) in {root}"
             + (f" ({others} other files ignored)" if others else "")
         )
-    if others:
-        log.warning("%d non-image files in %s ignored", others, root)
     csv_tags = read_gps_csv(gps_csv) if gps_csv is not None else {}
     unknown = sorted(set(csv_tags) - set(all_names))
     if unknown:
         raise InputError(
             f"GPS CSV names {len(unknown)} photos not in {root}: {', '.join(unknown[:3])}"
         )
-    records = []
+    records: list[PhotoRecord] = []
+    skipped: list[SkippedPhoto] = []
     for name in names if names is not None else all_names:
         path = root / name
-        w, h = image_size(path)
+        try:
+            info = check_image_file(path, decode=True)
+        except ImageSizeError as exc:
+            reason = str(exc).replace(f"{path} is ", "").replace(f" {path}", "")
+            skipped.append(SkippedPhoto(name, reason))
+            continue
         tag: tuple[float, float, float | None] | None
         source: str | None
         if name in csv_tags:
@@ -255,5 +356,25 @@ def scan_collection(
         lat, lon, acc = tag if tag is not None else (None, None, None)
         if tag is not None and acc is None:
             acc = DEFAULT_ACCURACY_M
-        records.append(PhotoRecord(name, lat, lon, acc, source, w, h, sha256_file(path)))
-    return records
+        records.append(
+            PhotoRecord(name, lat, lon, acc, source, info.width, info.height, sha256_file(path))
+        )
+    if not records and skipped:
+        raise InputError(
+            f"no usable photos in {root}: all {len(skipped)} are of a size COLMAP cannot take "
+            f"({skipped[0].name}: {skipped[0].reason})"
+        )
+    return CollectionScan(root, tuple(records), tuple(skipped), others)
+
+
+def scan_collection(
+    photo_dir: str | os.PathLike[str],
+    gps_csv: str | os.PathLike[str] | None = None,
+    *,
+    names: list[str] | None = None,
+) -> list[PhotoRecord]:
+    """The usable photos of :func:`read_collection` (its warnings logged)."""
+    scan = read_collection(photo_dir, gps_csv, names=names)
+    for line in scan.warnings():
+        log.warning("%s", line)
+    return list(scan.records)

@@ -9,6 +9,10 @@ squares. Tags are noisy, so RANSAC over pairs picks the inliers and a least-squa
 all inliers gives the final transform. A mirrored model (wrong upright sign) is handled by also
 fitting ``(x, -y)`` and keeping the better one. Degenerate cases are explicit, as in OpenSfM's
 ``align.py``: fewer than two tagged photos, or tags on a line.
+
+The stage (:func:`tags_in_scene` -> :func:`fit_to_tags` -> :func:`place_query`) maps a
+registered query through that similarity: the user's position and heading, the scene's centre,
+and refined positions of the cluster photos. :class:`GeoContext` is the pipeline's result.
 """
 
 from __future__ import annotations
@@ -20,6 +24,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geosense.errors import InputError
+from geosense.photos.cluster import Cluster
+from geosense.photos.register import Registration
+from geosense.photos.sfm import SceneModel
 
 
 @dataclass(frozen=True)
@@ -175,7 +182,7 @@ def ransac_similarity(
 def collinearity(xy: NDArray[np.float64]) -> float:
     """Ratio of the minor to the major standard deviation of points ``(N, 2)`` (0 = on a line).
 
-    >>> round(collinearity(np.array([[0.0, 0], [1, 1], [2, 2]])), 12)
+    >>> round(collinearity(np.array([[0.0, 0], [1, 1], [2, 2]])), 12) + 0.0
     0.0
     """
     xy = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
@@ -193,6 +200,133 @@ def heading_from_vector(d_en: NDArray[np.float64]) -> float:
     """
     h = float(np.degrees(np.arctan2(d_en[0], d_en[1]))) % 360.0
     return 0.0 if h >= 360.0 else h
+
+
+@dataclass(frozen=True)
+class SceneTags:
+    """The cluster photos SfM placed, with their levelled model and GPS positions.
+
+    ``names`` (N,), ``model_xy`` ``(N, 2)`` levelled model units, ``tags_xy`` ``(N, 2)``
+    metres in the cluster's frame, ``accuracy_m`` ``(N,)``, ``collinearity`` of the tags
+    (:func:`collinearity`).
+    """
+
+    names: tuple[str, ...]
+    model_xy: NDArray[np.float64]
+    tags_xy: NDArray[np.float64]
+    accuracy_m: NDArray[np.float64]
+    collinearity: float
+
+
+def tags_in_scene(scene: SceneModel, cluster: Cluster) -> SceneTags:
+    """The cluster's tagged photos that ``scene`` registered, paired model <-> tag."""
+    registered = set(scene.registered)
+    names = [n for n in cluster.photos if n in registered]
+    tags_xy = cluster.tags_of(names)
+    return SceneTags(
+        tuple(names),
+        scene.camera_centres(names)[:, :2],
+        tags_xy,
+        cluster.accuracy_of(names),
+        collinearity(tags_xy),
+    )
+
+
+def fit_to_tags(
+    tags: SceneTags,
+    *,
+    rng: np.random.Generator,
+    threshold_m: float | None = None,
+    min_threshold_m: float = 2.0,
+    allow_reflection: bool = True,
+) -> SimilarityFit:
+    """:func:`ransac_similarity` from the levelled model to the tags; the threshold defaults
+    to 3x the median tag accuracy (at least ``min_threshold_m``). Two tags (AMIGO eq. 3, the
+    minimal case) cannot tell a mirrored model: proper only."""
+    thr = threshold_m or max(min_threshold_m, 3.0 * float(np.median(tags.accuracy_m)))
+    return ransac_similarity(
+        tags.model_xy,
+        tags.tags_xy,
+        threshold_m=thr,
+        rng=rng,
+        allow_reflection=allow_reflection and len(tags.names) >= 3,
+    )
+
+
+def credible_reach_m(tag_xy: NDArray[np.float64], cluster_radius_m: float) -> float:
+    """How far from the centroid of the fitted tags ``(N, 2)`` (metres) a geo-registered
+    position can credibly be: the tags' own spread plus twice the clustering radius. Beyond
+    it, the similarity is extrapolating a degenerate model (cameras or points near infinity).
+
+    >>> credible_reach_m(np.array([[0.0, 0.0], [20.0, 0.0]]), 500.0)
+    1010.0
+    """
+    c = tag_xy.mean(axis=0)
+    return float(np.max(np.linalg.norm(tag_xy - c, axis=1))) + 2.0 * cluster_radius_m
+
+
+@dataclass(frozen=True)
+class Placement:
+    """A registered query mapped onto the ground (metres in the cluster's frame).
+
+    ``user_xy`` (2,), ``heading_deg`` (``None`` for a camera looking straight up or down),
+    ``scene_xy`` (2,) the median of the query's inlier 3-D points, ``far_m`` the larger of
+    the user's and the scene's distance from the inlier tags' centroid and ``reach_m`` the
+    credible limit of it (:func:`credible_reach_m`); ``refined`` the cluster photos'
+    positions ``{name: (2,)}`` within reach and ``dropped`` those beyond it.
+    """
+
+    user_xy: NDArray[np.float64]
+    heading_deg: float | None
+    scene_xy: NDArray[np.float64]
+    far_m: float
+    reach_m: float
+    refined: dict[str, NDArray[np.float64]]
+    dropped: tuple[str, ...]
+
+    @property
+    def credible(self) -> bool:
+        return bool(np.isfinite(self.far_m)) and self.far_m <= self.reach_m
+
+    @property
+    def distance_m(self) -> float:
+        return float(np.linalg.norm(self.scene_xy - self.user_xy))
+
+
+def place_query(
+    scene: SceneModel,
+    registration: Registration,
+    fit: SimilarityFit,
+    tags: SceneTags,
+    photos: list[str],
+    *,
+    cluster_radius_m: float,
+) -> Placement:
+    """Map the query's camera centre, viewing direction and matched points, and the model's
+    ``photos``, through the similarity ``fit``."""
+    user_xy = fit.sim.apply(scene.level(registration.centre)[:2])
+    vd = fit.sim.apply_vector(scene.level(registration.view_dir)[:2])
+    heading = heading_from_vector(vd) if np.linalg.norm(vd) > 1e-6 else None
+    # the median of the matched points: a few points near infinity in a weak model must not
+    # drag the scene centre away
+    scene_xy = fit.sim.apply(np.median(scene.level(registration.points3D), axis=0)[:2])
+    inlier_tags = tags.tags_xy[fit.inliers]
+    reach = credible_reach_m(inlier_tags, cluster_radius_m)
+    centre = inlier_tags.mean(axis=0)
+    far = max(float(np.linalg.norm(user_xy - centre)), float(np.linalg.norm(scene_xy - centre)))
+    registered = set(scene.registered)
+    placed = [n for n in photos if n in registered]
+    rxy = fit.sim.apply(scene.camera_centres(placed)[:, :2]).reshape(-1, 2)
+    keep = np.isfinite(rxy).all(axis=1) & (np.linalg.norm(rxy - centre, axis=1) <= reach)
+    return Placement(
+        user_xy=user_xy,
+        heading_deg=heading,
+        scene_xy=scene_xy,
+        far_m=far,
+        reach_m=reach,
+        refined={n: rxy[k] for k, n in enumerate(placed) if keep[k]},
+        dropped=tuple(n for n, k in zip(placed, keep, strict=True) if not k),
+    )
 
 
 @dataclass
@@ -226,8 +360,8 @@ class GeoContext:
         return self.status == "ok"
 
     def to_dict(self) -> dict[str, Any]:
-        """The issue's JSON: status, reason, lat, lon, heading_deg, scene{lat, lon},
-        distance_m, cluster{photos, inliers}, candidates, refined (+ ``details``)."""
+        """JSON-ready: status, reason, lat, lon, heading_deg, scene{lat, lon}, distance_m,
+        cluster{photos, inliers}, candidates, refined, details (see docs/photos.md)."""
         return {
             "status": self.status,
             "reason": self.reason,
@@ -240,4 +374,64 @@ class GeoContext:
             "candidates": self.candidates,
             "refined": self.refined,
             "details": self.details,
+        }
+
+    def to_geojson(self) -> dict[str, Any]:
+        """A GeoJSON ``FeatureCollection`` (coordinates ``[lon, lat]``, WGS84).
+
+        Features, each with ``properties.kind``: ``"user"`` (a Point with ``heading_deg`` and
+        ``distance_m``), ``"view"`` (a LineString from the user to the scene), ``"scene"``
+        (a Point), ``"photo"`` (the GPS tag of each retrieved photo in the cluster, the ones
+        the similarity was fitted to, with ``name``, ``rank`` and ``verified_matches``) and
+        ``"refined"`` (each cluster photo's refined position). The collection's
+        ``properties`` hold ``status``, ``reason``, ``cluster_photos`` and ``inliers``; an
+        ``"unknown"`` result has only the photos.
+
+        >>> g = GeoContext(status="ok", lat=46.5, lon=6.5, heading_deg=90.0, scene_lat=46.5,
+        ...                scene_lon=6.5001, distance_m=7.7).to_geojson()
+        >>> [f["properties"]["kind"] for f in g["features"]], g["features"][0]["geometry"]
+        (['user', 'view', 'scene'], {'type': 'Point', 'coordinates': [6.5, 46.5]})
+        """
+
+        def point(lat: float, lon: float, **props: Any) -> dict[str, Any]:
+            return {
+                "type": "Feature",
+                "geometry": {"type": "Point", "coordinates": [lon, lat]},
+                "properties": props,
+            }
+
+        features: list[dict[str, Any]] = []
+        if self.lat is not None and self.lon is not None:
+            features.append(
+                point(self.lat, self.lon, kind="user", heading_deg=self.heading_deg,
+                      distance_m=self.distance_m)
+            )  # fmt: skip
+            if self.scene_lat is not None and self.scene_lon is not None:
+                features.append({
+                    "type": "Feature",
+                    "geometry": {
+                        "type": "LineString",
+                        "coordinates": [[self.lon, self.lat], [self.scene_lon, self.scene_lat]],
+                    },
+                    "properties": {"kind": "view"},
+                })  # fmt: skip
+        if self.scene_lat is not None and self.scene_lon is not None:
+            features.append(point(self.scene_lat, self.scene_lon, kind="scene"))
+        for c in self.candidates:
+            if c.get("in_cluster") and c.get("lat") is not None and c.get("lon") is not None:
+                features.append(
+                    point(c["lat"], c["lon"], kind="photo", name=c["name"], rank=c.get("rank"),
+                          verified_matches=c.get("verified_matches"))
+                )  # fmt: skip
+        for r in self.refined:
+            features.append(point(r["lat"], r["lon"], kind="refined", name=r["name"]))
+        return {
+            "type": "FeatureCollection",
+            "properties": {
+                "status": self.status,
+                "reason": self.reason,
+                "cluster_photos": self.cluster_photos,
+                "inliers": self.inliers,
+            },
+            "features": features,
         }

@@ -2,29 +2,36 @@
 
 Layout of an ``INDEX`` folder::
 
-    index.json        manifest: format, version, config, photo folder, one record per photo
+    index.json        manifest: format, version, config, photo folder, one record per photo,
+                      the photos skipped (sizes COLMAP cannot take), the visual index's SHA-256
     database.db       COLMAP database: cameras, images, SIFT keypoints/descriptors, and the
                       pairwise matches computed so far (reused by every scene built later)
     visual_index.bin  pycolmap ``VisualIndex`` (vocabulary trained on this collection's own
                       descriptors, inverted file with Hamming embedding and keypoint geometry)
-    scenes/<key>/     cached scene models (see :mod:`geosense.photos.scene`)
+    scenes/<key>/     cached scene models (see :mod:`geosense.photos.cache`)
 
 Everything vision-related is pycolmap: ``extract_features`` (SIFT at ``max_image_size``),
 ``VisualIndex.build/add/write``, and ``VocabTreePairGenerator`` for retrieval with spatial
 verification (AMIGO 3.1). The installed pycolmap 4.2 binding of ``VisualIndex.query`` copies its
 output list and returns nothing, so retrieval goes through the pair generator, which runs the
 same query with verification inside COLMAP.
+
+Features are extracted into a scratch database and copied into ``database.db`` in name order
+under the index lock (:func:`~geosense.photos.colmap.index_lock`): image ids then follow the
+photo names whatever order COLMAP's threads finish in, so the same photos give the same index.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import os
 import shutil
+import sqlite3
 import tempfile
-from collections.abc import Iterator
-from dataclasses import asdict, dataclass, field
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -32,88 +39,48 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geosense.atomic import output_dir, sha256_file, write_json
-from geosense.config import from_dict
-from geosense.errors import IndexError_, InputError
-from geosense.photos.collection import PhotoRecord, image_size, scan_collection
+from geosense.config import load, to_dict
+from geosense.errors import InputError, PhotoIndexError
+from geosense.imagefile import check_image_file
+from geosense.photos.collection import (
+    CollectionScan,
+    PhotoRecord,
+    SkippedPhoto,
+    list_photos,
+    read_collection,
+)
+from geosense.photos.colmap import (
+    QUERY_IMAGE_ID,
+    check_database_file,
+    copy_image,
+    database,
+    index_lock,
+    quiet_colmap,
+    seed_colmap,
+)
+from geosense.photos.config import IndexConfig
+
+__all__ = [
+    "FORMAT",
+    "QUERY_IMAGE_ID",
+    "VERSION",
+    "Features",
+    "IndexConfig",
+    "PhotoIndex",
+    "build_index",
+    "extract_query_features",
+    "keypoints4",
+    "photo_sha256",
+    "query_database",
+    "read_features",
+    "retrieve",
+]
 
 log = logging.getLogger(__name__)
 
 FORMAT = "geosense-photo-index"
 VERSION = 1
-QUERY_IMAGE_ID = 2_000_000_000
-"""Image id given to a query in its scratch database (far above any collection id)."""
-
-
-def _quiet_colmap() -> None:
-    """Keep COLMAP's glog INFO lines off the terminal unless the user asked for debug output."""
-    if not logging.getLogger("geosense").isEnabledFor(logging.DEBUG):
-        os.environ.setdefault("GLOG_minloglevel", "1")
-        import pycolmap
-
-        with contextlib.suppress(AttributeError):
-            pycolmap.logging.minloglevel = 1
-
-
-@dataclass(frozen=True)
-class IndexConfig:
-    """How features and the visual index are built (stored in the manifest).
-
-    Attributes
-    ----------
-    max_image_size:
-        Longer image side (pixels) SIFT runs at; the issue's bounded size. Default 1600.
-    max_num_features:
-        SIFT features kept per photo (largest scales first). Default 4096.
-    first_octave:
-        SIFT's first octave: -1 (COLMAP's default) upsamples the image once, 0 does not
-        (about 5x less SIFT time at 1024 px, losing only the finest-scale features).
-    num_visual_words:
-        Vocabulary size; ``0`` picks ``~n_descriptors / 100`` rounded down to a power of two
-        in [64, 65536]; it is trained on ``40 x`` as many descriptors (faiss wants >= 39 per
-        word), so k-means stays cheap for small collections.
-    train_descriptors:
-        Largest number of descriptors sampled (seeded) to train the vocabulary. Default 200000.
-    kmeans_iterations:
-        k-means iterations for the vocabulary. Default 15.
-    num_threads:
-        Threads for pycolmap (-1: all cores).
-    seed:
-        Seed of the descriptor sample.
-    """
-
-    max_image_size: int = 1600
-    max_num_features: int = 4096
-    first_octave: int = -1
-    num_visual_words: int = 0
-    train_descriptors: int = 200_000
-    kmeans_iterations: int = 15
-    num_threads: int = -1
-    seed: int = 0
-
-    def __post_init__(self) -> None:
-        if self.max_image_size < 64:
-            raise InputError(f"max_image_size must be >= 64 px, got {self.max_image_size}")
-        if self.max_num_features < 64:
-            raise InputError(f"max_num_features must be >= 64, got {self.max_num_features}")
-        if self.first_octave not in (-1, 0, 1):
-            raise InputError(f"first_octave must be -1, 0 or 1, got {self.first_octave}")
-        if self.num_visual_words < 0:
-            raise InputError("num_visual_words must be >= 0 (0 = automatic)")
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> IndexConfig:
-        return from_dict(cls, d, what="index config keys", lists_to_tuples=False)
-
-    def extraction_options(self) -> Any:
-        import pycolmap
-
-        eo = pycolmap.FeatureExtractionOptions()
-        eo.max_image_size = self.max_image_size
-        eo.sift.max_num_features = self.max_num_features
-        eo.sift.first_octave = self.first_octave
-        eo.num_threads = self.num_threads
-        eo.use_gpu = False
-        return eo
+_TABLES = {"cameras", "images", "keypoints", "descriptors", "matches", "two_view_geometries"}
 
 
 @dataclass
@@ -121,7 +88,8 @@ class PhotoIndex:
     """An on-disk photo index (see the module docstring for the layout).
 
     ``photos`` keeps the collection order; ``image_ids`` maps a photo name to its COLMAP image
-    id in ``database.db``.
+    id in ``database.db``; ``skipped`` lists the photos of the folder left out (sizes COLMAP
+    cannot take).
     """
 
     root: Path
@@ -131,6 +99,8 @@ class PhotoIndex:
     image_ids: dict[str, int]
     num_visual_words: int
     meta: dict[str, Any] = field(default_factory=dict)
+    skipped: list[SkippedPhoto] = field(default_factory=list)
+    visual_index_sha256: str | None = None
 
     @property
     def db_path(self) -> Path:
@@ -169,11 +139,13 @@ class PhotoIndex:
             "n_photos": len(self.photos),
             "n_gps": len(self.photos) - len(no_gps),
             "no_gps": no_gps,
+            "n_skipped": len(self.skipped),
+            "skipped": [s.to_dict() for s in self.skipped],
             "num_visual_words": self.num_visual_words,
             "n_scenes": len(list(self.scenes_dir.glob("*/scene.json")))
             if self.scenes_dir.is_dir()
             else 0,
-            "config": asdict(self.config),
+            "config": to_dict(self.config),
         }
 
     def _manifest(self) -> dict[str, Any]:
@@ -181,9 +153,11 @@ class PhotoIndex:
             "format": FORMAT,
             "version": VERSION,
             "photo_dir": str(self.photo_dir),
-            "config": asdict(self.config),
+            "config": to_dict(self.config),
             "num_visual_words": self.num_visual_words,
+            "visual_index_sha256": self.visual_index_sha256,
             "photos": [{**p.to_dict(), "image_id": self.image_ids[p.name]} for p in self.photos],
+            "skipped": [s.to_dict() for s in self.skipped],
             **({"meta": self.meta} if self.meta else {}),
         }
 
@@ -192,42 +166,99 @@ class PhotoIndex:
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> PhotoIndex:
-        """Open an index folder; :class:`IndexError_` when missing, corrupt or incompatible."""
-        import json
+        """Open an index folder; :class:`PhotoIndexError` when missing, corrupt or incompatible.
 
+        Checked before anything is used: the manifest (format, version, every field), the
+        database's SQLite header, tables and images (against the manifest), and the visual
+        index's SHA-256 (indexes written before it was recorded: its size).
+        """
         root = Path(path)
         man = root / "index.json"
         if not root.is_dir() or not man.is_file():
-            raise IndexError_(f"not a photo index (no index.json): {root}")
+            raise PhotoIndexError(f"not a photo index (no index.json): {root}")
         try:
             d = json.loads(man.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise IndexError_(f"corrupt photo index manifest {man}: {exc}") from exc
+        except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+            raise PhotoIndexError(
+                f"corrupt photo index manifest {man}: not readable JSON"
+            ) from None
         if not isinstance(d, dict) or d.get("format") != FORMAT:
-            raise IndexError_(f"{man} is not a {FORMAT} manifest")
+            raise PhotoIndexError(f"{man} is not a {FORMAT} manifest")
         if d.get("version") != VERSION:
-            raise IndexError_(f"{man}: unsupported index version {d.get('version')!r}")
+            raise PhotoIndexError(f"{man}: unsupported index version {d.get('version')!r}")
         try:
             photos, ids = [], {}
             for rec in d["photos"]:
                 rec = dict(rec)
                 ids[rec["name"]] = int(rec.pop("image_id"))
                 photos.append(PhotoRecord.from_dict(rec))
+            sha = d.get("visual_index_sha256")
             idx = cls(
                 root=root,
                 photo_dir=Path(d["photo_dir"]),
-                config=IndexConfig.from_dict(d["config"]),
+                config=load(IndexConfig, d["config"]),
                 photos=photos,
                 image_ids=ids,
                 num_visual_words=int(d["num_visual_words"]),
-                meta=d.get("meta", {}),
+                meta=dict(d.get("meta") or {}),
+                skipped=[
+                    SkippedPhoto(str(s["name"]), str(s["reason"])) for s in d.get("skipped", [])
+                ],
+                visual_index_sha256=None if sha is None else str(sha),
             )
-        except (KeyError, TypeError, ValueError, InputError) as exc:
-            raise IndexError_(f"corrupt photo index manifest {man}: {exc}") from exc
-        for f in (idx.db_path, idx.vocab_path):
-            if not f.is_file() or f.stat().st_size == 0:
-                raise IndexError_(f"photo index incomplete: {f} is missing")
+        except (KeyError, TypeError, ValueError, AttributeError, InputError) as exc:
+            what = f"missing {exc}" if isinstance(exc, KeyError) else "malformed"
+            raise PhotoIndexError(f"corrupt photo index manifest {man}: {what}") from None
+        with index_lock(root):
+            idx.check_files()
         return idx
+
+    def check_files(self, *, deep: bool = False) -> None:
+        """Raise :class:`PhotoIndexError` unless the database and the visual index are whole.
+
+        ``deep`` adds SQLite's ``quick_check`` of every page (reads the whole database; for
+        ``photos index``, which is about to write into it). Call under :func:`index_lock`.
+        """
+        check_database_file(self.db_path)
+        self._check_tables(deep=deep)
+        vi = self.vocab_path
+        if not vi.is_file():
+            raise PhotoIndexError(f"photo index incomplete: {vi} is missing")
+        if vi.stat().st_size == 0:
+            raise PhotoIndexError(f"photo index incomplete: {vi} is empty (0 bytes)")
+        if self.visual_index_sha256 is not None and sha256_file(vi) != self.visual_index_sha256:
+            raise PhotoIndexError(
+                f"corrupt photo index: {vi} does not match the one the index was built with"
+            )
+
+    def _check_tables(self, *, deep: bool) -> None:
+        """The database's tables and images, read by SQLite itself without writing anything
+        (``immutable``: no journal files are made; skipped while a write-ahead log is pending,
+        which only COLMAP's own reader can merge)."""
+        if Path(f"{self.db_path}-wal").exists():
+            return
+        uri = f"{self.db_path.resolve().as_uri()}?mode=ro&immutable=1"
+        try:
+            con = sqlite3.connect(uri, uri=True)
+            try:
+                tables = {r[0] for r in con.execute("SELECT name FROM sqlite_master")}
+                if not _TABLES <= tables:
+                    raise PhotoIndexError(
+                        f"corrupt photo index: {self.db_path} is not a COLMAP database"
+                    )
+                rows = dict(con.execute("SELECT image_id, name FROM images"))
+                if deep and con.execute("PRAGMA quick_check").fetchone()[0] != "ok":
+                    raise sqlite3.DatabaseError("quick_check failed")
+            finally:
+                con.close()
+        except sqlite3.Error:
+            raise PhotoIndexError(f"corrupt photo index: {self.db_path} is damaged") from None
+        missing = [n for n, i in self.image_ids.items() if rows.get(i) != n]
+        if missing:
+            raise PhotoIndexError(
+                f"corrupt photo index: {self.db_path} lacks {len(missing)} of the "
+                f"{len(self.image_ids)} photos of index.json (e.g. {missing[0]})"
+            )
 
 
 # --------------------------------------------------------------------------------------------
@@ -271,14 +302,13 @@ class Features:
 def _extract_into(db_path: Path, image_dir: Path, names: list[str], config: IndexConfig) -> None:
     import pycolmap
 
-    _quiet_colmap()
-    reader = pycolmap.ImageReaderOptions()
+    quiet_colmap()
     pycolmap.extract_features(
         db_path,
         image_dir,
         image_names=names,
         camera_mode=pycolmap.CameraMode.PER_IMAGE,
-        reader_options=reader,
+        reader_options=pycolmap.ImageReaderOptions(),
         extraction_options=config.extraction_options(),
         device=pycolmap.Device.cpu,
     )
@@ -287,27 +317,23 @@ def _extract_into(db_path: Path, image_dir: Path, names: list[str], config: Inde
 def extract_query_features(image: str | os.PathLike[str], config: IndexConfig) -> Features:
     """SIFT features of a query photo, extracted exactly like the collection's.
 
-    Raises :class:`InputError` when ``image`` is missing or not a readable image.
+    Raises :class:`InputError` when ``image`` is missing, not a readable image, or of a size
+    COLMAP cannot take (checked by :func:`geosense.imagefile.check_image_file` first).
     """
-    import pycolmap
-
     path = Path(image)
     if not path.is_file():
         raise InputError(f"query photo not found: {path}")
-    image_size(path)  # clear error for non-images and truncated files
+    check_image_file(path, decode=True)
     with tempfile.TemporaryDirectory(prefix="geosense-q-") as tmp:
         db_path = Path(tmp) / "q.db"
         _extract_into(db_path, path.parent.resolve(), [path.name], config)
-        db = pycolmap.Database.open(db_path)
-        try:
+        with database(db_path) as db:
             im = db.read_image_with_name(path.name)
             if im is None or not db.exists_keypoints(im.image_id):
                 raise InputError(f"could not extract features from {path}")
             kp = np.array(db.read_keypoints(im.image_id), dtype=np.float32)
             desc = np.array(db.read_descriptors(im.image_id).data, dtype=np.uint8)
             cam = db.read_camera(im.camera_id)
-        finally:
-            db.close()
     return Features(kp, desc, cam)
 
 
@@ -372,96 +398,145 @@ def build_index(
     out: str | os.PathLike[str],
     gps_csv: str | os.PathLike[str] | None = None,
     *,
-    config: IndexConfig | None = None,
+    config: IndexConfig | Mapping[str, Any] | None = None,
 ) -> PhotoIndex:
     """Index a photo folder into ``out`` (created, or extended when it is already an index).
 
+    ``config`` is an :class:`IndexConfig` or the settings a user gave (a mapping for
+    :func:`geosense.config.load`, ``"preset"`` allowed; for an existing index they are applied
+    to its own settings, which must not change).
+
     New photos get SIFT features and join the visual index; photos already indexed are not
     touched (their features, the vocabulary and cached scenes stay). Photos without GPS are
-    indexed and reported by :meth:`PhotoIndex.info`. A brand-new index is built in a temporary
-    sibling folder and renamed into place.
+    indexed and reported by :meth:`PhotoIndex.info`; photos of a size COLMAP cannot take are
+    skipped, logged as one warning and listed in :attr:`PhotoIndex.skipped`. A brand-new index
+    is built in a temporary sibling folder and renamed into place. Everything is checked
+    before any work starts (and before a progress bar is shown).
 
     Raises :class:`InputError` for a missing/empty folder, an unreadable photo, no GPS tag on
-    any photo, or a bad CSV; :class:`IndexError_` when ``out`` is a corrupt index.
+    any photo, or a bad CSV; :class:`PhotoIndexError` when ``out`` is a corrupt index.
     """
     photo_dir = Path(photo_dir).resolve()
     out = Path(out)
     if (out / "index.json").is_file():
-        return _extend_index(PhotoIndex.load(out), photo_dir, gps_csv, config)
+        idx = PhotoIndex.load(out)
+        if isinstance(config, Mapping):
+            config = load(IndexConfig, config, base=idx.config)
+        return _extend_index(idx, photo_dir, gps_csv, config)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"output exists and is not a photo index: {out}")
+    if isinstance(config, Mapping):
+        config = load(IndexConfig, config)
     config = config or IndexConfig()
-    records = scan_collection(photo_dir, gps_csv)
-    if not any(r.has_gps for r in records):
+    scan = read_collection(photo_dir, gps_csv)
+    if not any(r.has_gps for r in scan.records):
         raise InputError(
             f"no photo in {photo_dir} has a GPS tag (EXIF or --gps CSV): nothing to geotag with"
         )
+    _log_scan(scan)
     with output_dir(out) as tmp:
         idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0)
-        _add_photos(idx, records, new_vocabulary=True)
+        _add_photos(idx, scan, new_vocabulary=True)
         idx.save_manifest()
     idx.root = out
     return idx
+
+
+def _log_scan(scan: CollectionScan) -> None:
+    for line in scan.warnings():
+        log.warning("%s", line)
 
 
 def _extend_index(
     idx: PhotoIndex, photo_dir: Path, gps_csv: Any, config: IndexConfig | None
 ) -> PhotoIndex:
     if config is not None and config != idx.config:
-        raise InputError("an existing index keeps its feature settings; use a new INDEX folder")
+        changed = [k for k, v in to_dict(config).items() if to_dict(idx.config)[k] != v]
+        raise InputError(
+            f"index {idx.root} keeps its settings ({', '.join(changed)} differ); "
+            "use a new INDEX folder"
+        )
     if photo_dir != idx.photo_dir.resolve():
         raise InputError(
             f"index {idx.root} was built from {idx.photo_dir}; add photos to that folder"
         )
-    from geosense.photos.collection import list_photos
-
+    with index_lock(idx.root):
+        idx.check_files(deep=True)
     names, _ = list_photos(photo_dir)
     new = [n for n in names if n not in idx.image_ids]
-    if not new:
+    scan = read_collection(photo_dir, gps_csv, names=new) if new else None
+    if scan is None or not scan.records:
+        skipped = list(scan.skipped) if scan is not None else []
+        if skipped != idx.skipped:
+            if scan is not None:
+                _log_scan(scan)
+            with index_lock(idx.root):
+                idx.skipped = skipped
+                idx.save_manifest()
         log.info("index %s is up to date (%d photos)", idx.root, len(idx.photos))
         return idx
-    records = scan_collection(photo_dir, gps_csv, names=new)
-    _add_photos(idx, records, new_vocabulary=False)
-    idx.save_manifest()
+    _log_scan(scan)
+    with index_lock(idx.root):
+        _add_photos(idx, scan, new_vocabulary=False)
+        idx.save_manifest()
     return idx
 
 
-def _add_photos(idx: PhotoIndex, records: list[PhotoRecord], *, new_vocabulary: bool) -> None:
+def _add_photos(idx: PhotoIndex, scan: CollectionScan, *, new_vocabulary: bool) -> None:
+    """Extract the scan's photos into scratch databases (in batches, COLMAP's threads), copy
+    them into the index database in name order, and add them to the visual index."""
     import pycolmap
     from tqdm import tqdm
 
+    seed_colmap(idx.config.seed)
+    records = sorted(scan.records, key=lambda r: r.name)
     names = [r.name for r in records]
     batch = max(2, os.cpu_count() or 2)
+    new_ids: list[int] = []
+    ids: dict[str, int] = {}
     with tqdm(total=len(names), desc="SIFT", unit="photo", disable=None) as bar:
         for i in range(0, len(names), batch):
             chunk = names[i : i + batch]
-            db = pycolmap.Database.open(idx.db_path)
-            todo = [n for n in chunk if db.read_image_with_name(n) is None]
-            db.close()
+            with database(idx.db_path) as dst:  # left by an interrupted run: kept
+                for name in chunk:
+                    old = dst.read_image_with_name(name)
+                    if old is not None and dst.exists_keypoints(old.image_id):
+                        ids[name] = int(old.image_id)
+            todo = [n for n in chunk if n not in ids]
             if todo:
-                _extract_into(idx.db_path, idx.photo_dir, todo, idx.config)
+                with tempfile.TemporaryDirectory(prefix="geosense-sift-") as tmp:
+                    scratch = Path(tmp) / "sift.db"
+                    _extract_into(scratch, idx.photo_dir, todo, idx.config)
+                    with database(scratch) as src, database(idx.db_path) as dst:
+                        for name in todo:
+                            im = src.read_image_with_name(name)
+                            if im is None or not src.exists_keypoints(im.image_id):
+                                raise InputError(
+                                    f"could not extract features from {idx.photo_dir / name}"
+                                )
+                            ids[name] = copy_image(src, dst, im.image_id, keep_id=False)
             bar.update(len(chunk))
-    db = pycolmap.Database.open(idx.db_path)
-    try:
-        new_ids: list[int] = []
-        for r in records:
-            im = db.read_image_with_name(r.name)
-            if im is None or not db.exists_keypoints(im.image_id):
-                raise InputError(f"could not extract features from {idx.photo_dir / r.name}")
-            idx.image_ids[r.name] = int(im.image_id)
-            new_ids.append(int(im.image_id))
+    new_ids = [ids[n] for n in names]
+    for r, iid in zip(records, new_ids, strict=True):
+        idx.image_ids[r.name] = iid
+    with database(idx.db_path) as db:
         if new_vocabulary:
             vi = _train_vocabulary(db, new_ids, idx.config)
         else:
-            vi = pycolmap.VisualIndex.read(idx.vocab_path)
+            try:
+                vi = pycolmap.VisualIndex.read(idx.vocab_path)
+            except (RuntimeError, ValueError):
+                raise PhotoIndexError(
+                    f"corrupt photo index: cannot read {idx.vocab_path}"
+                ) from None
         _add_to_visual_index(vi, db, new_ids, idx.config)
-    finally:
-        db.close()
-    tmp = idx.vocab_path.with_name(".visual_index.bin.tmp")
-    vi.write(tmp)
-    os.replace(tmp, idx.vocab_path)
+    tmp_vi = idx.vocab_path.with_name(".visual_index.bin.tmp")
+    vi.write(tmp_vi)
+    os.replace(tmp_vi, idx.vocab_path)
+    idx.visual_index_sha256 = sha256_file(idx.vocab_path)
     idx.num_visual_words = int(vi.num_visual_words())
-    idx.photos.extend(records)
+    idx.photos.extend(scan.records)
+    idx.skipped = list(scan.skipped)
 
 
 # --------------------------------------------------------------------------------------------
@@ -471,20 +546,12 @@ def _add_photos(idx: PhotoIndex, records: list[PhotoRecord], *, new_vocabulary: 
 @contextlib.contextmanager
 def query_database(features: Features) -> Iterator[tuple[Any, int]]:
     """A scratch COLMAP database holding only the query (image id :data:`QUERY_IMAGE_ID`)."""
-    import pycolmap
+    from geosense.photos.colmap import write_query
 
     tmp = Path(tempfile.mkdtemp(prefix="geosense-qdb-"))
     try:
-        db = pycolmap.Database.open(tmp / "query.db")
-        cid = db.write_camera(features.camera)
-        im = pycolmap.Image(name="__query__", camera_id=cid, image_id=QUERY_IMAGE_ID)
-        iid = db.write_image(im, use_image_id=True)
-        db.write_keypoints(iid, features.keypoints)
-        db.write_descriptors(iid, features.colmap_descriptors())
-        try:
-            yield db, iid
-        finally:
-            db.close()
+        with database(tmp / "query.db") as db:
+            yield db, write_query(db, features, "__query__")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -499,7 +566,7 @@ def retrieve(
     """
     import pycolmap
 
-    _quiet_colmap()
+    quiet_colmap()
     if len(features.keypoints) == 0:
         return []
     id_to_name = idx.name_of_id
@@ -511,8 +578,8 @@ def retrieve(
     with query_database(features) as (db, qid):
         try:
             gen = pycolmap.VocabTreePairGenerator(opts, db, [qid])
-        except Exception as exc:  # a corrupt vocabulary file surfaces here
-            raise IndexError_(f"cannot read visual index {idx.vocab_path}: {exc}") from exc
+        except (RuntimeError, ValueError):  # a corrupt vocabulary file surfaces here
+            raise PhotoIndexError(f"corrupt photo index: cannot read {idx.vocab_path}") from None
         pairs: list[tuple[int, int]] = []
         while not gen.has_finished():
             pairs.extend(gen.next())

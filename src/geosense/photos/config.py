@@ -1,0 +1,286 @@
+"""Settings of photo geotagging: :class:`IndexConfig` (how an index is built, stored in it) and
+:class:`PhotoConfig` (how a query is located). Both load through :func:`geosense.config.load`
+(keys, types and ranges checked, named presets), so ``{"top_k": "20"}`` is one clear error.
+
+>>> from geosense.config import load
+>>> load(PhotoConfig, {"preset": "amigo"}).use_cache
+False
+>>> load(PhotoConfig, {"top_k": "20"})
+Traceback (most recent call last):
+...
+geosense.errors.InputError: PhotoConfig: top_k must be an integer, got '20'
+>>> PhotoConfig(seed=-1)
+Traceback (most recent call last):
+...
+geosense.errors.InputError: PhotoConfig: seed must be in [0, 2147483647], got -1
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass
+from typing import Any
+
+from geosense.config import load
+from geosense.errors import InputError
+
+_MAX_SEED = 2**31 - 1  # COLMAP's seeds are C ints (photos.colmap.MAX_SEED; no pycolmap import)
+
+
+def _check_types(obj: Any) -> None:
+    """The fields' type hints checked on a directly constructed config (``config.load``
+    converts user input; this catches ``PhotoConfig(top_k="20")`` written in code)."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        hint, value = hints[f.name], getattr(obj, f.name)
+        union = typing.get_origin(hint) in (typing.Union, types.UnionType)
+        options = typing.get_args(hint) if union else (hint,)
+        if value is None and type(None) in options:
+            continue
+        if any(_is_a(value, t) for t in options if t is not type(None)):
+            continue
+        kind = (
+            "an integer" if int in options else "a number" if float in options else "true or false"
+        )
+        raise InputError(f"{type(obj).__name__}: {f.name} must be {kind}, got {value!r}")
+
+
+def _is_a(value: Any, t: Any) -> bool:
+    if t is bool:
+        return isinstance(value, bool)
+    if t is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if t is float:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+    return True
+
+
+def _check_seed(obj: Any) -> None:
+    if not 0 <= obj.seed <= _MAX_SEED:
+        raise InputError(f"{type(obj).__name__}: seed must be in [0, {_MAX_SEED}], got {obj.seed}")
+
+
+@dataclass(frozen=True)
+class IndexConfig:
+    """How features and the visual index are built (stored in the manifest).
+
+    Attributes
+    ----------
+    max_image_size:
+        Longer image side (pixels) SIFT runs at. Default 1600.
+    max_num_features:
+        SIFT features kept per photo (largest scales first). Default 4096.
+    first_octave:
+        SIFT's first octave: -1 (COLMAP's default) upsamples the image once, 0 does not
+        (about 5x less SIFT time at 1024 px, losing only the finest-scale features).
+    num_visual_words:
+        Vocabulary size; ``0`` picks ``~n_descriptors / 100`` rounded down to a power of two
+        in [64, 65536]; it is trained on ``40 x`` as many descriptors (faiss wants >= 39 per
+        word), so k-means stays cheap for small collections.
+    train_descriptors:
+        Largest number of descriptors sampled (seeded) to train the vocabulary. Default 200000.
+    kmeans_iterations:
+        k-means iterations for the vocabulary. Default 15.
+    num_threads:
+        Threads for pycolmap (-1: all cores).
+    seed:
+        Seed of the descriptor sample and of COLMAP's generator while indexing.
+
+    Presets: ``"fast"`` (``first_octave=0``).
+    """
+
+    max_image_size: int = 1600
+    max_num_features: int = 4096
+    first_octave: int = -1
+    num_visual_words: int = 0
+    train_descriptors: int = 200_000
+    kmeans_iterations: int = 15
+    num_threads: int = -1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _check_types(self)
+        if self.max_image_size < 64:
+            raise InputError(
+                f"IndexConfig: max_image_size must be >= 64 px, got {self.max_image_size}"
+            )
+        if self.max_num_features < 64:
+            raise InputError(
+                f"IndexConfig: max_num_features must be >= 64, got {self.max_num_features}"
+            )
+        if self.first_octave not in (-1, 0, 1):
+            raise InputError(
+                f"IndexConfig: first_octave must be -1, 0 or 1, got {self.first_octave}"
+            )
+        if self.num_visual_words < 0:
+            raise InputError("IndexConfig: num_visual_words must be >= 0 (0 = automatic)")
+        if self.train_descriptors < 1:
+            raise InputError(
+                f"IndexConfig: train_descriptors must be >= 1, got {self.train_descriptors}"
+            )
+        if self.kmeans_iterations < 1:
+            raise InputError(
+                f"IndexConfig: kmeans_iterations must be >= 1, got {self.kmeans_iterations}"
+            )
+        if self.num_threads < -1 or self.num_threads == 0:
+            raise InputError(
+                f"IndexConfig: num_threads must be -1 (all cores) or >= 1, got {self.num_threads}"
+            )
+        _check_seed(self)
+
+    @classmethod
+    def presets(cls) -> dict[str, IndexConfig]:
+        return {"fast": cls(first_octave=0)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> IndexConfig:
+        """:func:`geosense.config.load` of ``d`` (unknown keys and bad values are errors)."""
+        return load(cls, d)
+
+    def extraction_options(self) -> Any:
+        """pycolmap ``FeatureExtractionOptions`` (SIFT on the CPU) of these settings."""
+        import pycolmap
+
+        eo = pycolmap.FeatureExtractionOptions()
+        eo.max_image_size = self.max_image_size
+        eo.sift.max_num_features = self.max_num_features
+        eo.sift.first_octave = self.first_octave
+        eo.num_threads = self.num_threads
+        eo.use_gpu = False
+        return eo
+
+
+@dataclass(frozen=True)
+class PhotoConfig:
+    """Settings of :func:`~geosense.photos.locate.geotag_photo` (defaults from AMIGO where it
+    gives them).
+
+    Attributes
+    ----------
+    top_k:
+        Photos retrieved (AMIGO: top 20 after spatial verification).
+    verify:
+        Spatially verify (re-rank) the retrieved photos. Default True.
+    cluster_radius_m:
+        GPS single-linkage radius (AMIGO: 500 m).
+    min_cluster_photos:
+        Smallest accepted cluster (AMIGO: "more than five", so 6).
+    include_untagged:
+        Reconstruct retrieved photos without GPS along with the cluster (they never enter
+        the similarity fit). Default True.
+    use_cache:
+        Reuse and store scene models in ``INDEX/scenes``; False reconstructs for every query
+        (AMIGO's way) and writes no scene.
+    cache_min_overlap:
+        A cached scene is reused when it registered at least this fraction of the retrieved
+        photos the query was verified against (see
+        :func:`~geosense.photos.cache.find_cached_scene`).
+    exclude_query_photo:
+        A query whose file is itself in the collection is located from the other photos
+        (its own tag is not used). Default True.
+    register_images:
+        Best-ranked retrieved photos the query is matched to (pycolmap matching + two-view
+        geometric verification); their inliers give the 2D-3D correspondences. Default 3.
+    min_verified_matches:
+        Verified matches a retrieved photo needs to count as showing the query's scene; none
+        among ``register_images`` -> "no collection photo matches". Default 30.
+    min_pose_inliers:
+        2D-3D inliers needed to accept the query pose. Default 30.
+    pose_max_error_px:
+        RANSAC reprojection threshold for the query pose (full-resolution pixels). Default 12.
+    ransac_threshold_m:
+        Inlier threshold of the similarity RANSAC; ``None``: 3x the median tag accuracy, at
+        least ``min_threshold_m``.
+    min_threshold_m:
+        Floor of the automatic threshold. Default 2 m.
+    collinear_ratio:
+        Three or more tags whose minor/major spread ratio is below this are collinear ->
+        "unknown" (as OpenSfM's align.py). Exactly two tags are AMIGO's minimal case (eq. 3)
+        and are fitted without the reflection test.
+    allow_reflection:
+        Also try a mirrored model in the similarity fit. Default True.
+    query_first_octave:
+        SIFT first octave for the query photo; ``None`` extracts it exactly like the
+        collection. Default 0: no upsampling, about 4x less SIFT time on a 1024-px query,
+        while the collection (and so every scene model) keeps its own setting, COLMAP's -1.
+        SIFT is scale-invariant, so the query's coarser features still match the
+        collection's; only its finest-scale ones are lost. A query these features verify
+        against no retrieved photo is tried once more with the collection's setting.
+    mapper_threads:
+        Threads of COLMAP's incremental mapping and bundle adjustment. Default 1: one thread
+        makes the reconstruction deterministic (with several, the order of floating-point
+        sums varies and so do the last digits, which RANSAC and the next image choices can
+        amplify); -1 uses all cores.
+    seed:
+        Seed of every random choice (COLMAP's RANSACs and mapper, the similarity RANSAC), in
+        [0, 2**31 - 1].
+
+    Presets: ``"amigo"`` (``use_cache=False``: reconstruct for every query, as the paper).
+    """
+
+    top_k: int = 20
+    verify: bool = True
+    cluster_radius_m: float = 500.0
+    min_cluster_photos: int = 6
+    include_untagged: bool = True
+    use_cache: bool = True
+    cache_min_overlap: float = 0.5
+    exclude_query_photo: bool = True
+    register_images: int = 3
+    min_verified_matches: int = 30
+    min_pose_inliers: int = 30
+    pose_max_error_px: float = 12.0
+    ransac_threshold_m: float | None = None
+    min_threshold_m: float = 2.0
+    collinear_ratio: float = 0.02
+    allow_reflection: bool = True
+    query_first_octave: int | None = 0
+    mapper_threads: int = 1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _check_types(self)
+        name = "PhotoConfig"
+        if self.top_k < 1:
+            raise InputError(f"{name}: top_k must be >= 1")
+        if self.cluster_radius_m <= 0:
+            raise InputError(f"{name}: cluster_radius_m must be positive")
+        if self.min_cluster_photos < 2:
+            raise InputError(
+                f"{name}: min_cluster_photos must be >= 2 (a similarity needs two tags)"
+            )
+        if not 0.0 <= self.cache_min_overlap <= 1.0:
+            raise InputError(f"{name}: cache_min_overlap must be in [0, 1]")
+        if self.register_images < 1:
+            raise InputError(f"{name}: register_images must be >= 1")
+        if self.min_verified_matches < 1:
+            raise InputError(f"{name}: min_verified_matches must be >= 1")
+        if self.min_pose_inliers < 4:
+            raise InputError(f"{name}: min_pose_inliers must be >= 4 (a pose needs four points)")
+        if self.pose_max_error_px <= 0:
+            raise InputError(f"{name}: pose_max_error_px must be positive")
+        if self.ransac_threshold_m is not None and self.ransac_threshold_m <= 0:
+            raise InputError(f"{name}: ransac_threshold_m must be positive")
+        if self.min_threshold_m <= 0:
+            raise InputError(f"{name}: min_threshold_m must be positive")
+        if not 0.0 <= self.collinear_ratio < 1.0:
+            raise InputError(f"{name}: collinear_ratio must be in [0, 1)")
+        if self.query_first_octave not in (None, -1, 0, 1):
+            raise InputError(
+                f"{name}: query_first_octave must be -1, 0, 1 or None, "
+                f"got {self.query_first_octave}"
+            )
+        if self.mapper_threads < -1 or self.mapper_threads == 0:
+            raise InputError(f"{name}: mapper_threads must be -1 (all cores) or >= 1")
+        _check_seed(self)
+
+    @classmethod
+    def presets(cls) -> dict[str, PhotoConfig]:
+        return {"amigo": cls(use_cache=False)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> PhotoConfig:
+        """:func:`geosense.config.load` of ``d`` (unknown keys and bad values are errors)."""
+        return load(cls, d)

@@ -1,0 +1,134 @@
+"""Retrieve and verify (AMIGO 3.1): which collection photos show the query's scene.
+
+SIFT on the query (the index's settings, with a cheaper first octave by default), retrieval of
+the top-k photos from the visual index with spatial verification, then two-view geometric
+verification (pycolmap matching + RANSAC) of the best-ranked few. Their inlier matches are what
+the query is later registered with.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geosense.atomic import sha256_file
+from geosense.photos.colmap import (
+    QUERY_IMAGE_ID,
+    copy_image,
+    database,
+    index_lock,
+    match_pairs,
+    write_query,
+)
+from geosense.photos.config import PhotoConfig
+from geosense.photos.index import Features, PhotoIndex, extract_query_features, retrieve
+from geosense.photos.timing import StageTimer
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Retrieval:
+    """What the query retrieved.
+
+    Attributes
+    ----------
+    query : the query's SIFT features (those the verification succeeded with).
+    query_sha256 : hash of the query file.
+    excluded : collection photos that are the query file itself (never used).
+    names : retrieved photos, best first (at most ``top_k``).
+    matches : verified matches ``{name: (M, 2) [query keypoint, photo keypoint]}`` of the
+        best-ranked ``register_images`` photos.
+    min_verified_matches : matches a photo needs to count as verified.
+    """
+
+    query: Features
+    query_sha256: str
+    excluded: tuple[str, ...]
+    names: tuple[str, ...]
+    matches: dict[str, NDArray[np.int64]]
+    min_verified_matches: int
+
+    @property
+    def verified(self) -> dict[str, int]:
+        """``{name: number of verified matches}`` of the photos with enough of them."""
+        return {n: len(m) for n, m in self.matches.items() if len(m) >= self.min_verified_matches}
+
+
+def match_query(
+    idx: PhotoIndex, query: Features, names: list[str], *, seed: int = 0
+) -> list[NDArray[np.int64]]:
+    """Geometrically verified SIFT matches ``(M, 2)`` [query keypoint, photo keypoint] between
+    the query and each photo in ``names``, computed by pycolmap ``match_image_pairs`` (seeded
+    RANSAC) in a scratch database holding only these photos' features (the index database is
+    only read)."""
+    if not names:
+        return []
+    with tempfile.TemporaryDirectory(prefix="geosense-reg-") as tmp:
+        db_path = Path(tmp) / "register.db"
+        with index_lock(idx.root), database(idx.db_path) as src, database(db_path) as db:
+            for n in names:
+                copy_image(src, db, idx.image_ids[n], keep_id=True)
+            write_query(db, query, "__query__")
+        match_pairs(
+            db_path, [("__query__", n) for n in names], Path(tmp),
+            num_threads=idx.config.num_threads, seed=seed,
+        )  # fmt: skip
+        out = []
+        with database(db_path) as db:
+            for n in names:
+                iid = idx.image_ids[n]
+                if not db.exists_two_view_geometry(QUERY_IMAGE_ID, iid):
+                    out.append(np.zeros((0, 2), dtype=np.int64))
+                    continue
+                tvg = db.read_two_view_geometry(QUERY_IMAGE_ID, iid)
+                out.append(np.asarray(tvg.inlier_matches, dtype=np.int64).reshape(-1, 2))
+    return out
+
+
+def retrieve_and_verify(
+    idx: PhotoIndex,
+    image: str | os.PathLike[str],
+    config: PhotoConfig,
+    timer: StageTimer,
+) -> Retrieval:
+    """Query features -> top-k retrieval -> verification of the best ``register_images``.
+
+    With ``query_first_octave`` set, the query is first extracted at that octave; when those
+    features verify against none of the retrieved photos, features, retrieval and
+    verification run once more with the index's own setting (lap ``features_retry_s``).
+    Laps ``features_s``, ``retrieval_s``, ``verification_s``. Raises
+    :class:`~geosense.errors.InputError` for a missing or unusable query photo.
+    """
+    fast = idx.config
+    if config.query_first_octave is not None:
+        fast = replace(idx.config, first_octave=config.query_first_octave)
+    q = extract_query_features(image, fast)  # also checks the file
+    timer.lap("features_s")
+    q_sha = sha256_file(image)
+    excluded: tuple[str, ...] = ()
+    if config.exclude_query_photo:
+        excluded = tuple(sorted(p.name for p in idx.photos if p.sha256 == q_sha))
+    q_cfg = fast
+    while True:
+        ranked = retrieve(idx, q, top_k=config.top_k + len(excluded), verify=config.verify)
+        names = tuple(n for n in ranked if n not in excluded)[: config.top_k]
+        timer.lap("retrieval_s")
+        top = list(names[: config.register_images])
+        matches = dict(zip(top, match_query(idx, q, top, seed=config.seed), strict=True))
+        timer.lap("verification_s")
+        result = Retrieval(q, q_sha, excluded, names, matches, config.min_verified_matches)
+        if result.verified or q_cfg == idx.config:
+            return result
+        # the fast query features matched nothing: once more with the collection's own
+        # setting (finer features retrieve small or distant scenes better)
+        log.info("no verified match with the fast query features; retrying at the index's")
+        q_cfg = idx.config
+        q = extract_query_features(image, q_cfg)
+        timer.lap("features_retry_s")

@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from photo_images import noise_photo
 
 FOUNTAIN_SEED = 2026
 FOUNTAIN_SIGMA_M = 1.0
@@ -54,3 +55,19 @@ def berlin_index(berlin_dir: Path, tmp_path_factory: pytest.TempPathFactory):
 
     out = tmp_path_factory.mktemp("berlin") / "index"
     return build_index(berlin_dir, out, config=IndexConfig(max_image_size=1024))
+
+
+@pytest.fixture(scope="session")
+def tiny_index(tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
+    """Four generated, GPS-tagged photos indexed at 256 px (no real data needed): the
+    pre-existing index the bad-input tests prove untouched."""
+    from geosense.photos.index import IndexConfig, build_index
+
+    root = tmp_path_factory.mktemp("tiny")
+    photos = root / "photos"
+    photos.mkdir()
+    for k in range(4):
+        noise_photo(photos / f"p{k}.jpg", k, gps=(46.5 + 1e-4 * k, 6.5 + 1e-4 * k))
+    cfg = IndexConfig(max_image_size=256, max_num_features=256)
+    index = build_index(photos, root / "index", config=cfg)
+    return SimpleNamespace(photos=photos, index=index, root=index.root)

@@ -321,8 +321,6 @@ def extract_query_features(image: str | os.PathLike[str], config: IndexConfig) -
     COLMAP cannot take (checked by :func:`geosense.imagefile.check_image_file` first).
     """
     path = Path(image)
-    if not path.is_file():
-        raise InputError(f"query photo not found: {path}")
     check_image_file(path, decode=True)
     with tempfile.TemporaryDirectory(prefix="geosense-q-") as tmp:
         db_path = Path(tmp) / "q.db"

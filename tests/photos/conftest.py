@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -25,7 +26,9 @@ def fountain_dir(shared_data: Path) -> Path:
 def fountain(fountain_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> SimpleNamespace:
     """All 11 fountain photos as 1024-px copies with 1 m Gaussian GPS noise in EXIF, indexed
     once per session. A query is located from the other ten (the index excludes a query's own
-    photo), so every photo is a held-out query."""
+    photo), so every photo is a held-out query. ``fresh`` is a copy of the index as built (no
+    pairs matched, no scene cached), for tests that need a fresh index: copy it, never use
+    it in place."""
     from geosense.photos.groundtruth import load_ground_truth, noisy_tags, write_tagged_copies
     from geosense.photos.index import IndexConfig, build_index
 
@@ -37,7 +40,10 @@ def fountain(fountain_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Si
     )
     cfg = IndexConfig(max_image_size=1024, max_num_features=2048)
     index = build_index(photos, root / "index", config=cfg)
-    return SimpleNamespace(gt=gt, tags=tags, photos=photos, index=index, root=root)
+    shutil.copytree(index.root, root / "fresh")
+    return SimpleNamespace(
+        gt=gt, tags=tags, photos=photos, index=index, root=root, fresh=root / "fresh"
+    )
 
 
 @pytest.fixture(scope="session")

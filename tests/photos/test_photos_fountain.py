@@ -1,6 +1,6 @@
 """Strecha fountain-P11 on the globe: every photo located from the other ten.
 
-Goal (issue 7): median position error within 1.2x the floor (the ground-truth cameras fitted
+Goal: median position error within 1.2x the floor (the ground-truth cameras fitted
 to the same noisy tags), heading error <= 5 deg, every query located.
 
 The heading error of a perfect reconstruction is the similarity's rotation error, set by the
@@ -10,6 +10,8 @@ photo's heading error stays within 1 deg of that floor.
 """
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
@@ -54,14 +56,31 @@ def test_photos_fountain_leave_one_out_meets_floor(fountain):
 
 @pytest.mark.slow
 def test_photos_fountain_cached_scene_only_registers(fountain):
+    """A second query of a scene is served by the cached model: it registers, no SfM runs.
+    (How much faster that is, is measured side by side in benchmarks/bench_photos.py.)"""
     name = fountain.gt.names[3]
     first = geotag_photo(fountain.index, fountain.photos / name)
     again = geotag_photo(fountain.index, fountain.photos / name)
     assert first.ok and again.ok
     assert again.details["scene_cached"] is True
     assert again.details["scene_key"] == first.details["scene_key"]
-    assert "scene_s" in again.details["timing"]
-    assert again.details["timing"]["scene_s"] < 2.0
+    assert {"scene_s", "register_s"} <= set(again.details["timing"])
+    assert "reconstruct_s" not in again.details["timing"]
     d = fountain.gt.frame.to_xy(first.lat, first.lon)
     e = fountain.gt.frame.to_xy(again.lat, again.lon)
     assert float(np.hypot(d[0] - e[0], d[1] - e[1])) < 0.5
+
+
+@pytest.mark.slow
+def test_photos_fountain_geojson_has_the_user_the_scene_and_the_photos(fountain):
+    res = geotag_photo(fountain.index, fountain.photos / fountain.gt.names[0])
+    g = res.to_geojson()
+    kinds = [f["properties"]["kind"] for f in g["features"]]
+    assert kinds[:3] == ["user", "view", "scene"]
+    assert kinds.count("photo") == res.cluster_photos == 10
+    assert kinds.count("refined") == len(res.refined)
+    user = g["features"][0]
+    assert user["geometry"]["coordinates"] == [res.lon, res.lat]
+    assert user["properties"]["heading_deg"] == res.heading_deg
+    assert g["properties"]["status"] == "ok"
+    json.dumps(g, allow_nan=False)

@@ -85,3 +85,17 @@ def test_photos_geocontext_json_shape():
                       "cluster", "candidates", "refined"}  # fmt: skip
     assert d["scene"] == {"lat": None, "lon": None}
     assert d["cluster"] == {"photos": 0, "inliers": 0}
+
+
+def test_photos_geocontext_geojson_of_an_unknown_has_only_the_photos():
+    cands = [
+        {"name": "a.jpg", "rank": 1, "lat": 46.5, "lon": 6.5, "in_cluster": True},
+        {"name": "b.jpg", "rank": 2, "lat": 47.5, "lon": 6.5, "in_cluster": False},
+        {"name": "c.jpg", "rank": 3, "lat": None, "lon": None, "in_cluster": False},
+    ]
+    g = GeoContext(status="unknown", reason="too few photos", candidates=cands).to_geojson()
+    assert g["type"] == "FeatureCollection"
+    assert g["properties"] == {"status": "unknown", "reason": "too few photos",
+                               "cluster_photos": 0, "inliers": 0}  # fmt: skip
+    assert [f["properties"]["name"] for f in g["features"]] == ["a.jpg"]
+    assert g["features"][0]["geometry"] == {"type": "Point", "coordinates": [6.5, 46.5]}

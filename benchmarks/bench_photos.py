@@ -15,9 +15,17 @@ Then: the floor's heading error over 200 noise seeds (how often even a perfect
 reconstruction is more than 5 deg off); the OpenSfM Berlin phone photos (real EXIF GPS, 3
 photos): statuses with the default cluster rule and with ``min_cluster_photos=2``
 (registration on real phone photos); and a simulated 40-photo Helsinki collection, where every
-query's cluster is AMIGO-sized (top 20), cached vs per-query SfM again.
+query's cluster is AMIGO-sized (top 20), cached vs per-query SfM again, and what determinism
+costs there: every query reconstructed (AMIGO's way) with one mapper thread (the default, which
+makes SfM deterministic) and with all cores, interleaved, each twice (are the two runs
+identical?).
 
-Run: ``.venv/bin/python benchmarks/bench_photos.py`` (about 15-25 min on 2 cores).
+The timing goals live here, not in the tests (a test never depends on machine speed): a cached
+query within 2 s, and faster than reconstructing (the ratio, measured side by side). The load
+average is recorded next to the timings.
+
+Run: ``.venv/bin/python benchmarks/bench_photos.py`` (about 20-30 min on 2 idle cores);
+``--no-berlin --no-sim`` for the fountain only.
 """
 
 from __future__ import annotations
@@ -58,9 +66,11 @@ def _pycolmap_align(idx, gt, tags, k, res, rng) -> dict[str, Any]:
     2-D tags at height 0, and with 3-D tags (true height + the same noise) for comparison."""
     import pycolmap
 
+    from geosense.photos.cache import load_scene
     from geosense.photos.groundtruth import heading_error_deg
     from geosense.photos.index import extract_query_features
-    from geosense.photos.scene import load_scene, match_query, register_query
+    from geosense.photos.register import register_query
+    from geosense.photos.retrieve import match_query
 
     scene = load_scene(idx, res["details"]["scene_key"])
     q = extract_query_features(idx.photo_dir / gt.names[k], idx.config)
@@ -262,15 +272,13 @@ def floor_heading_stats(data: Path, n_seeds: int = 200) -> dict[str, Any]:
     return out
 
 
-def simulated(data: Path, work: Path, n_photos: int, n_queries: int) -> dict[str, Any]:
-    """Cached vs per-query SfM at AMIGO's cluster size: a simulated crowd-sourced collection
-    (Helsinki, 40 photos of 4 places in one 500 m cluster, so every query reconstructs its
-    top-20 retrieved photos). Per query: AMIGO's way (``use_cache=False``, pairwise matches
-    cleared first), then the cached scene (after one untimed call that builds it)."""
+def _sim_collection(
+    data: Path, work: Path, n_photos: int, n_queries: int
+) -> tuple[Any, Any, float]:
+    """The simulated Helsinki collection (seed 1) and its index; returns (dataset, index, s)."""
     from geosense.eval.datasets import load_photos_dataset
     from geosense.osm.build import build_map
     from geosense.photos.index import build_index
-    from geosense.photos.locate import PhotoConfig, geotag_photo
     from geosense.sim.scenarios import simulate_photos
 
     m = build_map(data / "osm" / "helsinki.osm.pbf")
@@ -278,7 +286,16 @@ def simulated(data: Path, work: Path, n_photos: int, n_queries: int) -> dict[str
     ds = load_photos_dataset(work / "simp")
     t = time.perf_counter()
     idx = build_index(ds.collection_dir, work / "simp_index", gps_csv=ds.collection_csv)
-    index_s = time.perf_counter() - t
+    return ds, idx, time.perf_counter() - t
+
+
+def simulated(ds: Any, idx: Any, index_s: float, n_photos: int, n_queries: int) -> dict[str, Any]:
+    """Cached vs per-query SfM at AMIGO's cluster size: a simulated crowd-sourced collection
+    (Helsinki, 40 photos of 4 places in one 500 m cluster, so every query reconstructs its
+    top-20 retrieved photos). Per query: AMIGO's way (``use_cache=False``, pairwise matches
+    cleared first), then the cached scene (after one untimed call that builds it)."""
+    from geosense.photos.locate import PhotoConfig, geotag_photo
+
     rows = []
     for q in ds.queries:
         path = ds.root / q["name"]
@@ -333,6 +350,61 @@ def simulated(data: Path, work: Path, n_photos: int, n_queries: int) -> dict[str
     return {"summary": summary, "per_query": rows}
 
 
+def determinism(ds: Any, idx: Any, n_queries: int) -> dict[str, Any]:
+    """What a deterministic reconstruction costs: each query reconstructed AMIGO's way
+    (``use_cache=False``; the cluster's pairs matched once beforehand, so the lap is mapping)
+    with ``mapper_threads=1`` (the default) and ``-1`` (all cores), interleaved, twice each.
+    Reports the ``reconstruct_s`` laps side by side and whether the two runs of each setting
+    gave identical results (every number but the timing)."""
+    import json
+
+    from geosense.photos.locate import PhotoConfig, geotag_photo
+
+    def strip(r: Any) -> str:
+        d = r.to_dict()
+        d["details"].pop("timing")
+        return json.dumps(d, sort_keys=True)
+
+    rows = []
+    for q in ds.queries[:n_queries]:
+        path = ds.root / q["name"]
+        geotag_photo(idx, path, config=PhotoConfig(use_cache=False))  # matches the cluster
+        runs: dict[int, list[Any]] = {1: [], -1: []}
+        for _ in range(2):
+            for threads in (1, -1):
+                cfg = PhotoConfig(use_cache=False, mapper_threads=threads)
+                runs[threads].append(geotag_photo(idx, path, config=cfg))
+        row = {"query": q["name"], "status": runs[1][0].status}
+        for threads, rs in runs.items():
+            tag = "one_thread" if threads == 1 else "all_cores"
+            row[f"{tag}_reconstruct_s"] = [r.details["timing"].get("reconstruct_s") for r in rs]
+            row[f"{tag}_identical"] = strip(rs[0]) == strip(rs[1])
+        row["settings_agree"] = strip(runs[1][0]) == strip(runs[-1][0])
+        rows.append(row)
+        print(f"  {q['name']}: reconstruct one thread {row['one_thread_reconstruct_s']} s "
+              f"(identical: {row['one_thread_identical']}), all cores "
+              f"{row['all_cores_reconstruct_s']} s (identical: {row['all_cores_identical']})",
+              flush=True)  # fmt: skip
+    ratios = [
+        statistics.median(r["one_thread_reconstruct_s"])
+        / statistics.median(r["all_cores_reconstruct_s"])
+        for r in rows
+        if all(r["one_thread_reconstruct_s"]) and all(r["all_cores_reconstruct_s"])
+    ]
+    return {
+        "per_query": rows,
+        "summary": {
+            "queries": len(rows),
+            "one_thread_identical": sum(r["one_thread_identical"] for r in rows),
+            "all_cores_identical": sum(r["all_cores_identical"] for r in rows),
+            "one_thread_over_all_cores_reconstruct_s_median": statistics.median(ratios)
+            if ratios
+            else None,
+            "load_average_1min_at_end": os.getloadavg()[0],
+        },
+    }
+
+
 def berlin(data: Path, work: Path) -> dict[str, Any]:
     from geosense.photos.index import IndexConfig, build_index
     from geosense.photos.locate import PhotoConfig, geotag_photo
@@ -369,43 +441,66 @@ def main() -> None:
     ap.add_argument("--no-berlin", action="store_true", help="skip the Berlin photos")
     ap.add_argument("--no-sim", action="store_true", help="skip the simulated collection")
     ap.add_argument("--sim-queries", type=int, default=8, help="simulated queries [8]")
+    ap.add_argument("--no-fountain", action="store_true", help="skip the fountain")
+    ap.add_argument("--no-determinism", action="store_true", help="skip the determinism cost")
+    ap.add_argument(
+        "--determinism-queries", type=int, default=4, help="queries of the determinism cost [4]"
+    )
     ap.add_argument("--name", default="photos", help="results/<name>.json [photos]")
     args = ap.parse_args()
     data = shared_data()
     with tempfile.TemporaryDirectory(prefix="bench-photos-") as tmp:
         work = Path(tmp)
-        print("fountain-P11 (11 photos, leave-one-out):")
-        f = fountain(data, work, args.first_octave, args.queries)
-        floor_stats = floor_heading_stats(data)
+        f = floor_stats = None
+        if not args.no_fountain:
+            print("fountain-P11 (11 photos, leave-one-out):")
+            f = fountain(data, work, args.first_octave, args.queries)
+            f["summary"]["load_average_1min_at_end"] = os.getloadavg()[0]
+            floor_stats = floor_heading_stats(data)
         b = None
         if not args.no_berlin:
             print("opensfm_berlin (3 phone photos):")
             b = berlin(data, work)
-        sim = None
-        if not args.no_sim:
-            print(f"simulated collection (Helsinki, 40 photos, {args.sim_queries} queries):")
-            sim = simulated(data, work, 40, args.sim_queries)
-    s = f["summary"]
-    s["load_average_1min_at_end"] = os.getloadavg()[0]
+        sim = det = None
+        if not (args.no_sim and args.no_determinism):
+            ds, idx, index_s = _sim_collection(data, work, 40, args.sim_queries)
+            if not args.no_sim:
+                print(f"simulated collection (Helsinki, 40 photos, {args.sim_queries} queries):")
+                sim = simulated(ds, idx, index_s, 40, args.sim_queries)
+                sim["summary"]["load_average_1min_at_end"] = os.getloadavg()[0]
+            if not args.no_determinism:
+                print(f"determinism cost ({args.determinism_queries} simulated queries):")
+                det = determinism(ds, idx, args.determinism_queries)
     print()
-    print(f"{'metric':42s} {'value':>12s}")
-    for key, val in s.items():
-        print(f"{key:42s} {val:12.3f}" if isinstance(val, float) else f"{key:42s} {val!s:>12s}")
-    if b is not None:
-        print(f"{'berlin registration rate (min cluster 2)':42s} "
-              f"{b['registration_rate_min_cluster_2']:12.3f}")  # fmt: skip
-    if sim is not None:
-        for key, val in sim["summary"].items():
-            label = f"sim {key}"
+    print(f"{'metric':48s} {'value':>12s}")
+    sections = [("", f and f["summary"]), ("sim ", sim and sim["summary"]),
+                ("determinism ", det and det["summary"])]  # fmt: skip
+    for prefix, summary in sections:
+        for key, val in (summary or {}).items():
+            label = f"{prefix}{key}"
             print(
-                f"{label:42s} {val:12.3f}"
+                f"{label:48s} {val:12.3f}"
                 if isinstance(val, float)
-                else f"{label:42s} {val!s:>12s}"
+                else f"{label:48s} {val!s:>12s}"
             )
+    if b is not None:
+        print(f"{'berlin registration rate (min cluster 2)':48s} "
+              f"{b['registration_rate_min_cluster_2']:12.3f}")  # fmt: skip
+    if f is not None:
+        s = f["summary"]
+        goals = {
+            "cached query within 2 s (median wall)": s["cached_s_median"] <= 2.0,
+            "cached faster than reconstructing (median ratio > 1)": s["speedup_median"] > 1.0,
+            "11/11 located": s["located_cached"] == 11,
+            "median error within 1.2x the floor": s["error_over_floor"] <= 1.2,
+        }
+        f["goals"] = goals
+        for goal, met in goals.items():
+            print(f"{'goal: ' + goal:60s} {'met' if met else 'NOT MET'}")
     params = {"seed": SEED, "sigma_m": SIGMA_M, "first_octave": args.first_octave,
               "queries": args.queries}  # fmt: skip
     save(args.name, {"fountain": f, "floor_heading": floor_stats, "berlin": b,
-                     "simulated": sim, "params": params})  # fmt: skip
+                     "simulated": sim, "determinism": det, "params": params})  # fmt: skip
 
 
 if __name__ == "__main__":

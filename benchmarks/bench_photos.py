@@ -350,18 +350,28 @@ def simulated(ds: Any, idx: Any, index_s: float, n_photos: int, n_queries: int) 
     return {"summary": summary, "per_query": rows}
 
 
-def determinism(ds: Any, idx: Any, n_queries: int) -> dict[str, Any]:
-    """What a deterministic reconstruction costs: each query reconstructed AMIGO's way
-    (``use_cache=False``; the cluster's pairs matched once beforehand, so the lap is mapping)
-    with ``mapper_threads=1`` (the default) and ``-1`` (all cores), interleaved, twice each.
-    Reports the ``reconstruct_s`` laps side by side and whether the two runs of each setting
-    gave identical results (every number but the timing)."""
+def determinism(
+    ds: Any, idx: Any, n_queries: int, threads: tuple[int, ...] = (1, 2)
+) -> dict[str, Any]:
+    """The same command twice gives the same numbers, and what that costs: each query located
+    AMIGO's way (``photos locate --no-cache --json``, a new process each time, as a user runs
+    it; the cluster's pairs matched once beforehand, so the ``reconstruct_s`` lap is mapping)
+    with each ``mapper_threads`` setting, the settings interleaved, twice each. Reports the
+    laps side by side and whether the two runs of a setting printed identical results (every
+    number but the timing)."""
     import json
+    import subprocess
 
     from geosense.photos.locate import PhotoConfig, geotag_photo
 
-    def strip(r: Any) -> str:
-        d = r.to_dict()
+    def run(path: Path, n: int) -> dict[str, Any]:
+        cmd = [sys.executable, "-m", "geosense.cli", "photos", "locate", "--index", str(idx.root),
+               str(path), "--no-cache", "--json", "--set", f"mapper_threads={n}"]  # fmt: skip
+        out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+        return json.loads(out)
+
+    def strip(d: dict[str, Any]) -> str:
+        d = json.loads(json.dumps(d))
         d["details"].pop("timing")
         return json.dumps(d, sort_keys=True)
 
@@ -369,40 +379,44 @@ def determinism(ds: Any, idx: Any, n_queries: int) -> dict[str, Any]:
     for q in ds.queries[:n_queries]:
         path = ds.root / q["name"]
         geotag_photo(idx, path, config=PhotoConfig(use_cache=False))  # matches the cluster
-        runs: dict[int, list[Any]] = {1: [], -1: []}
+        runs: dict[int, list[dict[str, Any]]] = {n: [] for n in threads}
         for _ in range(2):
-            for threads in (1, -1):
-                cfg = PhotoConfig(use_cache=False, mapper_threads=threads)
-                runs[threads].append(geotag_photo(idx, path, config=cfg))
-        row = {"query": q["name"], "status": runs[1][0].status}
-        for threads, rs in runs.items():
-            tag = "one_thread" if threads == 1 else "all_cores"
-            row[f"{tag}_reconstruct_s"] = [r.details["timing"].get("reconstruct_s") for r in rs]
-            row[f"{tag}_identical"] = strip(rs[0]) == strip(rs[1])
-        row["settings_agree"] = strip(runs[1][0]) == strip(runs[-1][0])
+            for n in threads:
+                runs[n].append(run(path, n))
+        row: dict[str, Any] = {"query": q["name"]}
+        for n, rs in runs.items():
+            row[f"threads_{n}_status"] = rs[0]["status"]
+            row[f"threads_{n}_reconstruct_s"] = [
+                r["details"]["timing"].get("reconstruct_s") for r in rs
+            ]
+            row[f"threads_{n}_identical"] = strip(rs[0]) == strip(rs[1])
+        row["settings_agree"] = len({strip(rs[0]) for rs in runs.values()}) == 1
         rows.append(row)
-        print(f"  {q['name']}: reconstruct one thread {row['one_thread_reconstruct_s']} s "
-              f"(identical: {row['one_thread_identical']}), all cores "
-              f"{row['all_cores_reconstruct_s']} s (identical: {row['all_cores_identical']})",
-              flush=True)  # fmt: skip
-    ratios = [
-        statistics.median(r["one_thread_reconstruct_s"])
-        / statistics.median(r["all_cores_reconstruct_s"])
-        for r in rows
-        if all(r["one_thread_reconstruct_s"]) and all(r["all_cores_reconstruct_s"])
-    ]
-    return {
-        "per_query": rows,
-        "summary": {
-            "queries": len(rows),
-            "one_thread_identical": sum(r["one_thread_identical"] for r in rows),
-            "all_cores_identical": sum(r["all_cores_identical"] for r in rows),
-            "one_thread_over_all_cores_reconstruct_s_median": statistics.median(ratios)
-            if ratios
-            else None,
-            "load_average_1min_at_end": os.getloadavg()[0],
-        },
-    }
+        print("  " + q["name"] + ": " + "; ".join(
+            f"{n} thread(s) {row[f'threads_{n}_reconstruct_s']} s, identical "
+            f"{row[f'threads_{n}_identical']}" for n in threads
+        ) + f"; settings agree {row['settings_agree']}", flush=True)  # fmt: skip
+    base = threads[-1]
+    summary: dict[str, Any] = {"queries": len(rows)}
+    for n in threads:
+        summary[f"threads_{n}_identical_runs"] = sum(r[f"threads_{n}_identical"] for r in rows)
+        summary[f"threads_{n}_located"] = sum(r[f"threads_{n}_status"] == "ok" for r in rows)
+        summary[f"threads_{n}_reconstruct_s_median"] = statistics.median(
+            statistics.median(r[f"threads_{n}_reconstruct_s"]) for r in rows
+        )
+    for n in threads[:-1]:
+        ratios = [
+            statistics.median(r[f"threads_{n}_reconstruct_s"])
+            / statistics.median(r[f"threads_{base}_reconstruct_s"])
+            for r in rows
+        ]
+        summary[f"threads_{n}_over_{base}_reconstruct_s_median"] = statistics.median(ratios)
+        summary[f"threads_{n}_over_{base}_reconstruct_s_total"] = sum(
+            statistics.median(r[f"threads_{n}_reconstruct_s"]) for r in rows
+        ) / sum(statistics.median(r[f"threads_{base}_reconstruct_s"]) for r in rows)
+    summary["settings_agree"] = sum(r["settings_agree"] for r in rows)
+    summary["load_average_1min_at_end"] = os.getloadavg()[0]
+    return {"per_query": rows, "summary": summary}
 
 
 def berlin(data: Path, work: Path) -> dict[str, Any]:
@@ -444,7 +458,7 @@ def main() -> None:
     ap.add_argument("--no-fountain", action="store_true", help="skip the fountain")
     ap.add_argument("--no-determinism", action="store_true", help="skip the determinism cost")
     ap.add_argument(
-        "--determinism-queries", type=int, default=4, help="queries of the determinism cost [4]"
+        "--determinism-queries", type=int, default=8, help="queries of the determinism cost [8]"
     )
     ap.add_argument("--name", default="photos", help="results/<name>.json [photos]")
     args = ap.parse_args()

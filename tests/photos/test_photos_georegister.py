@@ -99,3 +99,10 @@ def test_photos_geocontext_geojson_of_an_unknown_has_only_the_photos():
                                "cluster_photos": 0, "inliers": 0}  # fmt: skip
     assert [f["properties"]["name"] for f in g["features"]] == ["a.jpg"]
     assert g["features"][0]["geometry"] == {"type": "Point", "coordinates": [6.5, 46.5]}
+
+
+def test_photos_geocontext_to_dict_is_a_copy():
+    ctx = GeoContext(status="unknown", reason="x", details={"timing": {"total_s": 1.0}})
+    d = ctx.to_dict()
+    d["details"].pop("timing")
+    assert ctx.to_dict()["details"] == {"timing": {"total_s": 1.0}}

@@ -17,6 +17,7 @@ and refined positions of the cluster photos. :class:`GeoContext` is the pipeline
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -309,11 +310,13 @@ def place_query(
     heading = heading_from_vector(vd) if np.linalg.norm(vd) > 1e-6 else None
     # the median of the matched points: a few points near infinity in a weak model must not
     # drag the scene centre away
-    scene_xy = fit.sim.apply(np.median(scene.level(registration.points3D), axis=0)[:2])
+    pts = scene.level(registration.points3D).reshape(-1, 3)
+    scene_xy = fit.sim.apply(np.median(pts, axis=0)[:2]) if len(pts) else np.full(2, np.nan)
     inlier_tags = tags.tags_xy[fit.inliers]
     reach = credible_reach_m(inlier_tags, cluster_radius_m)
     centre = inlier_tags.mean(axis=0)
-    far = max(float(np.linalg.norm(user_xy - centre)), float(np.linalg.norm(scene_xy - centre)))
+    # np.max, not max(): a NaN (no matched points, a camera at infinity) must not be dropped
+    far = float(np.max([np.linalg.norm(user_xy - centre), np.linalg.norm(scene_xy - centre)]))
     registered = set(scene.registered)
     placed = [n for n in photos if n in registered]
     rxy = fit.sim.apply(scene.camera_centres(placed)[:, :2]).reshape(-1, 2)
@@ -361,8 +364,9 @@ class GeoContext:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready: status, reason, lat, lon, heading_deg, scene{lat, lon}, distance_m,
-        cluster{photos, inliers}, candidates, refined, details (see docs/photos.md)."""
-        return {
+        cluster{photos, inliers}, candidates, refined, details (see docs/photos.md). A new
+        document each call: changing it leaves this result as it is."""
+        return copy.deepcopy({
             "status": self.status,
             "reason": self.reason,
             "lat": self.lat,
@@ -374,7 +378,7 @@ class GeoContext:
             "candidates": self.candidates,
             "refined": self.refined,
             "details": self.details,
-        }
+        })  # fmt: skip
 
     def to_geojson(self) -> dict[str, Any]:
         """A GeoJSON ``FeatureCollection`` (coordinates ``[lon, lat]``, WGS84).

@@ -135,6 +135,11 @@ def geotag_photo(
         pose.scene, pose.registration, fit, tags, cluster.reconstruct,
         cluster_radius_m=config.cluster_radius_m,
     )  # fmt: skip
+    if not np.isfinite(place.far_m):
+        return out.unknown(
+            "degenerate geo-registration: the user or the scene maps to infinity "
+            "(no matched 3-D points, or a camera at infinity)"
+        )
     if not place.credible:
         return out.unknown(
             f"degenerate geo-registration: it puts the user or the scene "

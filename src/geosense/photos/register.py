@@ -223,7 +223,9 @@ def locate_in_scene(
             if config.use_cache:
                 save_scene(idx, scene)
             reg = registration_in_model(scene.rec, qname)
-            if reg is None:
+            if reg is None or reg.num_inliers < config.min_pose_inliers:
+                # SfM did not place the query (or placed it on too few points): register it
+                # into the new model from its matches, under the same inlier rule
                 reg = register_query(scene, q, matches, **reg_opts)
         timer.lap("reconstruct_s")
     return ScenePose(scene, reg, extra)

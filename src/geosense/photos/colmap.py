@@ -175,14 +175,29 @@ def _first_line(exc: BaseException) -> str:
     return text.splitlines()[0] if text else type(exc).__name__
 
 
-def copy_image(src: Any, dst: Any, image_id: int, *, keep_id: bool) -> int:
+def scratch_name(image_id: int) -> str:
+    """The name a collection photo gets in a scratch database: COLMAP's pair lists are
+    ``name1 name2`` lines, so a photo name with a space would not match (silently).
+
+    >>> scratch_name(12)
+    'image-12'
+    """
+    return f"image-{int(image_id)}"
+
+
+def copy_image(src: Any, dst: Any, image_id: int, *, keep_id: bool, name: str | None = None) -> int:
     """Copy one image (camera, image row, keypoints, descriptors) from database ``src`` into
-    ``dst``; returns its id in ``dst`` (the same id with ``keep_id``, else the next free one)."""
+    ``dst``, named ``name`` (default: its own name); returns its id in ``dst`` (the same id
+    with ``keep_id``, else the next free one)."""
     import pycolmap
 
     im = src.read_image(image_id)
     cid = dst.write_camera(src.read_camera(im.camera_id))
-    new = pycolmap.Image(name=im.name, camera_id=cid, image_id=image_id if keep_id else 0)
+    new = pycolmap.Image(
+        name=im.name if name is None else name,
+        camera_id=cid,
+        image_id=image_id if keep_id else 0,
+    )
     new_id = int(dst.write_image(new, keep_id))
     dst.write_keypoints(new_id, src.read_keypoints(image_id))
     dst.write_descriptors(new_id, src.read_descriptors(image_id))

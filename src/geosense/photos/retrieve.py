@@ -24,6 +24,7 @@ from geosense.photos.colmap import (
     database,
     index_lock,
     match_pairs,
+    scratch_name,
     write_query,
 )
 from geosense.photos.config import PhotoConfig
@@ -72,12 +73,13 @@ def match_query(
         return []
     with tempfile.TemporaryDirectory(prefix="geosense-reg-") as tmp:
         db_path = Path(tmp) / "register.db"
+        ids = [idx.image_ids[n] for n in names]
         with index_lock(idx.root), database(idx.db_path) as src, database(db_path) as db:
-            for n in names:
-                copy_image(src, db, idx.image_ids[n], keep_id=True)
+            for iid in ids:
+                copy_image(src, db, iid, keep_id=True, name=scratch_name(iid))
             write_query(db, query, "__query__")
         match_pairs(
-            db_path, [("__query__", n) for n in names], Path(tmp),
+            db_path, [("__query__", scratch_name(i)) for i in ids], Path(tmp),
             num_threads=idx.config.num_threads, seed=seed,
         )  # fmt: skip
         out = []

@@ -30,6 +30,7 @@ from geosense.photos.colmap import (
     index_lock,
     match_pairs,
     quiet_colmap,
+    scratch_name,
     seed_colmap,
     write_query,
 )
@@ -178,28 +179,26 @@ def query_image_name(query_sha256: str) -> str:
 # Reconstruction
 
 
-def _scratch_database(idx: PhotoIndex, names: list[str], db_path: Path) -> list[tuple[str, str]]:
-    """Copy the photos ``names`` and the two-view geometries the index has between them into a
-    new scratch database; returns the pairs still to match."""
+def _scratch_database(idx: PhotoIndex, names: list[str], db_path: Path) -> list[tuple[int, int]]:
+    """Copy the photos ``names`` (named by :func:`~geosense.photos.colmap.scratch_name`) and the
+    two-view geometries the index has between them into a new scratch database; returns the
+    image-id pairs still to match."""
     ids = [idx.image_ids[n] for n in names]
     pairs = [(ids[a], ids[b]) for a in range(len(ids)) for b in range(a + 1, len(ids))]
     with index_lock(idx.root), database(idx.db_path) as src, database(db_path) as dst:
         for iid in ids:
-            copy_image(src, dst, iid, keep_id=True)
+            copy_image(src, dst, iid, keep_id=True, name=scratch_name(iid))
         copy_two_view_geometries(src, dst, pairs)
-        missing = [(i, j) for i, j in pairs if not dst.exists_two_view_geometry(i, j)]
-    name_of = idx.name_of_id
-    return [(name_of[i], name_of[j]) for i, j in missing]
+        return [(i, j) for i, j in pairs if not dst.exists_two_view_geometry(i, j)]
 
 
-def _store_matches(idx: PhotoIndex, db_path: Path, pairs: list[tuple[str, str]]) -> None:
-    """Copy the scratch database's matches of the collection ``pairs`` back into the index
-    (pairs another process stored meanwhile are kept as they are)."""
+def _store_matches(idx: PhotoIndex, db_path: Path, pairs: list[tuple[int, int]]) -> None:
+    """Copy the scratch database's matches of the collection image-id ``pairs`` back into the
+    index (pairs another process stored meanwhile are kept as they are)."""
     if not pairs:
         return
-    ids = [(idx.image_ids[a], idx.image_ids[b]) for a, b in pairs]
     with index_lock(idx.root), database(db_path) as src, database(idx.db_path) as dst:
-        n = copy_two_view_geometries(src, dst, ids, skip_existing=True)
+        n = copy_two_view_geometries(src, dst, pairs, skip_existing=True)
     log.info("stored %d new photo pairs in the index", n)
 
 
@@ -280,22 +279,27 @@ def reconstruct(
     with tempfile.TemporaryDirectory(prefix="geosense-scene-") as tmp:
         db_path = Path(tmp) / "scene.db"
         missing = _scratch_database(idx, names, db_path)
-        todo = list(missing)
-        images = list(names)
+        todo = [(scratch_name(i), scratch_name(j)) for i, j in missing]
+        images = [scratch_name(idx.image_ids[n]) for n in names]
+        qname = None
         if query is not None:
             qname = query_name or "__query__"
             with database(db_path) as db:
                 write_query(db, query, qname)
-            todo += [(qname, n) for n in names]
-            images.append(qname)
+            todo += [(qname, n) for n in images]
         if todo:
             log.info("matching %d photo pairs", len(todo))
             match_pairs(db_path, todo, Path(tmp), num_threads=nt, seed=seed)
         _store_matches(idx, db_path, missing)
-        return _incremental_map(
-            db_path, idx.photo_dir, images, num_threads=mapper_threads, seed=seed,
-            prefer=query_name if query is not None else None,
+        rec = _incremental_map(
+            db_path, idx.photo_dir, images + ([qname] if qname else []),
+            num_threads=mapper_threads, seed=seed, prefer=qname,
         )  # fmt: skip
+    if rec is not None:
+        real = {scratch_name(i): n for n, i in idx.image_ids.items()}
+        for im in rec.images.values():
+            im.name = real.get(im.name, im.name)
+    return rec
 
 
 def build_scene(

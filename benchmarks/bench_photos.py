@@ -15,9 +15,17 @@ Then: the floor's heading error over 200 noise seeds (how often even a perfect
 reconstruction is more than 5 deg off); the OpenSfM Berlin phone photos (real EXIF GPS, 3
 photos): statuses with the default cluster rule and with ``min_cluster_photos=2``
 (registration on real phone photos); and a simulated 40-photo Helsinki collection, where every
-query's cluster is AMIGO-sized (top 20), cached vs per-query SfM again.
+query's cluster is AMIGO-sized (top 20), cached vs per-query SfM again, and what determinism
+costs there: every query reconstructed (AMIGO's way) with one mapper thread (the default, which
+makes SfM deterministic) and with all cores, interleaved, each twice (are the two runs
+identical?).
 
-Run: ``.venv/bin/python benchmarks/bench_photos.py`` (about 15-25 min on 2 cores).
+The timing goals live here, not in the tests (a test never depends on machine speed): a cached
+query within 2 s, and faster than reconstructing (the ratio, measured side by side). The load
+average is recorded next to the timings.
+
+Run: ``.venv/bin/python benchmarks/bench_photos.py`` (about 20-30 min on 2 idle cores);
+``--no-berlin --no-sim`` for the fountain only.
 """
 
 from __future__ import annotations
@@ -58,9 +66,11 @@ def _pycolmap_align(idx, gt, tags, k, res, rng) -> dict[str, Any]:
     2-D tags at height 0, and with 3-D tags (true height + the same noise) for comparison."""
     import pycolmap
 
+    from geosense.photos.cache import load_scene
     from geosense.photos.groundtruth import heading_error_deg
     from geosense.photos.index import extract_query_features
-    from geosense.photos.scene import load_scene, match_query, register_query
+    from geosense.photos.register import register_query
+    from geosense.photos.retrieve import match_query
 
     scene = load_scene(idx, res["details"]["scene_key"])
     q = extract_query_features(idx.photo_dir / gt.names[k], idx.config)
@@ -262,15 +272,13 @@ def floor_heading_stats(data: Path, n_seeds: int = 200) -> dict[str, Any]:
     return out
 
 
-def simulated(data: Path, work: Path, n_photos: int, n_queries: int) -> dict[str, Any]:
-    """Cached vs per-query SfM at AMIGO's cluster size: a simulated crowd-sourced collection
-    (Helsinki, 40 photos of 4 places in one 500 m cluster, so every query reconstructs its
-    top-20 retrieved photos). Per query: AMIGO's way (``use_cache=False``, pairwise matches
-    cleared first), then the cached scene (after one untimed call that builds it)."""
+def _sim_collection(
+    data: Path, work: Path, n_photos: int, n_queries: int
+) -> tuple[Any, Any, float]:
+    """The simulated Helsinki collection (seed 1) and its index; returns (dataset, index, s)."""
     from geosense.eval.datasets import load_photos_dataset
     from geosense.osm.build import build_map
     from geosense.photos.index import build_index
-    from geosense.photos.locate import PhotoConfig, geotag_photo
     from geosense.sim.scenarios import simulate_photos
 
     m = build_map(data / "osm" / "helsinki.osm.pbf")
@@ -278,7 +286,16 @@ def simulated(data: Path, work: Path, n_photos: int, n_queries: int) -> dict[str
     ds = load_photos_dataset(work / "simp")
     t = time.perf_counter()
     idx = build_index(ds.collection_dir, work / "simp_index", gps_csv=ds.collection_csv)
-    index_s = time.perf_counter() - t
+    return ds, idx, time.perf_counter() - t
+
+
+def simulated(ds: Any, idx: Any, index_s: float, n_photos: int, n_queries: int) -> dict[str, Any]:
+    """Cached vs per-query SfM at AMIGO's cluster size: a simulated crowd-sourced collection
+    (Helsinki, 40 photos of 4 places in one 500 m cluster, so every query reconstructs its
+    top-20 retrieved photos). Per query: AMIGO's way (``use_cache=False``, pairwise matches
+    cleared first), then the cached scene (after one untimed call that builds it)."""
+    from geosense.photos.locate import PhotoConfig, geotag_photo
+
     rows = []
     for q in ds.queries:
         path = ds.root / q["name"]
@@ -333,6 +350,75 @@ def simulated(data: Path, work: Path, n_photos: int, n_queries: int) -> dict[str
     return {"summary": summary, "per_query": rows}
 
 
+def determinism(
+    ds: Any, idx: Any, n_queries: int, threads: tuple[int, ...] = (1, 2)
+) -> dict[str, Any]:
+    """The same command twice gives the same numbers, and what that costs: each query located
+    AMIGO's way (``photos locate --no-cache --json``, a new process each time, as a user runs
+    it; the cluster's pairs matched once beforehand, so the ``reconstruct_s`` lap is mapping)
+    with each ``mapper_threads`` setting, the settings interleaved, twice each. Reports the
+    laps side by side and whether the two runs of a setting printed identical results (every
+    number but the timing)."""
+    import json
+    import subprocess
+
+    from geosense.photos.locate import PhotoConfig, geotag_photo
+
+    def run(path: Path, n: int) -> dict[str, Any]:
+        cmd = [sys.executable, "-m", "geosense.cli", "photos", "locate", "--index", str(idx.root),
+               str(path), "--no-cache", "--json", "--set", f"mapper_threads={n}"]  # fmt: skip
+        out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+        return json.loads(out)
+
+    def strip(d: dict[str, Any]) -> str:
+        d = json.loads(json.dumps(d))
+        d["details"].pop("timing")
+        return json.dumps(d, sort_keys=True)
+
+    rows = []
+    for q in ds.queries[:n_queries]:
+        path = ds.root / q["name"]
+        geotag_photo(idx, path, config=PhotoConfig(use_cache=False))  # matches the cluster
+        runs: dict[int, list[dict[str, Any]]] = {n: [] for n in threads}
+        for _ in range(2):
+            for n in threads:
+                runs[n].append(run(path, n))
+        row: dict[str, Any] = {"query": q["name"]}
+        for n, rs in runs.items():
+            row[f"threads_{n}_status"] = rs[0]["status"]
+            row[f"threads_{n}_reconstruct_s"] = [
+                r["details"]["timing"].get("reconstruct_s") for r in rs
+            ]
+            row[f"threads_{n}_identical"] = strip(rs[0]) == strip(rs[1])
+        row["settings_agree"] = len({strip(rs[0]) for rs in runs.values()}) == 1
+        rows.append(row)
+        print("  " + q["name"] + ": " + "; ".join(
+            f"{n} thread(s) {row[f'threads_{n}_reconstruct_s']} s, identical "
+            f"{row[f'threads_{n}_identical']}" for n in threads
+        ) + f"; settings agree {row['settings_agree']}", flush=True)  # fmt: skip
+    base = threads[-1]
+    summary: dict[str, Any] = {"queries": len(rows)}
+    for n in threads:
+        summary[f"threads_{n}_identical_runs"] = sum(r[f"threads_{n}_identical"] for r in rows)
+        summary[f"threads_{n}_located"] = sum(r[f"threads_{n}_status"] == "ok" for r in rows)
+        summary[f"threads_{n}_reconstruct_s_median"] = statistics.median(
+            statistics.median(r[f"threads_{n}_reconstruct_s"]) for r in rows
+        )
+    for n in threads[:-1]:
+        ratios = [
+            statistics.median(r[f"threads_{n}_reconstruct_s"])
+            / statistics.median(r[f"threads_{base}_reconstruct_s"])
+            for r in rows
+        ]
+        summary[f"threads_{n}_over_{base}_reconstruct_s_median"] = statistics.median(ratios)
+        summary[f"threads_{n}_over_{base}_reconstruct_s_total"] = sum(
+            statistics.median(r[f"threads_{n}_reconstruct_s"]) for r in rows
+        ) / sum(statistics.median(r[f"threads_{base}_reconstruct_s"]) for r in rows)
+    summary["settings_agree"] = sum(r["settings_agree"] for r in rows)
+    summary["load_average_1min_at_end"] = os.getloadavg()[0]
+    return {"per_query": rows, "summary": summary}
+
+
 def berlin(data: Path, work: Path) -> dict[str, Any]:
     from geosense.photos.index import IndexConfig, build_index
     from geosense.photos.locate import PhotoConfig, geotag_photo
@@ -369,43 +455,66 @@ def main() -> None:
     ap.add_argument("--no-berlin", action="store_true", help="skip the Berlin photos")
     ap.add_argument("--no-sim", action="store_true", help="skip the simulated collection")
     ap.add_argument("--sim-queries", type=int, default=8, help="simulated queries [8]")
+    ap.add_argument("--no-fountain", action="store_true", help="skip the fountain")
+    ap.add_argument("--no-determinism", action="store_true", help="skip the determinism cost")
+    ap.add_argument(
+        "--determinism-queries", type=int, default=8, help="queries of the determinism cost [8]"
+    )
     ap.add_argument("--name", default="photos", help="results/<name>.json [photos]")
     args = ap.parse_args()
     data = shared_data()
     with tempfile.TemporaryDirectory(prefix="bench-photos-") as tmp:
         work = Path(tmp)
-        print("fountain-P11 (11 photos, leave-one-out):")
-        f = fountain(data, work, args.first_octave, args.queries)
-        floor_stats = floor_heading_stats(data)
+        f = floor_stats = None
+        if not args.no_fountain:
+            print("fountain-P11 (11 photos, leave-one-out):")
+            f = fountain(data, work, args.first_octave, args.queries)
+            f["summary"]["load_average_1min_at_end"] = os.getloadavg()[0]
+            floor_stats = floor_heading_stats(data)
         b = None
         if not args.no_berlin:
             print("opensfm_berlin (3 phone photos):")
             b = berlin(data, work)
-        sim = None
-        if not args.no_sim:
-            print(f"simulated collection (Helsinki, 40 photos, {args.sim_queries} queries):")
-            sim = simulated(data, work, 40, args.sim_queries)
-    s = f["summary"]
-    s["load_average_1min_at_end"] = os.getloadavg()[0]
+        sim = det = None
+        if not (args.no_sim and args.no_determinism):
+            ds, idx, index_s = _sim_collection(data, work, 40, args.sim_queries)
+            if not args.no_sim:
+                print(f"simulated collection (Helsinki, 40 photos, {args.sim_queries} queries):")
+                sim = simulated(ds, idx, index_s, 40, args.sim_queries)
+                sim["summary"]["load_average_1min_at_end"] = os.getloadavg()[0]
+            if not args.no_determinism:
+                print(f"determinism cost ({args.determinism_queries} simulated queries):")
+                det = determinism(ds, idx, args.determinism_queries)
     print()
-    print(f"{'metric':42s} {'value':>12s}")
-    for key, val in s.items():
-        print(f"{key:42s} {val:12.3f}" if isinstance(val, float) else f"{key:42s} {val!s:>12s}")
-    if b is not None:
-        print(f"{'berlin registration rate (min cluster 2)':42s} "
-              f"{b['registration_rate_min_cluster_2']:12.3f}")  # fmt: skip
-    if sim is not None:
-        for key, val in sim["summary"].items():
-            label = f"sim {key}"
+    print(f"{'metric':48s} {'value':>12s}")
+    sections = [("", f and f["summary"]), ("sim ", sim and sim["summary"]),
+                ("determinism ", det and det["summary"])]  # fmt: skip
+    for prefix, summary in sections:
+        for key, val in (summary or {}).items():
+            label = f"{prefix}{key}"
             print(
-                f"{label:42s} {val:12.3f}"
+                f"{label:48s} {val:12.3f}"
                 if isinstance(val, float)
-                else f"{label:42s} {val!s:>12s}"
+                else f"{label:48s} {val!s:>12s}"
             )
+    if b is not None:
+        print(f"{'berlin registration rate (min cluster 2)':48s} "
+              f"{b['registration_rate_min_cluster_2']:12.3f}")  # fmt: skip
+    if f is not None:
+        s = f["summary"]
+        goals = {
+            "cached query within 2 s (median wall)": s["cached_s_median"] <= 2.0,
+            "cached faster than reconstructing (median ratio > 1)": s["speedup_median"] > 1.0,
+            "11/11 located": s["located_cached"] == 11,
+            "median error within 1.2x the floor": s["error_over_floor"] <= 1.2,
+        }
+        f["goals"] = goals
+        for goal, met in goals.items():
+            print(f"{'goal: ' + goal:60s} {'met' if met else 'NOT MET'}")
     params = {"seed": SEED, "sigma_m": SIGMA_M, "first_octave": args.first_octave,
               "queries": args.queries}  # fmt: skip
     save(args.name, {"fountain": f, "floor_heading": floor_stats, "berlin": b,
-                     "simulated": sim, "params": params})  # fmt: skip
+                     "simulated": sim, "determinism": det, "params": params})  # fmt: skip
 
 
 if __name__ == "__main__":

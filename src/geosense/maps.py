@@ -27,6 +27,7 @@ Landmark columns (N landmarks):
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -35,12 +36,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from geosense.errors import MapError
-from geosense.geo import LocalFrame
+from geosense.errors import InputError, MapError
+from geosense.geo import MAX_EXTENT_M, LocalFrame
 from geosense.text import normalize_text
 
+FORMAT = "geosense-map"
 FORMAT_VERSION = 1
 LAYERS = ("landmarks", "streets", "buildings")
+MAP_KIND = "landmark-map"
+"""Output kind of a map folder (:mod:`geosense.atomic`): ``-o`` replaces only another map."""
 
 
 @dataclass(frozen=True)
@@ -161,10 +165,10 @@ class LandmarkMap:
         texts = texts if texts is not None else [(nm,) for nm in names]
         return cls(
             frame=frame,
-            ids=_obj(ids),
-            names=_obj(names),
-            texts=_obj(texts),
-            kinds=_obj(kinds if kinds is not None else ["unknown"] * n),
+            ids=object_array(ids),
+            names=object_array(names),
+            texts=object_array(texts),
+            kinds=object_array(kinds if kinds is not None else ["unknown"] * n),
             is_street=np.zeros(n, bool) if is_street is None else np.asarray(is_street, bool),
             lat=np.asarray(lat, np.float64),
             lon=np.asarray(lon, np.float64),
@@ -178,12 +182,25 @@ class LandmarkMap:
 
     # ------------------------------------------------------------------------------- I/O
     def save(self, path: str | Path) -> Path:
-        """Write the map folder atomically (temp folder, then rename). Returns ``path``."""
+        """Write the map folder atomically (temp folder, then rename). Returns ``path``.
+
+        Raises
+        ------
+        InputError
+            When ``path`` exists and is not a map folder (see :func:`geosense.atomic.output_dir`)
+            or cannot be written.
+        """
         from geosense.atomic import output_dir
 
-        with output_dir(path) as tmp:
-            _write_layers(self, tmp)
+        with output_dir(path, kind=MAP_KIND) as tmp:
+            self.write_folder(tmp)
         return Path(path)
+
+    def write_folder(self, folder: str | Path) -> None:
+        """Write the layers and ``meta.json`` into the existing folder ``folder`` (not atomic by
+        itself: :meth:`save` and :func:`geosense.osm.build.write_map` call it inside an atomic
+        output folder)."""
+        _write_layers(self, Path(folder))
 
     @classmethod
     def load(cls, path: str | Path) -> LandmarkMap:
@@ -192,23 +209,13 @@ class LandmarkMap:
         Raises
         ------
         MapError
-            When the folder is missing, is not a geosense map, or a layer is unreadable.
+            When the folder is missing, is not a geosense map, or ``meta.json`` or a layer is
+            unreadable or holds values a map cannot have (non-finite coordinates, missing
+            columns); the message names the file.
         """
         path = Path(path)
-        if not path.exists():
-            raise MapError(f"map not found: {path}")
-        meta_path = path / "meta.json"
-        if not path.is_dir() or not meta_path.is_file():
-            raise MapError(f"not a geosense map folder (no meta.json): {path}")
-        try:
-            meta = json.loads(meta_path.read_text(encoding="utf-8"))
-            if meta.get("format") != "geosense-map" or meta.get("version") != FORMAT_VERSION:
-                raise MapError(f"unsupported map format in {meta_path}")
-            return _read_layers(path, meta)
-        except MapError:
-            raise
-        except Exception as exc:  # corrupt parquet, bad JSON, missing columns
-            raise MapError(f"cannot read map {path}: {type(exc).__name__}: {exc}") from None
+        meta = read_meta(path)
+        return _read_layers(path, meta)
 
     def info(self) -> dict[str, Any]:
         """Counts, bounding box and provenance (the ``map info --json`` document)."""
@@ -235,10 +242,18 @@ class LandmarkMap:
         }
 
 
-def _obj(values: Any) -> NDArray[np.object_]:
+def object_array(values: Any) -> NDArray[np.object_]:
+    """A 1-D numpy object array of ``values`` (strings, tuples), never a 2-D one.
+
+    >>> object_array([("a", "b"), ("c",)]).shape
+    (2,)
+    """
     out = np.empty(len(values), dtype=object)
     out[:] = list(values)
     return out
+
+
+_obj = object_array  # deprecated private name, kept for one release
 
 
 def project_many(
@@ -260,11 +275,11 @@ def project_many(
 
 
 def empty_streets() -> Streets:
-    return Streets(_obj([]), _obj([]), _obj([]), np.zeros(0), [])
+    return Streets(object_array([]), object_array([]), object_array([]), np.zeros(0), [])
 
 
 def empty_buildings() -> Buildings:
-    return Buildings(_obj([]), [], np.zeros(0), np.zeros(0))
+    return Buildings(object_array([]), [], np.zeros(0), np.zeros(0))
 
 
 def _write_layers(m: LandmarkMap, folder: Path) -> None:
@@ -312,7 +327,7 @@ def _write_layers(m: LandmarkMap, folder: Path) -> None:
     bd.to_parquet(folder / "buildings.parquet")
     meta = dict(m.meta)
     meta.update(
-        format="geosense-map",
+        format=FORMAT,
         version=FORMAT_VERSION,
         origin={"lat": f.lat0, "lon": f.lon0, "max_extent_m": f.max_extent_m},
         counts={"landmarks": len(m), "streets": len(m.streets), "buildings": len(m.buildings)},
@@ -334,43 +349,200 @@ def _split_coords(frame: LocalFrame, geoms: Any) -> list[NDArray[np.float64]]:
     return np.split(xy, np.cumsum(counts)[:-1])
 
 
-def _read_layers(path: Path, meta: dict[str, Any]) -> LandmarkMap:
+# ------------------------------------------------------------------------------- reading
+def _finite(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def read_meta(path: str | Path) -> dict[str, Any]:
+    """The checked ``meta.json`` of the map folder ``path``.
+
+    Checks what loading relies on: a JSON object of format ``geosense-map`` and a supported
+    version, an ``origin`` with finite ``lat`` in [-85, 85] and ``lon`` in [-180, 180] (and a
+    positive ``max_extent_m`` when given), and a ``bbox`` of four finite numbers when given.
+
+    Raises
+    ------
+    MapError
+        One line naming the folder or file and what is wrong with it.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     _ = Path(d, "meta.json").write_text('{"format": "geosense-map", "version": 1, '
+    ...                                         '"origin": {"lat": NaN, "lon": 0}}')
+    ...     try:
+    ...         read_meta(d)
+    ...     except MapError as exc:
+    ...         print(str(exc).replace(d, "MAP"))
+    MAP/meta.json: origin.lat must be a finite number in [-85, 85], got nan
+    """
+    path = Path(path)
+    if not path.exists():
+        raise MapError(f"map not found: {path}")
+    meta_path = path / "meta.json"
+    if not path.is_dir() or not meta_path.is_file():
+        if (path / "tiles.json").is_file():
+            raise MapError(f"{path} is a map tile set (from `geosense map split`), not a map")
+        raise MapError(f"not a geosense map folder (no meta.json): {path}")
+    try:
+        raw = meta_path.read_bytes()
+    except OSError as exc:
+        reason = (exc.strerror or "unreadable").lower()
+        raise MapError(f"cannot read {meta_path}: {reason}") from None
+    try:
+        meta = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise MapError(f"{meta_path} is not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        raise MapError(f"{meta_path} is not valid JSON (line {exc.lineno})") from None
+    except RecursionError:
+        raise MapError(f"{meta_path} is nested too deeply to be a map's metadata") from None
+    if not isinstance(meta, dict):
+        raise MapError(f"{meta_path} must hold a JSON object, got {type(meta).__name__}")
+    if meta.get("format") != FORMAT:
+        raise MapError(f"{meta_path} is not a geosense map (format {_short(meta.get('format'))})")
+    if meta.get("version") != FORMAT_VERSION or isinstance(meta.get("version"), bool):
+        raise MapError(
+            f"{meta_path}: unsupported map version {_short(meta.get('version'))} "
+            f"(this geosense reads version {FORMAT_VERSION}; rebuild the map)"
+        )
+    origin = meta.get("origin")
+    if not isinstance(origin, dict):
+        raise MapError(f"{meta_path}: origin must be an object with lat and lon")
+    for key, lim in (("lat", 85.0), ("lon", 180.0)):
+        v = origin.get(key)
+        if not (_finite(v) and abs(v) <= lim):
+            raise MapError(
+                f"{meta_path}: origin.{key} must be a finite number in [-{lim:g}, {lim:g}], "
+                f"got {_short(v)}"
+            )
+    ext = origin.get("max_extent_m", MAX_EXTENT_M)
+    if not (_finite(ext) and ext > 0):
+        raise MapError(f"{meta_path}: origin.max_extent_m must be a positive number")
+    bbox = meta.get("bbox")
+    if bbox is not None and not (
+        isinstance(bbox, list) and len(bbox) == 4 and all(_finite(v) for v in bbox)
+    ):
+        raise MapError(f"{meta_path}: bbox must be a list of four finite numbers")
+    return meta
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _read_layer(path: Path, layer: str, columns: tuple[str, ...], geom: tuple[str, ...]) -> Any:
+    """One GeoParquet layer with its columns and geometry types checked."""
     import geopandas as gpd
+
+    f = path / f"{layer}.parquet"
+    if not f.is_file():
+        raise MapError(f"map {path} has no {layer} layer ({f.name} is missing)")
+    try:
+        df = gpd.read_parquet(f)
+    except Exception:  # pyarrow / geopandas raise many types for a corrupt or foreign file
+        raise MapError(f"{f} is not a readable GeoParquet layer") from None
+    missing = [c for c in columns if c not in df.columns]
+    if missing:
+        raise MapError(f"{f}: missing column(s) {', '.join(missing)}")
+    types = set(df.geometry.geom_type.dropna()) if len(df) else set()
+    if df.geometry.isna().any() or not types <= set(geom):
+        raise MapError(f"{f}: geometries must be {' or '.join(geom)}")
+    return df
+
+
+def _numbers(f: Path, df: Any, column: str, *, finite: bool = True) -> NDArray[np.float64]:
+    try:
+        v = df[column].to_numpy(np.float64)
+    except (TypeError, ValueError):
+        raise MapError(f"{f}: column {column} must hold numbers") from None
+    if finite and not np.all(np.isfinite(v)):
+        raise MapError(f"{f}: column {column} has {int((~np.isfinite(v)).sum())} non-finite values")
+    return v
+
+
+def _strings(f: Path, df: Any, column: str) -> NDArray[np.object_]:
+    values = list(df[column])
+    if not all(isinstance(v, str) for v in values):
+        raise MapError(f"{f}: column {column} must hold text")
+    return object_array(values)
+
+
+def _coords(f: Path, frame: LocalFrame, geoms: Any) -> list[NDArray[np.float64]]:
+    """Local ``(K_i, 2)`` metres of each geometry, checked to be finite and inside the frame."""
+    import shapely
+
+    if len(geoms) == 0:
+        return []
+    coords = shapely.get_coordinates(geoms)
+    if not np.all(np.isfinite(coords)):
+        bad = int((~np.isfinite(coords).all(axis=1)).sum())
+        raise MapError(f"{f}: {bad} non-finite coordinates")
+    try:
+        return _split_coords(frame, geoms)
+    except InputError as exc:  # outside [-90, 90] x [-180, 180] or far from the frame origin
+        raise MapError(f"{f}: {exc}") from None
+
+
+def _read_layers(path: Path, meta: dict[str, Any]) -> LandmarkMap:
     import shapely
 
     o = meta["origin"]
-    frame = LocalFrame(float(o["lat"]), float(o["lon"]), float(o.get("max_extent_m", 200_000.0)))
-    lm = gpd.read_parquet(path / "landmarks.parquet")
-    st = gpd.read_parquet(path / "streets.parquet")
-    bd = gpd.read_parquet(path / "buildings.parquet")
+    frame = LocalFrame(float(o["lat"]), float(o["lon"]), float(o.get("max_extent_m", MAX_EXTENT_M)))
+    lm = _read_layer(path, "landmarks", _LANDMARK_COLUMNS, ("Point",))
+    st = _read_layer(path, "streets", ("osm_id", "name", "highway", "width_m"), ("LineString",))
+    bd = _read_layer(path, "buildings", ("osm_id", "height_m", "levels"), ("Polygon",))
+    fl, fs, fb = (path / f"{k}.parquet" for k in LAYERS)
 
     streets = Streets(
-        ids=_obj(st["osm_id"]),
-        names=_obj(st["name"]),
-        highway=_obj(st["highway"]),
-        width_m=st["width_m"].to_numpy(np.float64),
-        lines=_split_coords(frame, st.geometry.values),
+        ids=_strings(fs, st, "osm_id"),
+        names=_strings(fs, st, "name"),
+        highway=_strings(fs, st, "highway"),
+        width_m=_numbers(fs, st, "width_m"),
+        lines=_coords(fs, frame, st.geometry.values),
     )
+    rings = shapely.get_exterior_ring(bd.geometry.values) if len(bd) else bd.geometry.values
     buildings = Buildings(
-        ids=_obj(bd["osm_id"]),
-        rings=_split_coords(frame, shapely.get_exterior_ring(bd.geometry.values)),
-        height_m=bd["height_m"].to_numpy(np.float64),
-        levels=bd["levels"].to_numpy(np.float64),
+        ids=_strings(fb, bd, "osm_id"),
+        rings=_coords(fb, frame, rings),
+        height_m=_numbers(fb, bd, "height_m", finite=False),
+        levels=_numbers(fb, bd, "levels", finite=False),
     )
     pts = shapely.get_coordinates(lm.geometry.values) if len(lm) else np.zeros((0, 2))
+    _coords(fl, frame, lm.geometry.values)  # finite and inside the frame
+    texts = list(lm["texts"])
+    if not all(_is_text_list(t) for t in texts):
+        raise MapError(f"{fl}: column texts must hold lists of text")
+    is_street = list(lm["is_street"])
+    if not all(isinstance(v, bool | np.bool_) for v in is_street):
+        raise MapError(f"{fl}: column is_street must hold true/false")
     return LandmarkMap(
         frame=frame,
-        ids=_obj(lm["osm_id"]),
-        names=_obj(lm["name"]),
-        texts=_obj([tuple(t) for t in lm["texts"]]),
-        kinds=_obj(lm["kind"]),
-        is_street=lm["is_street"].to_numpy(bool),
+        ids=_strings(fl, lm, "osm_id"),
+        names=_strings(fl, lm, "name"),
+        texts=object_array([tuple(t) for t in texts]),
+        kinds=_strings(fl, lm, "kind"),
+        is_street=np.asarray(is_street, dtype=bool),
         lat=pts[:, 1].astype(np.float64),
         lon=pts[:, 0].astype(np.float64),
-        xy=np.stack([lm["x_m"].to_numpy(np.float64), lm["y_m"].to_numpy(np.float64)], axis=1),
-        facing_deg=lm["facing_deg"].to_numpy(np.float64),
-        range_m=lm["range_m"].to_numpy(np.float64),
+        xy=np.stack([_numbers(fl, lm, "x_m"), _numbers(fl, lm, "y_m")], axis=1),
+        facing_deg=_numbers(fl, lm, "facing_deg"),
+        range_m=_numbers(fl, lm, "range_m"),
         streets=streets,
         buildings=buildings,
         meta=meta,
     )
+
+
+_LANDMARK_COLUMNS = (
+    "osm_id", "name", "texts", "kind", "is_street", "x_m", "y_m", "facing_deg", "range_m",
+)  # fmt: skip
+
+
+def _is_text_list(value: Any) -> bool:
+    if isinstance(value, str) or not hasattr(value, "__iter__"):
+        return False
+    return all(isinstance(t, str) for t in value)

@@ -203,7 +203,7 @@ def write_tiles(
     }
     origin = m.xy.min(axis=0)
     tile_of = np.floor((m.xy - origin) / tile_m).astype(np.int64)
-    with output_dir(out) as tmp:
+    with output_dir(out, kind="map-tiles") as tmp:
         for info, tile in tiles:
             tile.save(tmp / info.name)
         for li in range(len(m)):

@@ -172,5 +172,5 @@ def test_load_errors(tmp_path):
         '{"format": "geosense-map", "version": 1, "origin": {"lat": 0, "lon": 0}}'
     )
     (bad / "landmarks.parquet").write_bytes(b"not parquet")
-    with pytest.raises(MapError, match="cannot read map"):
+    with pytest.raises(MapError, match=r"landmarks\.parquet is not a readable GeoParquet layer"):
         LandmarkMap.load(bad)

@@ -1,12 +1,64 @@
-"""Small helpers shared by the command modules."""
+"""Small helpers shared by the command modules: JSON output and the options every command spells
+the same way (``--seed``, ``-o``, ``--config``, ``--set``)."""
 
 from __future__ import annotations
 
 import json
 import sys
-from typing import Any
+from pathlib import Path
+from typing import Any, TypeVar
+
+import typer
+
+T = TypeVar("T")
+
+MAX_SEED = 2**63 - 1
+"""Largest ``--seed`` accepted (numpy seeds any non-negative integer; this keeps it an int64)."""
 
 
 def print_json(obj: Any) -> None:
-    """Print ``obj`` as indented UTF-8 JSON on stdout."""
-    sys.stdout.write(json.dumps(obj, indent=2, ensure_ascii=False) + "\n")
+    """Print ``obj`` as indented UTF-8 JSON on stdout.
+
+    Text that UTF-8 cannot carry (a lone surrogate such as ``"\\ud800"``, read from a user's
+    file) is written as a JSON ``\\u`` escape instead of failing half-way.
+    """
+    text = json.dumps(obj, indent=2, ensure_ascii=False)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        text = json.dumps(obj, indent=2, ensure_ascii=True)
+    sys.stdout.write(text + "\n")
+    sys.stdout.flush()
+
+
+def seed_option(default: int = 0, help: str = "Random seed (an integer >= 0).") -> Any:
+    """The ``--seed`` option: an integer in ``[0, 2**63 - 1]``, checked by the parser (so
+    ``--seed -1`` is a one-line usage error before any work starts)."""
+    return typer.Option(default, "--seed", min=0, max=MAX_SEED, help=help)
+
+
+def output_option(help: str) -> Any:
+    """The required ``-o/--out`` folder option."""
+    return typer.Option(..., "-o", "--out", help=help)
+
+
+def config_option() -> Any:
+    """``--config FILE``: a JSON object of settings (``"preset": NAME`` allowed)."""
+    return typer.Option(None, "--config", help="JSON file of settings overriding the defaults.")
+
+
+def set_option() -> Any:
+    """``--set key=value`` (repeatable): one setting, its value parsed as JSON when it can be."""
+    return typer.Option(
+        None, "--set", help="One setting, key=value (repeatable; the value is JSON or a string)."
+    )
+
+
+def load_config(cls: type[T], config: Path | None, sets: list[str] | None, **options: Any) -> T:
+    """A config of ``cls`` from a ``--config`` file, then ``--set`` pairs, then the command's
+    own options (``None`` values skipped), all checked by :func:`geosense.config.load`."""
+    from geosense import config as C
+
+    cfg = C.load_file(cls, config) if config is not None else C.load(cls, {})
+    mapping = {**C.settings(sets or []), **{k: v for k, v in options.items() if v is not None}}
+    return C.load(cls, mapping, base=cfg) if mapping else cfg

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from geosense.cli._common import print_json
+from geosense.cli._common import config_option, load_config, output_option, print_json, set_option
 
 app = typer.Typer(help="Build and inspect OpenStreetMap landmark maps.", no_args_is_help=True)
 
@@ -14,15 +14,14 @@ app = typer.Typer(help="Build and inspect OpenStreetMap landmark maps.", no_args
 @app.command("build")
 def build(
     osm_file: Path = typer.Argument(..., help=".osm.pbf, .osm, .osm.bz2 or .osm.gz extract."),
-    out: Path = typer.Option(..., "-o", "--out", help="Map folder to write (replaced atomically)."),
+    out: Path = output_option("Map folder to write (a new folder, or a map to replace)."),
+    config: Path | None = config_option(),
+    sets: list[str] | None = set_option(),
 ) -> None:
     """Build a landmark map (landmarks, streets, buildings as GeoParquet) from an OSM extract."""
-    from geosense.atomic import check_parent
-    from geosense.osm.build import build_map
+    from geosense.osm.build import MapConfig, write_map
 
-    check_parent(out)
-    m = build_map(osm_file, progress=True)
-    m.save(out)
+    m = write_map(osm_file, out, config=load_config(MapConfig, config, sets), progress=True)
     info = m.info()
     typer.echo(
         f"wrote {out}: {info['landmarks']} landmarks ({info['street_signs']} street signs), "
@@ -50,20 +49,18 @@ def info(
 @app.command("split")
 def split(
     map_dir: Path = typer.Argument(..., help="Map folder written by `geosense map build`."),
-    out: Path = typer.Option(
-        ..., "-o", "--out", help="Tile folder to write (replaced atomically)."
-    ),
+    out: Path = output_option("Tile folder to write (a new folder, or a tile set to replace)."),
     tile_m: float = typer.Option(2000.0, "--tile-m", help="Side of a tile's core, metres."),
     margin_m: float = typer.Option(
         None, "--margin-m", help="Overlap around each core (default 2 x max reading range + 10 m)."
     ),
 ) -> None:
     """Cut a map into overlapping tiles plus a word router, for workers on several machines."""
-    from geosense.atomic import check_parent
+    from geosense.atomic import check_output_dir
     from geosense.maps import LandmarkMap
     from geosense.tiles import TileSet, write_tiles
 
-    check_parent(out)
+    check_output_dir(out, kind="map-tiles")
     write_tiles(LandmarkMap.load(map_dir), out, tile_m=tile_m, margin_m=margin_m)
     ts = TileSet.load(out)
     sizes = [t.n_landmarks for t in ts.tiles]

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from geosense.config import from_dict
+from geosense.config import load
 from geosense.errors import GeosenseError, InputError
 from geosense.eval import metrics
 from geosense.eval.datasets import PhotosDataset
@@ -42,8 +42,8 @@ class PhotosEvalConfig:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PhotosEvalConfig:
-        """Build from a dict; unknown keys are an :class:`InputError`."""
-        return from_dict(cls, d, what="photo-evaluation settings", lists_to_tuples=False)
+        """Deprecated spelling of ``geosense.config.load(PhotosEvalConfig, d)``."""
+        return load(cls, d)
 
 
 Geotagger = Callable[[Any, Path], dict[str, Any]]
@@ -63,14 +63,24 @@ def default_geotagger(photo_config: Any = None) -> Geotagger:
 
 
 def open_index(ds: PhotosDataset, index_path: Path, *, rebuild: bool = False) -> Any:
-    """Load the index at ``index_path`` or build it from the dataset's collection there."""
+    """Load the index at ``index_path`` or build it from the dataset's collection there.
+
+    Raises
+    ------
+    InputError
+        ``index_path`` is a non-empty folder that is not a photo index (it is never replaced).
+    """
+    from geosense.atomic import check_output_dir
     from geosense.photos.index import PhotoIndex, build_index
 
     if index_path.exists() and not rebuild:
         try:
             return PhotoIndex.load(index_path)
         except GeosenseError as exc:
+            check_output_dir(index_path, kind="photo-index")  # only an index is rebuilt over
             log.warning("cannot reuse index %s (%s); rebuilding", index_path, exc)
+    else:
+        check_output_dir(index_path, kind="photo-index")
     log.info("indexing %s -> %s", ds.collection_dir, index_path)
     return build_index(ds.collection_dir, index_path, gps_csv=ds.collection_csv)
 

@@ -5,7 +5,7 @@ it opens offline and can be mailed as one file. Each results table puts geosense
 beside the papers' published ones (:data:`PAPER_SIGNS`, :data:`PAPER_AMIGO`).
 
 Folders are written atomically (:func:`geosense.atomic.output_dir`): a failed run leaves the
-previous report as it was.
+previous report as it was, and ``-o`` replaces only a report of the same kind.
 """
 
 from __future__ import annotations
@@ -24,6 +24,10 @@ from geosense.atomic import output_dir, write_json, write_text
 from geosense.eval import plots
 
 log = logging.getLogger(__name__)
+
+SIGNS_REPORT = "signs-report"
+PHOTOS_REPORT = "photos-report"
+"""Output kinds of the report folders: ``eval signs -o`` replaces only a sign report."""
 
 PAPER_SIGNS: dict[str, dict[str, float | None]] = {
     "Freiburg": {
@@ -223,7 +227,7 @@ def write_signs_report(
 ) -> dict[str, Any]:
     """Write ``out/{results.json, figures/, report.html}`` atomically; returns results."""
     res = evaluation.results()
-    with output_dir(out) as tmp:
+    with output_dir(out, kind=SIGNS_REPORT) as tmp:
         (tmp / "figures").mkdir()
         figs = signs_figures(evaluation, lmap, ds, tmp / "figures", progress=progress)
         write_json(tmp / "results.json", res)
@@ -313,7 +317,7 @@ def write_photos_report(
 ) -> dict[str, Any]:
     """Write ``out/{results.json, figures/, report.html}`` atomically; returns results."""
     res = evaluation.results()
-    with output_dir(out) as tmp:
+    with output_dir(out, kind=PHOTOS_REPORT) as tmp:
         (tmp / "figures").mkdir()
         figs = photos_figures(evaluation, ds, tmp / "figures", lmap=lmap)
         write_json(tmp / "results.json", res)

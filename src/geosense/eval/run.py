@@ -9,6 +9,7 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from geosense.atomic import check_output_dir
 from geosense.eval import report
 from geosense.eval.datasets import load_photos_dataset, load_signs_dataset
 from geosense.eval.photos_eval import PhotosEvalConfig, evaluate_photos, open_index
@@ -35,9 +36,13 @@ def eval_signs(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Evaluate sign localization on ``dataset`` with the map at ``map_path`` (a folder or a
-    loaded :class:`~geosense.maps.LandmarkMap`); write ``out``; return ``results.json``."""
+    loaded :class:`~geosense.maps.LandmarkMap`); write ``out``; return ``results.json``.
+
+    ``out`` is checked first: a folder that is not a sign report is refused before any work.
+    """
     from geosense.maps import LandmarkMap
 
+    check_output_dir(out, kind=report.SIGNS_REPORT)
     ds = load_signs_dataset(dataset)
     lmap = map_path if isinstance(map_path, LandmarkMap) else LandmarkMap.load(map_path)
     warn = check_map_matches(lmap, ds)
@@ -64,7 +69,12 @@ def eval_photos(
 ) -> dict[str, Any]:
     """Evaluate photo geotagging on ``dataset``; the index is built at ``index_path`` (default
     ``DATASET/index``) or reused when it is already there. ``map_path`` (optional) gives the
-    bird's-eye views streets and buildings. Writes ``out``; returns ``results.json``."""
+    bird's-eye views streets and buildings. Writes ``out``; returns ``results.json``.
+
+    ``out`` (and a photo index to build) is checked first: a folder that is not a photo
+    report is refused before any work.
+    """
+    check_output_dir(out, kind=report.PHOTOS_REPORT)
     ds = load_photos_dataset(dataset)
     ipath = Path(index_path) if index_path else ds.root / "index"
     if index is None:

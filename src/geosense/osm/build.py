@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, fields
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -20,9 +20,9 @@ from numpy.typing import NDArray
 
 from geosense._version import __version__
 from geosense.atomic import sha256_file
-from geosense.errors import MapError
+from geosense.errors import InputError, MapError
 from geosense.geo import LocalFrame, bearing_deg
-from geosense.maps import Buildings, LandmarkMap, Streets, _obj, project_many
+from geosense.maps import MAP_KIND, Buildings, LandmarkMap, Streets, object_array, project_many
 from geosense.osm import tags as T
 from geosense.osm.reader import OsmRecords, read_osm
 from geosense.text import normalize_text
@@ -54,6 +54,9 @@ class MapConfig:
         Street-name signs of the same name closer than this are merged into one.
     max_extent_m:
         Largest distance from the map centre (the local frame's extent), metres.
+
+    Every value must be a positive number. Load one from a user's settings with
+    ``geosense.config.load(MapConfig, mapping)`` (``geosense map build --config/--set``).
     """
 
     frontage_search_m: float = 60.0
@@ -66,6 +69,14 @@ class MapConfig:
     street_sign_spacing_m: float = 120.0
     street_sign_merge_m: float = 40.0
     max_extent_m: float = 1_000_000.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise InputError(f"MapConfig: {f.name} must be a positive number, got {v!r}")
+        if self.range_min_m > self.range_max_m:
+            raise InputError("MapConfig: range_min_m must not exceed range_max_m")
 
 
 def build_map(
@@ -96,7 +107,7 @@ def build_map(
         "source_sha256": sha256_file(path),
         "built_at": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "geosense_version": __version__,
-        "config": cfg.__dict__,
+        "config": asdict(cfg),
     }
     m = LandmarkMap.from_arrays(
         frame=frame,
@@ -113,6 +124,36 @@ def build_map(
         meta=meta,
     )
     log.info("map: %d landmarks (%d street signs)", len(m), int(m.is_street.sum()))
+    return m
+
+
+def write_map(
+    osm_file: str | Path,
+    out: str | Path,
+    *,
+    config: MapConfig | None = None,
+    progress: bool = False,
+) -> LandmarkMap:
+    """Build the map of ``osm_file`` into the map folder ``out`` (what ``geosense map build``
+    does); returns the map.
+
+    ``out`` is checked before the OSM file is read, and the map is built in a temporary folder
+    that replaces ``out`` only when complete: an error, Ctrl-C or SIGTERM leaves ``out`` as it
+    was.
+
+    Raises
+    ------
+    InputError
+        ``out`` exists and is not a map folder, is the working directory or a parent of it, or
+        cannot be written.
+    MapError
+        As :func:`build_map`.
+    """
+    from geosense.atomic import output_dir
+
+    with output_dir(out, kind=MAP_KIND) as tmp:
+        m = build_map(osm_file, config=config, progress=progress)
+        m.write_folder(tmp)
     return m
 
 
@@ -134,9 +175,9 @@ def _to_xy_many(frame: LocalFrame, arrays: list[NDArray[np.float64]]) -> list[ND
 
 def _streets(rec: OsmRecords, frame: LocalFrame) -> Streets:
     return Streets(
-        ids=_obj([i for i, _, _ in rec.streets]),
-        names=_obj([t.get("name", "") for _, t, _ in rec.streets]),
-        highway=_obj([t["highway"] for _, t, _ in rec.streets]),
+        ids=object_array([i for i, _, _ in rec.streets]),
+        names=object_array([t.get("name", "") for _, t, _ in rec.streets]),
+        highway=object_array([t["highway"] for _, t, _ in rec.streets]),
         width_m=np.asarray([T.street_width_m(t) for _, t, _ in rec.streets], dtype=np.float64),
         lines=_to_xy_many(frame, [c for _, _, c in rec.streets]),
     )
@@ -145,7 +186,7 @@ def _streets(rec: OsmRecords, frame: LocalFrame) -> Streets:
 def _buildings(rec: OsmRecords, frame: LocalFrame) -> Buildings:
     hl = np.asarray([T.building_height_m(t) for _, t, _ in rec.buildings]).reshape(-1, 2)
     return Buildings(
-        ids=_obj([i for i, _, _ in rec.buildings]),
+        ids=object_array([i for i, _, _ in rec.buildings]),
         rings=_to_xy_many(frame, [c for _, _, c in rec.buildings]),
         height_m=hl[:, 0].astype(np.float64),
         levels=hl[:, 1].astype(np.float64),

@@ -31,7 +31,7 @@ class OsmRecords:
     streets: list[tuple[str, dict[str, str], NDArray[np.float64]]] = field(default_factory=list)
     """Highway ways: (osm id, tags, polyline (K,2))."""
     buildings: list[tuple[str, dict[str, str], NDArray[np.float64]]] = field(default_factory=list)
-    """Building outer rings: (osm id, tags, ring (K,2), closed)."""
+    """Building outer rings: (osm id, tags, ring (K,2)); a ring is closed (first == last)."""
     n_objects: int = 0
 
 

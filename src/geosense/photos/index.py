@@ -396,7 +396,7 @@ def build_index(
         raise InputError(
             f"no photo in {photo_dir} has a GPS tag (EXIF or --gps CSV): nothing to geotag with"
         )
-    with output_dir(out) as tmp:
+    with output_dir(out, kind="photo-index") as tmp:
         idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0)
         _add_photos(idx, records, new_vocabulary=True)
         idx.save_manifest()

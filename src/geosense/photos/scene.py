@@ -405,7 +405,7 @@ def save_scene(idx: PhotoIndex, scene: SceneModel) -> Path:
     """Write a scene model into the index's cache (atomically)."""
     idx.scenes_dir.mkdir(exist_ok=True)
     dest = idx.scenes_dir / scene.key
-    with output_dir(dest) as tmp:
+    with output_dir(dest, kind="scene-model") as tmp:
         (tmp / "model").mkdir()
         scene.rec.write(tmp / "model")
         write_json(

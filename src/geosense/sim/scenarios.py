@@ -264,7 +264,7 @@ def simulate_signs(
     if not len(targets) or not len(w.walk_xy):
         raise InputError("the map has no signs a walker could see (no landmarks near streets)")
     _lo, _hi = cfg.target_range_m
-    with output_dir(out, overwrite=False) as tmp:
+    with output_dir(out, kind="signs-dataset", overwrite=False) as tmp:
         (tmp / "images").mkdir()
         lines: list[str] = []
         n_photos = 0
@@ -519,7 +519,7 @@ def simulate_photos(
         used[s].append(p)
         q_jobs.append(("q", s, p, _aim(sc.point, p, rng, cfg)))
 
-    with output_dir(out, overwrite=False) as tmp:
+    with output_dir(out, kind="photos-dataset", overwrite=False) as tmp:
         (tmp / "collection").mkdir()
         (tmp / "queries").mkdir()
         bar = tqdm(

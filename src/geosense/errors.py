@@ -33,6 +33,23 @@ class DatasetError(GeosenseError):
     """A simulated or evaluation dataset that is missing, malformed or incompatible."""
 
 
+class Terminated(BaseException):
+    """The process was asked to stop (SIGTERM). Like ``KeyboardInterrupt`` it is not an
+    ``Exception``, so no step swallows it, and every atomic output cleans up on its way out;
+    the command line exits with 143 (128 + SIGTERM)."""
+
+    exit_code = 143
+
+
+def one_line(text: str) -> str:
+    """``text`` as one line: its non-blank lines joined with ``"; "``.
+
+    >>> one_line("bad header\\n\\n  at offset 12 ")
+    'bad header; at offset 12'
+    """
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
 def first_line(exc: BaseException) -> str:
     """The first line of an exception's message (its type name when the message is empty), for
     the one-line errors a library's exception is turned into.

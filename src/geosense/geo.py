@@ -1,6 +1,6 @@
 """Geodesy: a local metric frame, compass bearings and great-circle distances.
 
-Conventions (see DESIGN.md): WGS84 ``lat, lon`` in degrees for everything a user sees; a local
+Conventions: WGS84 ``lat, lon`` in degrees for everything a user sees; a local
 frame with ``x`` metres east and ``y`` metres north for computation; bearings in degrees clockwise
 from north in ``[0, 360)``, like a compass.
 """

@@ -1,19 +1,25 @@
 """The ``geosense`` command line: one Typer app, one module per command group.
 
-Each subcommand is a thin layer over the library. User errors (:class:`GeosenseError`) are
-printed as one line on stderr with exit code 2; nothing else is caught.
+Each subcommand is a thin layer over the library: it parses, calls one library function and
+prints. User errors (:class:`GeosenseError`) and parser errors are printed as one line on stderr
+with exit code 2; Ctrl-C exits with 130 and SIGTERM with 143; anything else is a bug and keeps
+its traceback.
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
+import signal
 import sys
+from collections.abc import Iterator
 
 import typer
 
 from geosense._version import __version__
 from geosense.cli import demo_cmd, eval_cmd, map_cmd, photos_cmd, signs_cmd, sim_cmd
-from geosense.errors import GeosenseError
+from geosense.errors import GeosenseError, Terminated, one_line
 
 app = typer.Typer(
     name="geosense",
@@ -21,6 +27,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,  # help texts are plain: "[seed, pose_id]" must not vanish as markup
 )
 app.add_typer(map_cmd.app, name="map")
 app.add_typer(signs_cmd.app, name="signs")
@@ -51,31 +58,78 @@ def _root(
     )
 
 
-def _is_usage_error(exc: BaseException) -> bool:
-    """A Click/Typer usage error (bad option, missing argument): it prints itself."""
+def _is_click_error(exc: BaseException) -> bool:
+    """An error of the command-line parser (bad option, missing argument, bad value)."""
     mod = type(exc).__module__
-    return (mod.startswith("click") or mod.startswith("typer")) and hasattr(exc, "show")
+    return (mod.startswith("click") or mod.startswith("typer")) and hasattr(exc, "format_message")
+
+
+def _usage_message(exc: Exception) -> str:
+    """One line for a parser error: what is wrong, and where to look."""
+    text = one_line(exc.format_message()) or type(exc).__name__  # type: ignore[attr-defined]
+    ctx = getattr(exc, "ctx", None)
+    path = getattr(ctx, "command_path", None)
+    return f"{text} (see '{path} --help')" if path else text
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # the clean-up must not be cut short again
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` while a command runs, so that every atomic output
+    deletes its temporary folder (only possible in the main thread; elsewhere a no-op)."""
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _error(message: str) -> None:
+    print(f"geosense: error: {one_line(message) or 'unknown error'}", file=sys.stderr, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console-script entry point; returns the process exit code."""
+    """Console-script entry point; returns the process exit code.
+
+    User errors and parser errors print one line ``geosense: error: ...`` and give 2; Ctrl-C
+    gives 130 and SIGTERM 143, after every output under construction has been cleaned up.
+    """
     try:
-        rc = app(args=argv, standalone_mode=False)
+        with _sigterm_raises():
+            rc = app(args=argv, prog_name="geosense", standalone_mode=False)
     except GeosenseError as exc:
-        print(f"geosense: error: {exc}", file=sys.stderr)
+        _error(str(exc) or type(exc).__name__)
         return exc.exit_code
     except typer.Exit as exc:
         return int(exc.exit_code or 0)
     except typer.Abort:
-        print("geosense: aborted", file=sys.stderr)
+        print("geosense: aborted", file=sys.stderr, flush=True)
         return 130
     except KeyboardInterrupt:
-        print("geosense: interrupted", file=sys.stderr)
+        print("geosense: interrupted", file=sys.stderr, flush=True)
         return 130
+    except Terminated as exc:
+        print("geosense: terminated", file=sys.stderr, flush=True)
+        return exc.exit_code
+    except BrokenPipeError:  # `geosense ... | head`: the reader left; say nothing more
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
     except Exception as exc:
-        if _is_usage_error(exc):
+        if type(exc).__name__ == "NoArgsIsHelpError":  # a group called alone: its help
             exc.show()  # type: ignore[attr-defined]
-            return int(getattr(exc, "exit_code", 2))
+            return 2
+        if _is_click_error(exc):
+            _error(_usage_message(exc))
+            return 2
         raise
     return int(rc) if isinstance(rc, int) else 0
 

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from geosense.cli._common import output_option, print_json, seed_option
+
 app = typer.Typer(
     help="Evaluate both pipelines and write paper-style reports.", no_args_is_help=True
 )
@@ -15,19 +17,20 @@ app = typer.Typer(
 def signs(
     dataset: Path = typer.Argument(..., help="Dataset folder from `geosense simulate signs`."),
     map_path: Path = typer.Option(..., "--map", help="Landmark map folder."),
-    out: Path = typer.Option(..., "-o", "--out", help="Report folder to write."),
+    out: Path = output_option("Report folder to write (a new folder, or a sign report)."),
     mode: str = typer.Option("text", help="text: ground-truth words; images: whole pipeline."),
-    seed: int = typer.Option(0, help="Base random seed (per pose: [seed, pose_id])."),
+    seed: int = seed_option(help="Base random seed; pose k draws from the seed pair (seed, k)."),
     use_gps: bool = typer.Option(False, help="Give the phone GPS fix to the engine as a prior."),
-    maps: int = typer.Option(3, help="Number of sample poses drawn as bird's-eye maps."),
+    maps: int = typer.Option(3, min=0, help="Number of sample poses drawn as bird's-eye maps."),
     as_json: bool = typer.Option(False, "--json", help="Print the headline results as JSON."),
 ) -> None:
     """Locate every pose of a sign dataset; results.json + figures + report.html in OUT."""
-    from geosense.cli._common import print_json
+    from geosense.config import load
     from geosense.eval.run import HEADLINE_SIGNS, eval_signs, headline
     from geosense.eval.signs_eval import SignsEvalConfig
 
-    cfg = SignsEvalConfig(mode=mode, seed=seed, use_gps=use_gps, n_maps=maps)
+    settings = {"mode": mode, "seed": seed, "use_gps": use_gps, "n_maps": maps}
+    cfg = load(SignsEvalConfig, settings, what="eval signs")
     res = eval_signs(dataset, map_path, out, cfg)
     summary = {**headline(res, HEADLINE_SIGNS), "report": str(out / "report.html")}
     if as_json:
@@ -39,19 +42,19 @@ def signs(
 @app.command("photos")
 def photos(
     dataset: Path = typer.Argument(..., help="Dataset folder from `geosense simulate photos`."),
-    out: Path = typer.Option(..., "-o", "--out", help="Report folder to write."),
+    out: Path = output_option("Report folder to write (a new folder, or a photo report)."),
     index: Path = typer.Option(None, help="Photo index folder (default DATASET/index)."),
     rebuild_index: bool = typer.Option(False, help="Rebuild the index even if it exists."),
     map_path: Path = typer.Option(None, "--map", help="Map for the bird's-eye views."),
-    views: int = typer.Option(3, help="Number of sample queries drawn as bird's-eye views."),
+    views: int = typer.Option(3, min=0, help="Number of sample queries drawn as bird's-eye views."),
     as_json: bool = typer.Option(False, "--json", help="Print the headline results as JSON."),
 ) -> None:
     """Geotag every query of a photo dataset; results.json + figures + report.html in OUT."""
-    from geosense.cli._common import print_json
+    from geosense.config import load
     from geosense.eval.photos_eval import PhotosEvalConfig
     from geosense.eval.run import HEADLINE_PHOTOS, eval_photos, headline
 
-    cfg = PhotosEvalConfig(n_views=views)
+    cfg = load(PhotosEvalConfig, {"n_views": views}, what="eval photos")
     res = eval_photos(dataset, out, cfg, index_path=index, rebuild_index=rebuild_index,
                       map_path=map_path)  # fmt: skip
     summary = {**headline(res, HEADLINE_PHOTOS), "report": str(out / "report.html")}

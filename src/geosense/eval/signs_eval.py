@@ -19,11 +19,11 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
-from geosense.config import from_dict
+from geosense.config import load
 from geosense.errors import InputError
 from geosense.eval import metrics
 from geosense.eval.datasets import SignsDataset
@@ -46,7 +46,7 @@ class SignsEvalConfig:
     n_maps : number of sample poses drawn as bird's-eye maps (best, median, worst). Default 3.
     """
 
-    mode: str = "text"
+    mode: Literal["text", "images"] = "text"
     seed: int = 0
     use_gps: bool = False
     spotting_failure_fraction: float = 0.5
@@ -59,11 +59,13 @@ class SignsEvalConfig:
             raise InputError("spotting_failure_fraction must be in (0, 1]")
         if self.n_maps < 0:
             raise InputError("n_maps must be >= 0")
+        if self.seed < 0:
+            raise InputError("seed must be >= 0")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SignsEvalConfig:
-        """Build from a dict; unknown keys are an :class:`InputError`."""
-        return from_dict(cls, d, what="sign-evaluation settings", lists_to_tuples=False)
+        """Deprecated spelling of ``geosense.config.load(SignsEvalConfig, d)``."""
+        return load(cls, d)
 
 
 @dataclass(frozen=True)

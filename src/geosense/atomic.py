@@ -131,6 +131,38 @@ def _guarded(path: Path) -> str | None:
     return None
 
 
+def check_output_location(path: str | os.PathLike[str]) -> Path:
+    """The checks of an output folder that need no kind: its parent folder exists, it is not
+    the working directory or a parent of it, and it is not an existing file. The command line
+    runs them on every ``-o`` while parsing, before any work starts.
+
+    Raises
+    ------
+    InputError
+        One line saying which it is.
+    """
+    path = check_parent(path)
+    why = _guarded(path)
+    if why:
+        raise InputError(f"refusing to write an output to {path}: {why}")
+    if path.exists() and not path.is_dir():
+        raise InputError(f"output path exists and is not a folder: {path}")
+    _probe_writable(path)
+    return path
+
+
+def _probe_writable(path: Path) -> None:
+    """Create and remove a hidden folder beside ``path``: a read-only or full disk is reported
+    now, not after the work whose result could not be written."""
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".probe", dir=path.parent))
+    except OSError as exc:
+        err = _as_input_error(exc, path)
+        if err is None:
+            raise InputError(f"cannot write {path}: {(exc.strerror or str(exc)).lower()}") from None
+        raise err from None
+
+
 def check_output_dir(
     path: str | os.PathLike[str], *, kind: str | None = None, overwrite: bool = True
 ) -> Path:
@@ -152,13 +184,7 @@ def check_output_dir(
         The parent folder is missing; ``path`` is a file, the working directory or one of its
         parents; or ``path`` is a non-empty folder that is not a geosense output of ``kind``.
     """
-    path = Path(path)
-    check_parent(path)
-    why = _guarded(path)
-    if why:
-        raise InputError(f"refusing to write an output to {path}: {why}")
-    if path.exists() and not path.is_dir():
-        raise InputError(f"output path exists and is not a folder: {path}")
+    path = check_output_location(path)
     if not path.is_dir():
         return path
     try:

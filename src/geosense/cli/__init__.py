@@ -19,6 +19,7 @@ import typer
 
 from geosense._version import __version__
 from geosense.cli import demo_cmd, eval_cmd, map_cmd, photos_cmd, signs_cmd, sim_cmd
+from geosense.cli._common import guard_options
 from geosense.errors import GeosenseError, Terminated, one_line
 
 app = typer.Typer(
@@ -56,6 +57,10 @@ def _root(
     logging.basicConfig(
         level=level, format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr
     )
+
+
+_INTERRUPTED = 130
+"""Exit code of Ctrl-C (128 + SIGINT)."""
 
 
 def _is_click_error(exc: BaseException) -> bool:
@@ -104,7 +109,10 @@ def main(argv: list[str] | None = None) -> int:
     """
     try:
         with _sigterm_raises():
-            rc = app(args=argv, prog_name="geosense", standalone_mode=False)
+            command = guard_options(typer.main.get_command(app))
+            rc = command.main(args=argv, prog_name="geosense", standalone_mode=False)
+        if rc == _INTERRUPTED:  # Typer turns a KeyboardInterrupt into this return value
+            raise KeyboardInterrupt
     except GeosenseError as exc:
         _error(str(exc) or type(exc).__name__)
         return exc.exit_code
@@ -115,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except KeyboardInterrupt:
         print("geosense: interrupted", file=sys.stderr, flush=True)
-        return 130
+        return _INTERRUPTED
     except Terminated as exc:
         print("geosense: terminated", file=sys.stderr, flush=True)
         return exc.exit_code

@@ -62,3 +62,45 @@ def load_config(cls: type[T], config: Path | None, sets: list[str] | None, **opt
     cfg = C.load_file(cls, config) if config is not None else C.load(cls, {})
     mapping = {**C.settings(sets or []), **{k: v for k, v in options.items() if v is not None}}
     return C.load(cls, mapping, base=cfg) if mapping else cfg
+
+
+def _checked(callback: Any, check: Any) -> Any:
+    def run(ctx: Any, param: Any, value: Any) -> Any:
+        if callback is not None:
+            value = callback(ctx, param, value)
+        if value is not None and not ctx.resilient_parsing:
+            check(param, value)
+        return value
+
+    return run
+
+
+def _check_out(param: Any, value: Any) -> None:
+    from geosense.atomic import check_output_location
+
+    check_output_location(Path(value))
+
+
+def _check_seed(param: Any, value: Any) -> None:
+    from geosense.errors import InputError
+
+    if isinstance(value, int) and not 0 <= value <= MAX_SEED:
+        raise InputError(f"--seed must be an integer in [0, 2**63 - 1], got {value}")
+
+
+def guard_options(command: Any) -> Any:
+    """Give every ``-o/--out`` and ``--seed`` option of ``command`` (a Click command or group,
+    recursively) the checks every command shares, run while the arguments are parsed, before
+    any work: an output folder's location (:func:`geosense.atomic.check_output_location`) and
+    a seed's range. Returns ``command``."""
+    for param in getattr(command, "params", []):
+        opts = set(getattr(param, "opts", ())) | set(getattr(param, "secondary_opts", ()))
+        if getattr(param, "param_type_name", "") != "option":
+            continue
+        if "-o" in opts or "--out" in opts:
+            param.callback = _checked(param.callback, _check_out)
+        elif "--seed" in opts:
+            param.callback = _checked(param.callback, _check_seed)
+    for sub in getattr(command, "commands", {}).values():
+        guard_options(sub)
+    return command

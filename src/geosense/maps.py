@@ -351,7 +351,12 @@ def _split_coords(frame: LocalFrame, geoms: Any) -> list[NDArray[np.float64]]:
 
 # ------------------------------------------------------------------------------- reading
 def _finite(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an integer of hundreds of digits
+        return False
 
 
 def read_meta(path: str | Path) -> dict[str, Any]:

@@ -19,6 +19,16 @@ PHOTOS_FORMAT = "geosense-photos-dataset"
 SUPPORTED_VERSION = 1
 
 
+def _json_error(exc: BaseException) -> str:
+    if isinstance(exc, RecursionError):
+        return "nested too deeply"
+    if isinstance(exc, UnicodeDecodeError):
+        return "not UTF-8 text"
+    if isinstance(exc, json.JSONDecodeError):
+        return f"invalid JSON at column {exc.colno}"
+    return "invalid JSON"
+
+
 def read_manifest(root: Path, fmt: str) -> dict[str, Any]:
     """Load ``root/manifest.json`` and check its ``format`` and ``version``."""
     if not root.is_dir():
@@ -27,14 +37,18 @@ def read_manifest(root: Path, fmt: str) -> dict[str, Any]:
     if not path.is_file():
         raise DatasetError(f"not a geosense dataset (no manifest.json): {root}")
     try:
-        manifest = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise DatasetError(f"cannot read {path}: {exc}") from None
+        manifest = json.loads(path.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise DatasetError(
+            f"cannot read {path}: {(exc.strerror or 'unreadable').lower()}"
+        ) from None
+    except (ValueError, RecursionError) as exc:
+        raise DatasetError(f"{path}: {_json_error(exc)}") from None
     if not isinstance(manifest, dict) or manifest.get("format") != fmt:
         got = manifest.get("format") if isinstance(manifest, dict) else type(manifest).__name__
-        raise DatasetError(f"{path}: expected format {fmt!r}, found {got!r}")
+        raise DatasetError(f"{path}: expected format {fmt!r}, found {_short(got)}")
     if manifest.get("version") != SUPPORTED_VERSION:
-        raise DatasetError(f"{path}: unsupported version {manifest.get('version')!r}")
+        raise DatasetError(f"{path}: unsupported version {_short(manifest.get('version'))}")
     return manifest
 
 
@@ -43,25 +57,49 @@ def read_jsonl(path: Path) -> list[dict[str, Any]]:
     if not path.is_file():
         raise DatasetError(f"missing dataset file: {path}")
     out: list[dict[str, Any]] = []
-    with path.open(encoding="utf-8") as f:
-        for no, line in enumerate(f, 1):
-            if not line.strip():
-                continue
-            try:
-                obj = json.loads(line)
-            except ValueError as exc:
-                raise DatasetError(f"{path}:{no}: invalid JSON: {exc}") from None
-            if not isinstance(obj, dict):
-                raise DatasetError(f"{path}:{no}: expected a JSON object")
-            out.append(obj)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise DatasetError(
+            f"cannot read {path}: {(exc.strerror or 'unreadable').lower()}"
+        ) from None
+    for no, line in enumerate(raw.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            obj = json.loads(line.decode("utf-8"))
+        except (ValueError, RecursionError) as exc:
+            raise DatasetError(f"{path}:{no}: {_json_error(exc)}") from None
+        if not isinstance(obj, dict):
+            raise DatasetError(f"{path}:{no}: expected a JSON object")
+        out.append(obj)
     return out
 
 
-def _num(obj: dict[str, Any], key: str, where: str) -> float:
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _num(obj: Any, key: str, where: str, limit: float | None = None) -> float:
+    """``obj[key]`` as a finite float (within ``[-limit, limit]`` when given)."""
+    if not isinstance(obj, dict):
+        raise DatasetError(f"{where}: expected an object with {key!r}")
     v = obj.get(key)
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise DatasetError(f"{where}: {key!r} must be a finite number, got {v!r}")
-    return float(v)
+    ok = isinstance(v, int | float) and not isinstance(v, bool)
+    try:
+        number = float(v) if ok else math.nan
+    except OverflowError:
+        number = math.inf
+    if not math.isfinite(number) or (limit is not None and abs(number) > limit):
+        rule = "a finite number" if limit is None else f"a number in [-{limit:g}, {limit:g}]"
+        raise DatasetError(f"{where}: {key!r} must be {rule}, got {_short(v)}")
+    return number
+
+
+def _latlon(obj: Any, where: str) -> None:
+    _num(obj, "lat", where, 90.0)
+    _num(obj, "lon", where, 180.0)
 
 
 @dataclass(frozen=True)
@@ -82,18 +120,21 @@ def load_signs_dataset(root: str | Path) -> SignsDataset:
     root = Path(root)
     manifest = read_manifest(root, SIGNS_FORMAT)
     poses = read_jsonl(root / "poses.jsonl")
+    seen: set[int] = set()
     for i, p in enumerate(poses, 1):
         where = f"{root / 'poses.jsonl'}:{i}"
-        if not isinstance(p.get("pose_id"), int):
-            raise DatasetError(f"{where}: 'pose_id' must be an integer")
-        _num(p, "lat", where)
-        _num(p, "lon", where)
+        pid = p.get("pose_id")
+        if not isinstance(pid, int) or isinstance(pid, bool) or not 0 <= pid < 2**63:
+            raise DatasetError(f"{where}: 'pose_id' must be an integer >= 0")
+        if pid in seen:
+            raise DatasetError(f"{where}: pose_id {pid} appears twice")
+        seen.add(pid)
+        _latlon(p, where)
         gps = p.get("gps")
         if gps is not None:
             if not isinstance(gps, dict):
                 raise DatasetError(f"{where}: 'gps' must be an object or null")
-            _num(gps, "lat", where + " gps")
-            _num(gps, "lon", where + " gps")
+            _latlon(gps, where + " gps")
         photos = p.get("photos")
         if not isinstance(photos, list):
             raise DatasetError(f"{where}: 'photos' must be a list")
@@ -103,6 +144,9 @@ def load_signs_dataset(root: str | Path) -> SignsDataset:
                 raise DatasetError(f"{w}: expected an object")
             _num(ph, "heading_deg", w)
             _num(ph, "true_heading_deg", w)
+            image = ph.get("image")
+            if image is not None and (not isinstance(image, str) or ".." in Path(image).parts):
+                raise DatasetError(f"{w}: 'image' must be a path inside the dataset")
             vis = ph.get("visible", [])
             if not isinstance(vis, list):
                 raise DatasetError(f"{w}: 'visible' must be a list")
@@ -151,8 +195,8 @@ def load_photos_dataset(root: str | Path) -> PhotosDataset:
         where = f"{root / 'truth.jsonl'}:{i}"
         if not isinstance(t.get("name"), str):
             raise DatasetError(f"{where}: 'name' must be a string")
-        for k in ("lat", "lon", "heading_deg"):
-            _num(t, k, where)
+        _latlon(t, where)
+        _num(t, "heading_deg", where)
         truth[t["name"]] = t
     for i, q in enumerate(queries, 1):
         where = f"{root / 'queries.jsonl'}:{i}"
@@ -163,12 +207,12 @@ def load_photos_dataset(root: str | Path) -> PhotosDataset:
             raise DatasetError(f"{where}: query {name!r} has no row in truth.jsonl")
         gps = q.get("gps")
         if gps is not None:
-            _num(gps, "lat", where + " gps")
-            _num(gps, "lon", where + " gps")
+            _latlon(gps, where + " gps")
     if not queries:
         raise DatasetError(f"dataset has no queries: {root / 'queries.jsonl'}")
     ct_path = root / "collection_truth.jsonl"
-    ct = {r["name"]: r for r in read_jsonl(ct_path) if "name" in r} if ct_path.is_file() else {}
+    rows = read_jsonl(ct_path) if ct_path.is_file() else []
+    ct = {r["name"]: r for r in rows if isinstance(r.get("name"), str)}
     return PhotosDataset(
         root=root, manifest=manifest, queries=queries, truth=truth, collection_truth=ct
     )

@@ -16,6 +16,7 @@ import io
 import os
 import subprocess
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,9 +57,7 @@ def run_cli(
     return CliResult(proc.returncode, proc.stdout, proc.stderr)
 
 
-def run_inprocess(
-    args: list[str], *, cwd: str | os.PathLike[str] | None = None
-) -> CliResult:
+def run_inprocess(args: list[str], *, cwd: str | os.PathLike[str] | None = None) -> CliResult:
     """``geosense.cli.main(ARGS)`` in this process (stdout/stderr captured at the Python level
     only: use :func:`run_cli` where a native library may write to the file descriptors)."""
     from geosense.cli import main
@@ -100,3 +99,26 @@ def snapshot(path: str | os.PathLike[str]) -> dict[str, str]:
         rel = p.relative_to(root).as_posix()
         out[rel] = "<dir>" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
     return out
+
+
+@contextlib.contextmanager
+def read_only(folder: str | os.PathLike[str]) -> Iterator[Path]:
+    """Make ``folder`` unwritable for this user while the block runs: ``chmod 555``, or for
+    root (whom permissions do not stop) the immutable attribute (``chattr +i``). Skips the test
+    when neither can be set here."""
+    import pytest
+
+    path = Path(folder)
+    if os.geteuid() != 0:
+        path.chmod(0o555)
+        undo = ["chmod", "755", str(path)]
+    else:
+        try:
+            subprocess.run(["chattr", "+i", str(path)], check=True, capture_output=True)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            pytest.skip(f"cannot make a folder read-only for root here (chattr: {exc})")
+        undo = ["chattr", "-i", str(path)]
+    try:
+        yield path
+    finally:
+        subprocess.run(undo, check=True, capture_output=True)

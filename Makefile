@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 DEMO_DIR ?= demo-output
 
-.PHONY: demo test test-fast bench lint sysdeps clean
+.PHONY: demo test test-fast bench lint sysdeps clean architecture
 
 # System packages the simulator (fonts) and the Tesseract OCR engine need. Installed with apt when
 # we are root and they are missing; elsewhere a one-line hint (geosense then reports what is absent).
@@ -21,6 +21,7 @@ $(STAMP): pyproject.toml
 demo: sysdeps $(STAMP)
 	$(VENV)/bin/geosense demo -o $(DEMO_DIR)
 
+# The whole suite; tests that need ../shared/data skip with a reason when it is absent.
 test: sysdeps $(STAMP)
 	$(PY) -m pytest
 
@@ -32,7 +33,11 @@ bench: sysdeps $(STAMP)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(VENV)/bin/ruff format --check src tests benchmarks
+	$(VENV)/bin/ruff format --check src tests benchmarks tools
+
+# Redraw docs/architecture.png from the code's imports (and list any import against the rules).
+architecture: $(STAMP)
+	$(PY) tools/import_graph.py --png docs/architecture.png
 
 clean:
 	rm -rf $(VENV) $(DEMO_DIR) .pytest_cache

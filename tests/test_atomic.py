@@ -10,6 +10,7 @@ from cli_harness import read_only, snapshot
 
 from geosense.atomic import (
     MARKER,
+    OUTPUT_KINDS,
     check_output_dir,
     output_dir,
     output_kind,
@@ -37,8 +38,8 @@ def test_replaces_an_output_of_the_same_kind_only(tmp_path):
             (d / "b.txt").write_text("new")
     assert (tmp_path / "m" / "b.txt").read_text() == "new"
     before = snapshot(tmp_path / "m")
-    with pytest.raises(InputError, match="holds a geosense landmark map, not a sign report"):
-        with output_dir(tmp_path / "m", kind="signs-report"):
+    with pytest.raises(InputError, match="holds a geosense landmark map, not an evaluation report"):
+        with output_dir(tmp_path / "m", kind="eval-report"):
             pytest.fail("the body must not run")
     assert snapshot(tmp_path / "m") == before
 
@@ -71,8 +72,7 @@ def test_a_garbage_marker_is_not_a_kind(tmp_path):
         ("photo-index", "index.json", {"format": "geosense-photo-index"}),
         ("signs-dataset", "manifest.json", {"format": "geosense-signs-dataset"}),
         ("photos-dataset", "manifest.json", {"format": "geosense-photos-dataset"}),
-        ("signs-report", "results.json", {"n_poses": 3}),
-        ("photos-report", "results.json", {"n_queries": 3}),
+        ("eval-report", "results.json", {"n_poses": 3, "geosense_version": "0.1.0"}),
         ("demo", "summary.json", {"timings_s": {}}),
     ],
 )
@@ -82,9 +82,10 @@ def test_outputs_from_before_markers_are_recognised(tmp_path, kind, file, doc):
     (d / file).write_text(json.dumps(doc))
     assert output_kind(d) == kind
     check_output_dir(d, kind=kind)
-    (d / file).write_text(json.dumps({**doc, "format": "something-else", "n_poses": None}))
-    if "format" in doc:  # a foreign file of the same name is not ours
-        assert output_kind(d) != kind
+    key = OUTPUT_KINDS[kind][1]
+    foreign = {k: v for k, v in doc.items() if k != key}
+    (d / file).write_text(json.dumps({**foreign, "format": "another-tool"}))
+    assert output_kind(d) is None  # a file of the same name that is not ours
 
 
 def test_empty_folder_is_accepted_and_overwrite_false_refuses_any_content(tmp_path):
@@ -111,12 +112,12 @@ def test_working_directory_and_its_parents_are_refused_whatever_they_hold(tmp_pa
 
 
 def test_an_error_in_the_body_leaves_the_previous_output(tmp_path):
-    with output_dir(tmp_path / "r", kind="signs-report") as d:
+    with output_dir(tmp_path / "r", kind="eval-report") as d:
         (d / "results.json").write_text('{"n_poses": 1}')
     before = snapshot(tmp_path / "r")
     for exc in (RuntimeError("boom"), KeyboardInterrupt()):
         with pytest.raises(type(exc)):
-            with output_dir(tmp_path / "r", kind="signs-report") as d:
+            with output_dir(tmp_path / "r", kind="eval-report") as d:
                 (d / "half").write_text("x")
                 raise exc
     assert snapshot(tmp_path / "r") == before

@@ -615,7 +615,7 @@ OTHER_KIND = {
     "map-build": "{sds}",
     "map-split": "{map}",
     "eval-signs": "{map}",
-    "eval-photos": "{report}",
+    "eval-photos": "{tiles}",
     "demo": "{report}",
     "photos-index": "{map}",
     "simulate-signs": "{pds}",

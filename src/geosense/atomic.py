@@ -37,8 +37,7 @@ OUTPUT_KINDS: dict[str, tuple[str, str, str | None]] = {
     "scene-model": ("scene.json", "format", "geosense-scene"),
     "signs-dataset": ("manifest.json", "format", "geosense-signs-dataset"),
     "photos-dataset": ("manifest.json", "format", "geosense-photos-dataset"),
-    "signs-report": ("results.json", "n_poses", None),
-    "photos-report": ("results.json", "n_queries", None),
+    "eval-report": ("results.json", "geosense_version", None),
     "demo": ("summary.json", "timings_s", None),
 }
 """Output kinds and how an output written before :data:`MARKER` existed is recognised:
@@ -52,14 +51,18 @@ _TITLES = {
     "scene-model": "scene model",
     "signs-dataset": "sign dataset",
     "photos-dataset": "photo dataset",
-    "signs-report": "sign report",
-    "photos-report": "photo report",
+    "eval-report": "evaluation report",
     "demo": "demo output",
 }
 
 
 def _title(kind: str) -> str:
     return _TITLES.get(kind, kind)
+
+
+def _a(kind: str) -> str:
+    title = _title(kind)
+    return f"{'an' if title[0] in 'aeiou' else 'a'} {title}"
 
 
 _OUTPUT_ERRNOS = {errno.EACCES, errno.EPERM, errno.EROFS, errno.ENOSPC, errno.EDQUOT}
@@ -199,7 +202,7 @@ def check_output_dir(
     if kind is not None and found == kind:
         return path
     if found is not None:
-        want = f"a {_title(kind)}" if kind else "a new output"
+        want = _a(kind) if kind else "a new output"
         raise InputError(
             f"{path} holds a geosense {_title(found)}, not {want}: refusing to replace it "
             "(choose a new or empty folder)"

@@ -17,7 +17,7 @@ app = typer.Typer(
 def signs(
     dataset: Path = typer.Argument(..., help="Dataset folder from `geosense simulate signs`."),
     map_path: Path = typer.Option(..., "--map", help="Landmark map folder."),
-    out: Path = output_option("Report folder to write (a new folder, or a sign report)."),
+    out: Path = output_option("Report folder to write (a new folder, or a report to replace)."),
     mode: str = typer.Option("text", help="text: ground-truth words; images: whole pipeline."),
     seed: int = seed_option(help="Base random seed; pose k draws from the seed pair (seed, k)."),
     use_gps: bool = typer.Option(False, help="Give the phone GPS fix to the engine as a prior."),
@@ -42,7 +42,7 @@ def signs(
 @app.command("photos")
 def photos(
     dataset: Path = typer.Argument(..., help="Dataset folder from `geosense simulate photos`."),
-    out: Path = output_option("Report folder to write (a new folder, or a photo report)."),
+    out: Path = output_option("Report folder to write (a new folder, or a report to replace)."),
     index: Path = typer.Option(None, help="Photo index folder (default DATASET/index)."),
     rebuild_index: bool = typer.Option(False, help="Rebuild the index even if it exists."),
     map_path: Path = typer.Option(None, "--map", help="Map for the bird's-eye views."),

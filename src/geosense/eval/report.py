@@ -25,9 +25,8 @@ from geosense.eval import plots
 
 log = logging.getLogger(__name__)
 
-SIGNS_REPORT = "signs-report"
-PHOTOS_REPORT = "photos-report"
-"""Output kinds of the report folders: ``eval signs -o`` replaces only a sign report."""
+REPORT_KIND = "eval-report"
+"""Output kind of a report folder (signs or photos): ``eval -o`` replaces only a report."""
 
 PAPER_SIGNS: dict[str, dict[str, float | None]] = {
     "Freiburg": {
@@ -171,11 +170,11 @@ def signs_figures(
     evaluation: Any, lmap: Any, ds: Any, fig_dir: Path, *, progress: bool = False
 ) -> list[tuple[str, Path]]:
     """Write the sign figures into ``fig_dir``; returns (title, path) pairs."""
-    from geosense.eval.signs_eval import _errors, sample_poses
+    from geosense.eval.signs_eval import pose_errors, sample_poses
 
-    res_main = _errors(evaluation.per_pose)
-    res_text = _errors(evaluation.baseline)
-    gps = _errors(evaluation.per_pose, "gps_error_m")
+    res_main = pose_errors(evaluation.per_pose)
+    res_text = pose_errors(evaluation.baseline)
+    gps = pose_errors(evaluation.per_pose, "gps_error_m")
     curves: dict[str, Any] = {}
     if evaluation.config.mode != "text":
         curves["geosense (images)"] = res_main
@@ -227,7 +226,7 @@ def write_signs_report(
 ) -> dict[str, Any]:
     """Write ``out/{results.json, figures/, report.html}`` atomically; returns results."""
     res = evaluation.results()
-    with output_dir(out, kind=SIGNS_REPORT) as tmp:
+    with output_dir(out, kind=REPORT_KIND) as tmp:
         (tmp / "figures").mkdir()
         figs = signs_figures(evaluation, lmap, ds, tmp / "figures", progress=progress)
         write_json(tmp / "results.json", res)
@@ -317,7 +316,7 @@ def write_photos_report(
 ) -> dict[str, Any]:
     """Write ``out/{results.json, figures/, report.html}`` atomically; returns results."""
     res = evaluation.results()
-    with output_dir(out, kind=PHOTOS_REPORT) as tmp:
+    with output_dir(out, kind=REPORT_KIND) as tmp:
         (tmp / "figures").mkdir()
         figs = photos_figures(evaluation, ds, tmp / "figures", lmap=lmap)
         write_json(tmp / "results.json", res)

@@ -38,11 +38,11 @@ def eval_signs(
     """Evaluate sign localization on ``dataset`` with the map at ``map_path`` (a folder or a
     loaded :class:`~geosense.maps.LandmarkMap`); write ``out``; return ``results.json``.
 
-    ``out`` is checked first: a folder that is not a sign report is refused before any work.
+    ``out`` is checked first: a folder that is not a report is refused before any work.
     """
     from geosense.maps import LandmarkMap
 
-    check_output_dir(out, kind=report.SIGNS_REPORT)
+    check_output_dir(out, kind=report.REPORT_KIND)
     ds = load_signs_dataset(dataset)
     lmap = map_path if isinstance(map_path, LandmarkMap) else LandmarkMap.load(map_path)
     warn = check_map_matches(lmap, ds)
@@ -71,10 +71,9 @@ def eval_photos(
     ``DATASET/index``) or reused when it is already there. ``map_path`` (optional) gives the
     bird's-eye views streets and buildings. Writes ``out``; returns ``results.json``.
 
-    ``out`` (and a photo index to build) is checked first: a folder that is not a photo
-    report is refused before any work.
+    ``out`` is checked first: a folder that is not a report is refused before any work.
     """
-    check_output_dir(out, kind=report.PHOTOS_REPORT)
+    check_output_dir(out, kind=report.REPORT_KIND)
     ds = load_photos_dataset(dataset)
     ipath = Path(index_path) if index_path else ds.root / "index"
     if index is None:

@@ -178,18 +178,9 @@ def images_locator(engine_config: Any = None, *, use_gps: bool = False) -> Locat
 
 
 def _images_pipeline() -> Callable[..., Any]:
-    try:
-        from geosense.signs.locate_images import locate_images
+    from geosense.signs.locate_images import locate_images
 
-        return locate_images
-    except ImportError:
-        from geosense.signs import locate as L
-
-        if not hasattr(L, "locate_images"):
-            raise InputError(
-                "the images pipeline (geosense.signs locate_images) is absent"
-            ) from None
-        return L.locate_images  # type: ignore[no-any-return]
+    return locate_images
 
 
 def _pose_run_from_images_result(res: Any, n_images: int) -> PoseRun:
@@ -346,7 +337,13 @@ def run_poses(
     return out
 
 
-def _errors(per_pose: Sequence[dict[str, Any]], key: str = "error_m") -> np.ndarray:
+def pose_errors(per_pose: Sequence[dict[str, Any]], key: str = "error_m") -> np.ndarray:
+    """``(N,)`` float64 of ``record[key]`` per pose record, NaN where it is missing (not
+    located).
+
+    >>> pose_errors([{"error_m": 2.5}, {"error_m": None}]).tolist()
+    [2.5, nan]
+    """
     return np.asarray(
         [np.nan if p.get(key) is None else float(p[key]) for p in per_pose], dtype=np.float64
     )
@@ -360,9 +357,9 @@ def summarize_signs(per_pose: Sequence[dict[str, Any]]) -> dict[str, Any]:
     error).
     """
     n = len(per_pose)
-    e = _errors(per_pose)
+    e = pose_errors(per_pose)
     s = metrics.summarize(e)
-    g = metrics.summarize(_errors(per_pose, "gps_error_m"))
+    g = metrics.summarize(pose_errors(per_pose, "gps_error_m"))
     frac = lambda k: float(sum(bool(p.get(k)) for p in per_pose) / n) if n else float("nan")  # noqa: E731
     return {
         "n_poses": n,
@@ -379,7 +376,7 @@ def summarize_signs(per_pose: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "text_spotting_failure_rate": metrics.json_float(frac("text_spotting_failure")),
         "association_failure_rate": metrics.json_float(frac("association_failure")),
         "better_than_gps_fraction": metrics.json_float(
-            metrics.fraction_better(e, _errors(per_pose, "gps_error_m"))
+            metrics.fraction_better(e, pose_errors(per_pose, "gps_error_m"))
         ),
         "gps": {
             "mean_error_m": metrics.json_float(g.mean),

@@ -167,7 +167,9 @@ def _nan_point(df):  # type: ignore[no-untyped-def]
 
 
 def _lines_as_points(df):  # type: ignore[no-untyped-def]
-    df["geometry"] = df.geometry.centroid
+    import shapely
+
+    df["geometry"] = shapely.get_point(df.geometry.values, 0)  # each line's first vertex
     return df
 
 

@@ -81,6 +81,7 @@ def test_sigterm_during_map_build_cleans_up_and_keeps_the_old_map(tmp_path):
     assert _hidden(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_the_demo_and_the_earlier_demo_survives(tmp_path):
     out = tmp_path / "demo-output"
     _previous_demo(out)
@@ -98,6 +99,7 @@ def test_ctrl_c_stops_the_demo_and_the_earlier_demo_survives(tmp_path):
     assert _hidden(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_sigterm_stops_the_demo_too(tmp_path):
     out = tmp_path / "demo-output"
     _previous_demo(out)

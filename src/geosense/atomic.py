@@ -135,14 +135,14 @@ def _guarded(path: Path) -> str | None:
 
 
 def check_output_location(path: str | os.PathLike[str]) -> Path:
-    """The checks of an output folder that need no kind: its parent folder exists, it is not
-    the working directory or a parent of it, and it is not an existing file. The command line
-    runs them on every ``-o`` while parsing, before any work starts.
+    """The checks of an output folder that need no kind: its parent folder exists and can be
+    written, it is not the working directory or a parent of it, and it is not an existing file.
+    The command line runs them on every ``-o`` while parsing, before any work starts.
 
     Raises
     ------
     InputError
-        One line saying which it is.
+        One line saying which check failed.
     """
     path = check_parent(path)
     why = _guarded(path)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import os
 import signal
 import sys
 from collections.abc import Iterator
@@ -127,10 +126,6 @@ def main(argv: list[str] | None = None) -> int:
     except Terminated as exc:
         print("geosense: terminated", file=sys.stderr, flush=True)
         return exc.exit_code
-    except BrokenPipeError:  # `geosense ... | head`: the reader left; say nothing more
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 141
     except Exception as exc:
         if type(exc).__name__ == "NoArgsIsHelpError":  # a group called alone: its help
             exc.show()  # type: ignore[attr-defined]

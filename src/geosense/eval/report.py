@@ -5,7 +5,7 @@ it opens offline and can be mailed as one file. Each results table puts geosense
 beside the papers' published ones (:data:`PAPER_SIGNS`, :data:`PAPER_AMIGO`).
 
 Folders are written atomically (:func:`geosense.atomic.output_dir`): a failed run leaves the
-previous report as it was.
+previous report as it was, and ``-o`` replaces only a report of the same kind.
 """
 
 from __future__ import annotations
@@ -24,6 +24,9 @@ from geosense.atomic import output_dir, write_json, write_text
 from geosense.eval import plots
 
 log = logging.getLogger(__name__)
+
+REPORT_KIND = "eval-report"
+"""Output kind of a report folder (signs or photos): ``eval -o`` replaces only a report."""
 
 PAPER_SIGNS: dict[str, dict[str, float | None]] = {
     "Freiburg": {
@@ -167,11 +170,11 @@ def signs_figures(
     evaluation: Any, lmap: Any, ds: Any, fig_dir: Path, *, progress: bool = False
 ) -> list[tuple[str, Path]]:
     """Write the sign figures into ``fig_dir``; returns (title, path) pairs."""
-    from geosense.eval.signs_eval import _errors, sample_poses
+    from geosense.eval.signs_eval import pose_errors, sample_poses
 
-    res_main = _errors(evaluation.per_pose)
-    res_text = _errors(evaluation.baseline)
-    gps = _errors(evaluation.per_pose, "gps_error_m")
+    res_main = pose_errors(evaluation.per_pose)
+    res_text = pose_errors(evaluation.baseline)
+    gps = pose_errors(evaluation.per_pose, "gps_error_m")
     curves: dict[str, Any] = {}
     if evaluation.config.mode != "text":
         curves["geosense (images)"] = res_main
@@ -223,7 +226,7 @@ def write_signs_report(
 ) -> dict[str, Any]:
     """Write ``out/{results.json, figures/, report.html}`` atomically; returns results."""
     res = evaluation.results()
-    with output_dir(out) as tmp:
+    with output_dir(out, kind=REPORT_KIND) as tmp:
         (tmp / "figures").mkdir()
         figs = signs_figures(evaluation, lmap, ds, tmp / "figures", progress=progress)
         write_json(tmp / "results.json", res)
@@ -313,7 +316,7 @@ def write_photos_report(
 ) -> dict[str, Any]:
     """Write ``out/{results.json, figures/, report.html}`` atomically; returns results."""
     res = evaluation.results()
-    with output_dir(out) as tmp:
+    with output_dir(out, kind=REPORT_KIND) as tmp:
         (tmp / "figures").mkdir()
         figs = photos_figures(evaluation, ds, tmp / "figures", lmap=lmap)
         write_json(tmp / "results.json", res)

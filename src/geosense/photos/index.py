@@ -432,7 +432,7 @@ def build_index(
             f"no photo in {photo_dir} has a GPS tag (EXIF or --gps CSV): nothing to geotag with"
         )
     _log_scan(scan)
-    with output_dir(out) as tmp:
+    with output_dir(out, kind="photo-index") as tmp:
         idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0)
         _add_photos(idx, scan, new_vocabulary=True)
         idx.save_manifest()

@@ -387,7 +387,7 @@ def simulate_protocol(
         "n_observations": sum(len(r["photos"]) for r in records),
         "extract": ex.info(),
     }
-    with output_dir(out, overwrite=False) as tmp:
+    with output_dir(out, kind="signs-dataset", overwrite=False) as tmp:
         (tmp / "obs").mkdir()
         (tmp / "poses.jsonl").write_text(
             "".join(json.dumps(r, ensure_ascii=False) + "\n" for r in records), encoding="utf-8"

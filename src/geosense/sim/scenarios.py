@@ -370,7 +370,7 @@ def simulate_signs(
     if not len(targets) or not len(w.walk_xy):
         raise InputError("the map has no signs a walker could see (no landmarks near streets)")
     stops = _plan_walks(w, poses // steps, seed, cfg.walk) if steps else None
-    with output_dir(out, overwrite=False) as tmp:
+    with output_dir(out, kind="signs-dataset", overwrite=False) as tmp:
         (tmp / "images").mkdir()
         bar = tqdm(
             total=poses, desc="simulate signs", unit="pose", file=sys.stderr, disable=not progress
@@ -710,7 +710,7 @@ def simulate_photos(
     w = world or build_world(m, seed=seed, config=cfg.world, progress=progress)
     rng = np.random.default_rng([seed, 3])
     scenes, coll, qs = _plan_photos(w, photos, queries, rng, cfg, progress)
-    with output_dir(out, overwrite=False) as tmp:
+    with output_dir(out, kind="photos-dataset", overwrite=False) as tmp:
         (tmp / "collection").mkdir()
         (tmp / "queries").mkdir()
         bar = tqdm(

@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from geosense import config as _config
-from geosense.atomic import check_parent
+from geosense.atomic import check_output_dir
 from geosense.errors import InputError
 
 T = TypeVar("T")
@@ -142,13 +142,9 @@ def load_config_file(cls: type[T], path: str | Path, *, base: T | None = None) -
 
 def check_output(out: str | Path) -> Path:
     """Fail early (before a world is built or an extract read) on an output folder the
-    dataset writer would refuse: a missing parent, a file, a folder that is not empty."""
-    out = check_parent(out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"output path exists and is not a folder: {out}")
-    if out.is_dir() and any(out.iterdir()):
-        raise InputError(f"output folder exists and is not empty: {out}")
-    return out
+    dataset writer would refuse: a missing parent, a file, a folder that is not empty, the
+    working directory or a parent of it."""
+    return check_output_dir(out, overwrite=False)
 
 
 def nest_dotted(pairs: Sequence[str]) -> dict[str, Any]:

@@ -19,11 +19,11 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
-from geosense.config import from_dict
+from geosense.config import load
 from geosense.errors import InputError
 from geosense.eval import metrics
 from geosense.eval.datasets import SignsDataset
@@ -46,7 +46,7 @@ class SignsEvalConfig:
     n_maps : number of sample poses drawn as bird's-eye maps (best, median, worst). Default 3.
     """
 
-    mode: str = "text"
+    mode: Literal["text", "images"] = "text"
     seed: int = 0
     use_gps: bool = False
     spotting_failure_fraction: float = 0.5
@@ -59,11 +59,13 @@ class SignsEvalConfig:
             raise InputError("spotting_failure_fraction must be in (0, 1]")
         if self.n_maps < 0:
             raise InputError("n_maps must be >= 0")
+        if self.seed < 0:
+            raise InputError("seed must be >= 0")
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SignsEvalConfig:
-        """Build from a dict; unknown keys are an :class:`InputError`."""
-        return from_dict(cls, d, what="sign-evaluation settings", lists_to_tuples=False)
+        """Deprecated spelling of ``geosense.config.load(SignsEvalConfig, d)``."""
+        return load(cls, d)
 
 
 @dataclass(frozen=True)
@@ -323,7 +325,13 @@ def run_poses(
     return out
 
 
-def _errors(per_pose: Sequence[dict[str, Any]], key: str = "error_m") -> np.ndarray:
+def pose_errors(per_pose: Sequence[dict[str, Any]], key: str = "error_m") -> np.ndarray:
+    """``(N,)`` float64 of ``record[key]`` per pose record, NaN where it is missing (not
+    located).
+
+    >>> pose_errors([{"error_m": 2.5}, {"error_m": None}]).tolist()
+    [2.5, nan]
+    """
     return np.asarray(
         [np.nan if p.get(key) is None else float(p[key]) for p in per_pose], dtype=np.float64
     )
@@ -337,9 +345,9 @@ def summarize_signs(per_pose: Sequence[dict[str, Any]]) -> dict[str, Any]:
     error).
     """
     n = len(per_pose)
-    e = _errors(per_pose)
+    e = pose_errors(per_pose)
     s = metrics.summarize(e)
-    g = metrics.summarize(_errors(per_pose, "gps_error_m"))
+    g = metrics.summarize(pose_errors(per_pose, "gps_error_m"))
     frac = lambda k: float(sum(bool(p.get(k)) for p in per_pose) / n) if n else float("nan")  # noqa: E731
     return {
         "n_poses": n,
@@ -356,7 +364,7 @@ def summarize_signs(per_pose: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "text_spotting_failure_rate": metrics.json_float(frac("text_spotting_failure")),
         "association_failure_rate": metrics.json_float(frac("association_failure")),
         "better_than_gps_fraction": metrics.json_float(
-            metrics.fraction_better(e, _errors(per_pose, "gps_error_m"))
+            metrics.fraction_better(e, pose_errors(per_pose, "gps_error_m"))
         ),
         "gps": {
             "mean_error_m": metrics.json_float(g.mean),

@@ -588,6 +588,7 @@ OUTPUT_COMMANDS = {
     "demo": ("demo", "--poses", "1", "--photos", "10", "--queries", "1", "--mode", "text", "-o"),
     "photos-index": ("photos", "index", "{pds}/collection", "-o"),
     "simulate-signs": ("simulate", "signs", "--map", "{map}", "--poses", "1", "-o"),
+    "simulate-protocol": ("simulate", "protocol", "--osm", "{osm}", "--poses", "1", "-o"),
     "simulate-photos": (
         "simulate",
         "photos",
@@ -621,6 +622,7 @@ OTHER_KIND = {
     "demo": "{report}",
     "photos-index": "{map}",
     "simulate-signs": "{pds}",
+    "simulate-protocol": "{map}",
     "simulate-photos": "{sds}",
 }
 OUTPUT_CASES = [

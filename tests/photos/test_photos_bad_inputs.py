@@ -251,7 +251,7 @@ INDEX_CASES: dict[str, tuple[Case, str]] = {
     "gps csv empty name": (lambda t, _: _csv(t, "name,lat,lon\n,1,2\n"), "empty photo name"),
     "gps csv unknown photo": (lambda t, _: _csv(t, "name,lat,lon\nzz.jpg,1,2\n"), "not in"),
     "gps csv not utf-8": (lambda t, _: _csv(t, b"name,lat,lon\n\xff\xfe.jpg,1,2\n"), "UTF-8"),
-    "out is a file": (_out_is_a_file, "not a photo index"),
+    "out is a file": (_out_is_a_file, "is not a folder"),
     "out is another folder": (_out_is_another_folder, "not a photo index"),
     "out parent missing": (
         lambda t, _: (["photos", "index", _folder(t), "-o", t / "a" / "b"], []),

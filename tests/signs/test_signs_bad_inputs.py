@@ -252,7 +252,7 @@ def test_lone_surrogate_with_json_in_a_child_process(files, tmp_path):
 
 # (args after `signs locate --map MAP`, words the message must contain)
 LOCATE: dict[str, tuple[list[str], str]] = {
-    "seed -1": (["{root}/good.json", "--seed", "-1"], "seed must be a non-negative integer"),
+    "seed -1": (["{root}/good.json", "--seed", "-1"], "--seed must be an integer in [0"),
     "json and geojson": (["{root}/good.json", "--json", "--geojson"], "exclude each other"),
     "obs file and images": (
         ["{root}/good.json", "--image", "{root}/good.png", "--heading", "10"],

@@ -149,7 +149,7 @@ def from_array(
     >>> from_array(np.zeros((1, 5000), np.uint8))
     Traceback (most recent call last):
     ...
-    geosense.errors.InputError: image too small: <array> is 5000x1 px (each side must be >= 16 px)
+    geosense.imagefile.ImageSizeError: image too small: <array> is 5000x1 px (each side must be >= 16 px)
     """
     arr = np.asarray(rgb)
     if arr.ndim == 2:

@@ -12,7 +12,7 @@ import sys
 import typer
 
 from geosense._version import __version__
-from geosense.cli import demo_cmd, eval_cmd, map_cmd, photos_cmd, signs_cmd, sim_cmd
+from geosense.cli import demo_cmd, eval_cmd, map_cmd, photos_cmd, serve_cmd, signs_cmd, sim_cmd
 from geosense.errors import GeosenseError
 
 app = typer.Typer(
@@ -28,6 +28,7 @@ app.add_typer(photos_cmd.app, name="photos")
 app.add_typer(sim_cmd.app, name="simulate")
 app.add_typer(eval_cmd.app, name="eval")
 app.command("demo")(demo_cmd.demo)
+app.command("serve")(serve_cmd.serve)
 
 
 def _version(value: bool) -> None:

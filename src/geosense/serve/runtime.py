@@ -1,0 +1,152 @@
+"""What a server process holds: its maps and photo indexes (loaded once), the bounded lanes
+requests run in, and the locks that serialize photo queries.
+
+Requests never run the library on the event loop. Each kind of work has its own *lane*: a
+small thread pool plus a bound on how many requests may wait for it, beyond which the server
+answers 503 (busy) at once instead of queueing without end:
+
+* ``signs``: sign solves (CPU-bound numpy and Python, milliseconds). One thread per process:
+  two solves in one process would only take turns on the GIL, so parallelism comes from
+  worker processes (``--workers``), each with its own copy of the maps.
+* ``ocr``: text spotting of uploaded photos (ONNX Runtime, about a second per photo).
+* ``photos``: photo geotagging (pycolmap, seconds). While the library's concurrent
+  ``geotag_photo`` calls on one index share a scratch database, queries on one index take an
+  exclusive lock that holds across worker processes (``fcntl.flock`` on a file in the temp
+  folder); ``serialize_photo_queries=False`` removes it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import fcntl
+import functools
+import hashlib
+import logging
+import tempfile
+import threading
+from collections.abc import Callable, Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TypeVar
+
+from geosense.serve.engines import InputError, MapEngine, PhotoEngine
+from geosense.serve.limits import ServeConfig
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+
+
+class Busy(Exception):
+    """A lane's queue is full: the request is refused with 503 and ``Retry-After``."""
+
+    def __init__(self, lane: str, waiting: int) -> None:
+        super().__init__(f"server busy: {waiting} {lane} requests already waiting; retry shortly")
+        self.lane = lane
+
+
+class Lane:
+    """A bounded executor: ``threads`` worker threads and at most ``queue`` waiting requests.
+
+    The counters are touched only from the event loop thread, so they need no lock.
+    """
+
+    def __init__(self, name: str, threads: int, queue: int) -> None:
+        self.name = name
+        self.threads = threads
+        self.queue = queue
+        self.pending = 0
+        self.served = 0
+        self._pool = ThreadPoolExecutor(threads, thread_name_prefix=f"geosense-{name}")
+
+    async def run(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> T:
+        """Run ``fn(*args, **kwargs)`` in the lane; :class:`Busy` when the lane is full."""
+        if self.pending >= self.threads + self.queue:
+            raise Busy(self.name, self.pending - self.threads)
+        self.pending += 1
+        try:
+            loop = asyncio.get_running_loop()
+            return await loop.run_in_executor(self._pool, functools.partial(fn, *args, **kwargs))
+        finally:
+            self.pending -= 1
+            self.served += 1
+
+    def stats(self) -> dict[str, int]:
+        return {"threads": self.threads, "queue": self.queue, "in_flight": self.pending}
+
+    def shutdown(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+class IndexLock:
+    """An exclusive lock on one photo index, held across threads and worker processes."""
+
+    def __init__(self, key: str) -> None:
+        digest = hashlib.sha256(key.encode()).hexdigest()[:16]
+        self.path = Path(tempfile.gettempdir()) / f"geosense-serve-{digest}.lock"
+        self._thread = threading.Lock()
+
+    @contextlib.contextmanager
+    def hold(self) -> Iterator[None]:
+        with self._thread, open(self.path, "a+b") as f:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
+
+@dataclass
+class Runtime:
+    """Everything one server process serves from."""
+
+    maps: dict[str, MapEngine]
+    indexes: dict[str, PhotoEngine]
+    config: ServeConfig
+    lanes: dict[str, Lane] = field(default_factory=dict)
+    locks: dict[str, IndexLock] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        c = self.config
+        photo_threads = 1 if c.serialize_photo_queries else 2
+        self.lanes = {
+            "signs": Lane("signs", 1, c.sign_queue),
+            "ocr": Lane("ocr", 1, c.heavy_queue),
+            "photos": Lane("photos", photo_threads, c.heavy_queue),
+        }
+        self.locks = {name: IndexLock(e.lock_key) for name, e in self.indexes.items()}
+
+    @classmethod
+    def load(
+        cls,
+        maps: Mapping[str, str | Path],
+        indexes: Mapping[str, str | Path],
+        config: ServeConfig | None = None,
+    ) -> Runtime:
+        """Open every map (warmed) and photo index; raises the library's MapError /
+        PhotoIndexError for a bad one."""
+        if not maps and not indexes:
+            raise InputError("nothing to serve: give at least one --map NAME=PATH or --index")
+        m = {}
+        for name, path in maps.items():
+            log.info("loading map %s", name)
+            m[name] = MapEngine.open(name, path)
+        ix = {}
+        for name, path in indexes.items():
+            log.info("opening photo index %s", name)
+            ix[name] = PhotoEngine.open(name, path)
+        return cls(m, ix, config or ServeConfig())
+
+    @contextlib.contextmanager
+    def photo_lock(self, index: str) -> Iterator[None]:
+        """Held around one photo query on ``index`` (a no-op when queries may overlap)."""
+        if not self.config.serialize_photo_queries:
+            yield
+            return
+        with self.locks[index].hold():
+            yield
+
+    def shutdown(self) -> None:
+        for lane in self.lanes.values():
+            lane.shutdown()

@@ -56,9 +56,7 @@ def run_cli(
     return CliResult(proc.returncode, proc.stdout, proc.stderr)
 
 
-def run_inprocess(
-    args: list[str], *, cwd: str | os.PathLike[str] | None = None
-) -> CliResult:
+def run_inprocess(args: list[str], *, cwd: str | os.PathLike[str] | None = None) -> CliResult:
     """``geosense.cli.main(ARGS)`` in this process (stdout/stderr captured at the Python level
     only: use :func:`run_cli` where a native library may write to the file descriptors)."""
     from geosense.cli import main

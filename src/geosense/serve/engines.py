@@ -383,6 +383,21 @@ def probe_index(path: Path) -> None:
         raise PhotoIndexError(f"not a photo index (no index.json): {path}")
 
 
+def _import_pycolmap() -> None:
+    """Import pycolmap now, in the main thread, and give SIGTERM back to its handler.
+
+    pycolmap's logging library (glog) installs, on import, a SIGTERM handler that prints a
+    stack trace and aborts the process; imported lazily by the first photo query, it would
+    turn the server's graceful shutdown into a crash."""
+    import signal
+
+    previous = signal.getsignal(signal.SIGTERM)
+    import pycolmap  # noqa: F401
+
+    if previous is not None:
+        signal.signal(signal.SIGTERM, previous)
+
+
 @dataclass
 class PhotoEngine:
     """One opened photo index (``--index NAME=PATH``)."""
@@ -396,7 +411,9 @@ class PhotoEngine:
         when it is missing or corrupt."""
         from geosense.photos.index import PhotoIndex
 
-        return cls(name, PhotoIndex.load(Path(path)))
+        index = PhotoIndex.load(Path(path))
+        _import_pycolmap()
+        return cls(name, index)
 
     @property
     def lock_key(self) -> str:

@@ -26,7 +26,7 @@
   const fmt = (x, d) => (x === null || x === undefined ? "?" : Number(x).toFixed(d));
 
   // ---------------------------------------------------------------------------- the map
-  const map = L.map("map", { preferCanvas: true, zoomSnap: 0.25, attributionControl: true });
+  const map = L.map("map", { preferCanvas: true, zoomSnap: 0.25, maxZoom: 22 });
   map.attributionControl.setPrefix(false);
   map.attributionControl.addAttribution("© OpenStreetMap contributors");
   map.setView([0, 0], 2);
@@ -340,7 +340,7 @@
         state.bearingLines += 1;
       }
     }
-    if (bounds.length) map.fitBounds(L.latLngBounds(bounds).pad(0.4), { maxZoom: 19, animate: false });
+    if (bounds.length) map.fitBounds(L.latLngBounds(bounds).pad(0.3), { maxZoom: 21, animate: false });
     renderPhotoResult(ctx, thumb);
   }
 

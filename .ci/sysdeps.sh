@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Debian packages geosense uses: real fonts for the simulator's signs, Tesseract (eng+deu) as the
-# alternative OCR engine, plus rus/kor/tha/hin data for the script re-reading (signs/scripts.py).
+# alternative OCR engine, plus rus/kor/tha/hin data for the script re-reading (signs/scripts.py),
+# and Chromium for the map page's browser tests (tests/serve, driven by Playwright).
 # Idempotent; only acts when something is missing.
 set -euo pipefail
-pkgs=(fonts-dejavu-core fonts-liberation2 fonts-freefont-ttf fonts-noto-core tesseract-ocr tesseract-ocr-eng tesseract-ocr-deu tesseract-ocr-rus tesseract-ocr-kor tesseract-ocr-tha tesseract-ocr-hin)
+pkgs=(fonts-dejavu-core fonts-liberation2 fonts-freefont-ttf fonts-noto-core tesseract-ocr tesseract-ocr-eng tesseract-ocr-deu tesseract-ocr-rus tesseract-ocr-kor tesseract-ocr-tha tesseract-ocr-hin chromium)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -20,6 +20,7 @@ import re
 import shutil
 import sys
 import tempfile
+import time
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any, Literal
@@ -440,10 +441,15 @@ def create_app(runtime: Runtime, *, root_path: str = "") -> FastAPI:
                 f"too many observations: {len(obs)} (this server's limit is {cfg.max_observations})"
             )
 
-        def solve() -> bytes:
-            return json_bytes(estimate_document(engine.locate(doc, seed=seed), fmt))
+        def solve() -> tuple[bytes, float, float]:
+            started = time.perf_counter()
+            body = json_bytes(estimate_document(engine.locate(doc, seed=seed), fmt))
+            return body, started, time.perf_counter()
 
-        return json_response(await runtime.lanes["signs"].run(solve))
+        queued = time.perf_counter()
+        body, started, done = await runtime.lanes["signs"].run(solve)
+        timing = f"queue;dur={1e3 * (started - queued):.2f}, solve;dur={1e3 * (done - started):.2f}"
+        return json_response(body, **{"Server-Timing": timing})
 
     @app.post(
         "/v1/signs/locate-images",

@@ -228,9 +228,13 @@ class Server:
 def signs_load(srv: Server, bodies: list[dict[str, Any]], clients: int) -> dict[str, Any]:
     """:func:`_signs_load` plus the CPU time per request of the server's processes and of the
     client (this process), which share the machine's cores."""
-    s0, c0 = srv.cpu_s(), time.process_time()
+    pids = srv.pids()
+    s0, c0 = {p: _cpu_s(p) for p in pids}, time.process_time()
     res = asyncio.run(_signs_load(srv.url, bodies, clients))
-    res["server_cpu_ms_per_request"] = 1000 * (srv.cpu_s() - s0) / len(bodies)
+    used = {p: _cpu_s(p) - s0[p] for p in pids}
+    res["server_cpu_ms_per_request"] = 1000 * sum(used.values()) / len(bodies)
+    # how the work split between the processes (the kernel hands connections to workers)
+    res["server_cpu_s_per_process"] = {str(p): round(v, 3) for p, v in used.items()}
     res["client_cpu_ms_per_request"] = 1000 * (time.process_time() - c0) / len(bodies)
     return res
 

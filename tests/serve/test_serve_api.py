@@ -23,7 +23,7 @@ def test_healthz_lists_what_is_loaded(client):
     d = r.json()
     assert d["status"] == "ok"
     assert d["maps"] == ["helsinki", "tiles"] and d["indexes"] == []
-    assert set(d["lanes"]) == {"signs", "ocr", "photos"}
+    assert set(d["lanes"]) == {"signs", "ocr", "photos", "files"}
 
 
 def test_maps_and_map_info_match_map_info_json(client, helsinki_dir):
@@ -318,3 +318,17 @@ def test_vendored_libraries_match_their_manifest():
     assert manifest["leaflet"]["version"] and manifest["leaflet"]["license"] == "BSD-2-Clause"
     for name in manifest:
         assert (STATIC / "vendor" / name / "LICENSE").is_file()
+
+
+def test_behind_a_reverse_proxy_prefix(runtime):
+    """A proxy that keeps the prefix (/geo/...) and one that strips it both reach the routes;
+    the docs' API calls carry the prefix."""
+    from fastapi.testclient import TestClient
+
+    from geosense.serve.app import create_app
+
+    with TestClient(create_app(runtime), root_path="/geo") as c:
+        assert c.get("/geo/healthz").status_code == 200
+        assert c.get("/healthz").status_code == 200
+        assert c.get("/geo/static/app.js").status_code == 200
+        assert c.get("/geo/openapi.json").json()["servers"] == [{"url": "/geo"}]

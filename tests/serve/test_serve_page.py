@@ -169,7 +169,8 @@ def test_a_photo_is_geotagged(page, live, tmp_path):
     thumbs = page.locator("img.gs-thumb")
     assert thumbs.count() == len(used) >= 6
     page.wait_for_function(
-        "Array.from(document.querySelectorAll('img.gs-thumb')).every(i => i.complete && i.naturalWidth > 0)"
+        "Array.from(document.querySelectorAll('img.gs-thumb'))"
+        ".every(i => i.complete && i.naturalWidth > 0)"
     )
     _shoot(page, tmp_path, "serve-page-photo.png")
 
@@ -181,3 +182,16 @@ def test_a_bad_request_shows_the_servers_message(page):
     page.wait_for_selector("#error:not(.hidden)")
     assert "bearing_deg is missing" in page.text_content("#error")
     assert page.locator(".gs-estimate").count() == 0
+
+
+def test_the_api_docs_render_from_vendored_files(browser, live, tmp_path):
+    ctx = browser.new_context(viewport={"width": 1200, "height": 900})
+    pg = ctx.new_page()
+    hosts: set[str] = set()
+    pg.on("request", lambda r: hosts.add(r.url.split("/")[2]))
+    pg.goto(live.url + "/docs")
+    pg.wait_for_selector(".swagger-ui .opblock", timeout=60_000)
+    assert pg.locator(".swagger-ui .opblock").count() >= 10
+    assert hosts == {live.url.split("/")[2]}, hosts
+    _shoot(pg, tmp_path, "serve-docs.png")
+    ctx.close()

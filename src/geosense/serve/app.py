@@ -267,15 +267,16 @@ def _parse_layers(text: str | None) -> list[str]:
 
 
 # -------------------------------------------------------------------------------- the app
-def create_app(runtime: Runtime, *, root_path: str = "") -> FastAPI:
+def create_app(runtime: Runtime) -> FastAPI:
     """The FastAPI application serving ``runtime``'s maps and photo indexes.
 
     Parameters
     ----------
     runtime:
         Loaded maps, indexes, limits and lanes (:meth:`Runtime.load`).
-    root_path:
-        The path prefix a reverse proxy serves the app under (e.g. ``/geosense``).
+
+    The page and the docs use relative URLs only, so the app works under any path prefix a
+    reverse proxy gives it (uvicorn's ``root_path``, ``geosense serve --root-path``).
     """
     cfg = runtime.config
 
@@ -294,7 +295,6 @@ def create_app(runtime: Runtime, *, root_path: str = "") -> FastAPI:
         ),
         docs_url=None,
         redoc_url=None,
-        root_path=root_path,
         lifespan=lifespan,
     )
     app.state.runtime = runtime
@@ -546,7 +546,7 @@ def create_app(runtime: Runtime, *, root_path: str = "") -> FastAPI:
                 im.save(buf, "JPEG", quality=80)
             return buf.getvalue()
 
-        data = await runtime.lanes["ocr"].run(thumb)
+        data = await runtime.lanes["files"].run(thumb)
         return Response(data, media_type="image/jpeg", headers={"Cache-Control": "max-age=3600"})
 
     @app.post(
@@ -624,4 +624,4 @@ def app_from_env() -> FastAPI:
     _detach_worker()
     spec = json.loads(os.environ[SPEC_ENV])
     runtime = Runtime.load(spec["maps"], spec["indexes"], load_serve_config(spec["config"]))
-    return create_app(runtime, root_path=spec.get("root_path", ""))
+    return create_app(runtime)

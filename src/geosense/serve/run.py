@@ -149,11 +149,12 @@ def serve(
         forwarded_allow_ips=forwarded_allow_ips,
         timeout_graceful_shutdown=max(1, round(cfg.graceful_timeout_s)),
         server_header=False,
+        root_path=root_path,
     )
     if workers == 1:
         runtime = Runtime.load(maps, indexes, cfg)  # errors before the port is taken
         sock = bind(host, port)
-        app = create_app(runtime, root_path=root_path)
+        app = create_app(runtime)
         _announce(host, port, maps, indexes, workers)
         server = uvicorn.Server(uvicorn.Config(app, **common))
         with _stop_quietly():
@@ -169,7 +170,6 @@ def serve(
         "maps": {k: str(Path(v).resolve()) for k, v in maps.items()},
         "indexes": {k: str(Path(v).resolve()) for k, v in indexes.items()},
         "config": _config_dict(cfg),
-        "root_path": root_path,
     }
     os.environ[SPEC_ENV] = json.dumps(spec)
     ucfg = uvicorn.Config(

@@ -9,6 +9,8 @@ answers 503 (busy) at once instead of queueing without end:
   two solves in one process would only take turns on the GIL, so parallelism comes from
   worker processes (``--workers``), each with its own copy of the maps.
 * ``ocr``: text spotting of uploaded photos (ONNX Runtime, about a second per photo).
+* ``files``: thumbnails of collection photos for the page (two threads, so they never wait
+  behind a photo query).
 * ``photos``: photo geotagging (pycolmap, seconds). While the library's concurrent
   ``geotag_photo`` calls on one index share a scratch database, queries on one index take an
   exclusive lock that holds across worker processes (``fcntl.flock`` on a file in the temp
@@ -114,6 +116,7 @@ class Runtime:
             "signs": Lane("signs", 1, c.sign_queue),
             "ocr": Lane("ocr", 1, c.heavy_queue),
             "photos": Lane("photos", photo_threads, c.heavy_queue),
+            "files": Lane("files", 2, 4 * c.heavy_queue),
         }
         self.locks = {name: IndexLock(e.lock_key) for name, e in self.indexes.items()}
 

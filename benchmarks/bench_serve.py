@@ -349,6 +349,12 @@ def main() -> None:
             run["memory_peak"] = srv.memory_mb("VmHWM")
             run["exit_code"] = srv.stop()
             runs[f"workers_{workers}"] = run
+        print("server, 1 worker, no access log ...", flush=True)
+        srv = Server([*serve_args, "--no-access-log"], tmp / "server-quiet.log")
+        runs["workers_1_no_access_log"] = {
+            "signs_1_client": signs_load(srv, bodies[: len(bodies) // 2], 1),
+            "exit_code": srv.stop(),
+        }
         out["http"] = runs
     one = out["http"]["workers_1"]["signs_1_client"]
     out["ratios"] = {
@@ -357,6 +363,10 @@ def main() -> None:
         "http_overhead_ms_p50": one["p50_ms"] - out["in_process"]["p50_ms"],
         "http_overhead_over_server_solve_ms_p50": one["p50_ms"] - one["server_solve_p50_ms"],
         "server_cpu_overhead_ms_per_request": one["server_cpu_ms_per_request"]
+        - out["in_process"]["cpu_mean_ms"],
+        "server_cpu_overhead_ms_per_request_no_access_log": out["http"]["workers_1_no_access_log"][
+            "signs_1_client"
+        ]["server_cpu_ms_per_request"]
         - out["in_process"]["cpu_mean_ms"],
     }
     out["load_after"] = _load()

@@ -169,7 +169,7 @@ def test_a_photo_is_geotagged(page, live, tmp_path):
     thumbs = page.locator("img.gs-thumb")
     assert thumbs.count() == len(used) >= 6
     page.wait_for_function(
-        "Array.from(document.querySelectorAll('img.gs-thumb'))"
+        "() => Array.from(document.querySelectorAll('img.gs-thumb'))"
         ".every(i => i.complete && i.naturalWidth > 0)"
     )
     _shoot(page, tmp_path, "serve-page-photo.png")

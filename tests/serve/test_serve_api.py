@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from bad_images import png, png_header, truncated_jpeg
 from serve_helpers import HELSINKI_OBS, cli_json
 
 from geosense.serve.app import STATIC
@@ -241,6 +242,26 @@ def test_photos_locate_is_the_command_line_json(photo_client):
     assert api == cli
     assert api["status"] == "ok" and api["details"]["scene_cached"] is True
     assert api["heading_deg"] is not None and api["cluster"]["photos"] >= 6
+
+
+@pytest.mark.slow
+@pytest.mark.shared_data
+@pytest.mark.parametrize(
+    ("name", "make", "fragment"),
+    [
+        ("empty.jpg", lambda: b"", "empty"),
+        ("strip.png", lambda: png(5000, 1), "too small"),
+        ("bomb.png", lambda: png_header(20000, 20000), "too large"),
+        ("cut.jpg", truncated_jpeg, "not a readable image"),
+    ],
+)
+def test_bad_query_photos_never_reach_pycolmap(photo_client, name, make, fragment):
+    c, _ = photo_client
+    r = c.post("/v1/photos/locate", files={"photo": (name, make(), "image/jpeg")})
+    assert r.status_code == 400, r.text
+    msg = r.json()["error"]
+    assert fragment in msg and name in msg and "geosense-serve-" not in msg
+    assert c.get("/healthz").status_code == 200  # the server is still up
 
 
 @pytest.mark.slow

@@ -389,6 +389,22 @@ CASES = [
         "Too many files",
     ),
     ("photo-no-photo", "POST", PHO, {"files": {"index": (None, "x")}}, 400, "no photo"),
+    (
+        "photo-map-field",
+        "POST",
+        PHO,
+        {"files": [("photo", ("p.jpg", jpeg(), "image/jpeg"))], "data": {"map": "helsinki"}},
+        400,
+        "unknown form field(s): 'map'",
+    ),
+    (
+        "images-index-field",
+        "POST",
+        IMG,
+        photo(jpeg(), heading_deg="10", index="fountain"),
+        400,
+        "unknown form field(s): 'index'",
+    ),
 ]
 
 

@@ -190,7 +190,11 @@ def _one_text(form: Any, name: str) -> str | None:
     return values[0] if values else None
 
 
-def _uploads(form: Any, limit: int, config: ServeConfig) -> list[UploadFile]:
+IMAGES_FIELDS = {"photo", "map", "heading_deg", "fov_deg", "bearing", "gps", "seed"}
+PHOTO_FIELDS = {"photo", "index"}
+
+
+def _uploads(form: Any, limit: int, config: ServeConfig, fields: set[str]) -> list[UploadFile]:
     files = form.getlist("photo")
     for f in files:
         if not isinstance(f, UploadFile):
@@ -199,8 +203,7 @@ def _uploads(form: Any, limit: int, config: ServeConfig) -> list[UploadFile]:
         raise InputError("no photo: send the image in a form field named 'photo'")
     if len(files) > limit:
         raise InputError(f"too many photos: {len(files)} (this server's limit is {limit})")
-    unknown = sorted(set(form.keys()) - {"photo", "map", "index", "heading_deg", "fov_deg",
-                                        "bearing", "gps", "seed"})  # fmt: skip
+    unknown = sorted(set(form.keys()) - fields)
     if unknown:
         raise InputError(f"unknown form field(s): {', '.join(map(repr, unknown))}")
     for f in files:
@@ -464,7 +467,7 @@ def create_app(runtime: Runtime) -> FastAPI:
     ) -> Response:
         form = await _read_form(request, cfg.max_photos)
         try:
-            files = _uploads(form, cfg.max_photos, cfg)
+            files = _uploads(form, cfg.max_photos, cfg, IMAGES_FIELDS)
             engine = map_for(_one_text(form, "map"))
             heads_raw = _text_fields(form, "heading_deg")
             if heads_raw and len(heads_raw) != len(files):
@@ -559,7 +562,7 @@ def create_app(runtime: Runtime) -> FastAPI:
     async def photos_locate(request: Request) -> Response:
         form = await _read_form(request, 1)
         try:
-            files = _uploads(form, 1, cfg)
+            files = _uploads(form, 1, cfg, PHOTO_FIELDS)
             name, engine = index_for(_one_text(form, "index"))
 
             def run() -> bytes:

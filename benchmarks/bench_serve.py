@@ -189,7 +189,7 @@ def cli_per_pose(map_dir: Path, bodies: list[dict[str, Any]], work: Path) -> dic
 
 
 class Server:
-    def __init__(self, args: list[str], log: Path) -> None:
+    def __init__(self, args: list[str], log: Path, workers: int = 1) -> None:
         with socket.socket() as s:
             s.bind(("127.0.0.1", 0))
             self.port = s.getsockname()[1]
@@ -198,14 +198,18 @@ class Server:
         cmd = [sys.executable, "-m", "geosense.cli", "serve", *args, "--port", str(self.port)]
         t = time.perf_counter()
         self.proc = subprocess.Popen(cmd, stdout=self.log, stderr=subprocess.STDOUT)
-        while True:
+        ready: set[int] = set()  # every worker answers (each loads its own maps)
+        while len(ready) < workers:
             if self.proc.poll() is not None:
                 sys.exit(f"server exited {self.proc.returncode}; see {log}")
             try:
-                if httpx.get(self.url + "/healthz", timeout=2).status_code == 200:
-                    break
+                r = httpx.get(self.url + "/healthz", timeout=2)  # a new connection each time
+                if r.status_code == 200:
+                    ready.add(r.json()["pid"])
+                    continue
             except httpx.HTTPError:
-                time.sleep(0.2)
+                pass
+            time.sleep(0.2)
         self.start_s = time.perf_counter() - t
 
     def pids(self) -> list[int]:
@@ -337,7 +341,9 @@ def main() -> None:
         runs: dict[str, Any] = {}
         for workers in (1, 2):
             print(f"server, {workers} worker(s) ...", flush=True)
-            srv = Server([*serve_args, "--workers", str(workers)], tmp / f"server-{workers}.log")
+            srv = Server(
+                [*serve_args, "--workers", str(workers)], tmp / f"server-{workers}.log", workers
+            )
             run: dict[str, Any] = {"start_s": srv.start_s, "memory_at_start": srv.memory_mb()}
             half = len(bodies) // 2
             if workers == 1:

@@ -303,7 +303,7 @@ CASES = [
         IMG,
         photo(png(5000, 1), "strip.png", heading_deg="10"),
         400,
-        "too small",
+        "image too small: strip.png is 5000x1 px",
     ),
     (
         "images-10x10",

@@ -100,8 +100,9 @@ def test_pixel_limit(helsinki_dir):
 
 def test_full_lane_answers_503(helsinki_dir):
     rt = Runtime.load({"helsinki": helsinki_dir}, {}, ServeConfig(sign_queue=1))
-    with TestClient(create_app(rt)) as c:
-        lane = rt.lanes["signs"]
+    app = create_app(rt)
+    with TestClient(app) as c:
+        lane = app.state.lanes["signs"]
         lane.pending = lane.threads + lane.queue  # as if two solves were running and waiting
         r = c.post("/v1/signs/locate", json={"observations": HELSINKI_OBS})
         _error(r, 503, "server busy")

@@ -49,7 +49,7 @@ from geosense.serve.engines import (
     photo_document,
 )
 from geosense.serve.limits import BodyLimit, ServeConfig
-from geosense.serve.runtime import Busy, Runtime
+from geosense.serve.runtime import Busy, Runtime, make_lanes
 
 log = logging.getLogger(__name__)
 
@@ -109,7 +109,7 @@ def _scrub(message: str, folder: Path | None) -> str:
     """A library message about an upload, with the server's temporary folder taken out."""
     if folder is None:
         return message
-    return message.replace(str(folder) + os.sep, "").replace(str(folder), "")
+    return re.sub(re.escape(str(folder)) + r"(/\d+)?/?", "", message)
 
 
 def _int_field(value: Any, what: str, *, minimum: int = 0, maximum: int = 2**63 - 1) -> int:
@@ -220,7 +220,8 @@ def _save_upload(upload: UploadFile, folder: Path, i: int, config: ServeConfig) 
     """Write one upload into ``folder`` and check it as an image before any native library
     sees it; returns ``(file, display name)``."""
     name = _safe_name(upload.filename, i)
-    path = folder / f"{i:02d}-{name}"
+    path = folder / f"{i:02d}" / name  # a folder per photo: two uploads may share a name
+    path.parent.mkdir()
     upload.file.seek(0)
     with open(path, "wb") as out:
         shutil.copyfileobj(upload.file, out, 1 << 20)
@@ -282,11 +283,13 @@ def create_app(runtime: Runtime) -> FastAPI:
     reverse proxy gives it (uvicorn's ``root_path``, ``geosense serve --root-path``).
     """
     cfg = runtime.config
+    lanes = make_lanes(cfg)
 
     @contextlib.asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
         yield
-        runtime.shutdown()
+        for lane in lanes.values():
+            lane.shutdown()
 
     app = FastAPI(
         title="geosense",
@@ -301,6 +304,7 @@ def create_app(runtime: Runtime) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.runtime = runtime
+    app.state.lanes = lanes
     app.add_middleware(BodyLimit, config=cfg)
 
     # ------------------------------------------------------------------------ errors
@@ -380,7 +384,7 @@ def create_app(runtime: Runtime) -> FastAPI:
                 "pid": os.getpid(),
                 "maps": list(runtime.maps),
                 "indexes": list(runtime.indexes),
-                "lanes": {k: v.stats() for k, v in runtime.lanes.items()},
+                "lanes": {k: v.stats() for k, v in lanes.items()},
             }
         )
 
@@ -450,7 +454,7 @@ def create_app(runtime: Runtime) -> FastAPI:
             return body, started, time.perf_counter()
 
         queued = time.perf_counter()
-        body, started, done = await runtime.lanes["signs"].run(solve)
+        body, started, done = await lanes["signs"].run(solve)
         timing = f"queue;dur={1e3 * (started - queued):.2f}, solve;dur={1e3 * (done - started):.2f}"
         return json_response(body, **{"Server-Timing": timing})
 
@@ -506,7 +510,7 @@ def create_app(runtime: Runtime) -> FastAPI:
                         raise InputError(_scrub(str(exc), folder)) from None
                     return json_bytes(images_document(res, fmt))
 
-            return json_response(await runtime.lanes["ocr"].run(run))
+            return json_response(await lanes["ocr"].run(run))
         finally:
             await form.close()
 
@@ -549,7 +553,7 @@ def create_app(runtime: Runtime) -> FastAPI:
                 im.save(buf, "JPEG", quality=80)
             return buf.getvalue()
 
-        data = await runtime.lanes["files"].run(thumb)
+        data = await lanes["files"].run(thumb)
         return Response(data, media_type="image/jpeg", headers={"Cache-Control": "max-age=3600"})
 
     @app.post(
@@ -575,7 +579,7 @@ def create_app(runtime: Runtime) -> FastAPI:
                         raise InputError(_scrub(str(exc), folder)) from None
                     return json_bytes(photo_document(ctx))
 
-            return json_response(await runtime.lanes["photos"].run(run))
+            return json_response(await lanes["photos"].run(run))
         finally:
             await form.close()
 

@@ -1,5 +1,6 @@
-"""What a server process holds: its maps and photo indexes (loaded once), the bounded lanes
-requests run in, and the locks that serialize photo queries.
+"""What a server process holds: its maps and photo indexes (loaded once) and the locks that
+serialize photo queries (:class:`Runtime`, shareable by several apps), and the bounded lanes
+each app runs its requests in (:func:`make_lanes`).
 
 Requests never run the library on the event loop. Each kind of work has its own *lane*: a
 small thread pool plus a bound on how many requests may wait for it, beyond which the server
@@ -60,12 +61,16 @@ class Lane:
         self.queue = queue
         self.pending = 0
         self.served = 0
-        self._pool = ThreadPoolExecutor(threads, thread_name_prefix=f"geosense-{name}")
+        self._pool: ThreadPoolExecutor | None = None  # started on first use, again after shutdown
 
     async def run(self, fn: Callable[..., T], /, *args: Any, **kwargs: Any) -> T:
         """Run ``fn(*args, **kwargs)`` in the lane; :class:`Busy` when the lane is full."""
         if self.pending >= self.threads + self.queue:
             raise Busy(self.name, self.pending - self.threads)
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(
+                self.threads, thread_name_prefix=f"geosense-{self.name}"
+            )
         self.pending += 1
         try:
             loop = asyncio.get_running_loop()
@@ -78,7 +83,10 @@ class Lane:
         return {"threads": self.threads, "queue": self.queue, "in_flight": self.pending}
 
     def shutdown(self) -> None:
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        """Stop taking work; what is running finishes (at interpreter exit at the latest)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
 
 class IndexLock:
@@ -106,18 +114,9 @@ class Runtime:
     maps: dict[str, MapEngine]
     indexes: dict[str, PhotoEngine]
     config: ServeConfig
-    lanes: dict[str, Lane] = field(default_factory=dict)
     locks: dict[str, IndexLock] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        c = self.config
-        photo_threads = 1 if c.serialize_photo_queries else 2
-        self.lanes = {
-            "signs": Lane("signs", 1, c.sign_queue),
-            "ocr": Lane("ocr", 1, c.heavy_queue),
-            "photos": Lane("photos", photo_threads, c.heavy_queue),
-            "files": Lane("files", 2, 4 * c.heavy_queue),
-        }
         self.locks = {name: IndexLock(e.lock_key) for name, e in self.indexes.items()}
 
     @classmethod
@@ -150,6 +149,13 @@ class Runtime:
         with self.locks[index].hold():
             yield
 
-    def shutdown(self) -> None:
-        for lane in self.lanes.values():
-            lane.shutdown()
+
+def make_lanes(config: ServeConfig) -> dict[str, Lane]:
+    """The lanes of one app (see the module docstring); they live as long as the app."""
+    photo_threads = 1 if config.serialize_photo_queries else 2
+    return {
+        "signs": Lane("signs", 1, config.sign_queue),
+        "ocr": Lane("ocr", 1, config.heavy_queue),
+        "photos": Lane("photos", photo_threads, config.heavy_queue),
+        "files": Lane("files", 2, 4 * config.heavy_queue),
+    }

@@ -446,6 +446,27 @@ def test_chunked_body_over_the_limit(client):
     _check_error(r, 413, "too large")
 
 
+def test_chunked_upload_over_the_limit(client):
+    """A multipart body without Content-Length is cut off at the upload limit too."""
+    boundary = "zzgeosense"
+    head = (
+        f'--{boundary}\r\nContent-Disposition: form-data; name="photo"; filename="a.jpg"\r\n'
+        "Content-Type: image/jpeg\r\n\r\n"
+    ).encode()
+
+    def chunks():
+        yield head
+        for _ in range(70):
+            yield b"\xff" * 1_000_000
+
+    r = client.post(
+        IMG,
+        content=chunks(),
+        headers={"content-type": f"multipart/form-data; boundary={boundary}"},
+    )
+    _check_error(r, 413, "this server's limit is 64000000 bytes")
+
+
 # ------------------------------------------------------------------------- fuzzing the JSON
 KEYS = [
     "map",

@@ -172,6 +172,8 @@ async def _read_form(request: Request, max_files: int) -> Any:
             max_files=max_files, max_fields=MAX_FORM_FIELDS, max_part_size=MAX_FIELD_BYTES
         )
     except HTTPException as exc:
+        if exc.status_code == 413:  # the body passed its limit while streaming
+            raise
         raise HTTPException(exc.status_code, f"malformed multipart body: {exc.detail}") from None
 
 

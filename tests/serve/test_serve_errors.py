@@ -490,14 +490,15 @@ scalars = st.one_of(
     st.text(max_size=12),
     st.sampled_from(["helsinki", "tiles", "Arkadiankatu", "Mannerheimintie"]),
 )
-values = st.recursive(
-    scalars,
-    lambda inner: st.one_of(
-        st.lists(inner, max_size=4),
-        st.dictionaries(st.one_of(st.sampled_from(KEYS), st.text(max_size=5)), inner, max_size=5),
-    ),
-    max_leaves=20,
-)
+
+
+def _nested(inner: st.SearchStrategy) -> st.SearchStrategy:
+    """Lists and objects of ``inner`` (objects keyed mostly by the fields the API reads)."""
+    keys = st.one_of(st.sampled_from(KEYS), st.text(max_size=5))
+    return st.one_of(st.lists(inner, max_size=4), st.dictionaries(keys, inner, max_size=5))
+
+
+values = st.recursive(scalars, _nested, max_leaves=20)
 observation = st.fixed_dictionaries(
     {
         "text": st.one_of(st.sampled_from(["Arkadiankatu", "Mannerheimintie", ""]), values),

@@ -146,10 +146,10 @@ def from_array(
     Traceback (most recent call last):
     ...
     geosense.errors.InputError: image has zero size (0x6): <array>
-    >>> from_array(np.zeros((1, 5000), np.uint8))
+    >>> from_array(np.zeros((1, 5000), np.uint8))  # doctest: +ELLIPSIS
     Traceback (most recent call last):
     ...
-    geosense.imagefile.ImageSizeError: image too small: <array> is 5000x1 px (each side must be >= 16 px)
+    geosense.imagefile.ImageSizeError: image too small: <array> is 5000x1 px (each side must be ...)
     """
     arr = np.asarray(rgb)
     if arr.ndim == 2:

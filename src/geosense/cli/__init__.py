@@ -97,6 +97,19 @@ def _sigterm_raises() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _raised_from(exc: BaseException, kind: type[Terminated]) -> Terminated | None:
+    """The ``kind`` exception that ``exc`` was raised from or during, if any (a native library
+    that is interrupted by our SIGTERM handler re-raises it as its own error)."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, kind):
+            return cur
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return None
+
+
 def _error(message: str) -> None:
     print(f"geosense: error: {one_line(message) or 'unknown error'}", file=sys.stderr, flush=True)
 
@@ -128,6 +141,10 @@ def main(argv: list[str] | None = None) -> int:
         print("geosense: terminated", file=sys.stderr, flush=True)
         return exc.exit_code
     except Exception as exc:
+        terminated = _raised_from(exc, Terminated)
+        if terminated is not None:  # SIGTERM inside a C extension's import or callback
+            print("geosense: terminated", file=sys.stderr, flush=True)
+            return terminated.exit_code
         if type(exc).__name__ == "NoArgsIsHelpError":  # a group called alone: its help
             exc.show()  # type: ignore[attr-defined]
             return 2

@@ -132,7 +132,12 @@ def _run_steps(out: Path, cfg: DemoConfig) -> dict[str, Any]:
     from geosense.eval.signs_eval import SignsEvalConfig
     from geosense.maps import LandmarkMap
     from geosense.osm.build import write_map
-    from geosense.sim.scenarios import PhotosConfig, SignsConfig, simulate_photos, simulate_signs
+    from geosense.sim.scenarios import (
+        PhotoCollectionConfig,
+        SignWalkConfig,
+        simulate_photos,
+        simulate_signs,
+    )
 
     steps = _Steps()
     t0 = time.perf_counter()
@@ -143,7 +148,7 @@ def _run_steps(out: Path, cfg: DemoConfig) -> dict[str, Any]:
     steps.run(
         "simulate signs",
         lambda: simulate_signs(
-            LandmarkMap.load(map_dir), sds, poses=cfg.poses, seed=cfg.seed, config=SignsConfig()
+            LandmarkMap.load(map_dir), sds, poses=cfg.poses, seed=cfg.seed, config=SignWalkConfig()
         ),
         needs=("map",),
     )
@@ -162,7 +167,7 @@ def _run_steps(out: Path, cfg: DemoConfig) -> dict[str, Any]:
             photos=cfg.photos,
             queries=cfg.queries,
             seed=cfg.seed,
-            config=PhotosConfig(),
+            config=PhotoCollectionConfig(),
         ),
         needs=("map",),
     )

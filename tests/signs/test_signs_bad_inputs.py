@@ -118,9 +118,8 @@ READ: dict[str, tuple[list[str], str, bool]] = {
     ),
 }
 
-# Typer prints its own usage errors (four lines); the command line's root turns them into one
-# line. Until it does, these rows are expected to fail.
-USAGE = pytest.mark.xfail(reason="Typer usage errors are printed by the CLI root", strict=False)
+# Typer's own usage errors (a value that does not parse): the command line's root folds them into
+# the same one line as every other bad input.
 READ_USAGE: dict[str, tuple[list[str], str, bool]] = {
     "heading abc": (["{root}/good.png", "--heading", "abc"], "heading", False),
 }
@@ -142,7 +141,7 @@ def test_signs_read_bad_input(files, no_ocr, case):
     _check(run_cli(args) if child else run_inprocess(args), contains)
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, marks=USAGE) for c in sorted(READ_USAGE)])
+@pytest.mark.parametrize("case", sorted(READ_USAGE))
 def test_signs_read_usage_errors(files, no_ocr, case):
     template, contains, _ = READ_USAGE[case]
     _check(run_inprocess(["signs", "read", *_args(template, files)]), contains)
@@ -371,7 +370,7 @@ def test_signs_locate_bad_images(files, no_ocr, case):
     _check(run_cli(args) if child else run_inprocess(args), contains)
 
 
-@pytest.mark.parametrize("case", [pytest.param(c, marks=USAGE) for c in sorted(IMAGES_USAGE)])
+@pytest.mark.parametrize("case", sorted(IMAGES_USAGE))
 def test_signs_locate_usage_errors(files, no_ocr, case):
     template, contains, _ = IMAGES_USAGE[case]
     args = ["signs", "locate", "--map", str(files / "map"), *_args(template, files)]
@@ -385,16 +384,13 @@ TABLES: dict[str, dict] = {
     "signs locate options": {**LOCATE, **LOCATE_MAP},
     "signs locate --image": {**IMAGES, **IMAGES_USAGE},
 }
-EXPECTED_FAILING: set[str] = {"heading abc"}
 
 
 def test_case_counts_are_what_docs_say():
     """docs/signs.md gives the counts of these tables; keep them in step."""
     tried = sum(len(t) for t in TABLES.values()) + 1  # + the child-process surrogate case
-    usage = len(READ_USAGE) + len(IMAGES_USAGE)
     doc = (Path(__file__).resolve().parents[2] / "docs" / "signs.md").read_text("utf-8")
-    assert f"{tried} bad inputs tried" in doc
-    assert f"{tried - usage} handled here" in doc
+    assert f"{tried} bad inputs tried, all {tried} handled" in doc
 
 
 # a good input that used to cost gigabytes: many copies of one word are merged

@@ -84,7 +84,9 @@ class IndexConfig:
     kmeans_iterations:
         k-means iterations for the vocabulary. Default 15.
     num_threads:
-        Threads for pycolmap (-1: all cores).
+        Threads for pycolmap's feature extraction and retrieval (-1: all cores). The
+        vocabulary's k-means and the visual index are built on one thread, which makes them
+        reproducible.
     seed:
         Seed of the descriptor sample and of COLMAP's generator while indexing.
 

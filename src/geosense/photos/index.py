@@ -373,8 +373,12 @@ def _train_vocabulary(db: Any, image_ids: list[int], config: IndexConfig) -> Any
     bo.num_visual_words = min(words, n_train)
     bo.num_iterations = config.kmeans_iterations
     bo.num_rounds = 1
-    bo.num_threads = config.num_threads
+    # one thread: COLMAP's k-means gives different centres run to run with several threads (the
+    # generator is per thread; measured: 4 builds of one sample, 3-4 distinct vocabularies on a
+    # busy machine with -1, one with 1), and the same photos must give the same index
+    bo.num_threads = 1
     log.info("training %d visual words on %d descriptors", bo.num_visual_words, n_train)
+    seed_colmap(config.seed)
     vi.build(bo, train)
     return vi
 
@@ -384,7 +388,7 @@ def _add_to_visual_index(vi: Any, db: Any, image_ids: list[int], config: IndexCo
     from tqdm import tqdm
 
     io = pycolmap.VisualIndex.IndexOptions()
-    io.num_threads = config.num_threads
+    io.num_threads = 1  # like training: several threads give a different index run to run
     for i in tqdm(image_ids, desc="visual index", unit="photo", leave=False, disable=None):
         f = read_features(db, i)
         vi.add(io, i, f.colmap_keypoints(), f.colmap_descriptors().to_float())

@@ -53,6 +53,8 @@ __all__ = [
     "Mode",
     "SightModel",
     "estimate_pose",
+    "observation_log_likelihood",
+    "propose_particles",
     "weighted_quantile",
 ]
 
@@ -705,3 +707,58 @@ def estimate_pose(
         weights=w,
         labels=labels,
     )
+
+
+# ------------------------------------------------------------- hooks for the tracker
+def propose_particles(
+    observations: Sequence[Observation],
+    xy: NDArray[np.float64],
+    ranges: NDArray[np.float64],
+    n_particles: int,
+    rng: np.random.Generator,
+    config: SignConfig | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """Eq. 3's proposal alone, for a caller that keeps its own particle set (the tracker,
+    :mod:`geosense.signs.track`): ``n_particles`` positions ``(P, 2)`` local metres drawn
+    from non-empty ``observations`` (landmarks ``xy (N, 2)`` m, ``ranges (N,)`` m), and the
+    index ``(P,)`` of the observation each was proposed from (pass it as ``own`` to
+    :func:`observation_log_likelihood`)."""
+    cfg = config or SignConfig()
+    obs = [o for o in observations if len(o)]
+    if not obs:
+        raise ValueError("propose_particles needs at least one observation with candidates")
+    pb = _problem(obs, np.asarray(xy, np.float64), np.asarray(ranges, np.float64), cfg)
+    prop = _propose(pb, n_particles, math.radians(cfg.compass_sigma_deg), rng)
+    return prop.x, prop.own
+
+
+def observation_log_likelihood(
+    observations: Sequence[Observation],
+    xy: NDArray[np.float64],
+    ranges: NDArray[np.float64],
+    x: NDArray[np.float64],
+    config: SignConfig | None = None,
+    *,
+    own: NDArray[np.intp] | None = None,
+    sight: SightModel | None = None,
+) -> NDArray[np.float64]:
+    """``(P,)`` log likelihood of non-empty ``observations`` at given particles ``x (P, 2)``
+    (local metres): the product of eq. 5's mixture terms with the outlier mixing (``eps``),
+    **without** the trimmed estimator (the floor is relative to a freshly proposed set), plus
+    the inside-a-building prior (and blocked views with ``config.line_of_sight``) when
+    ``sight`` is given and the config asks for it. ``own (P,)``: leave each particle's
+    proposing observation out (:func:`propose_particles`). No GPS prior: the caller adds it."""
+    cfg = config or SignConfig()
+    obs = [o for o in observations if len(o)]
+    if not obs:
+        raise ValueError("observation_log_likelihood needs an observation with candidates")
+    pb = _problem(obs, np.asarray(xy, np.float64), np.asarray(ranges, np.float64), cfg)
+    lik = _Likelihood(
+        problem=pb,
+        sigma=math.radians(cfg.compass_sigma_deg),
+        floor=np.full(len(obs), -np.inf),
+        sight=sight if (cfg.line_of_sight or cfg.avoid_buildings) else None,
+        gps=None,
+    )
+    logw, _ = _weigh(np.asarray(x, np.float64), own, lik)
+    return logw

@@ -94,6 +94,56 @@ def locate(
     _print_estimate(est, fmt)
 
 
+@app.command("track")
+def track(
+    walk_file: Path = typer.Argument(
+        ..., help="Walk file (geosense-walk v1: steps of observations + pedometer/compass legs)."
+    ),
+    map_dir: Path = typer.Option(..., "--map", help="Map folder (`geosense map build`)."),
+    as_json: bool = typer.Option(False, "--json", help="Print the track as JSON."),
+    as_geojson: bool = typer.Option(
+        False, "--geojson", help="Print a GeoJSON FeatureCollection (LineString + points)."
+    ),
+    seed: int | None = typer.Option(None, "--seed", help="Random seed (reproducible runs)."),
+    config: Path | None = typer.Option(None, "--config", help="Tracker settings (JSON file)."),
+    settings: list[str] | None = typer.Option(
+        None, "--set", help="Override one tracker setting, e.g. --set n_particles=4000."
+    ),
+) -> None:
+    """Track a walker along a walk: signs read at each stop + the odometry between stops."""
+    from geosense import config as cfgload
+    from geosense.maps import LandmarkMap
+    from geosense.signs.locate import as_generator
+    from geosense.signs.track import TrackConfig, track_signs
+    from geosense.signs.walk_file import load_walk
+
+    # every input is checked before the map loads
+    cfg = TrackConfig()
+    if config is not None:
+        cfg = cfgload.load_file(TrackConfig, config, base=cfg)
+    cfg = cfgload.load(TrackConfig, cfgload.settings(settings or []), base=cfg)
+    fmt = _output_format(as_json, as_geojson)
+    rng = as_generator(seed)
+    walk = load_walk(walk_file)
+    tr = track_signs(walk, LandmarkMap.load(map_dir), cfg, rng)
+    if fmt == "json":
+        print_json(tr.to_dict())
+        return
+    if fmt == "geojson":
+        print_json(tr.to_geojson())
+        return
+    typer.echo(f"walk {tr.walk_id}: {tr.n_located} of {len(tr)} poses located")
+    for p in tr.poses:
+        where = (
+            f"{p.lat:.6f}, {p.lon:.6f} (radius {p.radius_m:.1f} m)" if p.lat is not None else "-"
+        )
+        why = f" ({p.reason})" if p.reason else ""
+        typer.echo(
+            f"  step {p.step}: {p.status}{why} {where}; {p.update}, "
+            f"{p.n_matched} of {p.n_readings} words matched"
+        )
+
+
 # ------------------------------------------------------------------------------ helpers
 def _engine_config(path: Path | None, paper: bool, settings: list[str]) -> Any:
     """``--paper`` (the preset), then the ``--config`` file, then each ``--set``."""

@@ -20,14 +20,17 @@ walker's phone also measures how far and where it walked between them (pedometer
   :func:`~geosense.signs.particles.observation_log_likelihood` (eq. 5 with outlier mixing and
   the inside-a-building prior), times the step's GPS fix when ``use_gps``. A step whose words
   match no landmark is predicted only.
-* **Initialization** at the first step with a matched word: every particle drawn from the
-  observations' proposal (eq. 3) and weighed by the other observations, as a single pose.
-  One readable sign is enough: later steps sharpen the belief.
+* **Initialization** at the first step with two distinct matched texts (``init_texts``), or
+  one and a GPS fix: every particle drawn from the observations' proposal (eq. 3) and weighed
+  by the other observations, as a single pose. After that, one readable sign per step is
+  useful: the odometry says where to look for it.
 * **Kidnapped-walker recovery**: at each later step with matched words a share
-  ``recovery_share`` of the particles (picked at random) is re-drawn from the step's proposal,
-  each with the prior weight ``recovery_weight`` x the mean weight of the set: when the tracked
-  belief cannot explain what is read and the proposal can (two consistent signs make ~10^4
-  likelihood ratio), the re-drawn particles take over; one stray word does not move it.
+  ``recovery_share`` of the particles (picked at random) is re-drawn from the step's proposal;
+  the set is then a mixture of the tracked particles (prior mass ``1 - kidnap_prob``) and the
+  re-drawn ones (``kidnap_prob``), and the two masses are updated by their mean (untempered)
+  likelihood: when the tracked belief cannot explain what is read and the proposal can (two
+  consistent signs make a ~10^4 likelihood ratio), the re-drawn particles take over; one
+  stray word (~10^2) does not move it.
 * **Resampling**: systematic (:func:`systematic_resample`), when the effective sample size
   falls below ``ess_threshold`` x P.
 * **Estimate** per pose: the densest cluster of the weighted particles (a 3x3-cell grid peak,
@@ -106,8 +109,8 @@ class TrackConfig:
     ess_threshold : resample when the effective sample size is below this share of the
         particles [0.5].
     recovery_share : share of the particles re-drawn from each step's proposal [0.05].
-    recovery_weight : prior weight of a re-drawn particle relative to the mean tracked one
-        [0.01].
+    kidnap_prob : prior probability, at each step with matched words, that the walker is not
+        where the tracked belief says (the re-drawn particles' prior mass) [0.001].
     use_gps : weigh the particles by each step's GPS fix and gate the candidates by it, as
         ``signs locate`` does with an observation file's ``gps`` [True].
     gps_inflation : the fix's Gaussian has sigma ``accuracy_m`` x this [1.5] ...
@@ -120,9 +123,14 @@ class TrackConfig:
     min_texts : a pose is located only when the belief rests on at least this many distinct
         matched texts since initialization [2] (one word seen again and again can match the
         same wrong landmark every time).
+    init_texts : the filter starts at the first step where at least this many distinct texts
+        match the map [2], or one with a GPS fix (``use_gps``): one stray word (a house number,
+        "ATM") matches some landmark somewhere, and nothing else would say where.
     mode_window_m : mean-shift window of the estimate [10] m.
     radius_quantile : ``radius_m`` quantile of the particles' distances [0.68].
-    max_radius_m : a pose is located (``"ok"``) when its radius is at most this [25] m.
+    max_radius_m : a pose is located (``"ok"``) when its radius is at most this [25] m ...
+    min_probability : ... and the particle mass within ``mode_window_m`` of it is at least
+        this [0].
     smooth : report each pose from the whole walk (the particles' ancestral paths, weighed
         at the last step; steps before the first readable sign walked back from it) instead of
         the forward filter's estimate at that step [True]; the forward estimates stay in
@@ -144,16 +152,18 @@ class TrackConfig:
     noise_inflation: float = 1.5
     ess_threshold: float = 0.5
     recovery_share: float = 0.05
-    recovery_weight: float = 0.01
+    kidnap_prob: float = 0.001
     use_gps: bool = True
     gps_inflation: float = 1.5
     gps_outlier_prob: float = 0.2
     gps_outlier_sigma_m: float = 100.0
     likelihood_power: float = 0.3
     min_texts: int = 2
+    init_texts: int = 2
     mode_window_m: float = 10.0
     radius_quantile: float = 0.68
     max_radius_m: float = 25.0
+    min_probability: float = 0.0
     smooth: bool = True
     sign: SignConfig = field(default_factory=SignConfig)
 
@@ -170,11 +180,12 @@ class TrackConfig:
             "position_sigma_m",
             "noise_inflation",
             "recovery_share",
-            "recovery_weight",
+            "kidnap_prob",
             "ess_threshold",
             "mode_window_m",
             "radius_quantile",
             "max_radius_m",
+            "min_probability",
             "gps_inflation",
             "gps_outlier_prob",
             "gps_outlier_sigma_m",
@@ -189,14 +200,15 @@ class TrackConfig:
             raise bad(f"n_particles must be in [10, 1000000], got {self.n_particles}")
         if self.scale_sigma >= 0.5:
             raise bad("scale_sigma must be < 0.5")
-        if self.min_texts < 1:
-            raise bad("min_texts must be >= 1")
+        if self.min_texts < 1 or self.init_texts < 1:
+            raise bad("min_texts and init_texts must be >= 1")
         for name in (
             "ess_threshold",
             "recovery_share",
-            "recovery_weight",
+            "kidnap_prob",
             "radius_quantile",
             "gps_outlier_prob",
+            "min_probability",
         ):
             if getattr(self, name) > 1:
                 raise bad(f"{name} must be in [0, 1]")
@@ -296,7 +308,9 @@ class _Particles:
 
     def take(self, idx: NDArray[np.intp]) -> _Particles:
         n = len(idx)
-        return _Particles(self.x[idx].copy(), self.s[idx].copy(), self.b[idx].copy(), np.full(n, 1 / n))
+        return _Particles(
+            self.x[idx].copy(), self.s[idx].copy(), self.b[idx].copy(), np.full(n, 1 / n)
+        )
 
 
 def predict(
@@ -461,7 +475,10 @@ class Track:
                 if p.lat is not None and p.lon is not None
                 else None
             )
-            props = {"role": "pose", **{k: v for k, v in p.to_dict().items() if k not in ("lat", "lon")}}
+            props = {
+                "role": "pose",
+                **{k: v for k, v in p.to_dict().items() if k not in ("lat", "lon")},
+            }
             feats.append({"type": "Feature", "geometry": geom, "properties": props})
         return {"type": "FeatureCollection", "features": feats}
 
@@ -534,7 +551,11 @@ class _RobustGps:
     def log_density(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """``(P,)`` log density (2-D, up to a constant) at particles ``x (P, 2)`` m."""
         d2 = ((x - self.prior.xy) ** 2).sum(axis=1)
-        core = math.log(max(1e-12, 1 - self.p_out)) - 2 * math.log(self.sigma_m) - 0.5 * d2 / self.sigma_m**2
+        core = (
+            math.log(max(1e-12, 1 - self.p_out))
+            - 2 * math.log(self.sigma_m)
+            - 0.5 * d2 / self.sigma_m**2
+        )
         if self.p_out <= 0:
             return core
         far = math.log(self.p_out) - 2 * math.log(self.out_sigma_m) - 0.5 * d2 / self.out_sigma_m**2
@@ -578,6 +599,13 @@ def _init(
     return _Particles(x, s, b, w)
 
 
+def _logsumexp(a: NDArray[np.float64]) -> float:
+    m = float(np.max(a)) if len(a) else -math.inf
+    if not math.isfinite(m):
+        return m
+    return m + math.log(float(np.sum(np.exp(a - m))))
+
+
 def _update(
     ctx: _Context,
     pt: _Particles,
@@ -585,31 +613,57 @@ def _update(
     gps: _RobustGps | None,
     rng: np.random.Generator,
 ) -> _Particles:
-    """Recovery draws, then the weights times the step's likelihood (and GPS)."""
+    """Recovery draws, then the weights times the step's likelihood (and GPS).
+
+    With recovery, the set is a two-component mixture: the tracked particles (prior mass
+    ``1 - kidnap_prob``) and the re-drawn ones (``kidnap_prob``). The components' posterior
+    masses use the *untempered* likelihood (the evidence that the walker was carried off);
+    within each component the weights use the tempered one."""
     cfg = ctx.cfg
     m = ctx.m
     p = len(pt.x)
     x, s, b = pt.x.copy(), pt.s.copy(), pt.b.copy()
     logp = np.log(np.maximum(pt.w, 1e-300))
+    rec = np.zeros(p, dtype=bool)
     if live:
         n_rec = round(cfg.recovery_share * p)
-        if n_rec and cfg.recovery_weight > 0:
+        if n_rec and cfg.kidnap_prob > 0:
             idx = rng.choice(p, size=n_rec, replace=False)
             x[idx], _ = propose_particles(live, m.xy, ctx.ranges, n_rec, rng, cfg.sign)
             donor = rng.integers(0, p, size=n_rec)  # keep the odometry calibration learned
             s[idx], b[idx] = pt.s[donor], pt.b[donor]
-            logp[idx] = math.log(cfg.recovery_weight / p)
-        logl = observation_log_likelihood(live, m.xy, ctx.ranges, x, cfg.sign, sight=ctx.sight)
-        logl = logl * cfg.likelihood_power
+            rec[idx] = True
+        raw = observation_log_likelihood(live, m.xy, ctx.ranges, x, cfg.sign, sight=ctx.sight)
     else:
-        logl = np.zeros(p)
-    if gps is not None:
-        logl = logl + gps.log_density(x)
-    w = _normalized(logp + logl)
-    if w is None:  # nothing explains the step at all: keep the prediction
-        w = _normalized(logp)
+        raw = np.zeros(p)
+    g = gps.log_density(x) if gps is not None else np.zeros(p)
+    logl = raw * cfg.likelihood_power + g
+    if not rec.any():
+        w = _normalized(logp + logl)
+        if w is None:  # nothing explains the step at all: keep the prediction
+            w = _normalized(logp)
         assert w is not None
-    return _Particles(x, s, b, w)
+        return _Particles(x, s, b, w)
+    kept = ~rec
+    lp = logp[kept] - _logsumexp(logp[kept])  # the tracked component, renormalized
+    ev_track = _logsumexp(lp + raw[kept] + g[kept])
+    ev_rec = _logsumexp(raw[rec] + g[rec]) - math.log(int(rec.sum()))
+    odds = math.log(cfg.kidnap_prob) - math.log1p(-cfg.kidnap_prob) + ev_rec - ev_track
+    if not math.isfinite(odds):
+        odds = -math.inf if not math.isfinite(ev_rec) else math.inf
+    pi = 1.0 / (1.0 + math.exp(-odds)) if odds > -700 else 0.0
+    w = np.zeros(p)
+    wt = _normalized(lp + logl[kept])
+    wr = _normalized(logl[rec])
+    if wt is None or wr is None:  # one component explains nothing
+        pi = 1.0 if wt is None else 0.0
+    if wt is not None:
+        w[kept] = (1.0 - pi) * wt
+    if wr is not None:
+        w[rec] = pi * wr
+    if w.sum() <= 0:
+        w = np.full(p, 1.0 / p)
+    return _Particles(x, s, b, w / w.sum())
 
 
 def _check_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
@@ -664,9 +718,7 @@ def track_signs(
 
         full = Sight.for_map(m, sc.sight_cell_m)
         sight = SightView(full, check_views=sc.line_of_sight) if full is not None else None
-    ranges = (
-        np.full(len(m), float(sc.range_m)) if sc.range_m is not None else np.asarray(m.range_m)
-    )
+    ranges = np.full(len(m), float(sc.range_m)) if sc.range_m is not None else np.asarray(m.range_m)
     ctx = _Context(m, cfg, MatchIndex.for_map(m), np.asarray(ranges, np.float64), sight)
 
     pt: _Particles | None = None
@@ -677,12 +729,17 @@ def track_signs(
     for k, step in enumerate(walk.steps):
         gps = _gps(ctx, step.observations)
         live = _evidence(ctx, step.observations, gps)
-        row: dict[str, Any] = {"n_readings": len(step.observations.readings), "n_matched": len(live)}
+        row: dict[str, Any] = {
+            "n_readings": len(step.observations.readings),
+            "n_matched": len(live),
+        }
         info.append(row)
         if pt is not None and step.odometry is not None:
             pt.x, pt.b = predict(pt.x, pt.s, pt.b, step.odometry, model, gen)
         if pt is None:
-            pt = _init(ctx, live, gps, model, gen) if live else None
+            need = 1 if gps is not None else cfg.init_texts
+            enough = len({o.reading.tokens for o in live}) >= need
+            pt = _init(ctx, live, gps, model, gen) if live and enough else None
             if pt is None:
                 row["update"] = "none"
                 filtered.append(None)
@@ -725,7 +782,9 @@ def _backtrack(
     for j in range(k0 - 1, -1, -1):
         leg = walk.steps[j + 1].odometry
         assert leg is not None
-        x, b = predict(x, pt.s, b, Leg(leg.distance_m, (leg.heading_deg + 180.0) % 360.0), model, rng)
+        x, b = predict(
+            x, pt.s, b, Leg(leg.distance_m, (leg.heading_deg + 180.0) % 360.0), model, rng
+        )
         out.append(x)
     return out[::-1]
 
@@ -751,7 +810,7 @@ def _pose(
     centre, share = _mode(x, w, cfg.mode_window_m)
     radius = weighted_quantile(np.hypot(*(x - centre).T), w, cfg.radius_quantile)
     lat, lon = ctx.m.frame.to_latlon(centre[0], centre[1])
-    ok = radius <= cfg.max_radius_m and n_texts >= cfg.min_texts
+    ok = radius <= cfg.max_radius_m and n_texts >= cfg.min_texts and share >= cfg.min_probability
     return TrackedPose(
         step=k,
         pose_id=pose_id,

@@ -197,7 +197,9 @@ def load_walk(path: str | Path) -> WalkInput:
     except json.JSONDecodeError as exc:
         raise InputError(f"{path} is not valid JSON: {exc.msg} (line {exc.lineno})") from None
     except (RecursionError, ValueError):
-        raise InputError(f"{path} is not usable JSON (nested too deeply or a huge number)") from None
+        raise InputError(
+            f"{path} is not usable JSON (nested too deeply or a huge number)"
+        ) from None
     try:
         return parse_walk(doc)
     except InputError as exc:

@@ -216,6 +216,26 @@ def _two_poses(text: str) -> str:
     return text + text
 
 
+_STEP0 = {"observations": [{"text": "Cafe", "bearing_deg": 10.0}], "odometry": None}
+
+
+def _walk(steps: list | None) -> dict:
+    doc: dict = {"format": "geosense-walk", "version": 1, "walk_id": 0}
+    if steps is not None:
+        doc["steps"] = steps
+    return doc
+
+
+def _leg(distance: object, heading: object) -> str:
+    return f'{{"distance_m": {distance}, "heading_deg": {heading}}}'
+
+
+def _walk_text(leg: str) -> str:
+    """A two-step walk whose second leg is ``leg`` (raw JSON text: NaN as Python writes it)."""
+    head = json.dumps(_walk([_STEP0]))[:-3]  # cut the closing "]}" of the steps and the doc
+    return head + '}, {"observations": [], "odometry": ' + leg + "}]}"
+
+
 GARBAGE_MAP = ("map", "info", "{bad}/map")
 INPUT_CASES = [
     # ---- global options and the parser
@@ -576,6 +596,111 @@ INPUT_CASES = [
     Case("demo-queries-negative", ("demo", "--queries", "-3", "-o", "d"), "queries"),
     Case("demo-mode", ("demo", "--mode", "video", "-o", "d"), "signs_mode must be one of"),
     Case("demo-poses-not-a-number", ("demo", "--poses", "many", "-o", "d"), "--poses"),
+    # ---- signs track: the walk file, the map, the settings
+    Case(
+        "track-walk-missing", ("signs", "track", "--map", "{map}", "{sandbox}/w.json"), "not found"
+    ),
+    Case(
+        "track-walk-is-a-folder", ("signs", "track", "--map", "{map}", "{sandbox}"), "is a folder"
+    ),
+    Case(
+        "track-walk-not-json",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        "not valid json",
+        setup=_write("w.json", "{steps: 3"),
+    ),
+    Case(
+        "track-walk-other-format",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        "not a walk file",
+        setup=_write("w.json", json.dumps({"observations": []})),
+    ),
+    Case(
+        "track-missing-steps",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        'missing field "steps"',
+        setup=_write("w.json", json.dumps(_walk(None))),
+    ),
+    Case(
+        "track-no-steps",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        "no steps",
+        setup=_write("w.json", json.dumps(_walk([]))),
+    ),
+    Case(
+        "track-missing-odometry",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        "step 1: missing odometry",
+        setup=_write("w.json", json.dumps(_walk([_STEP0, {"observations": []}]))),
+    ),
+    Case(
+        "track-nan-heading",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        "heading_deg must be a finite number",
+        setup=_write("w.json", _walk_text(_leg(8.0, "NaN"))),
+    ),
+    Case(
+        "track-heading-out-of-range",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        "heading_deg must be in [0, 360)",
+        setup=_write("w.json", _walk_text(_leg(8.0, 360))),
+    ),
+    Case(
+        "track-negative-step-length",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        "distance_m must be in [0, 1000]",
+        setup=_write("w.json", _walk_text(_leg(-3.0, 90))),
+    ),
+    Case(
+        "track-step-length-a-string",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        "distance_m must be a number",
+        setup=_write("w.json", _walk_text(_leg('"far"', 90))),
+    ),
+    Case(
+        "track-bad-observation",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json"),
+        "step 0: observation 0: bearing_deg",
+        setup=_write(
+            "w.json", json.dumps(_walk([{"observations": [{"text": "x", "bearing_deg": 999}]}]))
+        ),
+    ),
+    Case(
+        "track-unknown-map",
+        ("signs", "track", "--map", "{sandbox}/nomap", "{bad}/w.json"),
+        "map not found",
+        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+    ),
+    Case(
+        "track-map-is-a-dataset",
+        ("signs", "track", "--map", "{sds}", "{bad}/w.json"),
+        "map",
+        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+    ),
+    Case(
+        "track-unknown-setting",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json", "--set", "particles=9"),
+        "unknown settings: particles",
+        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+    ),
+    Case(
+        "track-bad-setting",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json", "--set", "recovery_share=2"),
+        "recovery_share",
+        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+    ),
+    Case(
+        "track-json-and-geojson",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json", "--json", "--geojson"),
+        "exclude each other",
+        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+    ),
+    Case(
+        "track-seed-negative",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json", "--seed", "-1"),
+        "seed",
+        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+    ),
 ]
 
 

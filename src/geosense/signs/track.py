@@ -33,10 +33,16 @@ walker's phone also measures how far and where it walked between them (pedometer
   stray word (~10^2) does not move it.
 * **Resampling**: systematic (:func:`systematic_resample`), when the effective sample size
   falls below ``ess_threshold`` x P.
+* **Smoothing** (``smooth``, on): ``signs track`` reads the whole walk, so each pose is
+  reported from the particles' ancestral paths (positions carried through every resampling)
+  weighed at the last step; the steps before initialization are walked back from it along the
+  reversed legs. The forward filter's estimates stay in :attr:`Track.filtered`.
 * **Estimate** per pose: the densest cluster of the weighted particles (a 3x3-cell grid peak,
   refined by mean shift in a ``mode_window_m`` window); ``radius_m`` is the ``radius_quantile``
-  weighted quantile of *all* particles' distances from it, so a split belief has a large
-  radius. ``status "ok"`` when ``radius_m <= max_radius_m``, else ``"unknown"`` with reason
+  weighted quantile of *all* particles' distances from it (so a split belief has a large
+  radius), combined in quadrature with ``radius_floor_m`` (the map's own error).
+  ``status "ok"`` when ``radius_m <= max_radius_m`` (and ``min_matched`` observations were
+  matched since initialization), else ``"unknown"`` with reason
   ``"uncertain"``; before the first readable sign ``"unknown"``, reason ``"no sign read yet"``.
 """
 
@@ -120,9 +126,8 @@ class TrackConfig:
     likelihood_power : the step's sign likelihood is raised to this power [0.3] (< 1 tempers
         it: the same mis-mapped sign is seen from consecutive stops, its errors are not
         independent).
-    min_texts : a pose is located only when the belief rests on at least this many distinct
-        matched texts since initialization [2] (one word seen again and again can match the
-        same wrong landmark every time).
+    min_matched : a pose is located only when the belief rests on at least this many matched
+        observations since initialization [2] (``min_observations`` of a single pose).
     init_texts : the filter starts at the first step where at least this many distinct texts
         match the map [2], or one with a GPS fix (``use_gps``): one stray word (a house number,
         "ATM") matches some landmark somewhere, and nothing else would say where.
@@ -131,6 +136,10 @@ class TrackConfig:
     max_radius_m : a pose is located (``"ok"``) when its radius is at most this [25] m ...
     min_probability : ... and the particle mass within ``mode_window_m`` of it is at least
         this [0].
+    radius_floor_m : added in quadrature to ``radius_m`` [6] m: the map's own error (an OSM
+        node anywhere in its footprint, a sign a few metres from it), which particles weighed
+        against the map cannot see. Measured: without it the truth lies inside ``radius_m``
+        for 13-39 % of the located poses, with 6 m for ~70 % (``docs/signs.md``).
     smooth : report each pose from the whole walk (the particles' ancestral paths, weighed
         at the last step; steps before the first readable sign walked back from it) instead of
         the forward filter's estimate at that step [True]; the forward estimates stay in
@@ -158,12 +167,13 @@ class TrackConfig:
     gps_outlier_prob: float = 0.2
     gps_outlier_sigma_m: float = 100.0
     likelihood_power: float = 0.3
-    min_texts: int = 2
+    min_matched: int = 2
     init_texts: int = 2
     mode_window_m: float = 10.0
     radius_quantile: float = 0.68
     max_radius_m: float = 25.0
     min_probability: float = 0.0
+    radius_floor_m: float = 6.0
     smooth: bool = True
     sign: SignConfig = field(default_factory=SignConfig)
 
@@ -186,6 +196,7 @@ class TrackConfig:
             "radius_quantile",
             "max_radius_m",
             "min_probability",
+            "radius_floor_m",
             "gps_inflation",
             "gps_outlier_prob",
             "gps_outlier_sigma_m",
@@ -200,8 +211,8 @@ class TrackConfig:
             raise bad(f"n_particles must be in [10, 1000000], got {self.n_particles}")
         if self.scale_sigma >= 0.5:
             raise bad("scale_sigma must be < 0.5")
-        if self.min_texts < 1 or self.init_texts < 1:
-            raise bad("min_texts and init_texts must be >= 1")
+        if self.min_matched < 1 or self.init_texts < 1:
+            raise bad("min_matched and init_texts must be >= 1")
         for name in (
             "ess_threshold",
             "recovery_share",
@@ -722,7 +733,7 @@ def track_signs(
     ctx = _Context(m, cfg, MatchIndex.for_map(m), np.asarray(ranges, np.float64), sight)
 
     pt: _Particles | None = None
-    texts: set[tuple[str, ...]] = set()
+    n_seen = 0  # matched observations since initialization
     hist: list[NDArray[np.float64]] = []  # per step, positions aligned with pt (ancestry)
     info: list[dict[str, Any]] = []
     filtered: list[TrackedPose | None] = []
@@ -749,11 +760,11 @@ def track_signs(
         else:
             pt = _update(ctx, pt, live, gps, gen)
             row["update"] = "observed" if live else "predicted"
-        texts.update(o.reading.tokens for o in live)
+        n_seen += len(live)
         hist.append(pt.x.copy())
         row["ess"] = effective_sample_size(pt.w)
         row["resampled"] = row["ess"] < cfg.ess_threshold * len(pt.w)
-        filtered.append(_pose(ctx, k, step.pose_id, pt.x, pt.w, row, len(texts)))
+        filtered.append(_pose(ctx, k, step.pose_id, pt.x, pt.w, row, n_seen))
         if row["resampled"]:
             idx = systematic_resample(pt.w, gen)
             pt = pt.take(idx)
@@ -765,7 +776,7 @@ def track_signs(
     if not cfg.smooth or pt is None:
         return Track(walk.walk_id, forward, model, forward)
     smoothed = tuple(
-        _pose(ctx, k, walk.steps[k].pose_id, hist[k], pt.w, info[k], len(texts))
+        _pose(ctx, k, walk.steps[k].pose_id, hist[k], pt.w, info[k], n_seen)
         for k in range(len(walk.steps))
     )
     return Track(walk.walk_id, smoothed, model, forward)
@@ -803,14 +814,15 @@ def _pose(
     x: NDArray[np.float64],
     w: NDArray[np.float64],
     row: Mapping[str, Any],
-    n_texts: int,
+    n_seen: int,
 ) -> TrackedPose:
     """The estimate of particles ``x (P, 2)`` with weights ``w (P,)`` at step ``k``."""
     cfg = ctx.cfg
     centre, share = _mode(x, w, cfg.mode_window_m)
-    radius = weighted_quantile(np.hypot(*(x - centre).T), w, cfg.radius_quantile)
+    spread = weighted_quantile(np.hypot(*(x - centre).T), w, cfg.radius_quantile)
+    radius = math.hypot(spread, cfg.radius_floor_m)
     lat, lon = ctx.m.frame.to_latlon(centre[0], centre[1])
-    ok = radius <= cfg.max_radius_m and n_texts >= cfg.min_texts and share >= cfg.min_probability
+    ok = radius <= cfg.max_radius_m and n_seen >= cfg.min_matched and share >= cfg.min_probability
     return TrackedPose(
         step=k,
         pose_id=pose_id,

@@ -7,11 +7,13 @@ are its ground-truth texts with compass-noisy bearings (what ``eval signs --mode
 For each stop: ``locate_signs`` on the stop's observation set alone (the single-pose engine,
 default config) and ``track_signs`` on the whole walk (default :class:`TrackConfig`), both with
 the stop's phone GPS fix as a prior (the commands' defaults) and both without it
-(``use_gps=False``). Reported per map and setting, side by side: mean / median error of the
-located poses, the share of poses located, and the errors on the poses both located.
+(``use_gps=False``); the tracker's forward-only estimates (``Track.filtered``) are reported
+too. Reported per map and setting, side by side: mean / median error of the located poses, the
+share of poses located, the errors on the poses both located, and the share of located poses
+whose truth lies inside ``radius_m``.
 
 Run: ``.venv/bin/python benchmarks/bench_track.py [--walks N] [--steps K] [--seed S]``; writes
-``benchmarks/results/track.json``.
+``benchmarks/results/track.json`` (``--name``).
 """
 
 from __future__ import annotations
@@ -74,7 +76,7 @@ def run_city(name: str, osm: Path, walks: int, steps: int, seed: int, work: Path
         truth[r["pose_id"]] = np.array([r["x_m"], r["y_m"]])
     out: dict[str, Any] = {"walks": walks, "steps": steps, "seed": seed, "simulate_s": sim_s}
     for use_gps in (True, False):
-        single_e, single_r, track_e, track_r = [], [], [], []
+        single_e, single_r, track_e, track_r, fwd_e, fwd_r = [], [], [], [], [], []
         one_sign = {"single": 0, "track": 0, "n": 0}
         t_single = t_track = 0.0
         scfg = SignConfig(use_gps=use_gps)
@@ -84,7 +86,7 @@ def run_city(name: str, osm: Path, walks: int, steps: int, seed: int, work: Path
             t0 = time.process_time()
             tr = track_signs(walk, m, tcfg, np.random.default_rng([seed, walk.walk_id or 0]))
             t_track += time.process_time() - t0
-            for k, (step, tp) in enumerate(zip(walk.steps, tr.poses, strict=True)):
+            for step, tp, fp in zip(walk.steps, tr.poses, tr.filtered, strict=True):
                 xy = truth[step.pose_id]
                 t0 = time.process_time()
                 if step.observations.readings:
@@ -99,6 +101,8 @@ def run_city(name: str, osm: Path, walks: int, steps: int, seed: int, work: Path
                 t_single += time.process_time() - t0
                 e2 = float(np.hypot(*(tp.xy - xy))) if tp.ok else np.nan
                 r2 = float(tp.radius_m) if tp.ok else np.nan
+                fwd_e.append(float(np.hypot(*(fp.xy - xy))) if fp.ok else np.nan)
+                fwd_r.append(float(fp.radius_m) if fp.ok else np.nan)
                 single_e.append(e1)
                 single_r.append(r1)
                 track_e.append(e2)
@@ -107,12 +111,12 @@ def run_city(name: str, osm: Path, walks: int, steps: int, seed: int, work: Path
                     one_sign["n"] += 1
                     one_sign["single"] += int(np.isfinite(e1))
                     one_sign["track"] += int(np.isfinite(e2))
-                del k
         n = len(single_e)
         both = [i for i in range(n) if np.isfinite(single_e[i]) and np.isfinite(track_e[i])]
         res = {
             "single": _stats(single_e, n),
             "track": _stats(track_e, n),
+            "track_forward_only": _stats(fwd_e, n),
             "both_located": {
                 "n": len(both),
                 "single_mean_m": float(np.mean([single_e[i] for i in both])) if both else None,
@@ -123,6 +127,7 @@ def run_city(name: str, osm: Path, walks: int, steps: int, seed: int, work: Path
             "truth_inside_radius": {
                 "single": _inside(single_e, single_r),
                 "track": _inside(track_e, track_r),
+                "track_forward_only": _inside(fwd_e, fwd_r),
             },
             "poses_with_one_matched_sign": one_sign,
             "cpu_s": {"single_all_poses": t_single, "track_all_walks": t_track},
@@ -146,7 +151,9 @@ def _print(name: str, r: dict) -> None:
             f"{name:9s} {key:6s} single: mean {f(s['mean_m'])} median {f(s['median_m'])} "
             f"located {s['located_share']:.0%} | track: mean {f(t['mean_m'])} median "
             f"{f(t['median_m'])} located {t['located_share']:.0%} | both ({b['n']}): "
-            f"{f(b['single_mean_m'])} vs {f(b['track_mean_m'])} | inside radius "
+            f"{f(b['single_mean_m'])} vs {f(b['track_mean_m'])} | forward-only: mean "
+            f"{f(x['track_forward_only']['mean_m'])} located "
+            f"{x['track_forward_only']['located_share']:.0%} | inside radius "
             f"{x['truth_inside_radius']}"
         )
 
@@ -158,6 +165,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--cities", default="munich,helsinki")
     ap.add_argument("--no-save", action="store_true")
+    ap.add_argument("--name", default="track", help="results/<name>.json [track]")
     a = ap.parse_args()
     osm = shared_data() / "osm"
     results: dict[str, Any] = {}
@@ -166,7 +174,7 @@ def main() -> None:
             results[name] = run_city(name, osm / CITIES[name], a.walks, a.steps, a.seed, Path(tmp))
             _print(name, results[name])
     if not a.no_save:
-        save("track", results)
+        save(a.name, results)
 
 
 if __name__ == "__main__":

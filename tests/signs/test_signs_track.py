@@ -247,14 +247,14 @@ def test_poses_before_the_first_sign_and_without_any():
 # ------------------------------------------------------------- a simulated Helsinki walk
 @pytest.mark.slow
 def test_tracking_beats_single_pose_on_a_simulated_helsinki_walk(helsinki_map, tmp_path):
-    """Three walks of 12 stops in the simulator's world with map errors, ground-truth texts
+    """Four walks of 12 stops in the simulator's world with map errors, ground-truth texts
     with compass noise, the phone GPS as a prior for both engines (their defaults)."""
     from geosense.signs.walk_file import load_walk
     from geosense.sim.scenarios import SignWalkConfig, simulate_signs
     from geosense.sim.walks import WalkConfig
 
-    cfg = SignWalkConfig(width=320, height=240, walk=WalkConfig(steps=12))
-    simulate_signs(helsinki_map, tmp_path / "ds", poses=36, seed=3, config=cfg, progress=False)
+    cfg = SignWalkConfig(width=640, height=480, walk=WalkConfig(steps=12))
+    simulate_signs(helsinki_map, tmp_path / "ds", poses=48, seed=5, config=cfg, progress=False)
     truth = {}
     for line in (tmp_path / "ds" / "poses.jsonl").read_text().splitlines():
         r = json.loads(line)

@@ -36,7 +36,9 @@ walker's phone also measures how far and where it walked between them (pedometer
 * **Smoothing** (``smooth``, on): ``signs track`` reads the whole walk, so each pose is
   reported from the particles' ancestral paths (positions carried through every resampling)
   weighed at the last step; the steps before initialization are walked back from it along the
-  reversed legs. The forward filter's estimates stay in :attr:`Track.filtered`.
+  reversed legs; a re-drawn (recovery) particle has no past, so a step where less than half of
+  the final mass has one keeps its forward estimate. The forward filter's estimates stay in
+  :attr:`Track.filtered`.
 * **Estimate** per pose: the densest cluster of the weighted particles (a 3x3-cell grid peak,
   refined by mean shift in a ``mode_window_m`` window); ``radius_m`` is the ``radius_quantile``
   weighted quantile of *all* particles' distances from it (so a split belief has a large
@@ -623,13 +625,14 @@ def _update(
     live: Sequence[Observation],
     gps: _RobustGps | None,
     rng: np.random.Generator,
-) -> _Particles:
+) -> tuple[_Particles, NDArray[np.bool_]]:
     """Recovery draws, then the weights times the step's likelihood (and GPS).
 
     With recovery, the set is a two-component mixture: the tracked particles (prior mass
     ``1 - kidnap_prob``) and the re-drawn ones (``kidnap_prob``). The components' posterior
     masses use the *untempered* likelihood (the evidence that the walker was carried off);
-    within each component the weights use the tempered one."""
+    within each component the weights use the tempered one. Returns the set and which
+    particles ``(P,)`` were re-drawn."""
     cfg = ctx.cfg
     m = ctx.m
     p = len(pt.x)
@@ -654,7 +657,7 @@ def _update(
         if w is None:  # nothing explains the step at all: keep the prediction
             w = _normalized(logp)
         assert w is not None
-        return _Particles(x, s, b, w)
+        return _Particles(x, s, b, w), rec
     kept = ~rec
     lp = logp[kept] - _logsumexp(logp[kept])  # the tracked component, renormalized
     ev_track = _logsumexp(lp + raw[kept] + g[kept])
@@ -674,7 +677,7 @@ def _update(
         w[rec] = pi * wr
     if w.sum() <= 0:
         w = np.full(p, 1.0 / p)
-    return _Particles(x, s, b, w / w.sum())
+    return _Particles(x, s, b, w / w.sum()), rec
 
 
 def _check_rng(rng: np.random.Generator | int | None) -> np.random.Generator:
@@ -758,7 +761,9 @@ def track_signs(
             row["update"] = "init"
             hist = _backtrack(pt, walk, k, model, gen)
         else:
-            pt = _update(ctx, pt, live, gps, gen)
+            pt, rec = _update(ctx, pt, live, gps, gen)
+            for h in hist:  # a re-drawn particle has no past (NaN: not in the smoother there)
+                h[rec] = np.nan
             row["update"] = "observed" if live else "predicted"
         n_seen += len(live)
         hist.append(pt.x.copy())
@@ -776,10 +781,29 @@ def track_signs(
     if not cfg.smooth or pt is None:
         return Track(walk.walk_id, forward, model, forward)
     smoothed = tuple(
-        _pose(ctx, k, walk.steps[k].pose_id, hist[k], pt.w, info[k], n_seen)
+        _smoothed(ctx, k, walk.steps[k].pose_id, hist[k], pt.w, info[k], n_seen, forward[k])
         for k in range(len(walk.steps))
     )
     return Track(walk.walk_id, smoothed, model, forward)
+
+
+def _smoothed(
+    ctx: _Context,
+    k: int,
+    pose_id: int | None,
+    x: NDArray[np.float64],
+    w: NDArray[np.float64],
+    row: Mapping[str, Any],
+    n_seen: int,
+    forward: TrackedPose,
+) -> TrackedPose:
+    """The smoothed pose of step ``k``: the final weights ``w (P,)`` on the particles'
+    positions ``x (P, 2)`` then (NaN: re-drawn since); the forward estimate when less than
+    half of the final mass has a past there (the walker was found again later)."""
+    has = np.isfinite(x[:, 0])
+    if float(w[has].sum()) < 0.5:
+        return forward
+    return _pose(ctx, k, pose_id, x[has], w[has] / w[has].sum(), row, n_seen)
 
 
 def _backtrack(

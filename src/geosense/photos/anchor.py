@@ -1,0 +1,687 @@
+"""Anchoring: the levelled scene model registered to the map's building outlines and to the
+photos' compass readings, with the AMIGO fit to the GPS tags as the initial guess.
+
+AMIGO's similarity rests on the tags alone; with crowd tags (~45 m) over a 20-40 m scene its
+rotation is a coin toss. This stage searches the 2-D similarity ``world = s R(theta) F (p -
+ref) + c`` (``F`` the optional mirror, ``ref`` the model's camera centroid, ``c`` where it
+lands) that minimises a negative log-likelihood (up to constants) of four independent terms:
+
+* **facades** ``w_facade * mean rho(d_i)``: the levelled model's points more than
+  ``facade_min_height_m`` above the ground (ground = cameras' median height minus
+  ``camera_height_m``, both converted with the AMIGO scale), projected to the ground, and
+  ``d_i`` their distance to the nearest map outline; ``rho(d) = min(d, t)^2 / t^2`` with
+  ``t = facade_trunc_m`` (a truncated quadratic: facades the map lacks cost at most 1);
+* **free space** ``w_free * mean min(depth_j / t, 1)``: cameras and ground points (under
+  0.5 m) must not stand inside a building; ``depth_j`` is how deep inside (0 outside, so
+  outlines offset by the usual 1-3 m cost little);
+* **tags** ``0.5 * sum_k |x_k - tag_k|^2 / sigma_k^2`` over the AMIGO inlier tags
+  (``sigma_k`` their stated accuracy);
+* **compass** ``sum_j kappa (1 - cos(h_j - compass_j))`` over the photos (collection and
+  query) whose EXIF has a ``GPSImgDirection`` (:mod:`geosense.photos.compass`).
+
+The search: rotation over the full circle (``rotation_step_deg``), both mirror states, the
+scale over ``[s0 / scale_range, s0 * scale_range]`` (``s0`` the AMIGO scale, ``scale_steps``
+log-spaced values), and the translation over a grid within ``search_m`` of AMIGO's placement:
+for each (rotation, mirror, scale) the facade and free-space terms over every translation are
+one FFT cross-correlation of the points' histogram with a distance-transform raster of the
+outlines (scipy.ndimage), the tags' term is a closed-form quadratic. The best few distinct
+hypotheses are refined (Nelder-Mead on a finer raster). When the runner-up (a different
+rotation, mirror or place) is within ``ambiguity_nll`` of the best, the scene fits two places:
+status ``"ambiguous"`` and the caller keeps AMIGO's fit. Facades that do not meet the map
+(fewer than ``min_support`` of the points within ``t`` of an outline) give ``"no_support"``.
+
+Everything here is pure numpy/scipy on arrays; :func:`scene_geometry` reads a
+:class:`~geosense.photos.sfm.SceneModel` and :func:`outlines_near` a map.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from geosense.errors import InputError, MapError
+from geosense.geo import LocalFrame
+from geosense.photos.compass import kappa_of_sigma
+from geosense.photos.georegister import Similarity2D, heading_from_vector
+from geosense.photos.sfm import SceneModel
+
+__all__ = [
+    "AnchorSettings",
+    "Anchoring",
+    "Hypothesis",
+    "OutlineRaster",
+    "SceneGeometry",
+    "anchor_scene",
+    "outline_raster",
+    "outlines_near",
+    "scene_geometry",
+]
+
+
+@dataclass(frozen=True)
+class AnchorSettings:
+    """Settings of :func:`anchor_scene` (see the module docstring for the model).
+
+    ``facades`` / ``compass``: which anchors to use. ``facade_min_height_m`` (1.5) and
+    ``camera_height_m`` (1.6): what counts as a facade point. ``facade_trunc_m`` (3.0): the
+    robust cost's truncation. ``w_facade`` (40) and ``w_free`` (20): the weights of the
+    facade and free-space terms (their means are in [0, 1]; the weights act as numbers of
+    independent observations). ``compass_sigma_deg`` (15): a phone compass's error.
+    ``rotation_step_deg`` (6), ``scale_range`` (2), ``scale_steps`` (7): the coarse grid.
+    ``search_m`` (None: ``max(25, 3 * median accuracy / sqrt(n tags))``): how far from
+    AMIGO's placement the translation is searched. ``coarse_res_m`` (2) / ``fine_res_m``
+    (0.5): raster cells (the coarse raster truncates at ``max(facade_trunc_m, 2 *
+    coarse_res_m)`` so its basins are wide enough for the grid's steps). ``refine`` (6):
+    hypotheses refined. ``distinct_deg`` (15) / ``distinct_m`` (8): how different two
+    hypotheses must be to count as two.
+    ``ambiguity_nll`` (3): a runner-up within this of the best -> ambiguous.
+    ``min_support`` (0.25): least share of facade points near an outline.
+    ``allow_reflection``: search mirrored models too. ``max_points`` (2000): facade points
+    kept (a seeded sample).
+    """
+
+    facades: bool = True
+    compass: bool = True
+    facade_min_height_m: float = 1.5
+    camera_height_m: float = 1.6
+    facade_trunc_m: float = 3.0
+    w_facade: float = 40.0
+    w_free: float = 20.0
+    compass_sigma_deg: float = 15.0
+    rotation_step_deg: float = 6.0
+    scale_range: float = 2.0
+    scale_steps: int = 7
+    search_m: float | None = None
+    coarse_res_m: float = 2.0
+    fine_res_m: float = 0.5
+    refine: int = 6
+    distinct_deg: float = 15.0
+    distinct_m: float = 8.0
+    ambiguity_nll: float = 3.0
+    min_support: float = 0.25
+    allow_reflection: bool = True
+    max_points: int = 2000
+
+
+# --------------------------------------------------------------------------------------------
+# Inputs
+
+
+@dataclass(frozen=True)
+class SceneGeometry:
+    """What anchoring needs of a levelled model (model units, horizontal projection).
+
+    ``ref_xy`` (2,): the registered cameras' centroid; ``facade_xy`` (F, 2): points above
+    the facade height; ``free_xy`` (G, 2): registered cameras and ground points;
+    ``view_xy`` (V, 2): viewing directions of the photos that carry a compass reading
+    (levelled, horizontal part), ``compass_deg`` (V,) those readings.
+    """
+
+    ref_xy: NDArray[np.float64]
+    facade_xy: NDArray[np.float64]
+    free_xy: NDArray[np.float64]
+    view_xy: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
+    compass_deg: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+
+def scene_geometry(
+    scene: SceneModel,
+    *,
+    scale: float,
+    rng: np.random.Generator,
+    settings: AnchorSettings,
+    views: list[tuple[NDArray[np.float64], float]] | None = None,
+) -> SceneGeometry:
+    """Facade points, free-space points and compass views of ``scene``.
+
+    ``scale`` (metres per model unit, the AMIGO fit's) converts the height thresholds;
+    ``views`` are ``(model view direction (3,), compass deg)`` pairs (not levelled yet).
+    Points farther from the cameras' centroid than the 95th percentile are dropped (the
+    far tail of a weak model), then at most ``settings.max_points`` facade points are kept.
+    """
+    names = scene.registered
+    cams = scene.camera_centres(names)
+    cams = cams[np.isfinite(cams).all(axis=1)]
+    ref = cams[:, :2].mean(axis=0)
+    pts = np.array([p.xyz for p in scene.rec.points3D.values()], dtype=np.float64).reshape(-1, 3)
+    pts = scene.level(pts)
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    if len(pts):
+        r = np.linalg.norm(pts[:, :2] - ref, axis=1)
+        pts = pts[r <= np.percentile(r, 95)]
+    height_m = (pts[:, 2] - np.median(cams[:, 2])) * scale + settings.camera_height_m
+    facade = pts[height_m > settings.facade_min_height_m, :2]
+    ground = pts[(height_m < 0.5) & (height_m > -1.5), :2]
+    if len(facade) > settings.max_points:
+        facade = facade[np.sort(rng.choice(len(facade), settings.max_points, replace=False))]
+    if len(ground) > settings.max_points // 2:
+        ground = ground[np.sort(rng.choice(len(ground), settings.max_points // 2, replace=False))]
+    vx, vc = [], []
+    for d, c in views or []:
+        v = scene.level(np.asarray(d, dtype=np.float64))[:2]
+        if np.linalg.norm(v) > 1e-6 and np.isfinite(c):
+            vx.append(v / np.linalg.norm(v))
+            vc.append(float(c))
+    return SceneGeometry(
+        ref_xy=ref,
+        facade_xy=facade,
+        free_xy=np.vstack([cams[:, :2], ground]),
+        view_xy=np.array(vx, dtype=np.float64).reshape(-1, 2),
+        compass_deg=np.array(vc, dtype=np.float64),
+    )
+
+
+def _map_extent(m: Any) -> tuple[float, float, float, float] | None:
+    xs, ys = [m.xy[:, 0]] if len(m) else [], [m.xy[:, 1]] if len(m) else []
+    for ring in m.buildings.rings:
+        xs.append(ring[:, 0])
+        ys.append(ring[:, 1])
+    if not xs:
+        return None
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    return float(x.min()), float(y.min()), float(x.max()), float(y.max())
+
+
+def outlines_near(
+    m: Any, frame: LocalFrame, centre_xy: NDArray[np.float64], radius_m: float
+) -> list[NDArray[np.float64]]:
+    """The map's building rings within ``radius_m`` of ``centre_xy`` (2,), metres in
+    ``frame`` (the cluster's), each ``(K, 2)`` closed.
+
+    Raises :class:`~geosense.errors.MapError` when ``centre_xy`` is outside the map's extent
+    (the map does not cover the scene).
+    """
+    import shapely
+
+    lat, lon = frame.to_latlon(centre_xy[0], centre_xy[1])
+    ext = _map_extent(m)
+    try:
+        cx, cy = (float(v) for v in np.ravel(m.frame.xy(lat, lon)))
+    except InputError:  # farther from the map's origin than a local frame reaches
+        cx = cy = math.inf
+    if ext is None or not (ext[0] <= cx <= ext[2] and ext[1] <= cy <= ext[3]):
+        raise MapError(
+            f"the map does not cover the scene at {float(lat):.6f}, {float(lon):.6f} "
+            "(use the map of the collection's area)"
+        )
+    if not len(m.buildings):
+        return []
+    box = shapely.box(cx - radius_m, cy - radius_m, cx + radius_m, cy + radius_m)
+    out = []
+    for i in sorted(int(k) for k in m.buildings.tree.query(box)):
+        ring = m.buildings.rings[i]
+        rlat, rlon = m.frame.to_latlon(ring[:, 0], ring[:, 1])
+        out.append(frame.xy(rlat, rlon).astype(np.float64))
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Rasters
+
+
+@dataclass(frozen=True)
+class OutlineRaster:
+    """Cost rasters of building outlines over a square around ``centre_xy`` (2,) metres.
+
+    Cell ``[i, j]`` has its centre at ``centre_xy + res_m * (j - half, i - half)`` (row =
+    y); ``facade`` (N, N) the truncated point-to-outline cost in [0, 1] and ``inside`` (N, N)
+    the free-space cost in [0, 1] (0 outside buildings, rising to 1 at ``trunc_m`` inside).
+    """
+
+    centre_xy: NDArray[np.float64]
+    res_m: float
+    half: int
+    facade: NDArray[np.float64]
+    inside: NDArray[np.float64]
+
+    def cells(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Fractional ``(row, col)`` ``(2, M)`` of world points ``(M, 2)``."""
+        g = (np.asarray(xy) - self.centre_xy) / self.res_m + self.half
+        return np.stack([g[:, 1], g[:, 0]])
+
+
+def outline_raster(
+    rings: list[NDArray[np.float64]],
+    centre_xy: NDArray[np.float64],
+    half_m: float,
+    res_m: float,
+    trunc_m: float,
+) -> OutlineRaster:
+    """Rasterize ``rings`` (closed ``(K, 2)`` metres) over ``centre_xy +- half_m``: outlines
+    drawn by dense sampling of every edge, interiors filled with Pillow, then
+    ``scipy.ndimage.distance_transform_edt`` for both costs.
+
+    >>> sq = np.array([[-5.0, -5], [5, -5], [5, 5], [-5, 5], [-5, -5]])
+    >>> r = outline_raster([sq], np.zeros(2), 20.0, 1.0, 3.0)
+    >>> r.facade[r.half, r.half + 5], r.facade[r.half, r.half + 15], r.inside[r.half, r.half]
+    (0.0, 1.0, 1.0)
+    """
+    from PIL import Image, ImageDraw
+    from scipy import ndimage
+
+    half = math.ceil(half_m / res_m)
+    n = 2 * half + 1
+    edge = np.zeros((n, n), dtype=bool)
+    img = Image.new("L", (n, n), 0)
+    draw = ImageDraw.Draw(img)
+    c = np.asarray(centre_xy, dtype=np.float64)
+    for ring in rings:
+        g = (ring - c) / res_m + half
+        if not np.isfinite(g).all() or len(g) < 3:
+            continue
+        draw.polygon([(float(x), float(y)) for x, y in g], fill=1)
+        for a, b in itertools.pairwise(g):
+            k = max(2, int(np.ceil(np.linalg.norm(b - a) * 2)) + 1)
+            t = np.linspace(0.0, 1.0, k)[:, None]
+            s = np.rint(a + t * (b - a)).astype(int)
+            ok = (s >= 0).all(axis=1) & (s < n).all(axis=1)
+            edge[s[ok, 1], s[ok, 0]] = True
+    inside = np.asarray(img, dtype=bool) & ~edge
+    if edge.any():
+        d = ndimage.distance_transform_edt(~edge) * res_m
+    else:
+        d = np.full((n, n), np.inf)
+    facade = np.minimum(d, trunc_m) ** 2 / trunc_m**2
+    inside_cost = np.where(inside, np.minimum(d / trunc_m, 1.0), 0.0)
+    return OutlineRaster(c, float(res_m), half, facade, inside_cost)
+
+
+# --------------------------------------------------------------------------------------------
+# Hypotheses
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One similarity ``world = scale R(theta) F (p - ref) + centre`` and its cost terms
+    (``terms``: facade, free, tags, compass; ``cost`` their sum, NLL units)."""
+
+    theta_deg: float
+    scale: float
+    reflect: bool
+    centre_xy: NDArray[np.float64]
+    cost: float
+    terms: dict[str, float]
+
+    def linear(self) -> NDArray[np.float64]:
+        return _linear(math.radians(self.theta_deg), self.scale, self.reflect)
+
+    def similarity(self, ref_xy: NDArray[np.float64]) -> Similarity2D:
+        """The :class:`Similarity2D` of this hypothesis for a model reference ``ref_xy``."""
+        t = math.radians(self.theta_deg)
+        A = self.linear()
+        tx, ty = np.asarray(self.centre_xy) - A @ np.asarray(ref_xy)
+        u, v = self.scale * math.cos(t), self.scale * math.sin(t)
+        return Similarity2D(float(u), float(v), float(tx), float(ty), self.reflect)
+
+    def distinct_from(self, other: Hypothesis, deg: float, metres: float) -> bool:
+        dth = abs((self.theta_deg - other.theta_deg + 180.0) % 360.0 - 180.0)
+        dc = float(np.linalg.norm(np.asarray(self.centre_xy) - other.centre_xy))
+        return self.reflect != other.reflect or dth > deg or dc > metres
+
+
+def _linear(theta: float, scale: float, reflect: bool) -> NDArray[np.float64]:
+    c, s = math.cos(theta), math.sin(theta)
+    A = scale * np.array([[c, -s], [s, c]])
+    return A @ np.diag([1.0, -1.0]) if reflect else A
+
+
+@dataclass(frozen=True)
+class Anchoring:
+    """:func:`anchor_scene`'s answer: ``status`` (``"anchored"``, ``"ambiguous"``,
+    ``"no_support"``, ``"no_readings"``), ``reason`` (None when anchored), ``sim`` the
+    anchored similarity (None unless anchored), ``best``/``second`` hypotheses, ``anchors``
+    the per-kind report (``details.anchors``) and ``cost_s`` the time it took."""
+
+    status: str
+    reason: str | None
+    sim: Similarity2D | None
+    best: Hypothesis | None
+    second: Hypothesis | None
+    anchors: list[dict[str, Any]]
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "anchored"
+
+    def to_dict(self) -> dict[str, Any]:
+        def h(x: Hypothesis | None) -> dict[str, Any] | None:
+            if x is None:
+                return None
+            return {
+                "rotation_deg": round(x.theta_deg, 3),
+                "scale": x.scale,
+                "reflect": x.reflect,
+                "cost": round(x.cost, 4),
+                "terms": {k: round(v, 4) for k, v in x.terms.items()},
+            }
+
+        return {
+            "status": self.status,
+            "reason": self.reason,
+            "best": h(self.best),
+            "second": h(self.second),
+        }
+
+
+class _Problem:
+    """The cost of a hypothesis, vectorised over translations on a raster (coarse search) or
+    exact with bilinear sampling (refinement)."""
+
+    def __init__(
+        self,
+        geom: SceneGeometry,
+        tag_model_xy: NDArray[np.float64],
+        tag_xy: NDArray[np.float64],
+        tag_sigma_m: NDArray[np.float64],
+        s: AnchorSettings,
+    ) -> None:
+        self.g, self.s = geom, s
+        self.ref = geom.ref_xy
+        self.fac = geom.facade_xy - self.ref
+        self.free = geom.free_xy - self.ref
+        self.tm = np.asarray(tag_model_xy, dtype=np.float64) - self.ref
+        self.tags = np.asarray(tag_xy, dtype=np.float64)
+        self.w = 1.0 / np.maximum(np.asarray(tag_sigma_m, dtype=np.float64), 1.0) ** 2
+        self.kappa = kappa_of_sigma(s.compass_sigma_deg)
+        self.use_facades = s.facades and len(self.fac) > 0
+        self.use_compass = s.compass and len(geom.compass_deg) > 0
+
+    # compass: heading of A v = 90 - (phi_m + theta) in degrees (F flips phi_m)
+    def compass_nll(self, theta_deg: float, reflect: bool) -> float:
+        if not self.use_compass:
+            return 0.0
+        v = self.g.view_xy * (np.array([1.0, -1.0]) if reflect else 1.0)
+        phi = np.degrees(np.arctan2(v[:, 1], v[:, 0])) + theta_deg
+        heading = 90.0 - phi
+        d = np.radians(heading - self.g.compass_deg)
+        return float(self.kappa * np.sum(1.0 - np.cos(d)))
+
+    def tags_nll(self, A: NDArray[np.float64], c: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Tags' NLL at centres ``c`` (..., 2)."""
+        b = self.tags - self.tm @ A.T  # (N, 2): where c would put each tag exactly
+        W = self.w.sum()
+        bbar = (self.w[:, None] * b).sum(axis=0) / W
+        spread = float((self.w * ((b - bbar) ** 2).sum(axis=1)).sum())
+        return 0.5 * (W * ((np.asarray(c) - bbar) ** 2).sum(axis=-1) + spread)
+
+    def best_centre(self, A: NDArray[np.float64]) -> NDArray[np.float64]:
+        b = self.tags - self.tm @ A.T
+        return (self.w[:, None] * b).sum(axis=0) / self.w.sum()
+
+    def exact(self, theta_deg: float, scale: float, reflect: bool, c: NDArray[np.float64],
+              fine: OutlineRaster | None) -> Hypothesis:  # fmt: skip
+        from scipy import ndimage
+
+        A = _linear(math.radians(theta_deg), scale, reflect)
+        terms = {
+            "tags": float(self.tags_nll(A, c)),
+            "compass": self.compass_nll(theta_deg, reflect),
+        }
+        if self.use_facades and fine is not None:
+            pf = self.fac @ A.T + c
+            pg = self.free @ A.T + c
+            df = ndimage.map_coordinates(fine.facade, fine.cells(pf), order=1, mode="nearest")
+            dg = ndimage.map_coordinates(fine.inside, fine.cells(pg), order=1, mode="nearest")
+            terms["facade"] = self.s.w_facade * float(df.mean())
+            terms["free"] = self.s.w_free * float(dg.mean()) if len(pg) else 0.0
+        return Hypothesis(
+            float(theta_deg % 360.0), float(scale), bool(reflect), np.asarray(c, dtype=np.float64),
+            float(sum(terms.values())), terms,
+        )  # fmt: skip
+
+
+def anchor_scene(
+    geom: SceneGeometry,
+    *,
+    tag_model_xy: NDArray[np.float64],
+    tag_xy: NDArray[np.float64],
+    tag_sigma_m: NDArray[np.float64],
+    amigo: Similarity2D,
+    rings: list[NDArray[np.float64]] | None,
+    settings: AnchorSettings,
+) -> Anchoring:
+    """Search the similarity that best explains facades, free space, tags and compass.
+
+    ``tag_model_xy`` (N, 2) levelled model positions of the tagged photos (AMIGO's inliers),
+    ``tag_xy`` (N, 2) their tags in metres, ``tag_sigma_m`` (N,) accuracies; ``amigo`` the
+    AMIGO fit (its scale and placement seed the search); ``rings`` the map's outlines near
+    the scene in the same frame (``None`` or empty: no facade term). See the module
+    docstring for the cost and the statuses.
+    """
+    s = settings
+    pb = _Problem(geom, tag_model_xy, tag_xy, tag_sigma_m, s)
+    use_fac = pb.use_facades and bool(rings)
+    pb.use_facades = use_fac
+    if not use_fac and not pb.use_compass:
+        why = "no compass readings" if s.compass else "no anchors enabled"
+        if s.facades:
+            why = (
+                "no building outlines near the scene"
+                if not rings
+                else "no facade points in the model"
+            ) + (" and " + why if s.compass else "")
+        return Anchoring("no_readings", why, None, None, None, [])
+    s0 = amigo.scale
+    c0 = amigo.apply(geom.ref_xy)
+    n_tags = len(pb.tags)
+    search = s.search_m or max(25.0, 3.0 * float(np.median(tag_sigma_m)) / math.sqrt(n_tags))
+    scales = s0 * s.scale_range ** np.linspace(-1.0, 1.0, s.scale_steps)
+    thetas = np.arange(0.0, 360.0, s.rotation_step_deg)
+    mirrors = (False, True) if s.allow_reflection else (False,)
+    extent = max(
+        float(np.max(np.linalg.norm(pb.fac, axis=1), initial=0.0)),
+        float(np.max(np.linalg.norm(pb.free, axis=1), initial=0.0)),
+    ) * float(scales[-1])
+
+    coarse = fine = None
+    if use_fac:
+        half_m = search + extent + s.facade_trunc_m
+        trunc = max(s.facade_trunc_m, 2.0 * s.coarse_res_m)
+        coarse = outline_raster(rings or [], c0, half_m, s.coarse_res_m, trunc)
+        fine = outline_raster(rings or [], c0, half_m, s.fine_res_m, s.facade_trunc_m)
+    cands = _coarse_search(pb, coarse, thetas, scales, mirrors, c0, search)
+    cands.sort(key=lambda h: h.cost)
+    seeds = _distinct(cands, s, s.refine)
+    refined = [_refine(pb, h, fine, scales[0], scales[-1], c0, search) for h in seeds]
+    refined.sort(key=lambda h: h.cost)
+    top = _distinct(refined, s, 2)
+    best = top[0]
+    second = top[1] if len(top) > 1 else None
+    anchors = _report(pb, best, fine, geom)
+    if use_fac:
+        support = next(a for a in anchors if a["kind"] == "facades")["support"]
+        if support < s.min_support:
+            return Anchoring(
+                "no_support",
+                f"the model's facades do not meet the map's outlines ({support:.2f} of the "
+                f"points within {s.facade_trunc_m:g} m, need {s.min_support:g})",
+                None, best, second, anchors,
+            )  # fmt: skip
+    if second is not None and second.cost - best.cost < s.ambiguity_nll:
+        return Anchoring(
+            "ambiguous",
+            f"two placements fit nearly as well (rotations {best.theta_deg:.0f} and "
+            f"{second.theta_deg:.0f} deg, {np.linalg.norm(best.centre_xy - second.centre_xy):.0f}"
+            f" m apart; cost gap {second.cost - best.cost:.2f} < {s.ambiguity_nll:g})",
+            None, best, second, anchors,
+        )  # fmt: skip
+    return Anchoring("anchored", None, best.similarity(geom.ref_xy), best, second, anchors)
+
+
+def _coarse_search(
+    pb: _Problem,
+    raster: OutlineRaster | None,
+    thetas: NDArray[np.float64],
+    scales: NDArray[np.float64],
+    mirrors: tuple[bool, ...],
+    c0: NDArray[np.float64],
+    search: float,
+) -> list[Hypothesis]:
+    """The best translation of every (rotation, mirror, scale): FFT cross-correlation of the
+    points' histograms with the rasters (circular, but the valid window never wraps)."""
+    out: list[Hypothesis] = []
+    if raster is None:
+        for f in mirrors:
+            for th in thetas:
+                comp = pb.compass_nll(float(th), f)
+                for sc in scales:
+                    A = _linear(math.radians(th), float(sc), f)
+                    c = pb.best_centre(A)
+                    if np.linalg.norm(c - c0) > search:  # keep the search window's promise
+                        c = c0 + (c - c0) * search / np.linalg.norm(c - c0)
+                    tg = float(pb.tags_nll(A, c))
+                    out.append(Hypothesis(float(th), float(sc), f, c, tg + comp,
+                                          {"tags": tg, "compass": comp}))  # fmt: skip
+        return out
+    from scipy import fft
+
+    res, half = raster.res_m, raster.half
+    n = 2 * half + 1
+    S = math.floor(search / res)
+    K = half - S
+    # zero-padded to a fast FFT length: the valid window (centres within S cells) reads
+    # cells < n only, so the circular correlation never wraps; outside the raster a facade
+    # point costs the truncation (1) and free space is free (0)
+    M = fft.next_fast_len(n, real=True)
+    D = np.ones((M, M))
+    D[:n, :n] = raster.facade
+    Ins = np.zeros((M, M))
+    Ins[:n, :n] = raster.inside
+    FD, FI = fft.rfft2(D), fft.rfft2(Ins)
+    off = (np.arange(2 * S + 1) - S) * res
+    cy, cx = np.meshgrid(off, off, indexing="ij")
+    centres = np.stack([cx + c0[0], cy + c0[1]], axis=-1)  # (2S+1, 2S+1, 2)
+    disc = (cx**2 + cy**2) <= search**2
+    wf = pb.s.w_facade / max(len(pb.fac), 1)
+    wg = pb.s.w_free / max(len(pb.free), 1)
+    n_sc = len(scales)
+
+    def hist_into(out: NDArray[np.float64], q: NDArray[np.float64]) -> None:
+        k = np.rint(q / res).astype(np.int64) + K
+        ok = (k >= 0).all(axis=1) & (k < n).all(axis=1)
+        k = k[ok]
+        out.reshape(-1)[:] = np.bincount(k[:, 1] * M + k[:, 0], minlength=M * M)
+
+    H = np.zeros((n_sc, 2, M, M))
+    for f in mirrors:
+        for th in thetas:
+            comp = pb.compass_nll(float(th), f)
+            As = [_linear(math.radians(th), float(sc), f) for sc in scales]
+            for k, A in enumerate(As):
+                hist_into(H[k, 0], pb.fac @ A.T)
+                hist_into(H[k, 1], pb.free @ A.T)
+            FH = np.conj(fft.rfft2(H, axes=(-2, -1)))
+            spec = FH[:, 0] * (FD * wf) + FH[:, 1] * (FI * wg)
+            corr = fft.irfft2(spec, s=(M, M), axes=(-2, -1))[:, : 2 * S + 1, : 2 * S + 1]
+            for k, A in enumerate(As):
+                total = np.where(disc, corr[k] + pb.tags_nll(A, centres), np.inf)
+                i, j = np.unravel_index(int(np.argmin(total)), total.shape)
+                tg = float(pb.tags_nll(A, centres[i, j]))
+                out.append(Hypothesis(
+                    float(th), float(scales[k]), f, centres[i, j].copy(),
+                    float(total[i, j]) + comp,
+                    {"tags": tg, "compass": comp, "map": float(corr[k, i, j])},
+                ))  # fmt: skip
+    return out
+
+
+def _distinct(hs: list[Hypothesis], s: AnchorSettings, k: int) -> list[Hypothesis]:
+    """Greedy non-maximum suppression of cost-sorted hypotheses: the first ``k`` that differ
+    from every one kept (rotation, mirror or place)."""
+    kept: list[Hypothesis] = []
+    for h in hs:
+        if all(h.distinct_from(o, s.distinct_deg, s.distinct_m) for o in kept):
+            kept.append(h)
+            if len(kept) == k:
+                break
+    return kept
+
+
+def _refine(
+    pb: _Problem,
+    h: Hypothesis,
+    fine: OutlineRaster | None,
+    s_lo: float,
+    s_hi: float,
+    c0: NDArray[np.float64],
+    search: float,
+) -> Hypothesis:
+    """Nelder-Mead on (rotation, log scale, centre) from a coarse hypothesis, the scale and
+    centre kept inside the search box."""
+    from scipy.optimize import minimize
+
+    def clamp(x: NDArray[np.float64]) -> tuple[float, float, NDArray[np.float64]]:
+        sc = float(np.clip(math.exp(x[1]), s_lo, s_hi))
+        c = np.asarray(x[2:4], dtype=np.float64)
+        d = np.linalg.norm(c - c0)
+        if d > search:
+            c = c0 + (c - c0) * search / d
+        return float(x[0]), sc, c
+
+    def f(x: NDArray[np.float64]) -> float:
+        th, sc, c = clamp(x)
+        return pb.exact(th, sc, h.reflect, c, fine).cost
+
+    x0 = np.array([h.theta_deg, math.log(h.scale), h.centre_xy[0], h.centre_xy[1]])
+    step = np.array([3.0, 0.05, 1.5, 1.5])
+    simplex = np.vstack([x0, x0 + np.diag(step)])
+    r = minimize(f, x0, method="Nelder-Mead",
+                 options={"initial_simplex": simplex, "maxiter": 160, "xatol": 0.05,
+                          "fatol": 1e-3})  # fmt: skip
+    th, sc, c = clamp(r.x)
+    out = pb.exact(th, sc, h.reflect, c, fine)
+    start = pb.exact(h.theta_deg, h.scale, h.reflect, h.centre_xy, fine)
+    return out if out.cost <= start.cost else start
+
+
+def _report(
+    pb: _Problem, best: Hypothesis, fine: OutlineRaster | None, geom: SceneGeometry
+) -> list[dict[str, Any]]:
+    """``details.anchors``: per kind, how many, their residuals and the rotation each
+    implies on its own."""
+    from scipy import ndimage
+
+    A = best.linear()
+    out: list[dict[str, Any]] = []
+    if pb.use_facades and fine is not None:
+        pf = pb.fac @ A.T + best.centre_xy
+        cost = ndimage.map_coordinates(fine.facade, fine.cells(pf), order=1, mode="nearest")
+        d = np.sqrt(cost) * pb.s.facade_trunc_m  # below the truncation this is the distance
+        near = d < pb.s.facade_trunc_m * 0.999
+        pg = pb.free @ A.T + best.centre_xy
+        ins = ndimage.map_coordinates(fine.inside, fine.cells(pg), order=1, mode="nearest")
+        out.append({
+            "kind": "facades",
+            "count": len(pf),
+            "support": round(float(near.mean()), 4) if len(pf) else 0.0,
+            "residual_m_median": round(float(np.median(d[near])), 3) if near.any() else None,
+            "free_space_violations": int((ins > 0.5).sum()),
+            "rotation_deg": round(best.theta_deg, 3),
+        })  # fmt: skip
+    if pb.use_compass:
+        v = geom.view_xy * (np.array([1.0, -1.0]) if best.reflect else 1.0)
+        phi_m = np.degrees(np.arctan2(v[:, 1], v[:, 0]))
+        implied = (90.0 - geom.compass_deg) - phi_m  # theta that makes each view its reading
+        mean = math.degrees(math.atan2(np.sin(np.radians(implied)).mean(),
+                                       np.cos(np.radians(implied)).mean()))  # fmt: skip
+        heading = np.array([heading_from_vector(A @ vv) for vv in geom.view_xy])
+        res = np.abs((heading - geom.compass_deg + 180.0) % 360.0 - 180.0)
+        out.append({
+            "kind": "compass",
+            "count": len(geom.compass_deg),
+            "residual_deg_median": round(float(np.median(res)), 3),
+            "rotation_deg": round(mean % 360.0, 3),
+        })  # fmt: skip
+    r = np.linalg.norm(pb.tm @ A.T + best.centre_xy - pb.tags, axis=1)
+    out.append({
+        "kind": "tags",
+        "count": len(pb.tags),
+        "residual_m_median": round(float(np.median(r)), 3),
+        "rotation_deg": round(best.theta_deg, 3),
+    })  # fmt: skip
+    return out

@@ -1,0 +1,231 @@
+"""Anchoring on the map (geosense.photos.anchor): synthetic outlines and model points whose true
+similarity is known, so each test can fail by a measurable margin."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from geosense.photos.anchor import (
+    AnchorSettings,
+    SceneGeometry,
+    anchor_scene,
+    outline_raster,
+)
+from geosense.photos.compass import compass_cost
+from geosense.photos.georegister import Similarity2D, heading_from_vector, ransac_similarity
+
+
+def rect(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]], dtype=np.float64)
+
+
+def edge_points(ring: np.ndarray, step_m: float, rng: np.random.Generator) -> np.ndarray:
+    pts = []
+    for a, b in itertools.pairwise(ring):
+        k = max(2, int(np.linalg.norm(b - a) / step_m))
+        t = rng.uniform(0, 1, k)[:, None]
+        pts.append(a + t * (b - a))
+    return np.vstack(pts)
+
+
+TRUE = Similarity2D(u=2.5 * math.cos(math.radians(120)), v=2.5 * math.sin(math.radians(120)),
+                    tx=7.0, ty=-4.0)  # fmt: skip
+"""world = TRUE(model): scale 2.5 m per model unit, rotation 120 deg."""
+
+
+def to_model(world_xy: np.ndarray, sim: Similarity2D = TRUE) -> np.ndarray:
+    return (np.asarray(world_xy) - [sim.tx, sim.ty]) @ np.linalg.inv(sim.linear).T
+
+
+def scene(
+    buildings: list[np.ndarray],
+    cams_world: np.ndarray,
+    rng: np.random.Generator,
+    *,
+    tag_sigma_m: float,
+    map_offset_m: float = 1.5,
+    compass: np.ndarray | None = None,
+):
+    """Model geometry of facades (the world's outlines, jittered 0.3 m) and cameras looking at
+    the middle, tags = true cameras + Gaussian noise; the map the outlines shifted by
+    ``map_offset_m`` (OSM is never exact)."""
+    fac_w = np.vstack([edge_points(b, 0.5, rng) for b in buildings])
+    fac_w += rng.normal(0, 0.3, fac_w.shape)
+    views_w = cams_world.mean(axis=0) - cams_world
+    views_w /= np.linalg.norm(views_w, axis=1, keepdims=True)
+    lin_inv = np.linalg.inv(TRUE.linear)
+    views_m = views_w @ lin_inv.T
+    headings = np.array([heading_from_vector(v) for v in views_w])
+    comp = np.full(len(cams_world), np.nan) if compass is None else compass
+    has = np.isfinite(comp)
+    geom = SceneGeometry(
+        ref_xy=to_model(cams_world).mean(axis=0),
+        facade_xy=to_model(fac_w),
+        free_xy=to_model(cams_world),
+        view_xy=views_m[has] / np.linalg.norm(views_m[has], axis=1, keepdims=True),
+        compass_deg=comp[has],
+    )
+    tags = cams_world + rng.normal(0, tag_sigma_m, cams_world.shape)
+    shift = np.array([map_offset_m, -0.5 * map_offset_m])
+    rings = [b + shift for b in buildings]
+    return geom, tags, rings, headings
+
+
+def amigo(geom_cams_model: np.ndarray, tags: np.ndarray, sigma: float) -> Similarity2D:
+    fit = ransac_similarity(geom_cams_model, tags, threshold_m=3 * sigma,
+                            rng=np.random.default_rng(0))  # fmt: skip
+    return fit.sim
+
+
+def guess(dtheta_deg: float, fscale: float, shift: tuple[float, float]) -> Similarity2D:
+    """An AMIGO fit as crowd tags leave it: ``TRUE`` turned, scaled and shifted."""
+    t = math.radians(TRUE.rotation_deg + dtheta_deg)
+    sc = TRUE.scale * fscale
+    return Similarity2D(sc * math.cos(t), sc * math.sin(t), TRUE.tx + shift[0],
+                        TRUE.ty + shift[1])  # fmt: skip
+
+
+def street_corner():
+    """An L-shaped corner of three blocks (no symmetry) with cameras in the street."""
+    buildings = [rect(-30, 5, -2, 25), rect(5, 8, 30, 30), rect(5, -30, 22, -4)]
+    cams = np.array([[-20, 0], [-12, 1], [-5, -1], [0, 2], [1, -8], [-1, -18], [-8, 0.5],
+                     [2, 0], [-15, 2], [0, -12]], dtype=np.float64)  # fmt: skip
+    return buildings, cams
+
+
+def test_outline_raster_distance_and_inside():
+    sq = rect(-5, -5, 5, 5)
+    r = outline_raster([sq], np.zeros(2), 20.0, 0.5, 3.0)
+    i = r.half
+    # 2 m outside the east wall: cost (2/3)^2; 1 m inside: free-space cost 1/3
+    assert r.facade[i, i + 14] == pytest.approx((2 / 3) ** 2, abs=0.02)
+    assert r.inside[i, i + 8] == pytest.approx(1 / 3, abs=0.02)
+    assert r.inside[i, i + 14] == 0.0
+
+
+def test_alignment_recovers_a_known_similarity():
+    rng = np.random.default_rng(3)
+    buildings, cams = street_corner()
+    geom, tags, rings, _ = scene(buildings, cams, rng, tag_sigma_m=20.0)
+    cams_m = to_model(cams)
+    a = amigo(cams_m, tags, 20.0)
+    res = anchor_scene(geom, tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(10, 20.0),
+                       amigo=a, rings=rings, settings=AnchorSettings(compass=False))  # fmt: skip
+    assert res.status == "anchored", res.reason
+    err = np.linalg.norm(res.sim.apply(cams_m) - cams, axis=1)
+    amigo_err = np.linalg.norm(a.apply(cams_m) - cams, axis=1)
+    # the map is offset 1.7 m from the world: the anchored cameras land within ~that
+    assert np.median(err) < 3.0, (np.median(err), np.median(amigo_err))
+    assert np.median(err) < 0.5 * np.median(amigo_err)
+    dth = abs((res.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180)
+    assert dth < 4.0
+    assert res.sim.scale == pytest.approx(TRUE.scale, rel=0.08)
+    kinds = [x["kind"] for x in res.anchors]
+    assert kinds == ["facades", "tags"]
+    assert res.anchors[0]["support"] > 0.5
+
+
+def test_square_block_is_ambiguous_without_compass_and_resolved_with_it():
+    """A square block seen from all four sides fits at 0, 90, 180, 270 deg: without another
+    source that is reported, not guessed; a compass (15 deg error) picks the right one."""
+    rng = np.random.default_rng(5)
+    block = [rect(-8, -8, 8, 8)]
+    ang = np.radians(np.arange(0, 360, 45) + 10)
+    cams = np.column_stack([15 * np.cos(ang), 15 * np.sin(ang)])
+    geom, tags, rings, headings = scene(block, cams, rng, tag_sigma_m=60.0, map_offset_m=0.5)
+    cams_m = to_model(cams)
+    a = guess(70.0, 1.3, (8.0, -6.0))
+    sig = np.full(len(cams), 60.0)
+    kw = dict(tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=sig, amigo=a, rings=rings)
+    res = anchor_scene(geom, **kw, settings=AnchorSettings(compass=False))
+    assert res.status == "ambiguous", res.to_dict()
+    assert res.sim is None and res.second is not None
+
+    noisy = (headings + rng.normal(0, 15.0, len(headings))) % 360
+    geom_c, *_ = scene(block, cams, np.random.default_rng(5), tag_sigma_m=60.0,
+                       map_offset_m=0.5, compass=noisy)  # fmt: skip
+    res_c = anchor_scene(geom_c, **kw, settings=AnchorSettings())
+    assert res_c.status == "anchored", res_c.reason
+    dth = abs((res_c.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180)
+    assert dth < 8.0
+    comp = next(x for x in res_c.anchors if x["kind"] == "compass")
+    assert comp["count"] == len(cams)
+    assert abs((comp["rotation_deg"] - TRUE.rotation_deg + 180) % 360 - 180) < 10.0
+
+
+def test_two_identical_blocks_are_ambiguous():
+    """The same L-shaped block twice, 40 m apart, tags (50 m) in between: two places."""
+    rng = np.random.default_rng(11)
+    block = np.array([[-6, -6], [9, -6], [9, -1], [2, -1], [2, 6], [-6, 6], [-6, -6.0]])  # an L
+    cams = np.array([[-12, -3], [-12, 4], [-10, 10], [-3, 11], [-11, -9.0], [4, 4], [10, -10]])
+    geom, _, _, _ = scene([block], cams, rng, tag_sigma_m=1.0, map_offset_m=0.0)
+    rings = [block - np.array([20.0, 0.0]), block + np.array([20.0, 0.0])]
+    tags = cams + rng.normal(0, 50.0, cams.shape)
+    tags += cams.mean(axis=0) - tags.mean(axis=0)  # the tags' centroid exactly between
+    cams_m = to_model(cams)
+    res = anchor_scene(geom, tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(7, 50.0),
+                       amigo=TRUE, rings=rings,
+                       settings=AnchorSettings(compass=False, search_m=35.0))  # fmt: skip
+    assert res.status == "ambiguous", res.to_dict()
+    assert np.linalg.norm(res.best.centre_xy - res.second.centre_xy) == pytest.approx(40, abs=3)
+    dth = (res.best.theta_deg - res.second.theta_deg + 180) % 360 - 180
+    assert abs(dth) < 5.0
+
+
+def test_compass_prior_alone_fixes_the_rotation_of_noisy_tags():
+    """No map: tags (40 m) over a 20 m scene leave the rotation loose; 10 compass readings of
+    15 deg error bring it within a few degrees."""
+    rng = np.random.default_rng(2)
+    buildings, cams = street_corner()
+    headings_true = None
+    errs_amigo, errs_comp = [], []
+    for trial in range(5):
+        r = np.random.default_rng(100 + trial)
+        _, tags, _, headings_true = scene(buildings, cams, r, tag_sigma_m=40.0)
+        noisy = (headings_true + rng.normal(0, 15.0, len(cams))) % 360
+        geom, *_ = scene(buildings, cams, np.random.default_rng(100 + trial), tag_sigma_m=40.0,
+                         compass=noisy)  # fmt: skip
+        cams_m = to_model(cams)
+        a = amigo(cams_m, tags, 40.0)
+        res = anchor_scene(geom, tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(10, 40.0),
+                           amigo=a, rings=None, settings=AnchorSettings(facades=False))  # fmt: skip
+        assert res.status == "anchored", res.reason
+        errs_amigo.append(abs((a.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180))
+        errs_comp.append(abs((res.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180))
+    assert np.median(errs_comp) < 8.0
+    assert np.median(errs_comp) < np.median(errs_amigo)
+
+
+def test_no_outlines_and_no_compass_is_reported():
+    rng = np.random.default_rng(0)
+    buildings, cams = street_corner()
+    geom, tags, _, _ = scene(buildings, cams, rng, tag_sigma_m=20.0)
+    cams_m = to_model(cams)
+    res = anchor_scene(geom, tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(10, 20.0),
+                       amigo=amigo(cams_m, tags, 20.0), rings=[],
+                       settings=AnchorSettings())  # fmt: skip
+    assert res.status == "no_readings" and res.sim is None
+    assert "no building outlines" in res.reason
+
+
+def test_facades_that_miss_the_map_are_no_support():
+    """Outlines 200 m away from where the tags say the scene is: nothing to anchor on."""
+    rng = np.random.default_rng(0)
+    buildings, cams = street_corner()
+    geom, tags, rings, _ = scene(buildings, cams, rng, tag_sigma_m=10.0)
+    far = [b + np.array([200.0, 0.0]) for b in rings]
+    cams_m = to_model(cams)
+    res = anchor_scene(geom, tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(10, 10.0),
+                       amigo=amigo(cams_m, tags, 10.0), rings=far,
+                       settings=AnchorSettings(compass=False))  # fmt: skip
+    assert res.status == "no_support", res.to_dict()
+
+
+def test_compass_cost_is_von_mises():
+    assert float(compass_cost([90.0], [90.0], sigma_deg=15.0)) == 0.0
+    small = float(compass_cost([95.0], [90.0], sigma_deg=15.0))
+    assert small == pytest.approx(0.5 * (5 / 15) ** 2, rel=0.01)

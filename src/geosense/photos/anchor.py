@@ -258,8 +258,9 @@ def outline_raster(
 
     >>> sq = np.array([[-5.0, -5], [5, -5], [5, 5], [-5, 5], [-5, -5]])
     >>> r = outline_raster([sq], np.zeros(2), 20.0, 1.0, 3.0)
-    >>> r.facade[r.half, r.half + 5], r.facade[r.half, r.half + 15], r.inside[r.half, r.half]
-    (0.0, 1.0, 1.0)
+    >>> i = r.half
+    >>> [float(v) for v in (r.facade[i, i + 5], r.facade[i, i + 15], r.inside[i, i])]
+    [0.0, 1.0, 1.0]
     """
     from PIL import Image, ImageDraw
     from scipy import ndimage

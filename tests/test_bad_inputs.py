@@ -118,6 +118,25 @@ def _map_copy(edit: Callable[[Path], None]) -> Callable[[Path, dict[str, Path]],
     return setup
 
 
+def _far_map(sandbox: Path, world: dict[str, Path]) -> None:
+    """A small valid map of another city (Munich) at ``bad/farmap``: it cannot anchor the
+    Helsinki photos."""
+    import numpy as np
+
+    from geosense.geo import LocalFrame
+    from geosense.maps import Buildings, LandmarkMap, object_array
+
+    ring = np.array([[0.0, 0.0], [10, 0], [10, 10], [0, 10], [0, 0]])
+    b = Buildings(object_array(["way/1"]), [ring], np.array([np.nan]), np.array([np.nan]))
+    m = LandmarkMap.from_arrays(
+        frame=LocalFrame(48.137, 11.575), ids=["node/1"], names=["Cafe"],
+        xy=np.array([[5.0, 20.0]]), facing_deg=np.array([np.nan]), range_m=np.array([30.0]),
+        buildings=b,
+    )  # fmt: skip
+    (sandbox / "bad").mkdir(parents=True, exist_ok=True)
+    m.save(sandbox / "bad" / "farmap")
+
+
 def _meta(change: Callable[[dict], object]) -> Callable[[Path], None]:
     def edit(folder: Path) -> None:
         meta = json.loads((folder / "meta.json").read_text())
@@ -569,6 +588,56 @@ INPUT_CASES = [
         ("eval", "photos", "{bad}/ds", "-o", "r", "--index", "{sandbox}/i"),
         "queries.jsonl:1 gps",
         setup=_dataset_copy("pds", "queries.jsonl", _first_pose(_pose_gps_list)),
+    ),
+    Case(
+        "eval-photos-map-not-a-map",
+        ("eval", "photos", "{pds}", "-o", "r", "--map", "{docs}"),
+        "not a geosense map",
+    ),
+    Case(
+        "eval-photos-map-elsewhere",
+        ("eval", "photos", "{pds}", "-o", "r", "--map", "{bad}/farmap"),
+        "does not cover the scene",
+        setup=_far_map,
+    ),
+    Case(
+        "photos-locate-map-not-a-map",
+        (
+            "photos",
+            "locate",
+            "--index",
+            "{sandbox}/noidx",
+            "{pds}/collection/x.jpg",
+            "--map",
+            "{docs}",
+        ),
+        "not a geosense map",
+    ),
+    Case(
+        "photos-locate-compass-sigma-zero",
+        (
+            "photos",
+            "locate",
+            "--index",
+            "{sandbox}/noidx",
+            "{pds}/collection/x.jpg",
+            "--set",
+            "compass_sigma_deg=0",
+        ),
+        "compass_sigma_deg must be in (0, 90]",
+    ),
+    Case(
+        "photos-locate-anchor-scale-range",
+        (
+            "photos",
+            "locate",
+            "--index",
+            "{sandbox}/noidx",
+            "{pds}/collection/x.jpg",
+            "--set",
+            "anchor_scale_range=0.5",
+        ),
+        "anchor_scale_range must be >= 1",
     ),
     # ---- demo
     Case("demo-poses-zero", ("demo", "--poses", "0", "-o", "d"), "poses"),

@@ -167,13 +167,21 @@ def test_two_identical_blocks_are_ambiguous():
     tags = cams + rng.normal(0, 50.0, cams.shape)
     tags += cams.mean(axis=0) - tags.mean(axis=0)  # the tags' centroid exactly between
     cams_m = to_model(cams)
-    res = anchor_scene(geom, tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(7, 50.0),
-                       amigo=TRUE, rings=rings,
-                       settings=AnchorSettings(compass=False, search_m=35.0))  # fmt: skip
+    kw = dict(tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(7, 50.0), amigo=TRUE,
+              rings=rings)  # fmt: skip
+    res = anchor_scene(geom, **kw, settings=AnchorSettings(compass=False, search_m=35.0,
+                                                           rotation_only=False))  # fmt: skip
     assert res.status == "ambiguous", res.to_dict()
+    assert res.sim is None
     assert np.linalg.norm(res.best.centre_xy - res.second.centre_xy) == pytest.approx(40, abs=3)
     dth = (res.best.theta_deg - res.second.theta_deg + 180) % 360 - 180
     assert abs(dth) < 5.0
+    # both places agree on the rotation: by default that much is kept, the tags place it
+    res = anchor_scene(geom, **kw, settings=AnchorSettings(compass=False, search_m=35.0))
+    assert res.status == "rotation_only", res.to_dict()
+    assert abs((res.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180) < 5.0
+    placed = res.sim.apply(cams_m).mean(axis=0)
+    assert np.linalg.norm(placed - tags.mean(axis=0)) < 2.0  # where the tags put it, no block
 
 
 def test_compass_prior_alone_fixes_the_rotation_of_noisy_tags():

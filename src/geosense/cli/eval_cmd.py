@@ -45,7 +45,9 @@ def photos(
     out: Path = output_option("Report folder to write (a new folder, or a report to replace)."),
     index: Path = typer.Option(None, help="Photo index folder (default DATASET/index)."),
     rebuild_index: bool = typer.Option(False, help="Rebuild the index even if it exists."),
-    map_path: Path = typer.Option(None, "--map", help="Map for the bird's-eye views."),
+    map_path: Path = typer.Option(
+        None, "--map", help="Map: anchors every query on it, and draws the bird's-eye views."
+    ),
     views: int = typer.Option(3, min=0, help="Number of sample queries drawn as bird's-eye views."),
     as_json: bool = typer.Option(False, "--json", help="Print the headline results as JSON."),
 ) -> None:

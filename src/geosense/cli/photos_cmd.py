@@ -68,6 +68,9 @@ def index(
 def locate(
     query: Path = typer.Argument(..., help="Query photo."),
     index_dir: Path = typer.Option(..., "--index", help="Index folder (geosense photos index)."),
+    map_path: Path | None = typer.Option(
+        None, "--map", help="Map folder: anchor the fit on its buildings (and the compass)."
+    ),
     no_cache: bool = typer.Option(False, "--no-cache", help="Reconstruct (AMIGO's way)."),
     top_k: int | None = typer.Option(None, help="Photos retrieved [20]."),
     min_cluster: int | None = typer.Option(None, help="Smallest accepted GPS cluster [6]."),
@@ -93,7 +96,12 @@ def locate(
         preset, set_, top_k=top_k, min_cluster_photos=min_cluster,
         query_first_octave=query_octave, seed=seed, use_cache=False if no_cache else None,
     )  # fmt: skip
-    res = geotag_photo(index_dir, query, config=load(PhotoConfig, given))
+    lmap = None
+    if map_path is not None:
+        from geosense.maps import LandmarkMap
+
+        lmap = LandmarkMap.load(map_path)
+    res = geotag_photo(index_dir, query, config=load(PhotoConfig, given), lmap=lmap)
     if as_json:
         print_json(res.to_dict())
         return
@@ -104,6 +112,10 @@ def locate(
         typer.echo(f"unknown: {res.reason}")
         return
     heading = "?" if res.heading_deg is None else f"{res.heading_deg:.1f}"
+    anchor = res.details.get("anchor")
+    if anchor is not None:
+        typer.echo(f"anchor: {anchor['status']}" + (f" ({anchor['reason']})"
+                                                     if anchor.get("reason") else ""))  # fmt: skip
     typer.echo(
         f"user {res.lat:.6f}, {res.lon:.6f}  heading {heading} deg  "
         f"scene {res.scene_lat:.6f}, {res.scene_lon:.6f}  distance {res.distance_m:.1f} m  "

@@ -50,16 +50,32 @@ Geotagger = Callable[[Any, Path], dict[str, Any]]
 """``geotagger(index, image_path) -> GeoContext.to_dict()``."""
 
 
-def default_geotagger(photo_config: Any = None) -> Geotagger:
-    """:func:`geosense.photos.locate.geotag_photo`, returning the ``to_dict()`` document."""
+def default_geotagger(photo_config: Any = None, lmap: Any = None) -> Geotagger:
+    """:func:`geosense.photos.locate.geotag_photo` (anchored on ``lmap`` when given),
+    returning the ``to_dict()`` document."""
 
     def run(index: Any, image: Path) -> dict[str, Any]:
         from geosense.photos.locate import geotag_photo
 
-        kw = {"config": photo_config} if photo_config is not None else {}
+        kw: dict[str, Any] = {"config": photo_config} if photo_config is not None else {}
+        if lmap is not None:
+            kw["lmap"] = lmap
         return geotag_photo(index, image, **kw).to_dict()
 
     return run
+
+
+def check_map_covers_photos(lmap: Any, ds: PhotosDataset) -> None:
+    """:class:`~geosense.errors.MapError` unless the map covers the middle of the dataset's
+    query GPS fixes (a map of another city is refused before any query runs)."""
+    from geosense.photos.anchor import check_map_covers
+
+    fixes = [q["gps"] for q in ds.queries if q.get("gps")]
+    if not fixes:
+        return
+    lat = float(np.median([g["lat"] for g in fixes]))
+    lon = float(np.median([g["lon"] for g in fixes]))
+    check_map_covers(lmap, lat, lon)
 
 
 def open_index(ds: PhotosDataset, index_path: Path, *, rebuild: bool = False) -> Any:
@@ -131,6 +147,18 @@ def evaluate_query(
     rec["scene"] = ctx.get("scene") if ok else None
     rec["distance_m"] = metrics.json_float(ctx.get("distance_m")) if ok else None
     rec["cluster"] = ctx.get("cluster")
+    rec["anchor_status"] = _get(ctx, "details", "anchor", "status")
+    amigo = _get(ctx, "details", "amigo") if ok else None
+    rec["amigo_user_error_m"] = (
+        float(metrics.position_errors_m(amigo["lat"], amigo["lon"], truth["lat"], truth["lon"]))
+        if amigo
+        else None
+    )
+    rec["amigo_heading_error_deg"] = (
+        float(metrics.angular_errors_deg(amigo["heading_deg"], truth["heading_deg"]))
+        if amigo and amigo.get("heading_deg") is not None
+        else None
+    )
     rec["references"] = _references(ctx)
     rec["user_error_m"] = (
         float(metrics.position_errors_m(rec["lat"], rec["lon"], truth["lat"], truth["lon"]))
@@ -208,6 +236,9 @@ def summarize_photos(per_query: Sequence[dict[str, Any]]) -> dict[str, Any]:
         },
         "gps_sensor": _stats_m(_col(located, "gps_error_m")),
         "gps_sensor_all": _stats_m(_col(per_query, "gps_error_m")),
+        "n_anchored": sum(r.get("anchor_status") == "anchored" for r in located),
+        "n_rotation_only": sum(r.get("anchor_status") == "rotation_only" for r in located),
+        "n_ambiguous": sum(r.get("anchor_status") == "ambiguous" for r in located),
         "user_within_20m": metrics.json_float(
             metrics.within_fraction(_col(located, "user_error_m"), 20.0)
         ),
@@ -242,11 +273,13 @@ def evaluate_photos(
     geotagger: Geotagger | None = None,
     progress: bool = True,
     index_path: Path | None = None,
+    lmap: Any = None,
 ) -> PhotosEvaluation:
-    """Geotag every query of ``ds`` against ``index`` with a progress bar on stderr."""
+    """Geotag every query of ``ds`` against ``index`` with a progress bar on stderr
+    (anchored on ``lmap`` when given)."""
     from tqdm import tqdm
 
-    tagger = geotagger or default_geotagger(photo_config)
+    tagger = geotagger or default_geotagger(photo_config, lmap)
     rows = [
         evaluate_query(index, ds, q, tagger)
         for q in tqdm(ds.queries, desc="photos", unit="query", disable=not progress, leave=False)
@@ -258,6 +291,7 @@ def evaluate_photos(
         "index": str(index_path) if index_path else None,
         "eval": asdict(cfg),
         "photo_config": _config_dict(photo_config),
+        "map": lmap.info().get("source") if lmap is not None else None,
     }
     return PhotosEvaluation(config=cfg, per_query=rows, parameters=params)
 

@@ -12,7 +12,12 @@ from typing import Any
 from geosense.atomic import check_output_dir
 from geosense.eval import report
 from geosense.eval.datasets import load_photos_dataset, load_signs_dataset
-from geosense.eval.photos_eval import PhotosEvalConfig, evaluate_photos, open_index
+from geosense.eval.photos_eval import (
+    PhotosEvalConfig,
+    check_map_covers_photos,
+    evaluate_photos,
+    open_index,
+)
 from geosense.eval.signs_eval import SignsEvalConfig, check_map_matches, evaluate_signs
 
 log = logging.getLogger(__name__)
@@ -68,24 +73,28 @@ def eval_photos(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Evaluate photo geotagging on ``dataset``; the index is built at ``index_path`` (default
-    ``DATASET/index``) or reused when it is already there. ``map_path`` (optional) gives the
-    bird's-eye views streets and buildings. Writes ``out``; returns ``results.json``.
+    ``DATASET/index``) or reused when it is already there. ``map_path`` (optional) anchors
+    every query on the map (:mod:`geosense.photos.anchor`; ``photo_config.anchor=False``
+    keeps AMIGO's fit) and gives the bird's-eye views streets and buildings; it must cover
+    the collection (:class:`~geosense.errors.MapError`). Writes ``out``; returns
+    ``results.json``.
 
     ``out`` is checked first: a folder that is not a report is refused before any work.
     """
     check_output_dir(out, kind=report.REPORT_KIND)
     ds = load_photos_dataset(dataset)
-    ipath = Path(index_path) if index_path else ds.root / "index"
-    if index is None:
-        index = open_index(ds, ipath, rebuild=rebuild_index)
     lmap = None
-    if map_path is not None:
+    if map_path is not None:  # checked before an index is built
         from geosense.maps import LandmarkMap
 
         lmap = LandmarkMap.load(map_path)
+        check_map_covers_photos(lmap, ds)
+    ipath = Path(index_path) if index_path else ds.root / "index"
+    if index is None:
+        index = open_index(ds, ipath, rebuild=rebuild_index)
     ev = evaluate_photos(
         ds, index, cfg, photo_config=photo_config, geotagger=geotagger, progress=progress,
-        index_path=ipath,
+        index_path=ipath, lmap=lmap,
     )  # fmt: skip
     return report.write_photos_report(ev, ds, out, lmap=lmap)
 

@@ -56,7 +56,10 @@ __all__ = [
     "Hypothesis",
     "OutlineRaster",
     "SceneGeometry",
+    "anchor_on_map",
     "anchor_scene",
+    "check_map_covers",
+    "height_scale",
     "outline_raster",
     "outlines_near",
     "scene_geometry",
@@ -77,12 +80,19 @@ class AnchorSettings:
     AMIGO's placement the translation is searched. ``coarse_res_m`` (2) / ``fine_res_m``
     (0.5): raster cells (the coarse raster truncates at ``max(facade_trunc_m, 2 *
     coarse_res_m)`` so its basins are wide enough for the grid's steps). ``refine`` (6):
-    hypotheses refined. ``distinct_deg`` (15) / ``distinct_m`` (8): how different two
+    hypotheses refined. ``distinct_deg`` (20) / ``distinct_m`` (8): how different two
     hypotheses must be to count as two.
     ``ambiguity_nll`` (3): a runner-up within this of the best -> ambiguous.
     ``min_support`` (0.25): least share of facade points near an outline.
     ``allow_reflection``: search mirrored models too. ``max_points`` (2000): facade points
-    kept (a seeded sample).
+    kept (a seeded sample). ``height_scale`` (True): centre the scale search on the scale
+    the camera height gives (:func:`height_scale`) when the model shows the ground, with
+    ``height_scale_range`` (1.3) instead of ``scale_range``. ``max_radius_m`` (60): model
+    points farther than this from the cameras' centroid (at the search's centre scale) are
+    left out (they would only widen the rasters). ``rotation_only`` (True): when every
+    placement within ``ambiguity_nll`` shares the best one's rotation and mirror (a straight
+    street), keep its rotation and scale and let the tags place it (status
+    ``"rotation_only"``) instead of falling back to AMIGO.
     """
 
     facades: bool = True
@@ -100,12 +110,16 @@ class AnchorSettings:
     coarse_res_m: float = 2.0
     fine_res_m: float = 0.5
     refine: int = 6
-    distinct_deg: float = 15.0
+    distinct_deg: float = 20.0
     distinct_m: float = 8.0
     ambiguity_nll: float = 3.0
     min_support: float = 0.25
     allow_reflection: bool = True
     max_points: int = 2000
+    height_scale: bool = True
+    height_scale_range: float = 1.3
+    rotation_only: bool = True
+    max_radius_m: float = 60.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -127,6 +141,28 @@ class SceneGeometry:
     free_xy: NDArray[np.float64]
     view_xy: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
     compass_deg: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    height_scale: float | None = None
+
+
+def height_scale(
+    rel_below_m: NDArray[np.float64], camera_height_m: float, *, min_points: int = 30
+) -> float | None:
+    """Metres per model unit from the camera height: ``rel_below_m`` (P,) are how far (model
+    units) the model's points lie below the cameras' median height. Points below eye level
+    are facades down to the ground, which is the floor of that distribution: its 95th
+    percentile / 0.95 (the end of a uniform spread) is the camera height in model units.
+    ``None`` with fewer than ``min_points`` points below the cameras.
+
+    >>> rel = np.linspace(0.0, 0.4, 101)             # ground 0.4 units below the cameras
+    >>> round(height_scale(rel, 1.6), 3)
+    4.0
+    """
+    r = np.asarray(rel_below_m, dtype=np.float64)
+    r = r[np.isfinite(r) & (r > 0)]
+    if len(r) < min_points:
+        return None
+    h = float(np.percentile(r, 95)) / 0.95
+    return camera_height_m / h if h > 0 else None
 
 
 def scene_geometry(
@@ -154,7 +190,13 @@ def scene_geometry(
     if len(pts):
         r = np.linalg.norm(pts[:, :2] - ref, axis=1)
         pts = pts[r <= np.percentile(r, 95)]
-    height_m = (pts[:, 2] - np.median(cams[:, 2])) * scale + settings.camera_height_m
+    zc = float(np.median(cams[:, 2]))
+    hs = height_scale(zc - pts[:, 2], settings.camera_height_m) if settings.height_scale else None
+    scale = hs or scale
+    if len(pts):
+        r = np.linalg.norm(pts[:, :2] - ref, axis=1)
+        pts = pts[r * scale <= settings.max_radius_m]
+    height_m = (pts[:, 2] - zc) * scale + settings.camera_height_m
     facade = pts[height_m > settings.facade_min_height_m, :2]
     ground = pts[(height_m < 0.5) & (height_m > -1.5), :2]
     if len(facade) > settings.max_points:
@@ -173,6 +215,7 @@ def scene_geometry(
         free_xy=np.vstack([cams[:, :2], ground]),
         view_xy=np.array(vx, dtype=np.float64).reshape(-1, 2),
         compass_deg=np.array(vc, dtype=np.float64),
+        height_scale=hs,
     )
 
 
@@ -199,16 +242,8 @@ def outlines_near(
     import shapely
 
     lat, lon = frame.to_latlon(centre_xy[0], centre_xy[1])
-    ext = _map_extent(m)
-    try:
-        cx, cy = (float(v) for v in np.ravel(m.frame.xy(lat, lon)))
-    except InputError:  # farther from the map's origin than a local frame reaches
-        cx = cy = math.inf
-    if ext is None or not (ext[0] <= cx <= ext[2] and ext[1] <= cy <= ext[3]):
-        raise MapError(
-            f"the map does not cover the scene at {float(lat):.6f}, {float(lon):.6f} "
-            "(use the map of the collection's area)"
-        )
+    check_map_covers(m, float(lat), float(lon))
+    cx, cy = (float(v) for v in np.ravel(m.frame.xy(lat, lon)))
     if not len(m.buildings):
         return []
     box = shapely.box(cx - radius_m, cy - radius_m, cx + radius_m, cy + radius_m)
@@ -333,10 +368,11 @@ def _linear(theta: float, scale: float, reflect: bool) -> NDArray[np.float64]:
 
 @dataclass(frozen=True)
 class Anchoring:
-    """:func:`anchor_scene`'s answer: ``status`` (``"anchored"``, ``"ambiguous"``,
-    ``"no_support"``, ``"no_readings"``), ``reason`` (None when anchored), ``sim`` the
-    anchored similarity (None unless anchored), ``best``/``second`` hypotheses, ``anchors``
-    the per-kind report (``details.anchors``) and ``cost_s`` the time it took."""
+    """:func:`anchor_scene`'s answer: ``status`` (``"anchored"``, ``"rotation_only"``,
+    ``"ambiguous"``, ``"no_support"``, ``"no_readings"``), ``reason`` (None when anchored),
+    ``sim`` the anchored similarity (None unless anchored or rotation_only),
+    ``best``/``second`` hypotheses and ``anchors`` the per-kind report
+    (``details.anchors``)."""
 
     status: str
     reason: str | None
@@ -347,7 +383,8 @@ class Anchoring:
 
     @property
     def ok(self) -> bool:
-        return self.status == "anchored"
+        """A similarity to use: anchored, or its rotation anchored (``rotation_only``)."""
+        return self.status in ("anchored", "rotation_only") and self.sim is not None
 
     def to_dict(self) -> dict[str, Any]:
         def h(x: Hypothesis | None) -> dict[str, Any] | None:
@@ -467,11 +504,13 @@ def anchor_scene(
                 else "no facade points in the model"
             ) + (" and " + why if s.compass else "")
         return Anchoring("no_readings", why, None, None, None, [])
-    s0 = amigo.scale
+    s0, s_range = amigo.scale, s.scale_range
+    if s.height_scale and geom.height_scale is not None:
+        s0, s_range = geom.height_scale, s.height_scale_range
     c0 = amigo.apply(geom.ref_xy)
     n_tags = len(pb.tags)
     search = s.search_m or max(25.0, 3.0 * float(np.median(tag_sigma_m)) / math.sqrt(n_tags))
-    scales = s0 * s.scale_range ** np.linspace(-1.0, 1.0, s.scale_steps)
+    scales = s0 * s_range ** np.linspace(-1.0, 1.0, s.scale_steps)
     thetas = np.arange(0.0, 360.0, s.rotation_step_deg)
     mirrors = (False, True) if s.allow_reflection else (False,)
     extent = max(
@@ -504,6 +543,25 @@ def anchor_scene(
                 None, best, second, anchors,
             )  # fmt: skip
     if second is not None and second.cost - best.cost < s.ambiguity_nll:
+        close = [h for h in refined if h.cost - best.cost < s.ambiguity_nll]
+        same_turn = all(
+            h.reflect == best.reflect
+            and abs((h.theta_deg - best.theta_deg + 180.0) % 360.0 - 180.0) <= s.distinct_deg
+            for h in close
+        )
+        if same_turn and s.rotation_only:
+            # e.g. a straight street: every good placement agrees on the rotation, not on
+            # the place along the street. Keep the rotation and scale; the tags place it.
+            A = best.linear()
+            c = pb.best_centre(A)
+            h = pb.exact(best.theta_deg, best.scale, best.reflect, c, fine)
+            return Anchoring(
+                "rotation_only",
+                f"the placements that fit agree on the rotation ({best.theta_deg:.0f} deg) but "
+                f"not on the place ({np.linalg.norm(best.centre_xy - second.centre_xy):.0f} m "
+                "apart): rotation and scale from the map, position from the tags",
+                h.similarity(geom.ref_xy), h, second, anchors,
+            )  # fmt: skip
         return Anchoring(
             "ambiguous",
             f"two placements fit nearly as well (rotations {best.theta_deg:.0f} and "
@@ -549,17 +607,17 @@ def _coarse_search(
     # cells < n only, so the circular correlation never wraps; outside the raster a facade
     # point costs the truncation (1) and free space is free (0)
     M = fft.next_fast_len(n, real=True)
-    D = np.ones((M, M))
+    wf_ = pb.s.w_facade / max(len(pb.fac), 1)
+    wg_ = pb.s.w_free / max(len(pb.free), 1)
+    D = np.ones((M, M), dtype=np.float32)
     D[:n, :n] = raster.facade
-    Ins = np.zeros((M, M))
+    Ins = np.zeros((M, M), dtype=np.float32)
     Ins[:n, :n] = raster.inside
-    FD, FI = fft.rfft2(D), fft.rfft2(Ins)
+    FD, FI = fft.rfft2(D) * np.float32(wf_), fft.rfft2(Ins) * np.float32(wg_)
     off = (np.arange(2 * S + 1) - S) * res
     cy, cx = np.meshgrid(off, off, indexing="ij")
     centres = np.stack([cx + c0[0], cy + c0[1]], axis=-1)  # (2S+1, 2S+1, 2)
     disc = (cx**2 + cy**2) <= search**2
-    wf = pb.s.w_facade / max(len(pb.fac), 1)
-    wg = pb.s.w_free / max(len(pb.free), 1)
     n_sc = len(scales)
 
     def hist_into(out: NDArray[np.float64], q: NDArray[np.float64]) -> None:
@@ -568,7 +626,7 @@ def _coarse_search(
         k = k[ok]
         out.reshape(-1)[:] = np.bincount(k[:, 1] * M + k[:, 0], minlength=M * M)
 
-    H = np.zeros((n_sc, 2, M, M))
+    H = np.zeros((n_sc, 2, M, M), dtype=np.float32)
     for f in mirrors:
         for th in thetas:
             comp = pb.compass_nll(float(th), f)
@@ -577,7 +635,7 @@ def _coarse_search(
                 hist_into(H[k, 0], pb.fac @ A.T)
                 hist_into(H[k, 1], pb.free @ A.T)
             FH = np.conj(fft.rfft2(H, axes=(-2, -1)))
-            spec = FH[:, 0] * (FD * wf) + FH[:, 1] * (FI * wg)
+            spec = FH[:, 0] * FD + FH[:, 1] * FI
             corr = fft.irfft2(spec, s=(M, M), axes=(-2, -1))[:, : 2 * S + 1, : 2 * S + 1]
             for k, A in enumerate(As):
                 total = np.where(disc, corr[k] + pb.tags_nll(A, centres), np.inf)
@@ -686,3 +744,80 @@ def _report(
         "rotation_deg": round(best.theta_deg, 3),
     })  # fmt: skip
     return out
+
+
+# --------------------------------------------------------------------------------------------
+# The stage: what geotag_photo calls
+
+
+def check_map_covers(m: Any, lat: float, lon: float) -> None:
+    """:class:`~geosense.errors.MapError` unless ``(lat, lon)`` lies inside the extent of the
+    map's landmarks and buildings (a map of another place, or one that does not reach the
+    scene, cannot anchor it)."""
+    ext = _map_extent(m)
+    try:
+        cx, cy = (float(v) for v in np.ravel(m.frame.xy(lat, lon)))
+    except InputError:  # farther from the map's origin than a local frame reaches
+        cx = cy = math.inf
+    if ext is None or not (ext[0] <= cx <= ext[2] and ext[1] <= cy <= ext[3]):
+        raise MapError(
+            f"the map does not cover the scene at {float(lat):.6f}, {float(lon):.6f} "
+            "(use the map of the collection's area)"
+        )
+
+
+def camera_view_dir(rec: Any, name: str) -> NDArray[np.float64] | None:
+    """Viewing direction (3,) of a registered image in model coordinates (camera +z)."""
+    im = rec.find_image_with_name(name)
+    if im is None or not im.has_pose:
+        return None
+    R = np.asarray(im.cam_from_world().rotation.matrix())
+    return R[2].astype(np.float64)
+
+
+def anchor_on_map(
+    scene: SceneModel,
+    *,
+    query_view_dir: NDArray[np.float64],
+    query_compass_deg: float | None,
+    photo_compass_deg: dict[str, float],
+    tag_model_xy: NDArray[np.float64],
+    tag_xy: NDArray[np.float64],
+    tag_sigma_m: NDArray[np.float64],
+    amigo: Similarity2D,
+    lmap: Any,
+    frame: LocalFrame,
+    settings: AnchorSettings,
+    rng: np.random.Generator,
+) -> Anchoring:
+    """The anchoring stage: the scene's geometry, the map's outlines around AMIGO's
+    placement (``lmap`` a :class:`~geosense.maps.LandmarkMap`, ``None``: no facades) and the
+    compass readings (``photo_compass_deg`` of collection photos by name, the query's),
+    then :func:`anchor_scene`. Raises :class:`~geosense.errors.MapError` when the map does
+    not cover the scene."""
+    views = [(query_view_dir, float(query_compass_deg))] if query_compass_deg is not None else []
+    for name, deg in sorted(photo_compass_deg.items()):
+        d = camera_view_dir(scene.rec, name)
+        if d is not None:
+            views.append((d, deg))
+    geom = scene_geometry(scene, scale=amigo.scale, rng=rng, settings=settings, views=views)
+    rings = None
+    if lmap is not None and settings.facades:
+        c0 = amigo.apply(geom.ref_xy)
+        lat, lon = frame.to_latlon(c0[0], c0[1])
+        check_map_covers(lmap, float(lat), float(lon))
+        n_tags = len(tag_xy)
+        search = settings.search_m or max(
+            25.0, 3.0 * float(np.median(tag_sigma_m)) / math.sqrt(n_tags)
+        )
+        extent = float(np.max(np.linalg.norm(geom.facade_xy - geom.ref_xy, axis=1), initial=0.0))
+        if settings.height_scale and geom.height_scale is not None:
+            s_hi = geom.height_scale * settings.height_scale_range
+        else:
+            s_hi = amigo.scale * settings.scale_range
+        reach = search + extent * s_hi + 2 * settings.facade_trunc_m
+        rings = outlines_near(lmap, frame, c0, reach)
+    return anchor_scene(
+        geom, tag_model_xy=tag_model_xy, tag_xy=tag_xy, tag_sigma_m=tag_sigma_m, amigo=amigo,
+        rings=rings, settings=settings,
+    )  # fmt: skip

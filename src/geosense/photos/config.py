@@ -201,6 +201,22 @@ class PhotoConfig:
         and are fitted without the reflection test.
     allow_reflection:
         Also try a mirrored model in the similarity fit. Default True.
+    anchor:
+        With a map given (``geotag_photo(..., lmap=MAP)``, ``photos locate --map``), anchor
+        the AMIGO fit on it (:mod:`geosense.photos.anchor`). Default True. Without a map
+        nothing changes: AMIGO's fit as it is.
+    anchor_facades:
+        Register the model's facades to the map's building outlines. Default True.
+    anchor_compass:
+        Use the photos' EXIF ``GPSImgDirection`` (query and collection) as a prior on the
+        rotation. Default True.
+    compass_sigma_deg:
+        A phone compass's error (von Mises sigma). Default 15 deg (phones are off by 10-20).
+    anchor_ambiguity_nll:
+        A runner-up placement within this negative log-likelihood of the best makes the
+        scene "ambiguous" and AMIGO's fit is kept. Default 3 (a likelihood ratio of ~20).
+    anchor_scale_range:
+        Scales searched around the AMIGO fit's: ``[s / r, s * r]``. Default 2.
     query_first_octave:
         SIFT first octave for the query photo; ``None`` extracts it exactly like the
         collection. Default 0: no upsampling, about 4x less SIFT time on a 1024-px query,
@@ -236,6 +252,12 @@ class PhotoConfig:
     min_threshold_m: float = 2.0
     collinear_ratio: float = 0.02
     allow_reflection: bool = True
+    anchor: bool = True
+    anchor_facades: bool = True
+    anchor_compass: bool = True
+    compass_sigma_deg: float = 15.0
+    anchor_ambiguity_nll: float = 3.0
+    anchor_scale_range: float = 2.0
     query_first_octave: int | None = 0
     mapper_threads: int = 1
     seed: int = 0
@@ -267,6 +289,12 @@ class PhotoConfig:
             raise InputError(f"{name}: min_threshold_m must be positive")
         if not 0.0 <= self.collinear_ratio < 1.0:
             raise InputError(f"{name}: collinear_ratio must be in [0, 1)")
+        if not 0.0 < self.compass_sigma_deg <= 90.0:
+            raise InputError(f"{name}: compass_sigma_deg must be in (0, 90]")
+        if self.anchor_ambiguity_nll < 0:
+            raise InputError(f"{name}: anchor_ambiguity_nll must be >= 0")
+        if self.anchor_scale_range < 1.0:
+            raise InputError(f"{name}: anchor_scale_range must be >= 1")
         if self.query_first_octave not in (None, -1, 0, 1):
             raise InputError(
                 f"{name}: query_first_octave must be -1, 0, 1 or None, "

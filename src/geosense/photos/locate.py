@@ -12,7 +12,11 @@
 4. :func:`~geosense.photos.georegister.fit_to_tags` -> :class:`SimilarityFit`: the 2-D
    similarity (RANSAC + least squares) from the levelled model to the tags;
 5. :func:`~geosense.photos.georegister.place_query` -> :class:`Placement`: user position,
-   heading, scene centre, distance and refined positions of the cluster photos.
+   heading, scene centre, distance and refined positions of the cluster photos;
+6. with a map (``lmap``) and ``config.anchor``: :func:`~geosense.photos.anchor.anchor_on_map`
+   -> :class:`Anchoring`: the fit re-searched against the map's building outlines and the
+   photos' compass readings; when it is anchored (not ambiguous), the placement is redone
+   through the anchored similarity and AMIGO's answer is kept in ``details.amigo``.
 
 Every "unknown" carries its reason and the timing of the stages that ran.
 """
@@ -27,8 +31,10 @@ from typing import Any
 import numpy as np
 
 from geosense.config import to_dict
+from geosense.photos.anchor import Anchoring, AnchorSettings, anchor_on_map
 from geosense.photos.cluster import Cluster, cluster_retrieved
 from geosense.photos.collection import DEFAULT_ACCURACY_M
+from geosense.photos.compass import read_exif_direction
 from geosense.photos.config import PhotoConfig
 from geosense.photos.georegister import (
     GeoContext,
@@ -63,8 +69,13 @@ def geotag_photo(
     image: str | os.PathLike[str],
     *,
     config: PhotoConfig | None = None,
+    lmap: Any = None,
 ) -> GeoContext:
     """Locate a query photo with a photo index (see the module docstring for the stages).
+
+    ``lmap`` (a :class:`~geosense.maps.LandmarkMap` or a map folder) anchors the fit on the
+    map (stage 6); ``None`` is AMIGO's fit exactly. A map that does not cover the scene is a
+    :class:`~geosense.errors.MapError`.
 
     Returns a :class:`GeoContext` with ``status "ok"`` or ``"unknown"`` plus the reason
     (nothing retrieved or verified, no tags, cluster too small, SfM failed, query not
@@ -75,6 +86,10 @@ def geotag_photo(
     """
     config = config or PhotoConfig()
     idx = index if isinstance(index, PhotoIndex) else PhotoIndex.load(index)
+    if lmap is not None and not hasattr(lmap, "buildings"):
+        from geosense.maps import LandmarkMap
+
+        lmap = LandmarkMap.load(lmap)
     rng = np.random.default_rng(config.seed)
     timer = StageTimer()
     out = _Result(timer)
@@ -147,7 +162,60 @@ def geotag_photo(
             f"(more than {place.reach_m / 1000:.1f} km)"
         )
     timer.lap("georegister_s")
+    if lmap is not None and config.anchor:
+        anch = _anchor(idx, image, pose, tags, fit, cluster, lmap, config, rng)
+        timer.lap("anchor_s")
+        anchored = out.anchoring(anch, place, cluster)
+        if anch.ok and anch.sim is not None:
+            afit = SimilarityFit(anch.sim, fit.inliers,
+                                 np.linalg.norm(anch.sim.apply(tags.model_xy) - tags.tags_xy,
+                                                axis=1), fit.threshold_m)  # fmt: skip
+            aplace = place_query(
+                pose.scene, pose.registration, afit, tags, cluster.reconstruct,
+                cluster_radius_m=config.cluster_radius_m,
+            )  # fmt: skip
+            if np.isfinite(aplace.far_m) and aplace.credible:
+                place = aplace
+            else:
+                anchored["status"] = "not_credible"
     return out.located(place, cluster)
+
+
+def _anchor(
+    idx: PhotoIndex,
+    image: str | os.PathLike[str],
+    pose: ScenePose,
+    tags: SceneTags,
+    fit: SimilarityFit,
+    cluster: Cluster,
+    lmap: Any,
+    config: PhotoConfig,
+    rng: np.random.Generator,
+) -> Anchoring:
+    """Stage 6's inputs gathered from the stages before it (compass readings from EXIF)."""
+    assert pose.scene is not None and pose.registration is not None
+    settings = AnchorSettings(
+        facades=config.anchor_facades, compass=config.anchor_compass,
+        compass_sigma_deg=config.compass_sigma_deg, ambiguity_nll=config.anchor_ambiguity_nll,
+        scale_range=config.anchor_scale_range, allow_reflection=config.allow_reflection,
+    )  # fmt: skip
+    compass: dict[str, float] = {}
+    if config.anchor_compass:
+        registered = set(pose.scene.registered)
+        for name in cluster.reconstruct:
+            if name in registered:
+                deg = read_exif_direction(idx.photo_dir / name)
+                if deg is not None:
+                    compass[name] = deg
+    q_deg = read_exif_direction(image) if config.anchor_compass else None
+    inl = fit.inliers
+    return anchor_on_map(
+        pose.scene, query_view_dir=pose.registration.view_dir, query_compass_deg=q_deg,
+        photo_compass_deg=compass, tag_model_xy=tags.model_xy[inl], tag_xy=tags.tags_xy[inl],
+        tag_sigma_m=tags.accuracy_m[inl], amigo=fit.sim,
+        lmap=lmap if config.anchor_facades else None, frame=cluster.frame, settings=settings,
+        rng=rng,
+    )  # fmt: skip
 
 
 class _Result:
@@ -212,6 +280,26 @@ class _Result:
             "rms_m": fit.rms_m,
             "threshold_m": fit.threshold_m,
         }
+
+    def anchoring(self, anch: Anchoring, amigo: Placement, cluster: Cluster) -> dict[str, Any]:
+        """``details.anchor`` (status, reason, best and runner-up hypotheses),
+        ``details.anchors`` (per kind) and ``details.amigo`` (AMIGO's own answer)."""
+        lat, lon = cluster.frame.to_latlon(amigo.user_xy[0], amigo.user_xy[1])
+        self.details["amigo"] = {
+            "lat": float(lat),
+            "lon": float(lon),
+            "heading_deg": None if amigo.heading_deg is None else round(amigo.heading_deg, 3),
+        }
+        doc = anch.to_dict()
+        if anch.sim is not None:
+            doc["similarity"] = {
+                "scale": anch.sim.scale,
+                "rotation_deg": anch.sim.rotation_deg,
+                "reflect": anch.sim.reflect,
+            }
+        self.details["anchor"] = doc
+        self.details["anchors"] = anch.anchors
+        return doc
 
     def unknown(self, reason: str) -> GeoContext:
         log.info("unknown: %s", reason)

@@ -30,6 +30,7 @@ Run: ``.venv/bin/python benchmarks/bench_photos.py`` (about 20-30 min on 2 idle 
 
 from __future__ import annotations
 
+import itertools
 import os
 import statistics
 import sys
@@ -419,6 +420,158 @@ def determinism(
     return {"per_query": rows, "summary": summary}
 
 
+ANCHOR_CITIES = {"munich": "munich_altstadt.osm.pbf", "helsinki": "helsinki.osm.pbf"}
+ANCHOR_ABLATION = {
+    "amigo": None,  # no map: AMIGO's fit, exactly as without anchoring
+    "facades": {"anchor_compass": False},
+    "compass": {"anchor_facades": False},
+    "all": {},
+}
+
+
+def _heading_err(a: float | None, b: float) -> float | None:
+    return None if a is None else abs((float(a) - b + 180.0) % 360.0 - 180.0)
+
+
+def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) -> dict[str, Any]:
+    """Issue #15's ablation, side by side in one run: for each city a simulated crowd
+    collection (``simulate photos --photos N --queries Q --seed S``: crowd GPS tags, EXIF
+    compass on half the photos with a 15 deg phone error, a world that differs from the map)
+    indexed once; every query located with AMIGO only (no map), + facades, + compass, and
+    all, on the cached scene (one untimed AMIGO call first builds it). Per configuration:
+    located share, median user error and the phone GPS's on the same queries, median
+    heading error, anchor statuses, and the anchoring stage's time (``details.timing.
+    anchor_s``, cached scene). ``work`` keeps the maps, datasets and indexes (reused when
+    there)."""
+    import json
+
+    from geosense.eval.datasets import load_photos_dataset
+    from geosense.geo import haversine_m
+    from geosense.maps import LandmarkMap
+    from geosense.osm.build import build_map
+    from geosense.photos.index import PhotoIndex, build_index
+    from geosense.photos.locate import PhotoConfig, geotag_photo
+    from geosense.sim.scenarios import simulate_photos
+
+    out: dict[str, Any] = {}
+    for city, osm in ANCHOR_CITIES.items():
+        mdir, ddir = work / f"{city}_map", work / f"{city}_sim"
+        if not mdir.exists():
+            build_map(data / "osm" / osm).save(mdir)
+        m = LandmarkMap.load(mdir)
+        if not ddir.exists():
+            simulate_photos(m, ddir, photos=n_photos, queries=n_queries, seed=seed,
+                            progress=False)  # fmt: skip
+        ds = load_photos_dataset(ddir)
+        ipath = ddir / "index"
+        if (ipath / "index.json").exists():
+            idx = PhotoIndex.load(ipath)
+        else:
+            idx = build_index(ds.collection_dir, ipath, gps_csv=ds.collection_csv)
+        rows = []
+        for q in ds.queries:
+            path = ds.root / q["name"]
+            truth = ds.truth[q["name"]]
+            geotag_photo(idx, path)  # builds / finds the cached scene
+            row: dict[str, Any] = {
+                "query": q["name"],
+                "phone_gps_error_m": haversine_m(q["gps"]["lat"], q["gps"]["lon"],
+                                                 truth["lat"], truth["lon"]),
+            }  # fmt: skip
+            for label, opts in ANCHOR_ABLATION.items():
+                cfg = PhotoConfig(**(opts or {}))
+                t = time.perf_counter()
+                r = geotag_photo(idx, path, config=cfg, lmap=None if opts is None else m)
+                s_ = time.perf_counter() - t
+                rec: dict[str, Any] = {"status": r.status, "s": s_}
+                if r.ok:
+                    rec["user_error_m"] = float(haversine_m(r.lat, r.lon, truth["lat"],
+                                                            truth["lon"]))  # fmt: skip
+                    rec["heading_error_deg"] = _heading_err(r.heading_deg, truth["heading_deg"])
+                    anchor = r.details.get("anchor") or {}
+                    rec["anchor_status"] = anchor.get("status")
+                    rec["anchor_s"] = r.details["timing"].get("anchor_s")
+                    rec["anchors"] = r.details.get("anchors")
+                row[label] = rec
+            rows.append(row)
+            print(f"  {city} {q['name']}: phone {row['phone_gps_error_m']:.1f} m; " + "; ".join(
+                f"{k} {v.get('user_error_m', float('nan')):.1f} m "
+                f"{v.get('heading_error_deg') or float('nan'):.1f} deg {v.get('anchor_status')}"
+                for k, v in row.items() if isinstance(v, dict)
+            ), flush=True)  # fmt: skip
+        summary: dict[str, Any] = {"photos": n_photos, "queries": len(rows), "seed": seed}
+        for label in ANCHOR_ABLATION:
+            ok = [r for r in rows if r[label]["status"] == "ok"]
+            med = statistics.median
+            user = med(r[label]["user_error_m"] for r in ok) if ok else None
+            phone = med(r["phone_gps_error_m"] for r in ok) if ok else None
+            heads = [r[label]["heading_error_deg"] for r in ok if r[label].get("heading_error_deg")
+                     is not None]  # fmt: skip
+            cost = [r[label]["anchor_s"] for r in ok if r[label].get("anchor_s") is not None]
+            statuses: dict[str, int] = {}
+            for r in ok:
+                k = str(r[label].get("anchor_status"))
+                statuses[k] = statuses.get(k, 0) + 1
+            summary[label] = {
+                "located": len(ok),
+                "located_share": len(ok) / len(rows),
+                "user_error_m_median": user,
+                "phone_gps_error_m_median_same_queries": phone,
+                "user_over_phone": user / phone if ok and phone else None,
+                "heading_error_deg_median": med(heads) if heads else None,
+                "anchor_statuses": statuses,
+                "anchor_s_median": med(cost) if cost else None,
+                "anchor_s_max": max(cost) if cost else None,
+                "query_s_median": med(r[label]["s"] for r in rows),
+            }
+        summary["load_average_1min_at_end"] = os.getloadavg()[0]
+        out[city] = {"summary": summary, "per_query": rows}
+        json.dumps(out[city])  # every value is JSON-ready
+    out["ambiguity"] = ambiguity_case()
+    return out
+
+
+def ambiguity_case() -> dict[str, Any]:
+    """A scene that fits two places: an L-shaped block's facades and cameras, a map holding
+    that block twice 40 m apart, tags (50 m noise) centred between. Without the rotation-only
+    rule it must be reported ``ambiguous`` (no similarity), with it ``rotation_only`` (the
+    rotation both places agree on, the position the tags give), never silently one block."""
+    from geosense.photos.anchor import AnchorSettings, SceneGeometry, anchor_scene
+    from geosense.photos.georegister import Similarity2D
+
+    rng = np.random.default_rng(11)
+    block = np.array([[-6, -6], [9, -6], [9, -1], [2, -1], [2, 6], [-6, 6], [-6, -6.0]])
+    cams = np.array([[-12, -3], [-12, 4], [-10, 10], [-3, 11], [-11, -9.0], [4, 4], [10, -10]])
+    fac = np.vstack([a + rng.uniform(0, 1, (30, 1)) * (b - a)
+                     for a, b in itertools.pairwise(block)])  # fmt: skip
+    t = np.radians(120.0)
+    true = Similarity2D(2.5 * np.cos(t), 2.5 * np.sin(t), 7.0, -4.0)
+    inv = np.linalg.inv(true.linear)
+
+    def model(xy: np.ndarray) -> np.ndarray:
+        return (xy - [true.tx, true.ty]) @ inv.T
+
+    geom = SceneGeometry(model(cams).mean(axis=0), model(fac), model(cams))
+    tags = cams + rng.normal(0, 50.0, cams.shape)
+    tags += cams.mean(axis=0) - tags.mean(axis=0)
+    rings = [block - np.array([20.0, 0.0]), block + np.array([20.0, 0.0])]
+    out = {}
+    for label, rot_only in (("strict", False), ("default", True)):
+        res = anchor_scene(geom, tag_model_xy=model(cams), tag_xy=tags,
+                           tag_sigma_m=np.full(len(cams), 50.0), amigo=true, rings=rings,
+                           settings=AnchorSettings(compass=False, search_m=35.0,
+                                                   rotation_only=rot_only))  # fmt: skip
+        out[label] = {
+            "status": res.status,
+            "reason": res.reason,
+            "places_apart_m": float(np.linalg.norm(res.best.centre_xy - res.second.centre_xy))
+            if res.best is not None and res.second is not None
+            else None,
+        }
+        print(f"  ambiguity ({label}): {res.status}: {res.reason}", flush=True)
+    return out
+
+
 def berlin(data: Path, work: Path) -> dict[str, Any]:
     from geosense.photos.index import IndexConfig, build_index
     from geosense.photos.locate import PhotoConfig, geotag_photo
@@ -460,6 +613,12 @@ def main() -> None:
     ap.add_argument(
         "--determinism-queries", type=int, default=8, help="queries of the determinism cost [8]"
     )
+    ap.add_argument("--no-anchor", action="store_true", help="skip the anchoring ablation")
+    ap.add_argument("--anchor-photos", type=int, default=120, help="anchoring: photos [120]")
+    ap.add_argument("--anchor-queries", type=int, default=10, help="anchoring: queries [10]")
+    ap.add_argument("--anchor-seed", type=int, default=6, help="anchoring: dataset seed [6]")
+    ap.add_argument("--anchor-work", type=Path, default=None,
+                    help="anchoring: keep (and reuse) maps, datasets, indexes here")  # fmt: skip
     ap.add_argument("--name", default="photos", help="results/<name>.json [photos]")
     args = ap.parse_args()
     data = shared_data()
@@ -485,7 +644,46 @@ def main() -> None:
             if not args.no_determinism:
                 print(f"determinism cost ({args.determinism_queries} simulated queries):")
                 det = determinism(ds, idx, args.determinism_queries)
+        anc = None
+        if not args.no_anchor:
+            print("anchoring ablation (Munich, Helsinki):")
+            awork = args.anchor_work or work / "anchor"
+            awork.mkdir(parents=True, exist_ok=True)
+            anc = anchoring(data, awork, args.anchor_photos, args.anchor_queries,
+                            args.anchor_seed)  # fmt: skip
     print()
+    if anc is not None:
+        print(f"{'anchoring':10s} {'config':8s} {'located':>8s} {'user m':>8s} {'phone m':>8s} "
+              f"{'ratio':>6s} {'head deg':>8s} {'anchor s':>8s}")  # fmt: skip
+        for city in ANCHOR_CITIES:
+            for label in ANCHOR_ABLATION:
+                a = anc[city]["summary"][label]
+
+                def f(v: Any, w: int = 8, p: int = 1) -> str:
+                    return f"{v:{w}.{p}f}" if isinstance(v, float) else f"{v!s:>{w}s}"
+
+                n_q = anc[city]["summary"]["queries"]
+                print(f"{city:10s} {label:8s} {a['located']:>4d}/{n_q:<3d} "
+                      f"{f(a['user_error_m_median'])} "
+                      f"{f(a['phone_gps_error_m_median_same_queries'])} "
+                      f"{f(a['user_over_phone'], 6, 2)} {f(a['heading_error_deg_median'])} "
+                      f"{f(a['anchor_s_median'], 8, 3)}")  # fmt: skip
+        goals = {}
+        for city in ANCHOR_CITIES:
+            a = anc[city]["summary"]["all"]
+            goals[f"{city}: >= 90% located"] = a["located_share"] >= 0.9
+            goals[f"{city}: user error <= 0.3 x phone GPS"] = (a["user_over_phone"] or 9) <= 0.3
+            goals[f"{city}: median heading <= 10 deg"] = (
+                a["heading_error_deg_median"] or 999) <= 10  # fmt: skip
+            goals[f"{city}: anchoring <= 0.5 s per query (median)"] = (
+                a["anchor_s_median"] or 9) <= 0.5  # fmt: skip
+        goals["ambiguity: two-place scene not silently anchored"] = (
+            anc["ambiguity"]["strict"]["status"] == "ambiguous"
+            and anc["ambiguity"]["default"]["status"] == "rotation_only"
+        )
+        anc["goals"] = goals
+        for goal, met in goals.items():
+            print(f"{'goal: ' + goal:60s} {'met' if met else 'NOT MET'}")
     print(f"{'metric':48s} {'value':>12s}")
     sections = [("", f and f["summary"]), ("sim ", sim and sim["summary"]),
                 ("determinism ", det and det["summary"])]  # fmt: skip
@@ -514,7 +712,8 @@ def main() -> None:
     params = {"seed": SEED, "sigma_m": SIGMA_M, "first_octave": args.first_octave,
               "queries": args.queries}  # fmt: skip
     save(args.name, {"fountain": f, "floor_heading": floor_stats, "berlin": b,
-                     "simulated": sim, "determinism": det, "params": params})  # fmt: skip
+                     "simulated": sim, "determinism": det, "anchoring": anc,
+                     "params": params})  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -281,6 +281,21 @@ def format_summary(s: dict[str, Any]) -> str:
                 "38.632 m",
             ),
         ]
+        am = ph.get("amigo")
+        if am:  # anchored on the map: AMIGO's own answer on the same queries beside it
+            rows += [
+                ("photos: user median error, anchored", _m(ph["user"]["median_error_m"], digits=2),
+                 "-"),
+                ("photos: user median error, AMIGO only", _m(am["user"]["median_error_m"],
+                                                             digits=2), "-"),
+                ("photos: viewing angle median, anchored",
+                 _m(ph["heading"]["median_error_deg"], "deg", 2), "-"),
+                ("photos: viewing angle median, AMIGO only",
+                 _m(am["heading"]["median_error_deg"], "deg", 2), "-"),
+                ("photos: anchored / rotation only / ambiguous",
+                 f"{ph.get('n_anchored', 0)}/{ph.get('n_rotation_only', 0)}/"
+                 f"{ph.get('n_ambiguous', 0)}", "-"),
+            ]  # fmt: skip
     w0 = max([len(r[0]) for r in rows] + [10])
     w1 = max([len(r[1]) for r in rows] + [8])
     lines = [f"{'':<{w0}}  {'geosense':>{w1}}  paper", "-" * (w0 + w1 + 26)]

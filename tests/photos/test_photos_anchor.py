@@ -237,3 +237,73 @@ def test_compass_cost_is_von_mises():
     assert float(compass_cost([90.0], [90.0], sigma_deg=15.0)) == 0.0
     small = float(compass_cost([95.0], [90.0], sigma_deg=15.0))
     assert small == pytest.approx(0.5 * (5 / 15) ** 2, rel=0.01)
+
+
+# ------------------------------------------------------------------------ end to end (CLI)
+@pytest.mark.slow
+def test_cli_locate_with_map_end_to_end(tmp_path):
+    """A small simulated crowd collection (Helsinki, 40 photos): ``photos locate --map``
+    reports its anchors and keeps AMIGO's own answer beside them, the same query without a
+    map is AMIGO's answer exactly, and a map of another city is a one-line user error."""
+    import json
+
+    import pyrosm
+    from cli_harness import assert_user_error, run_cli
+
+    from geosense.osm.build import build_map
+    from geosense.photos.index import build_index
+    from geosense.sim.scenarios import simulate_photos
+
+    m = build_map(pyrosm.get_data("helsinki_pbf"))
+    m.save(tmp_path / "map")
+    simulate_photos(m, tmp_path / "ds", photos=40, queries=3, seed=1, progress=False)
+    build_index(tmp_path / "ds" / "collection", tmp_path / "idx",
+                gps_csv=tmp_path / "ds" / "collection.csv")  # fmt: skip
+    located = 0
+    for k in range(3):
+        q = tmp_path / "ds" / "queries" / f"q{k:05d}.jpg"
+        base = ["photos", "locate", "--index", tmp_path / "idx", q, "--json"]
+        plain = run_cli(base)
+        assert plain.code == 0, plain.stderr
+        a = json.loads(plain.stdout)
+        assert "anchor" not in a["details"] and "anchors" not in a["details"]
+        anch = run_cli([*base, "--map", tmp_path / "map"])
+        assert anch.code == 0, anch.stderr
+        b = json.loads(anch.stdout)
+        assert b["status"] == a["status"]
+        if a["status"] != "ok":
+            continue
+        located += 1
+        assert b["details"]["amigo"]["lat"] == pytest.approx(a["lat"], abs=1e-9)
+        assert b["details"]["amigo"]["lon"] == pytest.approx(a["lon"], abs=1e-9)
+        st = b["details"]["anchor"]["status"]
+        assert st in ("anchored", "rotation_only", "ambiguous", "no_support", "no_readings")
+        kinds = [x["kind"] for x in b["details"]["anchors"]]
+        assert set(kinds) <= {"facades", "compass", "tags"}
+        if st in ("anchored", "rotation_only"):
+            assert "rotation_deg" in b["details"]["anchor"]["similarity"]
+        else:  # not anchored: AMIGO's answer is the answer
+            assert (b["lat"], b["lon"]) == (a["lat"], a["lon"])
+    assert located >= 1
+
+    from geosense.geo import LocalFrame
+    from geosense.maps import Buildings, LandmarkMap, object_array
+
+    ring = np.array([[0.0, 0.0], [10, 0], [10, 10], [0, 10], [0, 0]])
+    far = LandmarkMap.from_arrays(
+        frame=LocalFrame(48.137, 11.575), ids=["node/1"], names=["Cafe"],
+        xy=np.array([[5.0, 20.0]]), facing_deg=np.array([np.nan]), range_m=np.array([30.0]),
+        buildings=Buildings(object_array(["way/1"]), [ring], np.array([np.nan]),
+                            np.array([np.nan])),
+    )  # fmt: skip
+    far.save(tmp_path / "farmap")
+    ok_q = next(
+        tmp_path / "ds" / "queries" / f"q{k:05d}.jpg"
+        for k in range(3)
+        if json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx",
+                               tmp_path / "ds" / "queries" / f"q{k:05d}.jpg", "--json"]).stdout)[
+            "status"] == "ok"
+    )  # fmt: skip
+    res = run_cli(["photos", "locate", "--index", tmp_path / "idx", ok_q, "--map",
+                   tmp_path / "farmap"])  # fmt: skip
+    assert_user_error(res, contains="does not cover the scene")

@@ -236,12 +236,30 @@ def summarize_photos(per_query: Sequence[dict[str, Any]]) -> dict[str, Any]:
         },
         "gps_sensor": _stats_m(_col(located, "gps_error_m")),
         "gps_sensor_all": _stats_m(_col(per_query, "gps_error_m")),
+        "amigo": _amigo_stats(located),
         "n_anchored": sum(r.get("anchor_status") == "anchored" for r in located),
         "n_rotation_only": sum(r.get("anchor_status") == "rotation_only" for r in located),
         "n_ambiguous": sum(r.get("anchor_status") == "ambiguous" for r in located),
         "user_within_20m": metrics.json_float(
             metrics.within_fraction(_col(located, "user_error_m"), 20.0)
         ),
+    }
+
+
+def _amigo_stats(located: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """AMIGO's own answer on the same located queries when they were anchored on a map
+    (``details.amigo``), else ``None``: the anchored figures side by side with AMIGO's."""
+    rows = [r for r in located if r.get("amigo_user_error_m") is not None]
+    if not rows:
+        return None
+    h = metrics.summarize(_col(rows, "amigo_heading_error_deg"))
+    return {
+        "user": _stats_m(_col(rows, "amigo_user_error_m")),
+        "heading": {
+            "mean_error_deg": metrics.json_float(h.mean),
+            "median_error_deg": metrics.json_float(h.median),
+            "n": h.n_finite,
+        },
     }
 
 

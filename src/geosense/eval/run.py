@@ -27,7 +27,8 @@ HEADLINE_SIGNS = (
     "text_spotting_failure_rate", "association_failure_rate", "gps",
 )  # fmt: skip
 HEADLINE_PHOTOS = ("n_queries", "located_fraction", "user", "scene", "distance", "heading",
-                   "gps_sensor")  # fmt: skip
+                   "gps_sensor", "amigo", "n_anchored", "n_rotation_only",
+                   "n_ambiguous")  # fmt: skip
 
 
 def eval_signs(

@@ -491,6 +491,7 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
                     anchor = r.details.get("anchor") or {}
                     rec["anchor_status"] = anchor.get("status")
                     rec["anchor_s"] = r.details["timing"].get("anchor_s")
+                    rec["anchor_cpu_s"] = r.details["timing"].get("anchor_cpu_s")
                     rec["anchors"] = r.details.get("anchors")
                 row[label] = rec
             rows.append(row)
@@ -508,6 +509,7 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
             heads = [r[label]["heading_error_deg"] for r in ok if r[label].get("heading_error_deg")
                      is not None]  # fmt: skip
             cost = [r[label]["anchor_s"] for r in ok if r[label].get("anchor_s") is not None]
+            cpu = [r[label]["anchor_cpu_s"] for r in ok if r[label].get("anchor_cpu_s") is not None]
             statuses: dict[str, int] = {}
             for r in ok:
                 k = str(r[label].get("anchor_status"))
@@ -522,6 +524,7 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
                 "anchor_statuses": statuses,
                 "anchor_s_median": med(cost) if cost else None,
                 "anchor_s_max": max(cost) if cost else None,
+                "anchor_cpu_s_median": med(cpu) if cpu else None,
                 "query_s_median": med(r[label]["s"] for r in rows),
             }
         summary["load_average_1min_at_end"] = os.getloadavg()[0]
@@ -654,20 +657,22 @@ def main() -> None:
     print()
     if anc is not None:
         print(f"{'anchoring':10s} {'config':8s} {'located':>8s} {'user m':>8s} {'phone m':>8s} "
-              f"{'ratio':>6s} {'head deg':>8s} {'anchor s':>8s}")  # fmt: skip
+              f"{'ratio':>6s} {'head deg':>8s} {'anchor s':>8s} {'cpu s':>8s}")  # fmt: skip
         for city in ANCHOR_CITIES:
             for label in ANCHOR_ABLATION:
                 a = anc[city]["summary"][label]
 
-                def f(v: Any, w: int = 8, p: int = 1) -> str:
+                def cell(v: Any, w: int = 8, p: int = 1) -> str:
                     return f"{v:{w}.{p}f}" if isinstance(v, float) else f"{v!s:>{w}s}"
 
                 n_q = anc[city]["summary"]["queries"]
                 print(f"{city:10s} {label:8s} {a['located']:>4d}/{n_q:<3d} "
-                      f"{f(a['user_error_m_median'])} "
-                      f"{f(a['phone_gps_error_m_median_same_queries'])} "
-                      f"{f(a['user_over_phone'], 6, 2)} {f(a['heading_error_deg_median'])} "
-                      f"{f(a['anchor_s_median'], 8, 3)}")  # fmt: skip
+                      f"{cell(a['user_error_m_median'])} "
+                      f"{cell(a['phone_gps_error_m_median_same_queries'])} "
+                      f"{cell(a['user_over_phone'], 6, 2)} "
+                      f"{cell(a['heading_error_deg_median'])} "
+                      f"{cell(a['anchor_s_median'], 8, 3)} "
+                      f"{cell(a['anchor_cpu_s_median'], 8, 3)}")  # fmt: skip
         goals = {}
         for city in ANCHOR_CITIES:
             a = anc[city]["summary"]["all"]
@@ -675,8 +680,10 @@ def main() -> None:
             goals[f"{city}: user error <= 0.3 x phone GPS"] = (a["user_over_phone"] or 9) <= 0.3
             goals[f"{city}: median heading <= 10 deg"] = (
                 a["heading_error_deg_median"] or 999) <= 10  # fmt: skip
-            goals[f"{city}: anchoring <= 0.5 s per query (median)"] = (
+            goals[f"{city}: anchoring <= 0.5 s per query (median wall)"] = (
                 a["anchor_s_median"] or 9) <= 0.5  # fmt: skip
+            goals[f"{city}: anchoring <= 0.5 s per query (median CPU)"] = (
+                a["anchor_cpu_s_median"] or 9) <= 0.5  # fmt: skip
         goals["ambiguity: two-place scene not silently anchored"] = (
             anc["ambiguity"]["strict"]["status"] == "ambiguous"
             and anc["ambiguity"]["default"]["status"] == "rotation_only"

@@ -130,7 +130,7 @@ def _far_map(sandbox: Path, world: dict[str, Path]) -> None:
     b = Buildings(object_array(["way/1"]), [ring], np.array([np.nan]), np.array([np.nan]))
     m = LandmarkMap.from_arrays(
         frame=LocalFrame(48.137, 11.575), ids=["node/1"], names=["Cafe"],
-        xy=np.array([[5.0, 20.0]]), facing_deg=np.array([np.nan]), range_m=np.array([30.0]),
+        xy=np.array([[5.0, 20.0]]), facing_deg=np.array([0.0]), range_m=np.array([30.0]),
         buildings=b,
     )  # fmt: skip
     (sandbox / "bad").mkdir(parents=True, exist_ok=True)

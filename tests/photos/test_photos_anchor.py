@@ -263,6 +263,7 @@ def test_cli_locate_with_map_end_to_end(tmp_path):
     for k in range(3):
         q = tmp_path / "ds" / "queries" / f"q{k:05d}.jpg"
         base = ["photos", "locate", "--index", tmp_path / "idx", q, "--json"]
+        run_cli(base)  # builds the scene: both runs below use the cached one
         plain = run_cli(base)
         assert plain.code == 0, plain.stderr
         a = json.loads(plain.stdout)
@@ -292,7 +293,7 @@ def test_cli_locate_with_map_end_to_end(tmp_path):
     ring = np.array([[0.0, 0.0], [10, 0], [10, 10], [0, 10], [0, 0]])
     far = LandmarkMap.from_arrays(
         frame=LocalFrame(48.137, 11.575), ids=["node/1"], names=["Cafe"],
-        xy=np.array([[5.0, 20.0]]), facing_deg=np.array([np.nan]), range_m=np.array([30.0]),
+        xy=np.array([[5.0, 20.0]]), facing_deg=np.array([0.0]), range_m=np.array([30.0]),
         buildings=Buildings(object_array(["way/1"]), [ring], np.array([np.nan]),
                             np.array([np.nan])),
     )  # fmt: skip

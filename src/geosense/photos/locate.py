@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -163,8 +164,10 @@ def geotag_photo(
         )
     timer.lap("georegister_s")
     if lmap is not None and config.anchor:
+        cpu0 = time.process_time()
         anch = _anchor(idx, image, pose, tags, fit, cluster, lmap, config, rng)
         timer.lap("anchor_s")
+        out.details["anchor_cpu_s"] = round(time.process_time() - cpu0, 4)
         anchored = out.anchoring(anch, place, cluster)
         if anch.ok and anch.sim is not None:
             afit = SimilarityFit(anch.sim, fit.inliers,
@@ -310,6 +313,8 @@ class _Result:
         frame = cluster.frame
         self.details["refined_dropped"] = list(place.dropped)
         self.details["timing"] = self.timer.as_dict()
+        if "anchor_cpu_s" in self.details:
+            self.details["timing"]["anchor_cpu_s"] = self.details.pop("anchor_cpu_s")
         lat, lon = frame.to_latlon(place.user_xy[0], place.user_xy[1])
         slat, slon = frame.to_latlon(place.scene_xy[0], place.scene_xy[1])
         names = list(place.refined)

@@ -35,3 +35,23 @@ def test_demo_small_end_to_end(tmp_path: Path, capsys) -> None:
     assert set(summary["timings_s"]) == {
         "map", "simulate signs", "eval signs", "simulate photos", "eval photos"
     }  # fmt: skip
+
+
+def test_summary_shows_the_anchored_figures_beside_amigos() -> None:
+    """With a map the photos rows carry AMIGO's own answer on the same queries beside the
+    anchored one (``results.json`` ``amigo``); without it they do not appear."""
+    from geosense.demo import format_summary
+
+    stats = {"mean_error_m": 5.0, "median_error_m": 3.0}
+    ph = {
+        "located_fraction": 1.0, "user": stats, "scene": stats, "gps_sensor": stats,
+        "heading": {"mean_error_deg": 4.0, "median_error_deg": 2.0},
+        "amigo": {"user": {"median_error_m": 31.5}, "heading": {"median_error_deg": 66.0}},
+        "n_anchored": 2, "n_rotation_only": 1, "n_ambiguous": 0,
+    }  # fmt: skip
+    text = format_summary({"photos": ph, "report": "r"})
+    assert "user median error, AMIGO only" in text and "31.5" in text
+    assert "viewing angle median, AMIGO only" in text and "66.0" in text
+    assert "2/1/0" in text
+    del ph["amigo"]
+    assert "AMIGO only" not in format_summary({"photos": ph, "report": "r"})

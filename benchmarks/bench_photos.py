@@ -688,7 +688,7 @@ def main() -> None:
             anc["ambiguity"]["strict"]["status"] == "ambiguous"
             and anc["ambiguity"]["default"]["status"] == "rotation_only"
         )
-        anc["goals"] = goals
+        anc["goals"] = {k: bool(v) for k, v in goals.items()}
         for goal, met in goals.items():
             print(f"{'goal: ' + goal:60s} {'met' if met else 'NOT MET'}")
     print(f"{'metric':48s} {'value':>12s}")

@@ -371,7 +371,7 @@ def simulate_protocol(
         total=poses, desc="independent protocol", unit="pose", file=sys.stderr, disable=not progress
     )
     for pid in range(poses):
-        records.append(_pose(proto, pid, np.random.default_rng([seed, 8, pid])))
+        records.append(draw_pose(proto, pid, seed))
         bar.update(1)
     bar.close()
     manifest = {
@@ -400,6 +400,19 @@ def simulate_protocol(
             json.dumps(manifest, indent=2, ensure_ascii=False) + "\n", encoding="utf-8"
         )
     return manifest
+
+
+def draw_pose(proto: Protocol, pid: int, seed: int) -> dict[str, Any]:
+    """Pose ``pid`` of the protocol dataset of ``seed`` (the ``poses.jsonl`` record that
+    :func:`simulate_protocol` writes), drawn from ``numpy.random.default_rng([seed, 8, pid])``;
+    for in-process benchmarks that read the extract once.
+
+    Raises
+    ------
+    InputError
+        No walker position with ``min_places`` places in sight within ``max_tries`` draws.
+    """
+    return _pose(proto, pid, np.random.default_rng([seed, 8, pid]))
 
 
 def _pose(proto: Protocol, pid: int, rng: np.random.Generator) -> dict[str, Any]:

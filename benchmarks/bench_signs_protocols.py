@@ -1,0 +1,182 @@
+"""Sign localization under two protocols, in one process: the independent one and the current one.
+
+* **independent** (:mod:`geosense.sim.independent`): walkers on the streets of the *raw* OSM
+  extract, up to three named places within 40 m whose sight line crosses no other building,
+  exact names, compass noise 8 deg; nothing of the map's facing or range model.
+* **current** (:func:`geosense.sim.sign_observations.generate_poses`): observers on the map's
+  streets reading signs that face them within their map reading range.
+
+Both on Munich Altstadt and Helsinki (ground-truth text), for each configuration in
+``CONFIGS`` (the default, the paper preset, and the previous default's hard facing veto), with
+and without the pose's phone GPS fix as a prior (``geosense.sim.gps_error.PHONE``). The map is
+built once per city and the protocol's extract read once; each solve is timed in-process
+(CPU and wall), after the map's indexes are built.
+
+Per row: mean / median error over located poses, share within 10 m over all poses (unknown
+counts as a miss), unknown and ambiguous shares, the share of located poses whose truth lies
+inside ``radius_m``, and the count of ``"ok"`` answers more than 50 m off with a radius under
+50 m (confident far-off answers).
+
+Run: ``.venv/bin/python benchmarks/bench_signs_protocols.py [--poses N] [--seed S]
+[--cities munich,helsinki]``; writes ``benchmarks/results/signs_protocols.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import save, shared_data
+
+from geosense.maps import LandmarkMap
+from geosense.osm.build import build_map
+from geosense.signs.association import MatchIndex
+from geosense.signs.config import SignConfig
+from geosense.signs.locate import locate_signs
+from geosense.signs.sight import Sight
+from geosense.sim.gps_error import PHONE
+from geosense.sim.independent import Protocol, ProtocolConfig, draw_pose, read_extract
+from geosense.sim.sign_observations import generate_poses
+
+CITIES = {"munich": "munich_altstadt.osm.pbf", "helsinki": "helsinki.osm.pbf"}
+
+
+def configs() -> dict[str, SignConfig]:
+    """The configurations compared (the old default's facing veto is reachable by settings)."""
+    return {
+        "default": SignConfig(),
+        "paper": SignConfig.paper(),
+        "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
+    }
+
+
+OLD_DEFAULT: dict[str, Any] = {}
+"""Settings that turn the default back into the previous default (hard facing veto)."""
+
+
+def _case(m: LandmarkMap, xy: np.ndarray, readings: list, gps: dict | None) -> dict[str, Any]:
+    return {"xy": xy, "readings": readings, "gps": gps}
+
+
+def independent_cases(m: LandmarkMap, osm: Path, n: int, seed: int) -> list[dict[str, Any]]:
+    """``n`` poses of the independent protocol, truths in the map's frame."""
+    proto = Protocol(read_extract(osm), ProtocolConfig())
+    out = []
+    for pid in range(n):
+        r = draw_pose(proto, pid, seed)
+        xy = np.asarray(m.frame.xy(r["lat"], r["lon"]), np.float64)
+        readings = [
+            {"text": ph["visible"][0]["text"], "bearing_deg": ph["heading_deg"], "image": j}
+            for j, ph in enumerate(r["photos"])
+        ]
+        out.append(_case(m, xy, readings, r["gps"]))
+    return out
+
+
+def current_cases(m: LandmarkMap, n: int, seed: int) -> list[dict[str, Any]]:
+    """``n`` poses of the current protocol with a phone GPS fix each."""
+    rng = np.random.default_rng(seed)
+    poses = generate_poses(m, n, rng)
+    off, acc = PHONE.sample(len(poses), np.random.default_rng([seed, 1]))
+    out = []
+    for i, p in enumerate(poses):
+        lat, lon = m.frame.to_latlon(p.xy[0] + off[i, 0], p.xy[1] + off[i, 1])
+        gps = {"lat": float(lat), "lon": float(lon), "accuracy_m": float(acc[i])}
+        readings = [{"text": r.text, "bearing_deg": r.bearing_deg} for r in p.readings]
+        out.append(_case(m, np.asarray(p.xy, np.float64), readings, gps))
+    return out
+
+
+def run(m: LandmarkMap, cases: list[dict[str, Any]], cfg: SignConfig, gps: bool) -> dict[str, Any]:
+    """Solve every case; accuracy, calibration and in-process time per solve."""
+    errs, radii, status, wall, cpu = [], [], [], [], []
+    for i, c in enumerate(cases):
+        kw = {"gps": c["gps"]} if gps else {}
+        w0, c0 = time.perf_counter(), time.process_time()
+        est = locate_signs(
+            m, c["readings"], rng=np.random.default_rng(10_000 + i), config=cfg, **kw
+        )
+        wall.append(time.perf_counter() - w0)
+        cpu.append(time.process_time() - c0)
+        status.append(est.status)
+        located = est.xy is not None and est.status != "unknown"
+        errs.append(float(np.hypot(*(est.xy - c["xy"]))) if located else np.nan)
+        radii.append(float(est.radius_m) if located else np.nan)
+    e, rad = np.asarray(errs), np.asarray(radii)
+    st = np.asarray(status)
+    ok = np.isfinite(e)
+    gps_err = [
+        float(np.hypot(*(np.asarray(m.frame.xy(c["gps"]["lat"], c["gps"]["lon"])) - c["xy"])))
+        for c in cases
+    ]
+    return {
+        "poses": len(cases),
+        "mean_error_m": float(np.nanmean(e)) if ok.any() else None,
+        "median_error_m": float(np.nanmedian(e)) if ok.any() else None,
+        "within_10m": float(np.mean(np.where(ok, e, np.inf) <= 10.0)),
+        "unknown": float(np.mean(st == "unknown")),
+        "ambiguous": float(np.mean(st == "ambiguous")),
+        "inside_radius": float(np.mean(e[ok] <= rad[ok])) if ok.any() else None,
+        "ok_far_confident": int(np.sum((st == "ok") & ok & (e > 50) & (rad < 50))),
+        "max_error_m": float(np.nanmax(e)) if ok.any() else None,
+        "gps_mean_error_m": float(np.mean(gps_err)),
+        "cpu_ms_median": float(np.median(cpu) * 1000),
+        "cpu_ms_mean": float(np.mean(cpu) * 1000),
+        "wall_ms_median": float(np.median(wall) * 1000),
+    }
+
+
+def _fmt(v: float | None, spec: str) -> str:
+    return "-" if v is None else format(v, spec)
+
+
+def _print(label: str, r: dict[str, Any]) -> None:
+    print(
+        f"  {label:38s} mean {_fmt(r['mean_error_m'], '6.2f')} med "
+        f"{_fmt(r['median_error_m'], '5.2f')} <=10m {r['within_10m']:5.0%} unk "
+        f"{r['unknown']:4.0%} amb {r['ambiguous']:4.0%} in-r {_fmt(r['inside_radius'], '4.0%')} "
+        f"far-ok {r['ok_far_confident']:2d} | cpu {r['cpu_ms_median']:5.1f} ms"
+    )
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--poses", type=int, default=60)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--cities", default="munich,helsinki")
+    ap.add_argument("--configs", default="", help="comma-separated subset of the configs")
+    args = ap.parse_args(argv)
+    cfgs = configs()
+    if args.configs:
+        cfgs = {k: cfgs[k] for k in args.configs.split(",")}
+    results: dict[str, Any] = {"poses": args.poses, "seed": args.seed, "cities": {}}
+    for city in args.cities.split(","):
+        osm = shared_data() / "osm" / CITIES[city]
+        m = build_map(osm)
+        MatchIndex.for_map(m)
+        Sight.for_map(m, SignConfig().sight_cell_m)
+        protocols = {
+            "independent": independent_cases(m, osm, args.poses, args.seed),
+            "current": current_cases(m, args.poses, args.seed),
+        }
+        print(f"{city}: {len(m)} landmarks, {args.poses} poses per protocol")
+        results["cities"][city] = {}
+        for pname, cases in protocols.items():
+            for gps in (False, True):
+                for name, cfg in cfgs.items():
+                    label = f"{pname} {name}{' + gps' if gps else ''}"
+                    r = run(m, cases, cfg, gps)
+                    results["cities"][city][label] = r
+                    _print(label, r)
+    save("signs_protocols", results)
+    return results
+
+
+if __name__ == "__main__":
+    main()

@@ -45,6 +45,8 @@ from geosense.sim.independent import Protocol, ProtocolConfig, draw_pose, read_e
 from geosense.sim.sign_observations import generate_poses
 
 CITIES = {"munich": "munich_altstadt.osm.pbf", "helsinki": "helsinki.osm.pbf"}
+HELD_OUT = {"vancouver": "vancouver.osm.pbf", "moscow": "moscow_kitaygorod.osm.pbf"}
+"""Cities for choosing settings (never reported as results)."""
 
 
 def configs() -> dict[str, SignConfig]:
@@ -56,7 +58,7 @@ def configs() -> dict[str, SignConfig]:
     }
 
 
-OLD_DEFAULT: dict[str, Any] = {}
+OLD_DEFAULT: dict[str, Any] = {"visibility": "veto"}
 """Settings that turn the default back into the previous default (hard facing veto)."""
 
 

@@ -13,6 +13,7 @@ from geosense.maps import LandmarkMap
 from geosense.signs.association import (
     MatchIndex,
     associate,
+    facing_factor,
     match_text,
     prune_cooccurrence,
     visible,
@@ -115,13 +116,31 @@ def test_alternative_texts_brand_and_translations_match():
     assert _names(m, _obs(m, "City Hall Cellar")) == ["Ratskeller"]
 
 
-def test_visibility_follows_the_facing_of_the_sign():
-    # both face north (0): readable when looking south (bearing 180), not looking north
+def test_visibility_veto_follows_the_facing_of_the_sign():
+    # sign 0 faces north: readable when looking south (bearing 180), not looking north
     m = _map(["Cafe Java", "Cafe Java"], xy=[[0, 0], [100, 0]], facing=[0.0, 180.0])
-    looking_south = _obs(m, "Cafe Java", bearing=180.0)
-    looking_north = _obs(m, "Cafe Java", bearing=0.0)
+    veto = SignConfig(visibility="veto")
+    looking_south = _obs(m, "Cafe Java", bearing=180.0, cfg=veto)
+    looking_north = _obs(m, "Cafe Java", bearing=0.0, cfg=veto)
     assert looking_south.candidates.tolist() == [0]
     assert looking_north.candidates.tolist() == [1]
+    assert _obs(m, "Cafe Java", bearing=180.0, cfg=SignConfig.paper()).candidates.tolist() == [0]
+
+
+def test_visibility_mixture_keeps_signs_facing_away_with_less_probability():
+    m = _map(["Cafe Java", "Cafe Java"], xy=[[0, 0], [100, 0]], facing=[0.0, 180.0])
+    cfg = SignConfig()
+    o = _obs(m, "Cafe Java", bearing=180.0, cfg=cfg)
+    assert o.candidates.tolist() == [0, 1]  # the facing-consistent one first
+    limit = cfg.view_limit_deg + cfg.view_noise_sigmas * cfg.compass_sigma_deg
+    w = cfg.facing_weight
+    expected = ((1 - w) / 180) / (w / limit + (1 - w) / 180)
+    assert o.probs[1] / o.probs[0] == pytest.approx(expected)
+    # weight 1 is the hard rule, weight 0 ignores the facing
+    f = facing_factor(np.array([0.0, 0.0]), 180.0, 110.0, np.array([1.0, 0.0]))
+    assert f.tolist() == [1.0, 1.0]
+    f = facing_factor(np.array([0.0, 0.0]), 0.0, 110.0, np.array([1.0, 0.0]))
+    assert f.tolist() == [0.0, 1.0]
     assert visible(np.array([0.0]), 180.0 + 89.0, 90.0).tolist() == [True]
     assert visible(np.array([0.0]), 180.0 + 91.0, 90.0).tolist() == [False]
 

@@ -51,7 +51,9 @@ def test_isovist_agrees_with_segment_sampling_on_munich(munich_map):
 
 def test_line_of_sight_option_runs_end_to_end(munich_map):
     poses = generate_poses(munich_map, 5, np.random.default_rng(5))
-    cfg = SignConfig(line_of_sight=True)
+    # these poses follow the map's own facing and range model, which is the "veto" visibility;
+    # the default mixture is measured on the independent protocol (bench_signs_protocols.py)
+    cfg = SignConfig(line_of_sight=True, visibility="veto")
     for i, p in enumerate(poses):
         est = locate_signs(munich_map, p.readings, rng=i, config=cfg)
         assert est.ok and np.hypot(*(est.xy - p.xy)) < 15

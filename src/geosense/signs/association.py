@@ -54,6 +54,7 @@ __all__ = [
     "MatchIndex",
     "Observation",
     "associate",
+    "facing_factor",
     "match_text",
     "prune_cooccurrence",
     "visible",
@@ -390,6 +391,32 @@ def visible(
     return np.isnan(facing) | (diff <= view_limit_deg)
 
 
+def facing_factor(
+    facing_deg: NDArray[np.float64],
+    bearing: float,
+    limit_deg: float,
+    weight: NDArray[np.float64] | float,
+) -> NDArray[np.float64]:
+    """Relative likelihood ``(N,)`` in ``(0, 1]`` of reading signs facing ``facing_deg``
+    ``(N,)`` (degrees, NaN: unknown) at compass bearing ``bearing`` (degrees).
+
+    The view angle ``a = |facing - (bearing + 180)|`` of a true sign is a mixture of a
+    facing-consistent ``U(0, limit_deg)`` with ``weight`` and an any-direction ``U(0, 180)``;
+    the factor is that density divided by its maximum, so a sign facing the observer keeps 1,
+    one facing away keeps ``(1 - w) / 180 / (w / limit + (1 - w) / 180)``, and a NaN facing
+    is 1. ``weight`` 1 is the hard rule of :func:`visible` (factor 0 outside the limit).
+
+    >>> facing_factor(np.array([180.0, 0.0, np.nan]), 0.0, 110.0, 0.31).round(3).tolist()
+    [1.0, 0.577, 1.0]
+    """
+    facing = np.asarray(facing_deg, dtype=np.float64)
+    w = np.broadcast_to(np.asarray(weight, dtype=np.float64), facing.shape)
+    limit = min(max(limit_deg, 1e-9), 180.0)
+    inside = w / limit + (1.0 - w) / 180.0
+    out = np.where(visible(facing, bearing, limit), 1.0, ((1.0 - w) / 180.0) / inside)
+    return np.where(np.isnan(facing), 1.0, out)
+
+
 # ---------------------------------------------------------------------------- association
 def associate(
     reading: CleanReading,
@@ -430,7 +457,12 @@ def associate(
         return empty
     lms, p = index.landmarks_of(text_ids, p_text)
     limit = min(180.0, cfg.view_limit_deg + cfg.view_noise_sigmas * cfg.compass_sigma_deg)
-    keep = visible(m.facing_deg[lms], float(r.bearing_deg), limit)
+    if cfg.visibility == "veto":
+        keep = visible(m.facing_deg[lms], float(r.bearing_deg), limit)
+    else:  # a likelihood: signs facing away keep a share of their probability
+        w = np.where(m.is_street[lms], cfg.street_facing_weight, cfg.facing_weight)
+        p = p * facing_factor(m.facing_deg[lms], float(r.bearing_deg), limit, w)
+        keep = p > 0
     if cfg.use_gps and gps_xy is not None and gps_accuracy_m is not None:
         reach = _ranges(m, cfg)[lms] + cfg.gps_gate_sigmas * gps_accuracy_m
         keep &= np.hypot(*(m.xy[lms] - gps_xy).T) <= reach
@@ -442,9 +474,16 @@ def associate(
 
 
 def _ranges(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:
-    if cfg.range_m is not None:
-        return np.full(len(m), float(cfg.range_m))
-    return np.asarray(m.range_m, dtype=np.float64)
+    """``(N,)`` farthest plausible reading distance per landmark, metres: the reading range,
+    plus two tail scales with the ``"mixture"`` visibility model (its soft range)."""
+    base = (
+        np.full(len(m), float(cfg.range_m))
+        if cfg.range_m is not None
+        else np.asarray(m.range_m, dtype=np.float64)
+    )
+    if cfg.visibility == "veto":
+        return base
+    return base + 2.0 * np.where(m.is_street, cfg.street_range_tail_m, cfg.range_tail_m)
 
 
 def prune_cooccurrence(

@@ -19,11 +19,20 @@ from typing import Any, ClassVar, Literal
 from geosense import config as _config
 from geosense.errors import InputError
 
-__all__ = ["MATCH_MODES", "MIXTURE_MODES", "MODE_SCORES", "SignConfig"]
+__all__ = [
+    "ESTIMATORS",
+    "MATCH_MODES",
+    "MIXTURE_MODES",
+    "MODE_SCORES",
+    "VISIBILITY_MODES",
+    "SignConfig",
+]
 
 MATCH_MODES = ("tokens", "paper")
 MIXTURE_MODES = ("probability", "uniform")
 MODE_SCORES = ("mean", "sum")
+ESTIMATORS = ("mode", "mean")
+VISIBILITY_MODES = ("mixture", "veto")
 
 
 @dataclass(frozen=True)
@@ -71,6 +80,26 @@ class SignConfig:
         towards the observer (bearing + 180) is at most this (eq. 6, ``visible(l, beta)``) ...
     view_noise_sigmas:
         ... plus this many ``compass_sigma_deg``: the bearing is measured with compass noise.
+    visibility:
+        ``"mixture"`` (default): the facing rule is a likelihood, not a veto. The view angle
+        of a true sign is a mixture of a facing-consistent term (``U(0, L)``, ``L`` the limit
+        above) with weight ``facing_weight`` and an any-direction term (``U(0, 180)``): OSM
+        puts a shop's node anywhere in its footprint, corner shops face two streets, blade
+        signs stand perpendicular to the facade. The sign's position is uncertain by
+        ``position_sigma_m`` (its bearing seen from ``d`` metres has an extra
+        ``atan(position_sigma / d)`` of noise) and its reading range is soft (a half-normal
+        tail of ``range_tail_m`` beyond the map's range). Weights measured on Vancouver
+        (``tools/fit_sign_visibility.py``), a city no benchmark reports. ``"veto"``: the
+        paper's hard rule (a sign not facing the observer is no candidate; hard range).
+    facing_weight, street_facing_weight:
+        Weight of the facing-consistent term for places and for street-name signs (measured:
+        0.31 and 0.0: a street's name is read from any side).
+    position_sigma_m, street_position_sigma_m:
+        Spread of where a place's sign / a street's name hangs around the map's point, metres
+        (measured: 5.5 and 40; a street name is read anywhere along the street).
+    range_tail_m, street_range_tail_m:
+        Scale of the half-normal tail beyond the map's reading range, metres (measured: 28 and
+        15).
     cooccurrence:
         Before cutting to ``top_n``, keep only candidates that have a candidate of another
         observation within reading range of both (the observer stands within range of every
@@ -127,6 +156,14 @@ class SignConfig:
         How the data-association modes are ranked: ``"mean"`` weight of the mode's particles
         (the paper: "the mode with the highest average weights") or their ``"sum"``
         (posterior mass).
+    estimator:
+        The estimate within the chosen mode: ``"mean"``, the weighted mean of its particles
+        (the paper, default), or ``"mode"``, the local maximum of their weighted density
+        (mean-shift from the mean, Gaussian kernel of ``mode_bandwidth_m``): with the
+        ``"mixture"`` visibility model the posterior has wide shoulders that pull the mean
+        (measured on Moscow: within 0.5 m of the mean, so off by default).
+    mode_bandwidth_m:
+        Kernel of the ``"mode"`` estimator, metres.
     min_mode_fraction:
         Modes holding fewer than this fraction of the particles are not candidates for the
         estimate (an average over two particles is noise).
@@ -159,6 +196,15 @@ class SignConfig:
     top_n: int = 20
     view_limit_deg: float = 90.0
     view_noise_sigmas: float = 2.0
+    visibility: Literal["mixture", "veto"] = "mixture"
+    facing_weight: float = 0.39
+    street_facing_weight: float = 0.0
+    position_sigma_m: float = 160.0
+    street_position_sigma_m: float = 56.0
+    off_point_share: float = 0.15
+    street_off_point_share: float = 0.65
+    range_tail_m: float = 20.0
+    street_range_tail_m: float = 14.5
     cooccurrence: bool = True
     max_candidates: int = 20_000
     # particle filter
@@ -177,6 +223,8 @@ class SignConfig:
     refine: bool = False
     # output
     mode_score: Literal["mean", "sum"] = "mean"
+    estimator: Literal["mode", "mean"] = "mean"
+    mode_bandwidth_m: float = 3.0
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
     max_hypotheses: int = 5
@@ -195,6 +243,26 @@ class SignConfig:
             raise bad(f"match must be one of {MATCH_MODES}, got {self.match!r}")
         if self.mixture not in MIXTURE_MODES:
             raise bad(f"mixture must be one of {MIXTURE_MODES}, got {self.mixture!r}")
+        if self.visibility not in VISIBILITY_MODES:
+            raise bad(f"visibility must be one of {VISIBILITY_MODES}, got {self.visibility!r}")
+        for name in (
+            "facing_weight",
+            "street_facing_weight",
+            "off_point_share",
+            "street_off_point_share",
+        ):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise bad(f"{name} must be in [0, 1]")
+        for name in (
+            "position_sigma_m",
+            "street_position_sigma_m",
+            "range_tail_m",
+            "street_range_tail_m",
+        ):
+            if getattr(self, name) < 0:
+                raise bad(f"{name} must be >= 0")
+        if self.estimator not in ESTIMATORS:
+            raise bad(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
         if self.mode_score not in MODE_SCORES:
             raise bad(f"mode_score must be one of {MODE_SCORES}, got {self.mode_score!r}")
         positive = (
@@ -203,6 +271,7 @@ class SignConfig:
             "compass_sigma_deg",
             "sight_cell_m",
             "gps_gate_sigmas",
+            "mode_bandwidth_m",
         )
         for name in positive:
             if getattr(self, name) <= 0:
@@ -297,8 +366,10 @@ _PAPER: dict[str, Any] = {
     "avoid_buildings": False,
     "line_of_sight": False,
     "view_noise_sigmas": 0.0,
+    "visibility": "veto",
     "refine": False,
     "mode_score": "mean",
+    "estimator": "mean",
     "min_mode_fraction": 0.0,
 }
 

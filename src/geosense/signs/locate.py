@@ -173,8 +173,23 @@ def _filter(
     ranges = (
         np.full(len(m), float(cfg.range_m)) if cfg.range_m is not None else np.asarray(m.range_m)
     )
+    pos_sd = tail = off = None
+    if cfg.visibility == "mixture":
+        off = np.where(m.is_street, cfg.street_off_point_share, cfg.off_point_share)
+        pos_sd = np.where(m.is_street, cfg.street_position_sigma_m, cfg.position_sigma_m)
+        tail = np.where(m.is_street, cfg.street_range_tail_m, cfg.range_tail_m)
     return estimate_pose(
-        live, m.xy, ranges, rng, cfg, gps_xy=gps_xy, gps_accuracy_m=gps_acc, sight=sight
+        live,
+        m.xy,
+        ranges,
+        rng,
+        cfg,
+        gps_xy=gps_xy,
+        gps_accuracy_m=gps_acc,
+        sight=sight,
+        position_sd=pos_sd,
+        range_tail=tail,
+        off_point=off,
     )
 
 

@@ -53,6 +53,7 @@ __all__ = [
     "Mode",
     "SightModel",
     "estimate_pose",
+    "mean_shift",
     "weighted_quantile",
 ]
 
@@ -198,6 +199,14 @@ class _Problem:
     beta: NDArray[np.float64]  # (n,) radians
     eps: NDArray[np.float64]  # (n,) outlier probability of each observation
     log_u0: NDArray[np.float64]  # (n,) log density of a random (outlier) observation
+    pos_sd: NDArray[np.float64] | None = None  # (n, K) sign position spread, m (None: exact)
+    tail: NDArray[np.float64] | None = None  # (n, K) soft-range tail scale, m (None: hard)
+    off_q: NDArray[np.float64] | None = None  # (n, K) share of signs away from their point
+
+    @property
+    def soft(self) -> bool:
+        """Whether the visibility model is the soft one (position spread, range tail)."""
+        return self.pos_sd is not None and self.tail is not None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -210,6 +219,9 @@ def _problem(
     xy: NDArray[np.float64],
     ranges: NDArray[np.float64],
     cfg: SignConfig,
+    position_sd: NDArray[np.float64] | None = None,
+    range_tail: NDArray[np.float64] | None = None,
+    off_point: NDArray[np.float64] | None = None,
 ) -> _Problem:
     n = len(obs)
     k = max(len(o) for o in obs)
@@ -227,6 +239,7 @@ def _problem(
     conf = np.clip(conf, 0.0, 1.0) if cfg.use_confidence else np.ones(n)
     eps = 1.0 - (1.0 - cfg.outlier_prob) * conf
     typical_r = np.asarray([float(np.median(ranges[o.candidates])) for o in obs])
+    soft = position_sd is not None and range_tail is not None and off_point is not None
     return _Problem(
         cand=cand,
         valid=valid,
@@ -237,6 +250,9 @@ def _problem(
         beta=np.radians([o.bearing_deg for o in obs]),
         eps=eps,
         log_u0=-np.log(typical_r * 2.0 * math.pi),
+        pos_sd=None if not soft else position_sd[cand],
+        tail=None if not soft else range_tail[cand],
+        off_q=None if not soft else off_point[cand],
     )
 
 
@@ -286,10 +302,43 @@ def _terms(
     dist = np.hypot(v[..., 0], v[..., 1])
     pred = np.arctan2(v[..., 0], v[..., 1])
     db = np.mod(pb.beta[None, :, None] - pred + math.pi, 2.0 * math.pi) - math.pi
+    if pb.soft:
+        assert pb.pos_sd is not None and pb.tail is not None and pb.off_q is not None
+        wide = _bearing_sigma(sigma, pb.pos_sd[None], dist)
+        q = pb.off_q[None]
+        with np.errstate(divide="ignore"):
+            sharp_t = np.log1p(-q) - 0.5 * (db / sigma) ** 2 - math.log(sigma)
+            wide_t = np.log(q) - 0.5 * (db / wide) ** 2 - np.log(wide)
+        t = pb.logw[None] - _log_range_norm(pb.rng_m, pb.tail)[None] - _LOG_SQRT_2PI
+        t = t + np.logaddexp(sharp_t, wide_t)
+        over = np.maximum(dist - pb.rng_m[None], 0.0)
+        tail = pb.tail[None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = t - np.where(over > 0, np.where(tail > 0, 0.5 * (over / tail) ** 2, np.inf), 0.0)
+        return t, db
     t = pb.logw[None] - np.log(pb.rng_m)[None] - 0.5 * (db / sigma) ** 2 - _LOG_SQRT_2PI
     t -= math.log(sigma)
     t = np.where(dist <= pb.rng_m[None], t, -np.inf)
     return t, db
+
+
+def _bearing_sigma(
+    sigma: float, pos_sd: NDArray[np.float64], dist: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Bearing noise (radians, broadcast shape) of a sign whose position is uncertain by
+    ``pos_sd`` metres, seen from ``dist`` metres (at least 1): ``sqrt(sigma^2 +
+    atan(pos_sd / dist)^2)``.
+
+    >>> float(_bearing_sigma(0.1, np.array(0.0), np.array(20.0)))
+    0.1
+    """
+    return np.sqrt(sigma**2 + np.arctan(pos_sd / np.maximum(dist, 1.0)) ** 2)
+
+
+def _log_range_norm(rng_m: NDArray[np.float64], tail: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Log normalizer of the soft distance density: flat to ``rng_m``, then a half-normal of
+    scale ``tail`` (``R + tail sqrt(pi / 2)``)."""
+    return np.log(rng_m + tail * math.sqrt(math.pi / 2.0))
 
 
 def _penalize_blocked(
@@ -451,8 +500,19 @@ def _propose(pb: _Problem, n_particles: int, sigma: float, rng: np.random.Genera
     u = rng.random(p)
     k = np.minimum((u[:, None] > pb.cum[own]).sum(axis=1), pb.valid[own].sum(axis=1) - 1)
     lm_xy = pb.lxy[own, k]
-    d = rng.random(p) * pb.rng_m[own, k]
-    b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
+    r_m = pb.rng_m[own, k]
+    d = rng.random(p) * r_m
+    if pb.soft:  # the soft range: flat to R, then a half-normal tail; wider bearing noise
+        assert pb.pos_sd is not None and pb.tail is not None
+        tail = pb.tail[own, k]
+        beyond = rng.random(p) * (r_m + tail * math.sqrt(math.pi / 2.0)) > r_m
+        d = np.where(beyond, r_m + np.abs(rng.normal(0.0, 1.0, size=p)) * tail, d)
+        assert pb.off_q is not None
+        off = rng.random(p) < pb.off_q[own, k]
+        sig = np.where(off, _bearing_sigma(sigma, pb.pos_sd[own, k], d), sigma)
+        b = pb.beta[own] + rng.normal(0.0, 1.0, size=p) * sig
+    else:
+        b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
     x = lm_xy - d[:, None] * np.stack([np.sin(b), np.cos(b)], axis=1)
     return _Proposal(x=x, own=own, slot=k)
 
@@ -504,6 +564,36 @@ def _rank(gr: _Groups, p: int, cfg: SignConfig) -> NDArray[np.intp]:
     score = gr.sums / gr.counts if cfg.mode_score == "mean" else gr.sums
     # lexsort: last key is primary
     return np.lexsort((-gr.sums, -np.where(ok, score, -1.0), ~ok)).astype(np.intp)
+
+
+def mean_shift(
+    x: NDArray[np.float64],
+    w: NDArray[np.float64],
+    start: NDArray[np.float64],
+    bandwidth_m: float,
+    steps: int = 8,
+) -> NDArray[np.float64]:
+    """The local mode ``(2,)`` of the weighted particle density near ``start`` (metres):
+    ``steps`` mean-shift iterations with a Gaussian kernel of ``bandwidth_m``, particles ``x``
+    ``(P, 2)`` with weights ``w`` ``(P,)``. A posterior whose likelihood has wide components
+    (signs off their map point) has a mean pulled towards them; its mode stays where the
+    sharp terms agree.
+
+    >>> x = np.array([[0.0, 0.0], [0.2, 0.0], [30.0, 0.0]])
+    >>> mean_shift(x, np.array([1.0, 1.0, 1.0]), np.array([10.0, 0.0]), 5.0).round(1).tolist()
+    [0.1, 0.0]
+    """
+    c = np.asarray(start, np.float64)
+    if not len(x) or bandwidth_m <= 0:
+        return c
+    for _ in range(steps):
+        d2 = ((x - c) ** 2).sum(axis=1)
+        k = w * np.exp(-0.5 * d2 / bandwidth_m**2)
+        s = k.sum()
+        if not s > 0:
+            break
+        c = (x * k[:, None]).sum(axis=0) / s
+    return c
 
 
 def _radius(
@@ -636,6 +726,9 @@ def estimate_pose(
     gps_xy: NDArray[np.float64] | None = None,
     gps_accuracy_m: float | None = None,
     sight: SightModel | None = None,
+    position_sd: NDArray[np.float64] | None = None,
+    range_tail: NDArray[np.float64] | None = None,
+    off_point: NDArray[np.float64] | None = None,
 ) -> FilterResult:
     """Run the importance-sampling filter on non-empty observations (at least one).
 
@@ -655,6 +748,13 @@ def estimate_pose(
     sight:
         Optional building model (used when ``config.avoid_buildings`` or
         ``config.line_of_sight``).
+    position_sd, range_tail, off_point:
+        Optional ``(N,)`` per landmark: sign position spread and soft-range tail scale
+        (metres), and the share of signs away from the map's point (the ``"mixture"``
+        visibility model, :class:`~geosense.signs.config.SignConfig`): the bearing likelihood
+        is ``(1 - q) N(sigma) + q N(sqrt(sigma^2 + atan(position_sd / d)^2))`` and the distance
+        likelihood has a half-normal tail beyond the range. All three None (default): exact
+        positions, hard range.
 
     Steps: propose (eq. 3), weigh (eq. 4-5, trimmed), group the particles by data
     association and rank the groups, optionally refine the best, then fold the ranked groups
@@ -664,7 +764,15 @@ def estimate_pose(
     obs = [o for o in observations if len(o)]
     if not obs:
         raise ValueError("estimate_pose needs at least one observation with candidates")
-    pb = _problem(obs, np.asarray(xy, np.float64), np.asarray(ranges, np.float64), cfg)
+    pb = _problem(
+        obs,
+        np.asarray(xy, np.float64),
+        np.asarray(ranges, np.float64),
+        cfg,
+        None if position_sd is None else np.asarray(position_sd, np.float64),
+        None if range_tail is None else np.asarray(range_tail, np.float64),
+        None if off_point is None else np.asarray(off_point, np.float64),
+    )
     sigma = math.radians(cfg.compass_sigma_deg)
     p = cfg.n_particles
 
@@ -688,6 +796,8 @@ def estimate_pose(
     g0 = int(order[0])
     sel = gr.inv == g0
     best = _Chosen(gr.xy[g0], prop.x[sel], w[sel])
+    if cfg.estimator == "mode":
+        best = _Chosen(mean_shift(best.x, best.w, best.xy, cfg.mode_bandwidth_m), best.x, best.w)
     if cfg.refine:
         best = _refine(gr.keys[g0], best, lik, rng, cfg.n_particles)
     radius = _radius(best.x, best.w, best.xy, cfg)

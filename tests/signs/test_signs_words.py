@@ -83,3 +83,52 @@ def test_empty_vocabulary_keeps_words():
     assert correct_word("hello", v) == "hello"
     (c,) = clean_readings([Reading("hello", 1.0)], v)
     assert c.tokens == ("hello",)
+
+
+BRANDS = Vocabulary.from_texts(["C&A", "H&M", "dm-drogerie markt", "O2", "1&1", "Cafe Java"])
+
+
+def test_brands_with_symbols_and_short_forms_survive_when_the_map_has_them():
+    out = clean_readings(
+        [Reading(t, 10) for t in ("C&A", "H&M", "dm", "O2", "1&1", "C&A Kids")], BRANDS
+    )
+    assert [c.dropped for c in out] == [None] * 6
+    assert [c.text for c in out] == ["c a", "h m", "dm", "o2", "1 1", "c a kids"]
+
+
+def test_symbol_joined_letters_the_map_lacks_and_loose_letters_are_still_dropped():
+    out = clean_readings([Reading("X&Y", 10), Reading("C & A", 10), Reading("a", 10)], BRANDS)
+    assert [c.dropped for c in out] == ["no usable word"] * 3
+    # no map dictionary: nothing to vouch for the short parts
+    (c,) = clean_readings([Reading("C&A", 10)], None)
+    assert c.dropped == "no usable word"
+
+
+def test_brand_readings_locate_end_to_end():
+    import numpy as np
+
+    from geosense.geo import LocalFrame, bearing_deg
+    from geosense.maps import LandmarkMap
+    from geosense.signs.locate import locate_signs
+
+    names = ["C&A", "H&M", "dm-drogerie markt", "O2", "1&1", "Cafe Java", "Volksbank"]
+    xy = np.array([[0, 0], [20, 0], [0, 20], [20, 20], [10, 30], [-10, 10], [-5, -15]], float)
+    m = LandmarkMap.from_arrays(
+        frame=LocalFrame(48.1, 11.5),
+        ids=[f"node/{i}" for i in range(len(names))],
+        names=names,
+        xy=xy,
+        facing_deg=np.full(len(names), np.nan),
+        range_m=np.full(len(names), 40.0),
+    )
+    me = np.array([10.0, 10.0])
+    for read, name in (("C&A", "C&A"), ("H&M", "H&M"), ("dm", "dm-drogerie markt"), ("1&1", "1&1")):
+        obs = [
+            {"text": read, "bearing_deg": float(bearing_deg(me, xy[names.index(name)])) % 360},
+            {"text": "O2", "bearing_deg": float(bearing_deg(me, xy[3])) % 360},
+            {"text": "Cafe Java", "bearing_deg": float(bearing_deg(me, xy[5])) % 360},
+        ]
+        est = locate_signs(m, obs, rng=0)
+        assert est.ok
+        assert [a.name for a in est.associations] == [name, "O2", "Cafe Java"]
+        assert np.hypot(*(est.xy - me)) < 8.0

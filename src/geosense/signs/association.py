@@ -407,7 +407,7 @@ def facing_factor(
     is 1. ``weight`` 1 is the hard rule of :func:`visible` (factor 0 outside the limit).
 
     >>> facing_factor(np.array([180.0, 0.0, np.nan]), 0.0, 110.0, 0.31).round(3).tolist()
-    [1.0, 0.577, 1.0]
+    [1.0, 0.576, 1.0]
     """
     facing = np.asarray(facing_deg, dtype=np.float64)
     w = np.broadcast_to(np.asarray(weight, dtype=np.float64), facing.shape)

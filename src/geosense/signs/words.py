@@ -3,7 +3,10 @@
 Two stages, exactly as the paper describes them:
 
 1. **Filters**: drop a reading whose confidence is below 50 %, and inside it every single-letter
-   word and every word with a run of repeated characters (``"gaummm"``).
+   word and every word with a run of repeated characters (``"gaummm"``). Brands written with a
+   symbol survive when the map has their parts: the single letters of ``"C&A"``, ``"H&M"`` or
+   ``"1&1"`` (tied by a symbol, no space) are kept when they are words of the map's dictionary;
+   two-character forms (``"dm"``, ``"O2"``) pass the filter anyway.
 2. **Spell correction** against a dictionary of the map's own words (the paper used GNU Aspell
    with a custom dictionary): a word in the dictionary stays; otherwise it is replaced by the
    closest dictionary word, but only when the number of edits is *below half its length*
@@ -275,6 +278,21 @@ def correct_word(word: str, vocab: Vocabulary) -> str:
     return str(vocab.words[pick])
 
 
+def _words(text: str) -> list[tuple[str, bool]]:
+    """The normalized words of ``text`` ``(word, joined)``: ``joined`` when the word is tied to
+    a neighbour by a symbol with no space (``"C&A"``, ``"1&1"``, ``"H&M"``): a brand written
+    with a symbol, whose short parts are kept when the map has them.
+
+    >>> _words("C&A am Markt x")
+    [('c', True), ('a', True), ('am', False), ('markt', False), ('x', False)]
+    """
+    out: list[tuple[str, bool]] = []
+    for chunk in text.split():
+        parts = normalize_text(chunk).split()
+        out += [(p, len(parts) > 1) for p in parts]
+    return out
+
+
 def clean_readings(
     readings: Sequence[Reading], vocab: Vocabulary | None, config: SignConfig | None = None
 ) -> list[CleanReading]:
@@ -295,9 +313,9 @@ def clean_readings(
         tokens: list[str] = []
         raw: list[str] = []
         fixes: list[tuple[str, str]] = []
-        for w in normalize_text(r.text).split():
+        for w, joined in _words(r.text):
             n_chars = sum(ch.isalnum() for ch in w)
-            if n_chars < cfg.min_word_chars:
+            if n_chars < cfg.min_word_chars and not (joined and vocab is not None and w in vocab):
                 continue
             in_dict = vocab is not None and w in vocab
             if not in_dict and has_char_run(w, cfg.max_char_run):

@@ -12,10 +12,10 @@ and without the pose's phone GPS fix as a prior (``geosense.sim.gps_error.PHONE`
 built once per city and the protocol's extract read once; each solve is timed in-process
 (CPU and wall), after the map's indexes are built.
 
-Per row: mean / median error over located poses, share within 10 m over all poses (unknown
-counts as a miss), unknown and ambiguous shares, the share of located poses whose truth lies
-inside ``radius_m``, and the count of ``"ok"`` answers more than 50 m off with a radius under
-50 m (confident far-off answers).
+Per row: mean / median error over located poses (``"ok"`` and ``"ambiguous"``), share within
+10 m over all poses (unknown counts as a miss), unknown and ambiguous shares, the share of
+located poses whose truth lies inside ``radius_m``, and the count of ``"ok"`` answers more than
+50 m off with a radius under 50 m (confident far-off answers).
 
 Run: ``.venv/bin/python benchmarks/bench_signs_protocols.py [--poses N] [--seed S]
 [--cities munich,helsinki]``; writes ``benchmarks/results/signs_protocols.json``.
@@ -58,8 +58,13 @@ def configs() -> dict[str, SignConfig]:
     }
 
 
-OLD_DEFAULT: dict[str, Any] = {"visibility": "veto"}
-"""Settings that turn the default back into the previous default (hard facing veto)."""
+OLD_DEFAULT: dict[str, Any] = {
+    "visibility": "veto",
+    "gps_outlier_prob": 0.0,
+    "flag_ambiguous": False,
+}
+"""Settings that turn the default back into the previous default (hard facing veto, plain GPS
+prior, no ambiguous status; the brand-word filter change has no switch)."""
 
 
 def _case(m: LandmarkMap, xy: np.ndarray, readings: list, gps: dict | None) -> dict[str, Any]:
@@ -107,7 +112,7 @@ def run(m: LandmarkMap, cases: list[dict[str, Any]], cfg: SignConfig, gps: bool)
         wall.append(time.perf_counter() - w0)
         cpu.append(time.process_time() - c0)
         status.append(est.status)
-        located = est.xy is not None and est.status != "unknown"
+        located = est.located and est.xy is not None
         errs.append(float(np.hypot(*(est.xy - c["xy"]))) if located else np.nan)
         radii.append(float(est.radius_m) if located else np.nan)
     e, rad = np.asarray(errs), np.asarray(radii)

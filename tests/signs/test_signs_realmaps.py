@@ -27,13 +27,13 @@ def _run(m, poses, cfg=None):
     errs = []
     for i, p in enumerate(poses):
         est = locate_signs(m, p.readings, rng=np.random.default_rng(1000 + i), config=cfg)
-        errs.append(float(np.hypot(*(est.xy - p.xy))) if est.ok else np.inf)
+        errs.append(float(np.hypot(*(est.xy - p.xy))) if est.located else np.inf)
     return np.asarray(errs)
 
 
 def _check(errs, label):
-    """Mean over the located poses (an "unknown" is a failure, as in the paper, and counts
-    against the within-10 m share); at most 5 % unknown."""
+    """Mean over the located poses ("ok" or "ambiguous"; an "unknown" is a failure, as in the
+    paper, and counts against the within-10 m share); at most 5 % unknown."""
     located = errs[np.isfinite(errs)]
     mean = float(np.mean(located))
     within = float(np.mean(errs <= 10.0))

@@ -56,7 +56,7 @@ def test_line_of_sight_option_runs_end_to_end(munich_map):
     cfg = SignConfig(line_of_sight=True, visibility="veto")
     for i, p in enumerate(poses):
         est = locate_signs(munich_map, p.readings, rng=i, config=cfg)
-        assert est.ok and np.hypot(*(est.xy - p.xy)) < 15
+        assert est.located and np.hypot(*(est.xy - p.xy)) < 15
 
 
 def test_typo_is_one_edit():

@@ -121,11 +121,12 @@ def _print_estimate(est: Any, fmt: str) -> None:
     if fmt == "geojson":
         print_json(est.to_geojson())
         return
-    if est.ok:
+    if est.located:
         n_ok = sum(a.status == "matched" for a in est.associations)
         typer.echo(
-            f"ok: {est.lat:.6f}, {est.lon:.6f} (radius {est.radius_m:.1f} m; "
+            f"{est.status}: {est.lat:.6f}, {est.lon:.6f} (radius {est.radius_m:.1f} m; "
             f"{n_ok} of {len(est.associations)} words matched)"
+            + (f"; {est.detail}" if est.detail else "")
         )
     else:
         typer.echo(f"unknown: {est.reason}" + (f" ({est.detail})" if est.detail else ""))

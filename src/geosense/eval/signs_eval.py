@@ -270,7 +270,7 @@ def evaluate_pose(
     est = run.estimate
     status = str(est.get("status", "unknown"))
     lat, lon = est.get("lat"), est.get("lon")
-    ok = status == "ok" and lat is not None and lon is not None
+    ok = status in ("ok", "ambiguous") and lat is not None and lon is not None
     err = float(metrics.position_errors_m(lat, lon, pose["lat"], pose["lon"])) if ok else None
     n_photos = max(len(run.words_per_photo), 1)
     empty = sum(1 for c in run.words_per_photo if c == 0)
@@ -337,12 +337,29 @@ def pose_errors(per_pose: Sequence[dict[str, Any]], key: str = "error_m") -> np.
     )
 
 
+def _inside_radius(per_pose: Sequence[dict[str, Any]]) -> float:
+    """Share of located poses (error and radius known) whose error is at most ``radius_m``.
+
+    >>> _inside_radius([{"error_m": 2.0, "radius_m": 5.0}, {"error_m": 9.0, "radius_m": 5.0}])
+    0.5
+    """
+    rows = [
+        (p["error_m"], p["radius_m"])
+        for p in per_pose
+        if p.get("error_m") is not None and p.get("radius_m") is not None
+    ]
+    return float(np.mean([e <= r for e, r in rows])) if rows else float("nan")
+
+
 def summarize_signs(per_pose: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """The headline numbers of one run (keys of ``results.json``, without ``per_pose``).
 
     Means and medians are over located poses; ``within_*`` and the CDF are over all poses (a
     failed pose counts as a miss); ``failure_rate`` is the fraction not located ("unknown" or an
-    error).
+    error); an "ambiguous" answer is located (``ambiguous_rate`` counts them).
+    ``inside_radius_rate``: the share of located poses whose truth lies inside ``radius_m``
+    (calibration; ~0.68 is honest); ``confident_far``: "ok" answers more than 50 m off with a
+    radius under 50 m.
     """
     n = len(per_pose)
     e = pose_errors(per_pose)
@@ -358,6 +375,19 @@ def summarize_signs(per_pose: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "std_error_m": metrics.json_float(s.std),
         "within_10m": metrics.json_float(metrics.within_fraction(e, 10.0)),
         "within_25m": metrics.json_float(metrics.within_fraction(e, 25.0)),
+        "ambiguous_rate": metrics.json_float(
+            float(sum(p.get("status") == "ambiguous" for p in per_pose) / n) if n else float("nan")
+        ),
+        "inside_radius_rate": metrics.json_float(_inside_radius(per_pose)),
+        "confident_far": sum(
+            1
+            for p in per_pose
+            if p.get("status") == "ok"
+            and p.get("error_m") is not None
+            and p.get("radius_m") is not None
+            and p["error_m"] > 50.0
+            and p["radius_m"] < 50.0
+        ),
         "failure_rate": metrics.json_float(
             float(np.count_nonzero(~np.isfinite(e)) / n) if n else float("nan")
         ),

@@ -464,7 +464,8 @@ def associate(
         p = p * facing_factor(m.facing_deg[lms], float(r.bearing_deg), limit, w)
         keep = p > 0
     if cfg.use_gps and gps_xy is not None and gps_accuracy_m is not None:
-        reach = _ranges(m, cfg)[lms] + cfg.gps_gate_sigmas * gps_accuracy_m
+        sd = max(gps_accuracy_m, cfg.gps_outlier_sigma_m) if cfg.gps_outlier_prob > 0 else None
+        reach = _ranges(m, cfg)[lms] + cfg.gps_gate_sigmas * (sd or gps_accuracy_m)
         keep &= np.hypot(*(m.xy[lms] - gps_xy).T) <= reach
     lms, p = lms[keep], p[keep]
     order = np.lexsort((lms, -p))

@@ -136,6 +136,14 @@ class SignConfig:
         candidates farther than ``range + gps_gate_sigmas * accuracy`` from it. Not in the paper.
     gps_gate_sigmas:
         See ``use_gps``.
+    gps_outlier_prob, gps_outlier_sigma_m:
+        A robust GPS prior: ``(1 - p) N(x; gps, accuracy) + p N(x; gps, outlier_sigma)``, and
+        the candidate gate then at ``range + gps_gate_sigmas * max(accuracy, outlier_sigma)``.
+        A phone's reported accuracy is over-confident for multipath and outlier fixes (paper 1
+        measured 27 m mean phone error; the simulator's ``PHONE`` model has 10 % outliers 60-150
+        m off claiming 10-35 m): with ``p = 0`` such a fix pulls the answer to it and gates the
+        true landmarks away. 0.1 and 100 m are that stated outlier share and range, not tuned
+        on the benchmark poses.
     avoid_buildings:
         Down-weight particles that stand inside a building footprint (``map.buildings``,
         rasterised at ``sight_cell_m``; one raster lookup per particle). Not in the paper.
@@ -172,6 +180,16 @@ class SignConfig:
         the estimate (0.68, like a phone's GPS accuracy circle).
     max_hypotheses:
         Ranked hypotheses reported.
+    flag_ambiguous:
+        Answer ``status "ambiguous"`` (with the estimate, the hypotheses, and a radius that
+        covers all of them) instead of ``"ok"`` when the best mode does not dominate: its
+        posterior probability is below ``ambiguous_below``, or another hypothesis more than
+        ``max(2 radius, ambiguous_separation_m)`` away holds at least ``ambiguous_ratio`` of
+        its probability. Thresholds chosen on Moscow and Vancouver (never reported): they
+        flag about half of the answers more than 20 m off and ~6-8 % of the others. Not in
+        the paper.
+    ambiguous_below, ambiguous_ratio, ambiguous_separation_m:
+        See ``flag_ambiguous``.
     min_observations:
         Fewer surviving observations than this -> ``"unknown"``, reason ``"not enough data"``.
     min_text_image_fraction:
@@ -217,6 +235,8 @@ class SignConfig:
     use_confidence: bool = True
     use_gps: bool = True
     gps_gate_sigmas: float = 3.0
+    gps_outlier_prob: float = 0.1
+    gps_outlier_sigma_m: float = 100.0
     avoid_buildings: bool = True
     line_of_sight: bool = False
     sight_cell_m: float = 1.0
@@ -228,6 +248,10 @@ class SignConfig:
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
     max_hypotheses: int = 5
+    flag_ambiguous: bool = True
+    ambiguous_below: float = 0.5
+    ambiguous_ratio: float = 0.5
+    ambiguous_separation_m: float = 10.0
     min_observations: int = 2
     min_text_image_fraction: float = 0.5
 
@@ -297,6 +321,15 @@ class SignConfig:
             raise bad("trim_percentile must be in [0, 100)")
         if not 0.0 < self.view_limit_deg <= 180.0:
             raise bad("view_limit_deg must be in (0, 180]")
+        if not 0.0 <= self.gps_outlier_prob < 1.0:
+            raise bad("gps_outlier_prob must be in [0, 1)")
+        if self.gps_outlier_sigma_m <= 0:
+            raise bad("gps_outlier_sigma_m must be > 0")
+        for name in ("ambiguous_below", "ambiguous_ratio"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise bad(f"{name} must be in [0, 1]")
+        if self.ambiguous_separation_m < 0:
+            raise bad("ambiguous_separation_m must be >= 0")
         if self.partial_penalty < 0:
             raise bad("partial_penalty must be >= 0")
 
@@ -370,6 +403,7 @@ _PAPER: dict[str, Any] = {
     "refine": False,
     "mode_score": "mean",
     "estimator": "mean",
+    "flag_ambiguous": False,
     "min_mode_fraction": 0.0,
 }
 

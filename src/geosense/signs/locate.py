@@ -11,6 +11,8 @@ low-bandwidth mode where a phone runs OCR itself and sends only words; parsed an
 "unknown" with reason ``"not enough data"`` when fewer than ``min_observations`` (2) observations
 keep a candidate, or when ``n_images`` is given and text survived in fewer than half of them;
 with reason ``"gps outside the map"`` when the GPS prior lies outside the map's frame.
+``"ambiguous"`` (with the estimate, the hypotheses and a radius covering them) when the best
+mode does not dominate (:func:`ambiguity`).
 """
 
 from __future__ import annotations
@@ -33,8 +35,8 @@ from geosense.signs.observations import (
     parse_gps,
     parse_observations,
 )
-from geosense.signs.particles import FilterResult, estimate_pose
-from geosense.signs.results import Association, Estimate, Hypothesis
+from geosense.signs.particles import FilterResult, estimate_pose, weighted_quantile
+from geosense.signs.results import AMBIGUOUS, Association, Estimate, Hypothesis
 from geosense.signs.words import CleanReading, Reading, clean_readings
 
 if TYPE_CHECKING:
@@ -216,11 +218,42 @@ def _run(
         return _unknown(ev, NOT_ENOUGH, detail)
     live = [i for i, o in enumerate(ev.observations) if len(o)]
     res = _filter(m, [ev.observations[i] for i in live], rng, cfg, gps_xy, gps_acc)
-    return _estimate(m, ev, live, res)
+    return _estimate(m, ev, live, res, cfg)
 
 
 # ---------------------------------------------------------------------------- results
-def _estimate(m: LandmarkMap, ev: _Evidence, live: Sequence[int], res: FilterResult) -> Estimate:
+def ambiguity(res: FilterResult, cfg: SignConfig) -> str | None:
+    """Why the best mode does not dominate (the ``detail`` of an ``"ambiguous"`` answer), or
+    ``None`` when it does (see ``SignConfig.flag_ambiguous``)."""
+    if not cfg.flag_ambiguous or not res.modes:
+        return None
+    best = res.modes[0]
+    if best.probability < cfg.ambiguous_below:
+        return f"best hypothesis holds {best.probability:.2f} of the posterior"
+    apart = max(2.0 * res.radius_m, cfg.ambiguous_separation_m)
+    for rank, md in enumerate(res.modes[1:], start=2):
+        sep = float(np.hypot(*(md.xy - best.xy)))
+        if sep > apart and md.probability >= cfg.ambiguous_ratio * best.probability:
+            return (
+                f"hypothesis {rank} ({md.probability:.2f}) is {sep:.0f} m from the best "
+                f"({best.probability:.2f})"
+            )
+    return None
+
+
+def _covering_radius(res: FilterResult, q: float) -> float:
+    """The ``q`` weighted quantile of the distances of every reported hypothesis' particles
+    from the estimate (metres): a radius that covers the hypotheses, for ambiguous answers."""
+    sel = res.labels >= 0
+    if not sel.any():
+        return float(res.radius_m)
+    d = np.hypot(*(res.particles[sel] - res.xy).T)
+    return max(float(res.radius_m), weighted_quantile(d, res.weights[sel], q))
+
+
+def _estimate(
+    m: LandmarkMap, ev: _Evidence, live: Sequence[int], res: FilterResult, cfg: SignConfig
+) -> Estimate:
     """The filter's result in the user's terms: WGS84, OSM ids, one association per reading."""
     pts = np.asarray([res.xy, *(md.xy for md in res.modes)], dtype=np.float64)
     lats, lons = m.frame.to_latlon(pts[:, 0], pts[:, 1])
@@ -261,12 +294,14 @@ def _estimate(m: LandmarkMap, ev: _Evidence, live: Sequence[int], res: FilterRes
             )
         else:
             assocs.append(_unmatched(c, o))
+    why = ambiguity(res, cfg)
     return Estimate(
-        status="ok",
-        reason=None,
+        status="ok" if why is None else AMBIGUOUS,
+        reason=None if why is None else "best hypothesis does not dominate",
+        detail=why,
         lat=float(lats[0]),
         lon=float(lons[0]),
-        radius_m=float(res.radius_m),
+        radius_m=float(res.radius_m) if why is None else _covering_radius(res, cfg.radius_quantile),
         xy=res.xy,
         hypotheses=hyps,
         associations=tuple(assocs),

@@ -94,16 +94,36 @@ class SightModel(Protocol):
 
 @dataclass(frozen=True)
 class GpsPrior:
-    """A GPS fix in the map's local frame: ``xy`` ``(2,)`` metres, 1-sigma ``accuracy_m``."""
+    """A GPS fix in the map's local frame: ``xy`` ``(2,)`` metres, 1-sigma ``accuracy_m``.
+
+    With ``outlier_prob > 0`` the prior is robust: ``(1 - p) N(x; gps, accuracy) +
+    p N(x; gps, outlier_sigma_m)``, because a phone's reported accuracy is over-confident for
+    multipath and outlier fixes (a fix 100 m off that claims 15 m must not pull the answer
+    there, nor veto the true position)."""
 
     xy: NDArray[np.float64]
     accuracy_m: float
+    outlier_prob: float = 0.0
+    outlier_sigma_m: float = 100.0
 
     def log_density(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``(P,)`` unnormalized log density at particles ``x`` ``(P, 2)`` (the accuracy is
-        taken as at least 1 m)."""
+        """``(P,)`` log density (up to a constant) at particles ``x`` ``(P, 2)`` (the accuracy is
+        taken as at least 1 m).
+
+        >>> g = GpsPrior(np.zeros(2), 10.0, outlier_prob=0.1)
+        >>> bool(g.log_density(np.array([[0.0, 0.0]]))[0] > g.log_density(np.array([[90.0, 0]]))[0])
+        True
+        """
         d2 = ((x - self.xy) ** 2).sum(axis=1)
-        return -0.5 * d2 / max(self.accuracy_m, 1.0) ** 2
+        s = max(self.accuracy_m, 1.0)
+        core = -0.5 * d2 / s**2
+        if self.outlier_prob <= 0:
+            return core
+        w = max(self.outlier_sigma_m, s)
+        return np.logaddexp(
+            math.log1p(-self.outlier_prob) + core - 2.0 * math.log(s),
+            math.log(self.outlier_prob) - 0.5 * d2 / w**2 - 2.0 * math.log(w),
+        )
 
 
 # --------------------------------------------------------------------------------- results
@@ -784,7 +804,14 @@ def estimate_pose(
         sigma=sigma,
         floor=_floors(red.raw, prop.own, cfg.trim_percentile, pb.log_u0),
         sight=sight if (cfg.line_of_sight or cfg.avoid_buildings) else None,
-        gps=GpsPrior(np.asarray(gps_xy, np.float64), float(gps_accuracy_m)) if use_gps else None,
+        gps=GpsPrior(
+            np.asarray(gps_xy, np.float64),
+            float(gps_accuracy_m),
+            cfg.gps_outlier_prob,
+            cfg.gps_outlier_sigma_m,
+        )
+        if use_gps
+        else None,
     )
     logw, slot = _weigh(prop.x, prop.own, lik, red)
     w = _normalize(logw)

@@ -4,7 +4,7 @@
 Every type has ``to_dict()`` (JSON-ready); :class:`Estimate` also has ``to_geojson()``. The
 ``--json`` document of ``geosense signs locate``::
 
-    {"status": "ok" | "unknown", "reason": ..., "detail": ..., "lat": ..., "lon": ...,
+    {"status": "ok" | "ambiguous" | "unknown", "reason": ..., "detail": ..., "lat": ..., "lon": ...,
      "radius_m": ...,
      "hypotheses": [{"lat", "lon", "probability", "radius_m", "landmarks": [...], ...}],
      "associations": [{"text", "cleaned", "bearing_deg", "status", "landmark_id", "name",
@@ -24,7 +24,13 @@ if TYPE_CHECKING:
     from geosense.signs.association import Observation
     from geosense.signs.particles import FilterResult
 
-__all__ = ["Association", "Estimate", "Hypothesis"]
+__all__ = ["AMBIGUOUS", "OK", "STATUSES", "UNKNOWN", "Association", "Estimate", "Hypothesis"]
+
+OK = "ok"
+AMBIGUOUS = "ambiguous"
+UNKNOWN = "unknown"
+STATUSES = (OK, AMBIGUOUS, UNKNOWN)
+"""Every ``Estimate.status``."""
 
 
 def _renamed(obj: object) -> None:
@@ -116,8 +122,10 @@ class Association:
 class Estimate:
     """Where the observer stands: the result of :func:`geosense.locate_signs`.
 
-    ``status`` is ``"ok"`` or ``"unknown"`` (then ``reason`` says why, e.g. ``"not enough
-    data"``, ``detail`` gives the numbers, and ``lat``, ``lon``, ``radius_m`` are None).
+    ``status`` is ``"ok"``, ``"ambiguous"`` (located, but the best hypothesis does not
+    dominate: ``reason`` and ``detail`` say why, ``radius_m`` covers the hypotheses; see
+    :attr:`located`) or ``"unknown"`` (then ``reason`` says why, e.g. ``"not enough data"``,
+    ``detail`` gives the numbers, and ``lat``, ``lon``, ``radius_m`` are None).
     ``xy`` is the estimate in the map's local frame (metres east, north); ``observations``
     and ``result`` keep what the filter saw and returned, for diagnostics.
     """
@@ -136,7 +144,13 @@ class Estimate:
 
     @property
     def ok(self) -> bool:
+        """A confident answer (``status == "ok"``)."""
         return self.status == "ok"
+
+    @property
+    def located(self) -> bool:
+        """An answer with a position: ``"ok"`` or ``"ambiguous"``."""
+        return self.status in (OK, AMBIGUOUS) and self.lat is not None and self.lon is not None
 
     def to_dict(self) -> dict[str, Any]:
         """The ``--json`` document (see the module docstring)."""
@@ -160,7 +174,7 @@ class Estimate:
         """A FeatureCollection: the estimate (``role: "estimate"``, no geometry when unknown),
         the ranked hypotheses and the matched landmarks."""
         feats: list[dict[str, Any]] = []
-        if self.ok and self.lat is not None and self.lon is not None:
+        if self.located and self.lat is not None and self.lon is not None:
             feats.append(
                 _point(
                     self.lon,

@@ -26,12 +26,13 @@ __all__ = ["locate_tiled"]
 
 
 def _rank_key(est: Estimate, router_score: float) -> tuple[float, float, float, float]:
-    """Best answer first: solved, most observations explained, best router score, tightest
-    radius."""
-    if not est.ok or not est.hypotheses:
+    """Best answer first: solved ("ok" before "ambiguous"), most observations explained, best
+    router score, tightest radius."""
+    if not est.located or not est.hypotheses:
         return (1.0, 0.0, 0.0, math.inf)
     explained = sum(x is not None for x in est.hypotheses[0].landmarks)
-    return (0.0, -float(explained), -router_score, float(est.radius_m or math.inf))
+    solved = 0.0 if est.ok else 0.5
+    return (solved, -float(explained), -router_score, float(est.radius_m or math.inf))
 
 
 def locate_tiled(

@@ -222,7 +222,7 @@
         .bindTooltip(`hypothesis ${f.properties.rank + 1}: p=${fmt(f.properties.probability, 3)}`)
         .addTo(result);
     }
-    if (est.status === "ok") {
+    if ((est.status === "ok" || est.status === "ambiguous") && est.lat != null) {
       state.estimate = { lat: est.lat, lon: est.lon, radius_m: est.radius_m };
       L.circle([est.lat, est.lon], {
         radius: est.radius_m, color: "#d32f2f", weight: 1.5, fillOpacity: 0.12,
@@ -255,11 +255,13 @@
   function renderSignsResult(est) {
     const out = $("#result");
     out.replaceChildren();
+    const located = (est.status === "ok" || est.status === "ambiguous") && est.lat != null;
     const cls = est.status === "ok" ? "ok" : "unknown";
     out.append(el("h2", null, "Result"));
-    if (est.status === "ok") {
+    if (located) {
       out.append(el("p", { class: "status " + cls, id: "estimate-text" },
-        `ok: ${fmt(est.lat, 6)}, ${fmt(est.lon, 6)} (±${fmt(est.radius_m, 1)} m)`));
+        `${est.status}: ${fmt(est.lat, 6)}, ${fmt(est.lon, 6)} (±${fmt(est.radius_m, 1)} m)` +
+        (est.detail ? ` (${est.detail})` : "")));
     } else {
       out.append(el("p", { class: "status " + cls, id: "estimate-text" },
         `${est.status}: ${est.reason || ""}${est.detail ? " (" + est.detail + ")" : ""}`));

@@ -60,6 +60,7 @@ def configs() -> dict[str, SignConfig]:
 
 OLD_DEFAULT: dict[str, Any] = {
     "visibility": "veto",
+    "n_particles": 1000,
     "gps_outlier_prob": 0.0,
     "flag_ambiguous": False,
 }

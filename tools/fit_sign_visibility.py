@@ -3,8 +3,11 @@
 For every sighting of the independent protocol (:mod:`geosense.sim.independent`, walkers on the
 raw extract's streets, exact names, 8 deg compass noise) on ``--cities`` (default Vancouver and
 Moscow, pooled; no benchmark reports them), the true association in the landmark map built
-from the same extract is the landmark with the sighting's OSM id (places) or the nearest
-street-sign landmark of that name (streets). From those pairs:
+from the same extract is the landmark with the sighting's OSM id (places) or, for streets, the
+street-sign landmark of that name whose span (:mod:`geosense.signs.spans`) the sight line
+crosses (else the nearest). Streets are fitted twice: with residuals and distances to the
+plate point (``streets``: the ``street_*`` settings) and to the span (``street_spans``: the
+``span_*`` settings of ``street_spans``). From those pairs:
 
 * ``facing_weight``: the share of true associations that obey the facing rule beyond chance.
   With the view angle ``a = |facing - (bearing + 180)|`` modelled as a mixture of
@@ -43,6 +46,7 @@ from _common import save, shared_data  # noqa: E402
 from geosense.geo import angle_diff_deg, bearing_deg  # noqa: E402
 from geosense.osm.build import build_map  # noqa: E402
 from geosense.signs.config import SignConfig  # noqa: E402
+from geosense.signs.spans import span_residual, spans_for_map  # noqa: E402
 from geosense.sim.independent import Protocol, ProtocolConfig, draw_pose, read_extract  # noqa: E402
 
 FILES = {
@@ -59,6 +63,7 @@ def pairs(city: str, poses: int, seed: int) -> dict[str, np.ndarray]:
     osm = shared_data() / "osm" / FILES[city]
     m = build_map(osm)
     proto = Protocol(read_extract(osm), ProtocolConfig())
+    spans = spans_for_map(m)
     by_id: dict[str, list[int]] = defaultdict(list)
     by_name: dict[str, list[int]] = defaultdict(list)
     for i, (lid, name, st) in enumerate(zip(m.ids, m.names, m.is_street, strict=True)):
@@ -74,12 +79,23 @@ def pairs(city: str, poses: int, seed: int) -> dict[str, np.ndarray]:
             if not idx:
                 continue
             idx_a = np.asarray(idx)
+            seen = float(ph["heading_deg"])
             d = np.hypot(*(m.xy[idx_a] - xy).T)
             j = int(idx_a[np.argmin(d)])
-            seen = float(ph["heading_deg"])
-            view = abs(float(angle_diff_deg(m.facing_deg[j], seen + 180.0)))
             res = float(angle_diff_deg(seen, bearing_deg(xy, m.xy[j])))
-            rows.append((view, res, float(d.min()), float(m.range_m[j]), street))
+            dist = float(d.min())
+            res_s, dist_s = res, dist
+            if street:  # with spans: the span the sight line crosses, or the nearest
+                r, ds = span_residual(
+                    xy[None],
+                    spans[idx_a, 0],
+                    spans[idx_a, 1],
+                    np.full(len(idx_a), math.radians(seen)),
+                )
+                k = int(np.argmin(np.abs(r) * 100.0 + ds))
+                res_s, dist_s = math.degrees(float(r[k])), float(ds[k])
+            view = abs(float(angle_diff_deg(m.facing_deg[j], seen + 180.0)))
+            rows.append((view, res, dist, float(m.range_m[j]), street, res_s, dist_s))
     a = np.asarray(rows, dtype=np.float64)
     return {
         "view": a[:, 0],
@@ -87,6 +103,8 @@ def pairs(city: str, poses: int, seed: int) -> dict[str, np.ndarray]:
         "dist": a[:, 2],
         "range": a[:, 3],
         "street": a[:, 4].astype(bool),
+        "res_span": a[:, 5],
+        "dist_span": a[:, 6],
     }
 
 
@@ -146,10 +164,14 @@ def main(argv: list[str] | None = None) -> dict:
     each = [pairs(c, args.poses, args.seed) for c in cities]
     p = {k: np.concatenate([e[k] for e in each]) for k in each[0]}
     out: dict = {"cities": cities, "poses": args.poses, "seed": args.seed, "limit_deg": limit}
-    for kind, sel in (("places", ~p["street"]), ("streets", p["street"])):
+    for kind, sel, sfx in (
+        ("places", ~p["street"], ""),
+        ("streets", p["street"], ""),
+        ("street_spans", p["street"], "_span"),
+    ):
         w, s = facing_weight(p["view"][sel], limit)
-        q, sig = position_model(p["res"][sel], p["dist"][sel], cfg.compass_sigma_deg)
-        tail, share = range_tail(p["dist"][sel], p["range"][sel])
+        q, sig = position_model(p["res" + sfx][sel], p["dist" + sfx][sel], cfg.compass_sigma_deg)
+        tail, share = range_tail(p["dist" + sfx][sel], p["range"][sel])
         out[kind] = {
             "pairs": int(sel.sum()),
             "share_facing": s,

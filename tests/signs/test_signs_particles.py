@@ -199,3 +199,105 @@ def test_needs_an_observation():
     m = three_sign_map()
     with pytest.raises(ValueError):
         estimate_pose([], m.xy, m.range_m, np.random.default_rng(0))
+
+
+def _soft(m, q, s, tail):
+    n = len(m)
+    return {
+        "position_sd": np.full(n, s),
+        "range_tail": np.full(n, tail),
+        "off_point": np.full(n, q),
+    }
+
+
+def test_soft_model_converges_on_the_three_sign_map_and_keeps_a_sign_off_its_point_associated():
+    m, obs = _three_sign_obs()
+    cfg = SignConfig()
+    r = estimate_pose(
+        obs, m.xy, m.range_m, np.random.default_rng(0), cfg, **_soft(m, 0.15, 160.0, 20.0)
+    )
+    assert r.modes[0].landmarks == (0, 1, 2)
+    assert np.hypot(*(r.xy - TRUE_XY)) < 2.0
+    # one sign hangs 12 m from its map point: all three stay associated
+    moved = m.xy.copy()
+    moved[2] = moved[2] + np.array([12.0, 0.0])
+    b = bearing_deg(TRUE_XY, moved)
+    obs2 = [_obs([i], float(b[i]) % 360) for i in range(3)]
+    for k in range(3):
+        soft = estimate_pose(
+            obs2, m.xy, m.range_m, np.random.default_rng(k), cfg, **_soft(m, 0.15, 160.0, 20.0)
+        )
+        assert soft.modes[0].landmarks == (0, 1, 2)
+
+
+def test_soft_terms_match_the_formula():
+    from geosense.signs.particles import _problem, _soft_terms
+
+    m, obs = _three_sign_obs()
+    cfg = SignConfig()
+    q, s, tail = 0.3, 20.0, 10.0
+    pb = _problem(
+        obs,
+        m.xy,
+        m.range_m,
+        cfg,
+        np.full(len(m), s),
+        np.full(len(m), tail),
+        np.full(len(m), q),
+    )
+    rng = np.random.default_rng(0)
+    x = rng.normal(0.0, 40.0, (50, 2))
+    t, _ = _soft_terms(x, pb, math.radians(10.0))
+    sig = math.radians(10.0)
+    for p in range(0, 50, 7):
+        for j in range(3):
+            lm = m.xy[obs[j].candidates[0]]
+            d = float(np.hypot(*(lm - x[p])))
+            pred = math.atan2(lm[0] - x[p, 0], lm[1] - x[p, 1])
+            r = (math.radians(obs[j].bearing_deg) - pred + math.pi) % (2 * math.pi) - math.pi
+            wide = math.sqrt(sig**2 + math.atan(s / max(d, 1.0)) ** 2)
+            bear = (1 - q) * math.exp(-0.5 * (r / sig) ** 2) / sig + q * math.exp(
+                -0.5 * (r / wide) ** 2
+            ) / wide
+            R = float(m.range_m[obs[j].candidates[0]])
+            dist = math.exp(-0.5 * (max(d - R, 0.0) / tail) ** 2) / (
+                R + tail * math.sqrt(math.pi / 2)
+            )
+            want = math.log(bear / math.sqrt(2 * math.pi) * dist)
+            assert t[p, j, 0] == pytest.approx(want, rel=1e-9, abs=1e-9)
+
+
+def test_spans_a_street_name_is_read_anywhere_along_its_stretch():
+    from geosense.signs.spans import span_residual
+
+    a, b = np.array([-50.0, 20.0]), np.array([50.0, 20.0])
+    x = np.zeros(2)
+    # any bearing that crosses the stretch has no residual, the distance is to the crossing
+    for deg in (-60.0, -20.0, 0.0, 45.0, 68.0):
+        r, d = span_residual(x, a, b, np.radians(np.array(deg)))
+        assert abs(float(r)) < 1e-9
+        assert float(d) == pytest.approx(20.0 / math.cos(math.radians(deg)))
+    # beyond its end: the angle to the nearer end
+    r, d = span_residual(x, a, b, np.radians(np.array(90.0)))
+    assert math.degrees(float(r)) == pytest.approx(90.0 - math.degrees(math.atan2(50, 20)))
+    assert float(d) == pytest.approx(math.hypot(50, 20))
+    # a zero-length span is a point
+    r, d = span_residual(x, a, a, np.radians(np.array(0.0)))
+    assert math.degrees(float(r)) == pytest.approx(-math.degrees(math.atan2(-50, 20)))
+    assert float(d) == pytest.approx(math.hypot(50, 20))
+
+
+def test_spans_for_a_real_map_cover_street_plates_only(munich_map):
+    from geosense.signs.spans import spans_for_map
+
+    sp = spans_for_map(munich_map)
+    assert sp is spans_for_map(munich_map)  # cached
+    length = np.hypot(*(sp[:, 1] - sp[:, 0]).T)
+    assert np.all(length[~munich_map.is_street] == 0)
+    assert np.mean(length[munich_map.is_street] > 0) > 0.95
+    # the plate stands by its span (set back half the street width plus a metre)
+    a, b = sp[:, 0], sp[:, 1]
+    seg = b - a
+    t = np.clip(((munich_map.xy - a) * seg).sum(1) / np.maximum((seg**2).sum(1), 1e-9), 0, 1)
+    off = np.hypot(*(munich_map.xy - (a + t[:, None] * seg)).T)
+    assert np.percentile(off[munich_map.is_street], 90) < 15.0

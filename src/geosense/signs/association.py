@@ -476,7 +476,8 @@ def associate(
 
 def _ranges(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:
     """``(N,)`` farthest plausible reading distance per landmark, metres: the reading range,
-    plus two tail scales with the ``"mixture"`` visibility model (its soft range)."""
+    plus two tail scales with the ``"mixture"`` visibility model (its soft range), plus the
+    distance to the far end of a street's span with ``street_spans``."""
     base = (
         np.full(len(m), float(cfg.range_m))
         if cfg.range_m is not None
@@ -484,7 +485,13 @@ def _ranges(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:
     )
     if cfg.visibility == "veto":
         return base
-    return base + 2.0 * np.where(m.is_street, cfg.street_range_tail_m, cfg.range_tail_m)
+    if not cfg.street_spans:
+        return base + 2.0 * np.where(m.is_street, cfg.street_range_tail_m, cfg.range_tail_m)
+    from geosense.signs.spans import spans_for_map
+
+    sp = spans_for_map(m)  # a street name is read anywhere along its span: reach its far end
+    half = np.maximum(*(np.hypot(*(sp[:, k] - m.xy).T) for k in (0, 1)))
+    return base + half + 2.0 * np.where(m.is_street, cfg.span_range_tail_m, cfg.range_tail_m)
 
 
 def prune_cooccurrence(

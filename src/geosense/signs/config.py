@@ -85,21 +85,35 @@ class SignConfig:
         of a true sign is a mixture of a facing-consistent term (``U(0, L)``, ``L`` the limit
         above) with weight ``facing_weight`` and an any-direction term (``U(0, 180)``): OSM
         puts a shop's node anywhere in its footprint, corner shops face two streets, blade
-        signs stand perpendicular to the facade. The sign's position is uncertain by
-        ``position_sigma_m`` (its bearing seen from ``d`` metres has an extra
-        ``atan(position_sigma / d)`` of noise) and its reading range is soft (a half-normal
-        tail of ``range_tail_m`` beyond the map's range). Weights measured on Vancouver
-        (``tools/fit_sign_visibility.py``), a city no benchmark reports. ``"veto"``: the
-        paper's hard rule (a sign not facing the observer is no candidate; hard range).
+        signs stand perpendicular to the facade. A share ``off_point_share`` of signs hangs
+        away from the map's point by ``position_sigma_m`` (their bearing seen from ``d``
+        metres has ``atan(position_sigma / d)`` more noise: the bearing likelihood is
+        ``(1 - q) N(sigma) + q N(sqrt(sigma^2 + atan(s / d)^2))``), and the reading range is
+        soft (a half-normal tail of ``range_tail_m`` beyond the map's range). Every weight is
+        measured on Vancouver and Moscow (``tools/fit_sign_visibility.py``, 300 independent-
+        protocol poses each, seed 101), cities no benchmark reports. ``"veto"``: the paper's
+        hard rule (a sign not facing the observer is no candidate; exact points; hard range).
     facing_weight, street_facing_weight:
-        Weight of the facing-consistent term for places and for street-name signs (measured:
-        0.31 and 0.0: a street's name is read from any side).
+        Weight of the facing-consistent term for places and for street-name plates (measured:
+        0.39 and 0.0: a street's name is read from either side).
+    off_point_share, street_off_point_share:
+        Share of signs away from the map's point (measured: 0.15 and 0.65).
     position_sigma_m, street_position_sigma_m:
-        Spread of where a place's sign / a street's name hangs around the map's point, metres
-        (measured: 5.5 and 40; a street name is read anywhere along the street).
+        How far those hang from the map's point, metres (measured: 160, i.e. a bearing that
+        says little, and 56).
     range_tail_m, street_range_tail_m:
-        Scale of the half-normal tail beyond the map's reading range, metres (measured: 28 and
-        15).
+        Scale of the half-normal tail beyond the map's reading range, metres (measured: 20
+        and 14.5).
+    street_spans:
+        With the ``"mixture"`` model: a street name is read anywhere along its stretch of
+        street (:mod:`geosense.signs.spans`), not at the map's plate point; streets then use
+        ``span_off_point_share`` and ``span_range_tail_m`` (measured with spans: 0.0 and 12 m)
+        instead of the ``street_*`` values. Off by default: on the held-out cities it halves
+        the independent protocol's mean error but costs ~1 m (Moscow) to ~8 m of median
+        (Vancouver, whose streets are most of its landmarks) on the current protocol, whose
+        plates are points (``docs/signs.md``).
+    span_off_point_share, span_range_tail_m:
+        See ``street_spans``.
     cooccurrence:
         Before cutting to ``top_n``, keep only candidates that have a candidate of another
         observation within reading range of both (the observer stands within range of every
@@ -110,7 +124,9 @@ class SignConfig:
     Particle filter (paper section III-B, eq. 3-5)
     ----------------------------------------------
     n_particles:
-        Importance samples per pose.
+        Importance samples per pose (paper preset: 1000). 600 since the ``"mixture"``
+        visibility model, whose terms cost ~1.5x more per particle: on Moscow (held out) 600
+        and 1000 are within 0.3 m of each other in mean error on both protocols.
     compass_sigma_deg:
         Compass noise: proposal bearing noise and the sigma of the bearing likelihood ``N``.
     range_m:
@@ -220,13 +236,16 @@ class SignConfig:
     position_sigma_m: float = 160.0
     street_position_sigma_m: float = 56.0
     off_point_share: float = 0.15
+    street_spans: bool = False
+    span_off_point_share: float = 0.0
+    span_range_tail_m: float = 12.0
     street_off_point_share: float = 0.65
     range_tail_m: float = 20.0
     street_range_tail_m: float = 14.5
     cooccurrence: bool = True
     max_candidates: int = 20_000
     # particle filter
-    n_particles: int = 1000
+    n_particles: int = 600
     compass_sigma_deg: float = 10.0
     range_m: float | None = None
     mixture: Literal["probability", "uniform"] = "probability"
@@ -274,6 +293,7 @@ class SignConfig:
             "street_facing_weight",
             "off_point_share",
             "street_off_point_share",
+            "span_off_point_share",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
@@ -282,6 +302,7 @@ class SignConfig:
             "street_position_sigma_m",
             "range_tail_m",
             "street_range_tail_m",
+            "span_range_tail_m",
         ):
             if getattr(self, name) < 0:
                 raise bad(f"{name} must be >= 0")
@@ -390,6 +411,7 @@ class SignConfig:
 
 
 _PAPER: dict[str, Any] = {
+    "n_particles": 1000,
     "match": "paper",
     "mixture": "uniform",
     "cooccurrence": False,

@@ -175,11 +175,17 @@ def _filter(
     ranges = (
         np.full(len(m), float(cfg.range_m)) if cfg.range_m is not None else np.asarray(m.range_m)
     )
-    pos_sd = tail = off = None
+    pos_sd = tail = off = spans = None
     if cfg.visibility == "mixture":
-        off = np.where(m.is_street, cfg.street_off_point_share, cfg.off_point_share)
+        street_off, street_tail = cfg.street_off_point_share, cfg.street_range_tail_m
+        if cfg.street_spans:
+            from geosense.signs.spans import spans_for_map
+
+            spans = spans_for_map(m)
+            street_off, street_tail = cfg.span_off_point_share, cfg.span_range_tail_m
+        off = np.where(m.is_street, street_off, cfg.off_point_share)
         pos_sd = np.where(m.is_street, cfg.street_position_sigma_m, cfg.position_sigma_m)
-        tail = np.where(m.is_street, cfg.street_range_tail_m, cfg.range_tail_m)
+        tail = np.where(m.is_street, street_tail, cfg.range_tail_m)
     return estimate_pose(
         live,
         m.xy,
@@ -192,6 +198,7 @@ def _filter(
         position_sd=pos_sd,
         range_tail=tail,
         off_point=off,
+        spans=spans,
     )
 
 

@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from geosense.signs._deprecated import moved
 from geosense.signs.association import Observation
 from geosense.signs.config import SignConfig
+from geosense.signs.spans import span_residual
 
 __all__ = [
     "CHUNK_CELLS",
@@ -222,6 +223,8 @@ class _Problem:
     pos_sd: NDArray[np.float64] | None = None  # (n, K) sign position spread, m (None: exact)
     tail: NDArray[np.float64] | None = None  # (n, K) soft-range tail scale, m (None: hard)
     off_q: NDArray[np.float64] | None = None  # (n, K) share of signs away from their point
+    span_a: NDArray[np.float64] | None = None  # (n, K, 2) span start (None: points only)
+    span_b: NDArray[np.float64] | None = None  # (n, K, 2) span end
 
     @property
     def soft(self) -> bool:
@@ -242,6 +245,7 @@ def _problem(
     position_sd: NDArray[np.float64] | None = None,
     range_tail: NDArray[np.float64] | None = None,
     off_point: NDArray[np.float64] | None = None,
+    spans: NDArray[np.float64] | None = None,
 ) -> _Problem:
     n = len(obs)
     k = max(len(o) for o in obs)
@@ -260,6 +264,11 @@ def _problem(
     eps = 1.0 - (1.0 - cfg.outlier_prob) * conf
     typical_r = np.asarray([float(np.median(ranges[o.candidates])) for o in obs])
     soft = position_sd is not None and range_tail is not None and off_point is not None
+    has_spans = (
+        soft
+        and spans is not None
+        and bool(np.any(spans[cand, 0] != spans[cand, 1]))  # some candidate is a street span
+    )
     return _Problem(
         cand=cand,
         valid=valid,
@@ -273,6 +282,8 @@ def _problem(
         pos_sd=None if not soft else position_sd[cand],
         tail=None if not soft else range_tail[cand],
         off_q=None if not soft else off_point[cand],
+        span_a=None if not has_spans else spans[cand, 0],
+        span_b=None if not has_spans else spans[cand, 1],
     )
 
 
@@ -318,27 +329,74 @@ def _terms(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(P, n, K)`` log of ``w_a U(d; 0, range_a) N(beta; predicted, sigma)`` per candidate,
     and the bearing residuals (radians)."""
+    if pb.soft:
+        return _soft_terms(x, pb, sigma)
     v = pb.lxy[None, :, :, :] - x[:, None, None, :]
     dist = np.hypot(v[..., 0], v[..., 1])
     pred = np.arctan2(v[..., 0], v[..., 1])
     db = np.mod(pb.beta[None, :, None] - pred + math.pi, 2.0 * math.pi) - math.pi
-    if pb.soft:
-        assert pb.pos_sd is not None and pb.tail is not None and pb.off_q is not None
-        wide = _bearing_sigma(sigma, pb.pos_sd[None], dist)
-        q = pb.off_q[None]
-        with np.errstate(divide="ignore"):
-            sharp_t = np.log1p(-q) - 0.5 * (db / sigma) ** 2 - math.log(sigma)
-            wide_t = np.log(q) - 0.5 * (db / wide) ** 2 - np.log(wide)
-        t = pb.logw[None] - _log_range_norm(pb.rng_m, pb.tail)[None] - _LOG_SQRT_2PI
-        t = t + np.logaddexp(sharp_t, wide_t)
-        over = np.maximum(dist - pb.rng_m[None], 0.0)
-        tail = pb.tail[None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = t - np.where(over > 0, np.where(tail > 0, 0.5 * (over / tail) ** 2, np.inf), 0.0)
-        return t, db
     t = pb.logw[None] - np.log(pb.rng_m)[None] - 0.5 * (db / sigma) ** 2 - _LOG_SQRT_2PI
     t -= math.log(sigma)
     t = np.where(dist <= pb.rng_m[None], t, -np.inf)
+    return t, db
+
+
+def _soft_terms(
+    x: NDArray[np.float64], pb: _Problem, sigma: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_terms` of the ``"mixture"`` visibility model: ``(P, n, K)`` log of
+    ``w_a D(d; range_a, tail_a) [(1 - q_a) N(beta; pred, sigma) + q_a N(beta; pred,
+    wide(d))]`` with ``D`` flat to the range then a half-normal tail, ``wide`` from
+    :func:`_bearing_sigma`; and the bearing residuals (radians). In place where it can:
+    this is the filter's inner loop."""
+    assert pb.pos_sd is not None and pb.tail is not None and pb.off_q is not None
+    if pb.span_a is not None and pb.span_b is not None:  # street names: spans of street
+        db, dist = span_residual(
+            x[:, None, None, :], pb.span_a[None], pb.span_b[None], pb.beta[None, :, None]
+        )
+        vx, vy = np.empty_like(dist), np.empty_like(dist)
+    else:
+        vx = pb.lxy[None, :, :, 0] - x[:, 0, None, None]
+        vy = pb.lxy[None, :, :, 1] - x[:, 1, None, None]
+        dist = np.hypot(vx, vy)
+        db = np.arctan2(vx, vy)
+        np.subtract(pb.beta[None, :, None] + math.pi, db, out=db)
+        np.mod(db, 2.0 * math.pi, out=db)
+        db -= math.pi
+    db2 = db * db
+    # wide variance sigma^2 + atan(pos_sd / max(d, 1))^2, in vx's buffer
+    w2 = np.maximum(dist, 1.0, out=vx)
+    np.divide(pb.pos_sd[None], w2, out=w2)
+    np.arctan(w2, out=w2)
+    w2 *= w2
+    w2 += sigma * sigma
+    with np.errstate(divide="ignore"):
+        log_q = np.log(pb.off_q)[None]
+        log_keep = np.log1p(-pb.off_q)[None]
+    # sharp and wide log terms (without the shared constants), in vy's and db2's buffers
+    sharp = np.multiply(db2, -0.5 / (sigma * sigma), out=vy)
+    sharp += log_keep - math.log(sigma)
+    wide = np.divide(db2, w2, out=db2)
+    wide *= -0.5
+    wide += log_q
+    np.log(w2, out=w2)
+    w2 *= 0.5
+    wide -= w2
+    t = np.logaddexp(sharp, wide, out=sharp)
+    t += (pb.logw - _log_range_norm(pb.rng_m, pb.tail) - _LOG_SQRT_2PI)[None]
+    over = np.subtract(dist, pb.rng_m[None], out=w2)
+    np.maximum(over, 0.0, out=over)
+    if np.all(pb.tail > 0):
+        over /= pb.tail[None]
+        over *= over
+        over *= 0.5
+        t -= over
+    else:  # a zero tail is the hard range
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pen = np.where(
+                over > 0, np.where(pb.tail[None] > 0, 0.5 * (over / pb.tail) ** 2, np.inf), 0.0
+            )
+        t -= pen
     return t, db
 
 
@@ -520,6 +578,9 @@ def _propose(pb: _Problem, n_particles: int, sigma: float, rng: np.random.Genera
     u = rng.random(p)
     k = np.minimum((u[:, None] > pb.cum[own]).sum(axis=1), pb.valid[own].sum(axis=1) - 1)
     lm_xy = pb.lxy[own, k]
+    if pb.span_a is not None and pb.span_b is not None:  # a point of the street's span
+        a, b = pb.span_a[own, k], pb.span_b[own, k]
+        lm_xy = a + rng.random(p)[:, None] * (b - a)
     r_m = pb.rng_m[own, k]
     d = rng.random(p) * r_m
     if pb.soft:  # the soft range: flat to R, then a half-normal tail; wider bearing noise
@@ -749,6 +810,7 @@ def estimate_pose(
     position_sd: NDArray[np.float64] | None = None,
     range_tail: NDArray[np.float64] | None = None,
     off_point: NDArray[np.float64] | None = None,
+    spans: NDArray[np.float64] | None = None,
 ) -> FilterResult:
     """Run the importance-sampling filter on non-empty observations (at least one).
 
@@ -775,6 +837,10 @@ def estimate_pose(
         is ``(1 - q) N(sigma) + q N(sqrt(sigma^2 + atan(position_sd / d)^2))`` and the distance
         likelihood has a half-normal tail beyond the range. All three None (default): exact
         positions, hard range.
+    spans:
+        Optional ``(N, 2, 2)`` span ``[A, B]`` per landmark (:mod:`geosense.signs.spans`; with
+        the three above): a street name is read anywhere along its span, so its bearing
+        residual and distance are to the span (:func:`~geosense.signs.spans.span_residual`).
 
     Steps: propose (eq. 3), weigh (eq. 4-5, trimmed), group the particles by data
     association and rank the groups, optionally refine the best, then fold the ranked groups
@@ -792,6 +858,7 @@ def estimate_pose(
         None if position_sd is None else np.asarray(position_sd, np.float64),
         None if range_tail is None else np.asarray(range_tail, np.float64),
         None if off_point is None else np.asarray(off_point, np.float64),
+        None if spans is None else np.asarray(spans, np.float64),
     )
     sigma = math.radians(cfg.compass_sigma_deg)
     p = cfg.n_particles

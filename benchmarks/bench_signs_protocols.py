@@ -6,8 +6,9 @@
 * **current** (:func:`geosense.sim.sign_observations.generate_poses`): observers on the map's
   streets reading signs that face them within their map reading range.
 
-Both on Munich Altstadt and Helsinki (ground-truth text), for each configuration in
-``CONFIGS`` (the default, the paper preset, and the previous default's hard facing veto), with
+Both on Munich Altstadt and Helsinki (ground-truth text), for each configuration of
+:func:`configs` (the default, with street spans, the paper preset, and the previous default:
+hard facing veto, plain GPS prior, 1000 particles, no "ambiguous"), with
 and without the pose's phone GPS fix as a prior (``geosense.sim.gps_error.PHONE``). The map is
 built once per city and the protocol's extract read once; each solve is timed in-process
 (CPU and wall), after the map's indexes are built.
@@ -53,6 +54,7 @@ def configs() -> dict[str, SignConfig]:
     """The configurations compared (the old default's facing veto is reachable by settings)."""
     return {
         "default": SignConfig(),
+        "default + street spans": SignConfig(street_spans=True),
         "paper": SignConfig.paper(),
         "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
     }
@@ -155,7 +157,7 @@ def _print(label: str, r: dict[str, Any]) -> None:
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--poses", type=int, default=60)
+    ap.add_argument("--poses", type=int, default=80)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--cities", default="munich,helsinki")
     ap.add_argument("--configs", default="", help="comma-separated subset of the configs")
@@ -174,6 +176,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             "current": current_cases(m, args.poses, args.seed),
         }
         print(f"{city}: {len(m)} landmarks, {args.poses} poses per protocol")
+        for name, cfg in cfgs.items():  # warm each configuration's cached indexes
+            locate_signs(m, protocols["current"][0]["readings"], rng=0, config=cfg)
         results["cities"][city] = {}
         for pname, cases in protocols.items():
             for gps in (False, True):

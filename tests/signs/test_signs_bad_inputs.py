@@ -268,6 +268,53 @@ LOCATE: dict[str, tuple[list[str], str]] = {
     "set without =": (["{root}/good.json", "--set", "oops"], "key=value"),
     "set NaN": (["{root}/good.json", "--set", "compass_sigma_deg=NaN"], "finite"),
     "set match fuzzy": (["{root}/good.json", "--set", "match=fuzzy"], "match must be one of"),
+    "set visibility maybe": (
+        ["{root}/good.json", "--set", "visibility=maybe"],
+        "visibility must be one of",
+    ),
+    "set facing_weight 1.5": (["{root}/good.json", "--set", "facing_weight=1.5"], "facing_weight"),
+    "set off_point_share -0.1": (
+        ["{root}/good.json", "--set", "off_point_share=-0.1"],
+        "off_point_share",
+    ),
+    "set position_sigma_m -1": (
+        ["{root}/good.json", "--set", "position_sigma_m=-1"],
+        "position_sigma_m",
+    ),
+    "set range_tail_m -1": (["{root}/good.json", "--set", "range_tail_m=-1"], "range_tail_m"),
+    "set span_range_tail_m NaN": (
+        ["{root}/good.json", "--set", "span_range_tail_m=NaN"],
+        "finite",
+    ),
+    "set street_spans maybe": (["{root}/good.json", "--set", "street_spans=maybe"], "street_spans"),
+    "set estimator median": (
+        ["{root}/good.json", "--set", "estimator=median"],
+        "estimator must be one of",
+    ),
+    "set mode_bandwidth_m 0": (
+        ["{root}/good.json", "--set", "mode_bandwidth_m=0"],
+        "mode_bandwidth_m",
+    ),
+    "set gps_outlier_prob 1": (
+        ["{root}/good.json", "--set", "gps_outlier_prob=1"],
+        "gps_outlier_prob",
+    ),
+    "set gps_outlier_sigma_m 0": (
+        ["{root}/good.json", "--set", "gps_outlier_sigma_m=0"],
+        "gps_outlier_sigma_m",
+    ),
+    "set ambiguous_below 2": (
+        ["{root}/good.json", "--set", "ambiguous_below=2"],
+        "ambiguous_below",
+    ),
+    "set ambiguous_ratio -1": (
+        ["{root}/good.json", "--set", "ambiguous_ratio=-1"],
+        "ambiguous_ratio",
+    ),
+    "set ambiguous_separation_m -5": (
+        ["{root}/good.json", "--set", "ambiguous_separation_m=-5"],
+        "ambiguous_separation_m",
+    ),
     "config missing": (["{root}/good.json", "--config", "{root}/nope.json"], "not found"),
     "config not json": (["{root}/good.json", "--config", "{root}/text.jpg"], "cannot read"),
     "config a list": (["{root}/good.json", "--config", "{root}/cfg_list.json"], "JSON object"),

@@ -226,3 +226,40 @@ def test_paper_preset_runs_end_to_end(m3):
                                                 "Baeckerei Mueller")),
                        rng=0, config=SignConfig.paper())  # fmt: skip
     assert est.ok and np.hypot(*(est.xy - TRUE_XY)) < 3.0
+
+
+def test_two_equally_good_places_are_ambiguous_and_a_gps_fix_settles_it(m3):
+    # two copies of the three-sign map 300 m apart: without GPS both copies explain the words
+    # equally well, so the answer says so instead of pinning one
+    m2 = replicate_map(m3, 2, spacing_m=300.0)
+    obs = _readings(m3)
+    statuses = []
+    for seed in range(4):
+        est = locate_signs(m2, obs, rng=seed)
+        statuses.append(est.status)
+        assert est.located and len(est.hypotheses) >= 2
+        if est.status == "ambiguous":
+            assert est.reason == "best hypothesis does not dominate" and est.detail
+            # the radius covers both copies (they are 300 m apart)
+            assert est.radius_m > 100.0
+            assert est.to_dict()["status"] == "ambiguous"
+            assert est.to_geojson()["features"][0]["geometry"] is not None
+    assert statuses.count("ambiguous") >= 3, statuses
+    # the paper preset has no ambiguous status
+    assert locate_signs(m2, obs, rng=0, config=SignConfig.paper()).status == "ok"
+    # a phone fix 20 m from the truth (claiming 10 m) picks the right copy, confidently
+    lat, lon = m2.frame.to_latlon(TRUE_XY[0] + 20.0, TRUE_XY[1])
+    est = locate_signs(m2, obs, rng=0, gps={"lat": float(lat), "lon": float(lon), "accuracy_m": 10})
+    assert est.status == "ok" and np.hypot(*(est.xy - TRUE_XY)) < 10.0  # the copies: 300 m
+
+
+def test_robust_gps_prior_keeps_the_true_signs_of_an_outlier_fix(m3):
+    # an outlier fix 120 m off that claims 10 m: the plain prior's gate (range + 3 accuracy)
+    # drops every true landmark, the robust one keeps them and the signs decide
+    obs = _readings(m3)
+    lat, lon = m3.frame.to_latlon(TRUE_XY[0] + 120.0, TRUE_XY[1])
+    gps = {"lat": float(lat), "lon": float(lon), "accuracy_m": 10}
+    plain = locate_signs(m3, obs, rng=0, gps=gps, config=SignConfig(gps_outlier_prob=0.0))
+    assert plain.status == "unknown"
+    est = locate_signs(m3, obs, rng=0, gps=gps)
+    assert est.located and np.hypot(*(est.xy - TRUE_XY)) < 5.0

@@ -176,7 +176,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             "current": current_cases(m, args.poses, args.seed),
         }
         print(f"{city}: {len(m)} landmarks, {args.poses} poses per protocol")
-        for name, cfg in cfgs.items():  # warm each configuration's cached indexes
+        for cfg in cfgs.values():  # warm each configuration's cached indexes
             locate_signs(m, protocols["current"][0]["readings"], rng=0, config=cfg)
         results["cities"][city] = {}
         for pname, cases in protocols.items():

@@ -301,3 +301,24 @@ def test_spans_for_a_real_map_cover_street_plates_only(munich_map):
     t = np.clip(((munich_map.xy - a) * seg).sum(1) / np.maximum((seg**2).sum(1), 1e-9), 0, 1)
     off = np.hypot(*(munich_map.xy - (a + t[:, None] * seg)).T)
     assert np.percentile(off[munich_map.is_street], 90) < 15.0
+
+
+def test_soft_terms_on_padded_problems_equal_the_unpadded_cells():
+    from geosense.signs.particles import _problem, _soft_terms
+
+    m, _ = _three_sign_obs()
+    obs = [_obs([0, 1, 2], 30.0, probs=[0.5, 0.3, 0.2]), _obs([1], 200.0), _obs([2, 0], 100.0)]
+    n = len(m)
+    soft = (np.full(n, 20.0), np.full(n, 10.0), np.full(n, 0.3))
+    cfg = SignConfig()
+    padded = _problem(obs, m.xy, m.range_m, cfg, *soft)
+    x = np.random.default_rng(3).normal(0.0, 30.0, (40, 2))
+    t, db = _soft_terms(x, padded, 0.2)
+    assert t.shape == (40, 3, 3)
+    assert np.all(np.isneginf(t[:, 1, 1:])) and np.all(np.isneginf(t[:, 2, 2]))
+    for j, o in enumerate(obs):  # each observation alone has no padding
+        alone = _problem([o], m.xy, m.range_m, cfg, *soft)
+        tj, dbj = _soft_terms(x, alone, 0.2)
+        k = len(o)
+        np.testing.assert_allclose(t[:, j, :k], tj[:, 0, :k], rtol=1e-12)
+        np.testing.assert_allclose(db[:, j, :k], dbj[:, 0, :k], rtol=1e-12)

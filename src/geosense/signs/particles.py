@@ -347,32 +347,73 @@ def _soft_terms(
     """:func:`_terms` of the ``"mixture"`` visibility model: ``(P, n, K)`` log of
     ``w_a D(d; range_a, tail_a) [(1 - q_a) N(beta; pred, sigma) + q_a N(beta; pred,
     wide(d))]`` with ``D`` flat to the range then a half-normal tail, ``wide`` from
-    :func:`_bearing_sigma`; and the bearing residuals (radians). In place where it can:
-    this is the filter's inner loop."""
+    :func:`_bearing_sigma`; and the bearing residuals (radians). Computed on the valid
+    (observation, candidate) cells only (``-inf`` and 0 in the padding), in place where it
+    can: this is the filter's inner loop."""
     assert pb.pos_sd is not None and pb.tail is not None and pb.off_q is not None
-    if pb.span_a is not None and pb.span_b is not None:  # street names: spans of street
-        db, dist = span_residual(
-            x[:, None, None, :], pb.span_a[None], pb.span_b[None], pb.beta[None, :, None]
-        )
+    vi, vk = np.nonzero(pb.valid)
+    spans = None
+    if pb.span_a is not None and pb.span_b is not None:
+        spans = (pb.span_a[vi, vk], pb.span_b[vi, vk])
+    tc, dbc = _soft_cells(
+        x,
+        pb.beta[vi],
+        pb.lxy[vi, vk],
+        pb.pos_sd[vi, vk],
+        pb.tail[vi, vk],
+        pb.off_q[vi, vk],
+        pb.rng_m[vi, vk],
+        pb.logw[vi, vk],
+        sigma,
+        spans,
+    )
+    n, k = pb.shape
+    if len(vi) == n * k:  # no padding: the cells are the (n, K) grid in order
+        return tc.reshape(len(x), n, k), dbc.reshape(len(x), n, k)
+    t = np.full((len(x), n, k), -np.inf)
+    db = np.zeros((len(x), n, k))
+    t[:, vi, vk] = tc
+    db[:, vi, vk] = dbc
+    return t, db
+
+
+def _soft_cells(
+    x: NDArray[np.float64],
+    beta: NDArray[np.float64],
+    lxy: NDArray[np.float64],
+    pos_sd: NDArray[np.float64],
+    tail: NDArray[np.float64],
+    off_q: NDArray[np.float64],
+    rng_m: NDArray[np.float64],
+    logw: NDArray[np.float64],
+    sigma: float,
+    spans: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_soft_terms` on ``C`` flat cells: particles ``x`` ``(P, 2)``; per cell the
+    observed bearing (rad), the landmark point ``(C, 2)``, its position spread, tail, off-point
+    share, range and log mixture weight ``(C,)``, optionally its span ends ``(C, 2)`` each.
+    Returns ``(P, C)`` log terms and bearing residuals."""
+    if spans is not None:  # street names: spans of street
+        db, dist = span_residual(x[:, None, :], spans[0][None], spans[1][None], beta[None, :])
         vx, vy = np.empty_like(dist), np.empty_like(dist)
     else:
-        vx = pb.lxy[None, :, :, 0] - x[:, 0, None, None]
-        vy = pb.lxy[None, :, :, 1] - x[:, 1, None, None]
+        vx = lxy[None, :, 0] - x[:, 0, None]
+        vy = lxy[None, :, 1] - x[:, 1, None]
         dist = np.hypot(vx, vy)
         db = np.arctan2(vx, vy)
-        np.subtract(pb.beta[None, :, None] + math.pi, db, out=db)
+        np.subtract((beta + math.pi)[None, :], db, out=db)
         np.mod(db, 2.0 * math.pi, out=db)
         db -= math.pi
     db2 = db * db
     # wide variance sigma^2 + atan(pos_sd / max(d, 1))^2, in vx's buffer
     w2 = np.maximum(dist, 1.0, out=vx)
-    np.divide(pb.pos_sd[None], w2, out=w2)
+    np.divide(pos_sd[None], w2, out=w2)
     np.arctan(w2, out=w2)
     w2 *= w2
     w2 += sigma * sigma
     with np.errstate(divide="ignore"):
-        log_q = np.log(pb.off_q)[None]
-        log_keep = np.log1p(-pb.off_q)[None]
+        log_q = np.log(off_q)[None]
+        log_keep = np.log1p(-off_q)[None]
     # sharp and wide log terms (without the shared constants), in vy's and db2's buffers
     sharp = np.multiply(db2, -0.5 / (sigma * sigma), out=vy)
     sharp += log_keep - math.log(sigma)
@@ -383,18 +424,18 @@ def _soft_terms(
     w2 *= 0.5
     wide -= w2
     t = np.logaddexp(sharp, wide, out=sharp)
-    t += (pb.logw - _log_range_norm(pb.rng_m, pb.tail) - _LOG_SQRT_2PI)[None]
-    over = np.subtract(dist, pb.rng_m[None], out=w2)
+    t += (logw - _log_range_norm(rng_m, tail) - _LOG_SQRT_2PI)[None]
+    over = np.subtract(dist, rng_m[None], out=w2)
     np.maximum(over, 0.0, out=over)
-    if np.all(pb.tail > 0):
-        over /= pb.tail[None]
+    if np.all(tail > 0):
+        over /= tail[None]
         over *= over
         over *= 0.5
         t -= over
     else:  # a zero tail is the hard range
         with np.errstate(divide="ignore", invalid="ignore"):
             pen = np.where(
-                over > 0, np.where(pb.tail[None] > 0, 0.5 * (over / pb.tail) ** 2, np.inf), 0.0
+                over > 0, np.where(tail[None] > 0, 0.5 * (over / tail) ** 2, np.inf), 0.0
             )
         t -= pen
     return t, db

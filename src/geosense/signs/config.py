@@ -147,6 +147,12 @@ class SignConfig:
     use_confidence:
         ``eps = 1 - (1 - outlier_prob) * confidence``: an unsure word weighs less. Not in the
         paper (which uses the confidence only in the 50 % filter).
+    temper_same_text:
+        Observations of the same cleaned text (one sign read in several photos, a word like
+        "EINGANG" on many doors) are one piece of evidence: each of ``k`` such observations
+        enters a particle's weight with exponent ``1 / k``. Without it three readings of
+        "EINGANG" outvoted two distinct shop names and put a simulated image-walk pose 792 m
+        away with status "ok". Not in the paper.
     use_gps:
         Multiply the weights by the optional GPS prior ``N(x; gps, accuracy)`` and drop
         candidates farther than ``range + gps_gate_sigmas * accuracy`` from it. Not in the paper.
@@ -252,6 +258,7 @@ class SignConfig:
     outlier_prob: float = 0.05
     trim_percentile: float = 1.0
     use_confidence: bool = True
+    temper_same_text: bool = True
     use_gps: bool = True
     gps_gate_sigmas: float = 3.0
     gps_outlier_prob: float = 0.1
@@ -416,6 +423,7 @@ _PAPER: dict[str, Any] = {
     "mixture": "uniform",
     "cooccurrence": False,
     "use_confidence": False,
+    "temper_same_text": False,
     "outlier_prob": 0.0,
     "use_gps": False,
     "avoid_buildings": False,

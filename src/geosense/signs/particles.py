@@ -225,6 +225,7 @@ class _Problem:
     off_q: NDArray[np.float64] | None = None  # (n, K) share of signs away from their point
     span_a: NDArray[np.float64] | None = None  # (n, K, 2) span start (None: points only)
     span_b: NDArray[np.float64] | None = None  # (n, K, 2) span end
+    expo: NDArray[np.float64] | None = None  # (n,) tempering exponent (None: all 1)
 
     @property
     def soft(self) -> bool:
@@ -284,7 +285,19 @@ def _problem(
         off_q=None if not soft else off_point[cand],
         span_a=None if not has_spans else spans[cand, 0],
         span_b=None if not has_spans else spans[cand, 1],
+        expo=_tempering(obs) if cfg.temper_same_text else None,
     )
+
+
+def _tempering(obs: Sequence[Observation]) -> NDArray[np.float64] | None:
+    """``(n,)`` exponent ``1 / k`` of each observation whose cleaned text ``k`` observations
+    share (the same sign read in several photos is one piece of evidence, not ``k``
+    independent ones); None when every text is distinct."""
+    texts = [o.text for o in obs]
+    counts = {t: texts.count(t) for t in set(texts)}
+    if all(c == 1 for c in counts.values()):
+        return None
+    return np.asarray([1.0 / counts[t] for t in texts], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -565,7 +578,8 @@ def _log_weights(
     fac, slot = _factors(red, lik.problem, lik.floor)
     if own is not None:
         fac[np.arange(len(x)), own] = 0.0  # the proposing observation is not in its own weight
-    logw = fac.sum(axis=1)
+    pb = lik.problem
+    logw = fac.sum(axis=1) if pb.expo is None else fac @ pb.expo
     if lik.gps is not None or lik.sight is not None:
         logw = logw + _prior(x, lik)
     return logw, slot
@@ -615,7 +629,10 @@ def _propose(pb: _Problem, n_particles: int, sigma: float, rng: np.random.Genera
     a distance within its range, and the bearing with compass noise."""
     n, _ = pb.shape
     p = n_particles
-    own = rng.integers(0, n, size=p)
+    if pb.expo is None:
+        own = rng.integers(0, n, size=p)
+    else:  # observations of one text share one observation's share of the proposals
+        own = rng.choice(n, size=p, p=pb.expo / pb.expo.sum())
     u = rng.random(p)
     k = np.minimum((u[:, None] > pb.cum[own]).sum(axis=1), pb.valid[own].sum(axis=1) - 1)
     lm_xy = pb.lxy[own, k]

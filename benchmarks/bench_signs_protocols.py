@@ -62,6 +62,7 @@ def configs() -> dict[str, SignConfig]:
 
 OLD_DEFAULT: dict[str, Any] = {
     "visibility": "veto",
+    "temper_same_text": False,
     "n_particles": 1000,
     "gps_outlier_prob": 0.0,
     "flag_ambiguous": False,
@@ -142,6 +143,21 @@ def run(m: LandmarkMap, cases: list[dict[str, Any]], cfg: SignConfig, gps: bool)
     }
 
 
+def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, Any]:
+    """CPU ms per solve of the default and the old default, alternating ``reps`` times over the
+    same cases (side by side in one run: shared machines make single timings noisy)."""
+    cfgs = {"default": SignConfig(), "old default": SignConfig().replace(**OLD_DEFAULT)}
+    out: dict[str, list[float]] = {k: [] for k in cfgs}
+    for _ in range(reps):
+        for name, cfg in cfgs.items():
+            c0 = time.process_time()
+            for i, c in enumerate(cases):
+                locate_signs(m, c["readings"], rng=np.random.default_rng(i), config=cfg)
+            out[name].append((time.process_time() - c0) / len(cases) * 1000)
+    ratio = [a / b for a, b in zip(out["default"], out["old default"], strict=True)]
+    return {"cpu_ms_per_solve": out, "ratio_default_over_old": ratio}
+
+
 def _fmt(v: float | None, spec: str) -> str:
     return "-" if v is None else format(v, spec)
 
@@ -161,6 +177,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--cities", default="munich,helsinki")
     ap.add_argument("--configs", default="", help="comma-separated subset of the configs")
+    ap.add_argument("--timing", type=int, default=3, help="alternating timing repetitions")
     args = ap.parse_args(argv)
     cfgs = configs()
     if args.configs:
@@ -186,6 +203,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                     r = run(m, cases, cfg, gps)
                     results["cities"][city][label] = r
                     _print(label, r)
+        if args.timing:
+            t = timing(m, protocols["independent"] + protocols["current"], args.timing)
+            results["cities"][city]["timing"] = t
+            print(
+                f"  timing (CPU ms per solve, alternating): default "
+                f"{[round(v, 2) for v in t['cpu_ms_per_solve']['default']]}, old default "
+                f"{[round(v, 2) for v in t['cpu_ms_per_solve']['old default']]}, ratio "
+                f"{[round(v, 2) for v in t['ratio_default_over_old']]}"
+            )
     save("signs_protocols", results)
     return results
 

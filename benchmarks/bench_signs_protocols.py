@@ -55,6 +55,7 @@ def configs() -> dict[str, SignConfig]:
     return {
         "default": SignConfig(),
         "default + street spans": SignConfig(street_spans=True),
+        "default + ambiguous": SignConfig(flag_ambiguous=True),
         "paper": SignConfig.paper(),
         "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
     }
@@ -65,7 +66,6 @@ OLD_DEFAULT: dict[str, Any] = {
     "temper_same_text": False,
     "n_particles": 1000,
     "gps_outlier_prob": 0.0,
-    "flag_ambiguous": False,
 }
 """Settings that turn the default back into the previous default (hard facing veto, plain GPS
 prior, no ambiguous status; the brand-word filter change has no switch)."""

@@ -234,8 +234,9 @@ def test_two_equally_good_places_are_ambiguous_and_a_gps_fix_settles_it(m3):
     m2 = replicate_map(m3, 2, spacing_m=300.0)
     obs = _readings(m3)
     statuses = []
+    flag = SignConfig(flag_ambiguous=True)
     for seed in range(4):
-        est = locate_signs(m2, obs, rng=seed)
+        est = locate_signs(m2, obs, rng=seed, config=flag)
         statuses.append(est.status)
         assert est.located and len(est.hypotheses) >= 2
         if est.status == "ambiguous":
@@ -245,11 +246,14 @@ def test_two_equally_good_places_are_ambiguous_and_a_gps_fix_settles_it(m3):
             assert est.to_dict()["status"] == "ambiguous"
             assert est.to_geojson()["features"][0]["geometry"] is not None
     assert statuses.count("ambiguous") >= 3, statuses
-    # the paper preset has no ambiguous status
+    # the default (and the paper preset) answer "ok"
+    assert locate_signs(m2, obs, rng=0).status == "ok"
     assert locate_signs(m2, obs, rng=0, config=SignConfig.paper()).status == "ok"
     # a phone fix 20 m from the truth (claiming 10 m) picks the right copy, confidently
     lat, lon = m2.frame.to_latlon(TRUE_XY[0] + 20.0, TRUE_XY[1])
-    est = locate_signs(m2, obs, rng=0, gps={"lat": float(lat), "lon": float(lon), "accuracy_m": 10})
+    est = locate_signs(
+        m2, obs, rng=0, config=flag, gps={"lat": float(lat), "lon": float(lon), "accuracy_m": 10}
+    )
     assert est.status == "ok" and np.hypot(*(est.xy - TRUE_XY)) < 10.0  # the copies: 300 m
 
 

@@ -148,11 +148,12 @@ class SignConfig:
         ``eps = 1 - (1 - outlier_prob) * confidence``: an unsure word weighs less. Not in the
         paper (which uses the confidence only in the 50 % filter).
     temper_same_text:
-        Observations of the same cleaned text (one sign read in several photos, a word like
-        "EINGANG" on many doors) are one piece of evidence: each of ``k`` such observations
-        enters a particle's weight with exponent ``1 / k``. Without it three readings of
-        "EINGANG" outvoted two distinct shop names and put a simulated image-walk pose 792 m
-        away with status "ok". Not in the paper.
+        Observations of the same cleaned text at bearings chained within
+        ``temper_within_deg`` of each other (one sign read in several photos) are one piece of
+        evidence: each of ``k`` such observations enters a particle's weight with exponent
+        ``1 / k`` (two plates of one street seen in different directions stay two). Without
+        it three readings of "EINGANG" outvoted two distinct shop names and put a simulated
+        image-walk pose 792 m away with status "ok". Not in the paper.
     use_gps:
         Multiply the weights by the optional GPS prior ``N(x; gps, accuracy)`` and drop
         candidates farther than ``range + gps_gate_sigmas * accuracy`` from it. Not in the paper.
@@ -204,12 +205,14 @@ class SignConfig:
         Ranked hypotheses reported.
     flag_ambiguous:
         Answer ``status "ambiguous"`` (with the estimate, the hypotheses, and a radius that
-        covers all of them) instead of ``"ok"`` when the best mode does not dominate: its
-        posterior probability is below ``ambiguous_below``, or another hypothesis more than
-        ``max(2 radius, ambiguous_separation_m)`` away holds at least ``ambiguous_ratio`` of
-        its probability. Thresholds chosen on Moscow and Vancouver (never reported): they
-        flag about half of the answers more than 20 m off and ~6-8 % of the others. Not in
-        the paper.
+        covers all of them) instead of ``"ok"`` when the best mode does not dominate: the
+        hypotheses within ``max(2 radius, ambiguous_separation_m)`` of it hold less than
+        ``ambiguous_below`` of the posterior, or a hypothesis farther away holds at least
+        ``ambiguous_ratio`` of theirs. Off by default for now: with the ``"mixture"`` model a
+        pose read off three street names is often spread over several plates 20-40 m apart
+        and would be "ambiguous" where every client and test expects "ok" (the rule's
+        thresholds were chosen on Moscow and Vancouver, before the near-mass refinement).
+        Not in the paper.
     ambiguous_below, ambiguous_ratio, ambiguous_separation_m:
         See ``flag_ambiguous``.
     min_observations:
@@ -259,6 +262,7 @@ class SignConfig:
     trim_percentile: float = 1.0
     use_confidence: bool = True
     temper_same_text: bool = True
+    temper_within_deg: float = 20.0
     use_gps: bool = True
     gps_gate_sigmas: float = 3.0
     gps_outlier_prob: float = 0.1
@@ -274,7 +278,7 @@ class SignConfig:
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
     max_hypotheses: int = 5
-    flag_ambiguous: bool = True
+    flag_ambiguous: bool = False
     ambiguous_below: float = 0.5
     ambiguous_ratio: float = 0.5
     ambiguous_separation_m: float = 10.0
@@ -356,6 +360,8 @@ class SignConfig:
         for name in ("ambiguous_below", "ambiguous_ratio"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
+        if not 0.0 <= self.temper_within_deg <= 180.0:
+            raise bad("temper_within_deg must be in [0, 180]")
         if self.ambiguous_separation_m < 0:
             raise bad("ambiguous_separation_m must be >= 0")
         if self.partial_penalty < 0:
@@ -433,7 +439,6 @@ _PAPER: dict[str, Any] = {
     "refine": False,
     "mode_score": "mean",
     "estimator": "mean",
-    "flag_ambiguous": False,
     "min_mode_fraction": 0.0,
 }
 

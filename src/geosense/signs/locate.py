@@ -231,19 +231,26 @@ def _run(
 # ---------------------------------------------------------------------------- results
 def ambiguity(res: FilterResult, cfg: SignConfig) -> str | None:
     """Why the best mode does not dominate (the ``detail`` of an ``"ambiguous"`` answer), or
-    ``None`` when it does (see ``SignConfig.flag_ambiguous``)."""
+    ``None`` when it does (see ``SignConfig.flag_ambiguous``).
+
+    Dominance is spatial: the hypotheses within ``max(2 radius, ambiguous_separation_m)`` of
+    the estimate are the same answer (other plates of the same streets, say) and their
+    probabilities add up; the answer is ambiguous when that near mass is below
+    ``ambiguous_below``, or a hypothesis farther away holds at least ``ambiguous_ratio`` of
+    it."""
     if not cfg.flag_ambiguous or not res.modes:
         return None
     best = res.modes[0]
-    if best.probability < cfg.ambiguous_below:
-        return f"best hypothesis holds {best.probability:.2f} of the posterior"
     apart = max(2.0 * res.radius_m, cfg.ambiguous_separation_m)
-    for rank, md in enumerate(res.modes[1:], start=2):
-        sep = float(np.hypot(*(md.xy - best.xy)))
-        if sep > apart and md.probability >= cfg.ambiguous_ratio * best.probability:
+    seps = [float(np.hypot(*(md.xy - best.xy))) for md in res.modes]
+    near = sum(md.probability for md, d in zip(res.modes, seps, strict=True) if d <= apart)
+    if near < cfg.ambiguous_below:
+        return f"the best hypothesis and those near it hold {near:.2f} of the posterior"
+    for rank, (md, sep) in enumerate(zip(res.modes, seps, strict=True), start=1):
+        if sep > apart and md.probability >= cfg.ambiguous_ratio * near:
             return (
                 f"hypothesis {rank} ({md.probability:.2f}) is {sep:.0f} m from the best "
-                f"({best.probability:.2f})"
+                f"({near:.2f} with those near it)"
             )
     return None
 

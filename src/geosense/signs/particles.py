@@ -285,19 +285,44 @@ def _problem(
         off_q=None if not soft else off_point[cand],
         span_a=None if not has_spans else spans[cand, 0],
         span_b=None if not has_spans else spans[cand, 1],
-        expo=_tempering(obs) if cfg.temper_same_text else None,
+        expo=_tempering(obs, cfg.temper_within_deg) if cfg.temper_same_text else None,
     )
 
 
-def _tempering(obs: Sequence[Observation]) -> NDArray[np.float64] | None:
-    """``(n,)`` exponent ``1 / k`` of each observation whose cleaned text ``k`` observations
-    share (the same sign read in several photos is one piece of evidence, not ``k``
-    independent ones); None when every text is distinct."""
-    texts = [o.text for o in obs]
-    counts = {t: texts.count(t) for t in set(texts)}
-    if all(c == 1 for c in counts.values()):
+def _tempering(obs: Sequence[Observation], within_deg: float) -> NDArray[np.float64] | None:
+    """``(n,)`` exponent ``1 / k`` of each observation in a group of ``k`` that read the same
+    cleaned text at bearings chained within ``within_deg`` of each other (one sign read in
+    several photos is one piece of evidence, not ``k``; two plates of one street seen in
+    different directions stay two); None when there is no such group.
+
+    >>> from geosense.signs.words import CleanReading, Reading
+    >>> def o(t, b):
+    ...     r = CleanReading(Reading(t, b), (t,))
+    ...     return Observation(r, b, np.array([0]), np.array([1.0]))
+    >>> _tempering([o("eingang", 163.0), o("eingang", 156.6), o("eingang", 153.6),
+    ...             o("mannerheimintie", 164.8), o("mannerheimintie", 314.3)], 20.0).round(3)
+    array([0.333, 0.333, 0.333, 1.   , 1.   ])
+    """
+    n = len(obs)
+    group = list(range(n))
+
+    def root(i: int) -> int:
+        while group[i] != i:
+            group[i] = group[group[i]]
+            i = group[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            if obs[i].text == obs[j].text:
+                d = abs((obs[i].bearing_deg - obs[j].bearing_deg + 180.0) % 360.0 - 180.0)
+                if d <= within_deg:
+                    group[root(j)] = root(i)
+    roots = [root(i) for i in range(n)]
+    sizes = {r: roots.count(r) for r in set(roots)}
+    if all(v == 1 for v in sizes.values()):
         return None
-    return np.asarray([1.0 / counts[t] for t in texts], dtype=np.float64)
+    return np.asarray([1.0 / sizes[r] for r in roots], dtype=np.float64)
 
 
 @dataclass(frozen=True)

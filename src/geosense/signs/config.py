@@ -19,11 +19,20 @@ from typing import Any, ClassVar, Literal
 from geosense import config as _config
 from geosense.errors import InputError
 
-__all__ = ["MATCH_MODES", "MIXTURE_MODES", "MODE_SCORES", "SignConfig"]
+__all__ = [
+    "ESTIMATORS",
+    "MATCH_MODES",
+    "MIXTURE_MODES",
+    "MODE_SCORES",
+    "VISIBILITY_MODES",
+    "SignConfig",
+]
 
 MATCH_MODES = ("tokens", "paper")
 MIXTURE_MODES = ("probability", "uniform")
 MODE_SCORES = ("mean", "sum")
+ESTIMATORS = ("mode", "mean")
+VISIBILITY_MODES = ("mixture", "veto")
 
 
 @dataclass(frozen=True)
@@ -71,6 +80,40 @@ class SignConfig:
         towards the observer (bearing + 180) is at most this (eq. 6, ``visible(l, beta)``) ...
     view_noise_sigmas:
         ... plus this many ``compass_sigma_deg``: the bearing is measured with compass noise.
+    visibility:
+        ``"mixture"`` (default): the facing rule is a likelihood, not a veto. The view angle
+        of a true sign is a mixture of a facing-consistent term (``U(0, L)``, ``L`` the limit
+        above) with weight ``facing_weight`` and an any-direction term (``U(0, 180)``): OSM
+        puts a shop's node anywhere in its footprint, corner shops face two streets, blade
+        signs stand perpendicular to the facade. A share ``off_point_share`` of signs hangs
+        away from the map's point by ``position_sigma_m`` (their bearing seen from ``d``
+        metres has ``atan(position_sigma / d)`` more noise: the bearing likelihood is
+        ``(1 - q) N(sigma) + q N(sqrt(sigma^2 + atan(s / d)^2))``), and the reading range is
+        soft (a half-normal tail of ``range_tail_m`` beyond the map's range). Every weight is
+        measured on Vancouver and Moscow (``tools/fit_sign_visibility.py``, 300 independent-
+        protocol poses each, seed 101), cities no benchmark reports. ``"veto"``: the paper's
+        hard rule (a sign not facing the observer is no candidate; exact points; hard range).
+    facing_weight, street_facing_weight:
+        Weight of the facing-consistent term for places and for street-name plates (measured:
+        0.39 and 0.0: a street's name is read from either side).
+    off_point_share, street_off_point_share:
+        Share of signs away from the map's point (measured: 0.15 and 0.65).
+    position_sigma_m, street_position_sigma_m:
+        How far those hang from the map's point, metres (measured: 160, i.e. a bearing that
+        says little, and 56).
+    range_tail_m, street_range_tail_m:
+        Scale of the half-normal tail beyond the map's reading range, metres (measured: 20
+        and 14.5).
+    street_spans:
+        With the ``"mixture"`` model: a street name is read anywhere along its stretch of
+        street (:mod:`geosense.signs.spans`), not at the map's plate point; streets then use
+        ``span_off_point_share`` and ``span_range_tail_m`` (measured with spans: 0.0 and 12 m)
+        instead of the ``street_*`` values. Off by default: on the held-out cities it halves
+        the independent protocol's mean error but costs ~1 m (Moscow) to ~8 m of median
+        (Vancouver, whose streets are most of its landmarks) on the current protocol, whose
+        plates are points (``docs/signs.md``).
+    span_off_point_share, span_range_tail_m:
+        See ``street_spans``.
     cooccurrence:
         Before cutting to ``top_n``, keep only candidates that have a candidate of another
         observation within reading range of both (the observer stands within range of every
@@ -81,7 +124,9 @@ class SignConfig:
     Particle filter (paper section III-B, eq. 3-5)
     ----------------------------------------------
     n_particles:
-        Importance samples per pose.
+        Importance samples per pose (paper preset: 1000). 600 since the ``"mixture"``
+        visibility model, whose terms cost ~1.5x more per particle: on Moscow (held out) 600
+        and 1000 are within 0.3 m of each other in mean error on both protocols.
     compass_sigma_deg:
         Compass noise: proposal bearing noise and the sigma of the bearing likelihood ``N``.
     range_m:
@@ -102,11 +147,26 @@ class SignConfig:
     use_confidence:
         ``eps = 1 - (1 - outlier_prob) * confidence``: an unsure word weighs less. Not in the
         paper (which uses the confidence only in the 50 % filter).
+    temper_same_text:
+        Observations of the same cleaned text at bearings chained within
+        ``temper_within_deg`` of each other (one sign read in several photos) are one piece of
+        evidence: each of ``k`` such observations enters a particle's weight with exponent
+        ``1 / k`` (two plates of one street seen in different directions stay two). Without
+        it three readings of "EINGANG" outvoted two distinct shop names and put a simulated
+        image-walk pose 792 m away with status "ok". Not in the paper.
     use_gps:
         Multiply the weights by the optional GPS prior ``N(x; gps, accuracy)`` and drop
         candidates farther than ``range + gps_gate_sigmas * accuracy`` from it. Not in the paper.
     gps_gate_sigmas:
         See ``use_gps``.
+    gps_outlier_prob, gps_outlier_sigma_m:
+        A robust GPS prior: ``(1 - p) N(x; gps, accuracy) + p N(x; gps, outlier_sigma)``, and
+        the candidate gate then at ``range + gps_gate_sigmas * max(accuracy, outlier_sigma)``.
+        A phone's reported accuracy is over-confident for multipath and outlier fixes (paper 1
+        measured 27 m mean phone error; the simulator's ``PHONE`` model has 10 % outliers 60-150
+        m off claiming 10-35 m): with ``p = 0`` such a fix pulls the answer to it and gates the
+        true landmarks away. 0.1 and 100 m are that stated outlier share and range, not tuned
+        on the benchmark poses.
     avoid_buildings:
         Down-weight particles that stand inside a building footprint (``map.buildings``,
         rasterised at ``sight_cell_m``; one raster lookup per particle). Not in the paper.
@@ -127,6 +187,14 @@ class SignConfig:
         How the data-association modes are ranked: ``"mean"`` weight of the mode's particles
         (the paper: "the mode with the highest average weights") or their ``"sum"``
         (posterior mass).
+    estimator:
+        The estimate within the chosen mode: ``"mean"``, the weighted mean of its particles
+        (the paper, default), or ``"mode"``, the local maximum of their weighted density
+        (mean-shift from the mean, Gaussian kernel of ``mode_bandwidth_m``): with the
+        ``"mixture"`` visibility model the posterior has wide shoulders that pull the mean
+        (measured on Moscow: within 0.5 m of the mean, so off by default).
+    mode_bandwidth_m:
+        Kernel of the ``"mode"`` estimator, metres.
     min_mode_fraction:
         Modes holding fewer than this fraction of the particles are not candidates for the
         estimate (an average over two particles is noise).
@@ -135,6 +203,18 @@ class SignConfig:
         the estimate (0.68, like a phone's GPS accuracy circle).
     max_hypotheses:
         Ranked hypotheses reported.
+    flag_ambiguous:
+        Answer ``status "ambiguous"`` (with the estimate, the hypotheses, and a radius that
+        covers all of them) instead of ``"ok"`` when the best mode does not dominate: the
+        hypotheses within ``max(2 radius, ambiguous_separation_m)`` of it hold less than
+        ``ambiguous_below`` of the posterior, or a hypothesis farther away holds at least
+        ``ambiguous_ratio`` of theirs. Off by default for now: with the ``"mixture"`` model a
+        pose read off three street names is often spread over several plates 20-40 m apart
+        and would be "ambiguous" where every client and test expects "ok" (the rule's
+        thresholds were chosen on Moscow and Vancouver, before the near-mass refinement).
+        Not in the paper.
+    ambiguous_below, ambiguous_ratio, ambiguous_separation_m:
+        See ``flag_ambiguous``.
     min_observations:
         Fewer surviving observations than this -> ``"unknown"``, reason ``"not enough data"``.
     min_text_image_fraction:
@@ -159,27 +239,49 @@ class SignConfig:
     top_n: int = 20
     view_limit_deg: float = 90.0
     view_noise_sigmas: float = 2.0
+    visibility: Literal["mixture", "veto"] = "mixture"
+    facing_weight: float = 0.39
+    street_facing_weight: float = 0.0
+    position_sigma_m: float = 160.0
+    street_position_sigma_m: float = 56.0
+    off_point_share: float = 0.15
+    street_spans: bool = False
+    span_off_point_share: float = 0.0
+    span_range_tail_m: float = 12.0
+    street_off_point_share: float = 0.65
+    range_tail_m: float = 20.0
+    street_range_tail_m: float = 14.5
     cooccurrence: bool = True
     max_candidates: int = 20_000
     # particle filter
-    n_particles: int = 1000
+    n_particles: int = 600
     compass_sigma_deg: float = 10.0
     range_m: float | None = None
     mixture: Literal["probability", "uniform"] = "probability"
     outlier_prob: float = 0.05
     trim_percentile: float = 1.0
     use_confidence: bool = True
+    temper_same_text: bool = True
+    temper_within_deg: float = 20.0
     use_gps: bool = True
     gps_gate_sigmas: float = 3.0
+    gps_outlier_prob: float = 0.1
+    gps_outlier_sigma_m: float = 100.0
     avoid_buildings: bool = True
     line_of_sight: bool = False
     sight_cell_m: float = 1.0
     refine: bool = False
     # output
     mode_score: Literal["mean", "sum"] = "mean"
+    estimator: Literal["mode", "mean"] = "mean"
+    mode_bandwidth_m: float = 3.0
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
     max_hypotheses: int = 5
+    flag_ambiguous: bool = False
+    ambiguous_below: float = 0.5
+    ambiguous_ratio: float = 0.5
+    ambiguous_separation_m: float = 10.0
     min_observations: int = 2
     min_text_image_fraction: float = 0.5
 
@@ -195,6 +297,28 @@ class SignConfig:
             raise bad(f"match must be one of {MATCH_MODES}, got {self.match!r}")
         if self.mixture not in MIXTURE_MODES:
             raise bad(f"mixture must be one of {MIXTURE_MODES}, got {self.mixture!r}")
+        if self.visibility not in VISIBILITY_MODES:
+            raise bad(f"visibility must be one of {VISIBILITY_MODES}, got {self.visibility!r}")
+        for name in (
+            "facing_weight",
+            "street_facing_weight",
+            "off_point_share",
+            "street_off_point_share",
+            "span_off_point_share",
+        ):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise bad(f"{name} must be in [0, 1]")
+        for name in (
+            "position_sigma_m",
+            "street_position_sigma_m",
+            "range_tail_m",
+            "street_range_tail_m",
+            "span_range_tail_m",
+        ):
+            if getattr(self, name) < 0:
+                raise bad(f"{name} must be >= 0")
+        if self.estimator not in ESTIMATORS:
+            raise bad(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
         if self.mode_score not in MODE_SCORES:
             raise bad(f"mode_score must be one of {MODE_SCORES}, got {self.mode_score!r}")
         positive = (
@@ -203,6 +327,7 @@ class SignConfig:
             "compass_sigma_deg",
             "sight_cell_m",
             "gps_gate_sigmas",
+            "mode_bandwidth_m",
         )
         for name in positive:
             if getattr(self, name) <= 0:
@@ -228,6 +353,17 @@ class SignConfig:
             raise bad("trim_percentile must be in [0, 100)")
         if not 0.0 < self.view_limit_deg <= 180.0:
             raise bad("view_limit_deg must be in (0, 180]")
+        if not 0.0 <= self.gps_outlier_prob < 1.0:
+            raise bad("gps_outlier_prob must be in [0, 1)")
+        if self.gps_outlier_sigma_m <= 0:
+            raise bad("gps_outlier_sigma_m must be > 0")
+        for name in ("ambiguous_below", "ambiguous_ratio"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise bad(f"{name} must be in [0, 1]")
+        if not 0.0 <= self.temper_within_deg <= 180.0:
+            raise bad("temper_within_deg must be in [0, 180]")
+        if self.ambiguous_separation_m < 0:
+            raise bad("ambiguous_separation_m must be >= 0")
         if self.partial_penalty < 0:
             raise bad("partial_penalty must be >= 0")
 
@@ -288,17 +424,21 @@ class SignConfig:
 
 
 _PAPER: dict[str, Any] = {
+    "n_particles": 1000,
     "match": "paper",
     "mixture": "uniform",
     "cooccurrence": False,
     "use_confidence": False,
+    "temper_same_text": False,
     "outlier_prob": 0.0,
     "use_gps": False,
     "avoid_buildings": False,
     "line_of_sight": False,
     "view_noise_sigmas": 0.0,
+    "visibility": "veto",
     "refine": False,
     "mode_score": "mean",
+    "estimator": "mean",
     "min_mode_fraction": 0.0,
 }
 

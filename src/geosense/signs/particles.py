@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 from geosense.signs._deprecated import moved
 from geosense.signs.association import Observation
 from geosense.signs.config import SignConfig
+from geosense.signs.spans import span_residual
 
 __all__ = [
     "CHUNK_CELLS",
@@ -53,6 +54,7 @@ __all__ = [
     "Mode",
     "SightModel",
     "estimate_pose",
+    "mean_shift",
     "observation_log_likelihood",
     "propose_particles",
     "weighted_quantile",
@@ -95,16 +97,36 @@ class SightModel(Protocol):
 
 @dataclass(frozen=True)
 class GpsPrior:
-    """A GPS fix in the map's local frame: ``xy`` ``(2,)`` metres, 1-sigma ``accuracy_m``."""
+    """A GPS fix in the map's local frame: ``xy`` ``(2,)`` metres, 1-sigma ``accuracy_m``.
+
+    With ``outlier_prob > 0`` the prior is robust: ``(1 - p) N(x; gps, accuracy) +
+    p N(x; gps, outlier_sigma_m)``, because a phone's reported accuracy is over-confident for
+    multipath and outlier fixes (a fix 100 m off that claims 15 m must not pull the answer
+    there, nor veto the true position)."""
 
     xy: NDArray[np.float64]
     accuracy_m: float
+    outlier_prob: float = 0.0
+    outlier_sigma_m: float = 100.0
 
     def log_density(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
-        """``(P,)`` unnormalized log density at particles ``x`` ``(P, 2)`` (the accuracy is
-        taken as at least 1 m)."""
+        """``(P,)`` log density (up to a constant) at particles ``x`` ``(P, 2)`` (the accuracy is
+        taken as at least 1 m).
+
+        >>> g = GpsPrior(np.zeros(2), 10.0, outlier_prob=0.1)
+        >>> bool(g.log_density(np.array([[0.0, 0.0]]))[0] > g.log_density(np.array([[90.0, 0]]))[0])
+        True
+        """
         d2 = ((x - self.xy) ** 2).sum(axis=1)
-        return -0.5 * d2 / max(self.accuracy_m, 1.0) ** 2
+        s = max(self.accuracy_m, 1.0)
+        core = -0.5 * d2 / s**2
+        if self.outlier_prob <= 0:
+            return core
+        w = max(self.outlier_sigma_m, s)
+        return np.logaddexp(
+            math.log1p(-self.outlier_prob) + core - 2.0 * math.log(s),
+            math.log(self.outlier_prob) - 0.5 * d2 / w**2 - 2.0 * math.log(w),
+        )
 
 
 # --------------------------------------------------------------------------------- results
@@ -200,6 +222,17 @@ class _Problem:
     beta: NDArray[np.float64]  # (n,) radians
     eps: NDArray[np.float64]  # (n,) outlier probability of each observation
     log_u0: NDArray[np.float64]  # (n,) log density of a random (outlier) observation
+    pos_sd: NDArray[np.float64] | None = None  # (n, K) sign position spread, m (None: exact)
+    tail: NDArray[np.float64] | None = None  # (n, K) soft-range tail scale, m (None: hard)
+    off_q: NDArray[np.float64] | None = None  # (n, K) share of signs away from their point
+    span_a: NDArray[np.float64] | None = None  # (n, K, 2) span start (None: points only)
+    span_b: NDArray[np.float64] | None = None  # (n, K, 2) span end
+    expo: NDArray[np.float64] | None = None  # (n,) tempering exponent (None: all 1)
+
+    @property
+    def soft(self) -> bool:
+        """Whether the visibility model is the soft one (position spread, range tail)."""
+        return self.pos_sd is not None and self.tail is not None
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -212,6 +245,10 @@ def _problem(
     xy: NDArray[np.float64],
     ranges: NDArray[np.float64],
     cfg: SignConfig,
+    position_sd: NDArray[np.float64] | None = None,
+    range_tail: NDArray[np.float64] | None = None,
+    off_point: NDArray[np.float64] | None = None,
+    spans: NDArray[np.float64] | None = None,
 ) -> _Problem:
     n = len(obs)
     k = max(len(o) for o in obs)
@@ -229,6 +266,12 @@ def _problem(
     conf = np.clip(conf, 0.0, 1.0) if cfg.use_confidence else np.ones(n)
     eps = 1.0 - (1.0 - cfg.outlier_prob) * conf
     typical_r = np.asarray([float(np.median(ranges[o.candidates])) for o in obs])
+    soft = position_sd is not None and range_tail is not None and off_point is not None
+    has_spans = (
+        soft
+        and spans is not None
+        and bool(np.any(spans[cand, 0] != spans[cand, 1]))  # some candidate is a street span
+    )
     return _Problem(
         cand=cand,
         valid=valid,
@@ -239,7 +282,49 @@ def _problem(
         beta=np.radians([o.bearing_deg for o in obs]),
         eps=eps,
         log_u0=-np.log(typical_r * 2.0 * math.pi),
+        pos_sd=None if not soft else position_sd[cand],
+        tail=None if not soft else range_tail[cand],
+        off_q=None if not soft else off_point[cand],
+        span_a=None if not has_spans else spans[cand, 0],
+        span_b=None if not has_spans else spans[cand, 1],
+        expo=_tempering(obs, cfg.temper_within_deg) if cfg.temper_same_text else None,
     )
+
+
+def _tempering(obs: Sequence[Observation], within_deg: float) -> NDArray[np.float64] | None:
+    """``(n,)`` exponent ``1 / k`` of each observation in a group of ``k`` that read the same
+    cleaned text at bearings chained within ``within_deg`` of each other (one sign read in
+    several photos is one piece of evidence, not ``k``; two plates of one street seen in
+    different directions stay two); None when there is no such group.
+
+    >>> from geosense.signs.words import CleanReading, Reading
+    >>> def o(t, b):
+    ...     r = CleanReading(Reading(t, b), (t,))
+    ...     return Observation(r, b, np.array([0]), np.array([1.0]))
+    >>> _tempering([o("eingang", 163.0), o("eingang", 156.6), o("eingang", 153.6),
+    ...             o("mannerheimintie", 164.8), o("mannerheimintie", 314.3)], 20.0).round(3)
+    array([0.333, 0.333, 0.333, 1.   , 1.   ])
+    """
+    n = len(obs)
+    group = list(range(n))
+
+    def root(i: int) -> int:
+        while group[i] != i:
+            group[i] = group[group[i]]
+            i = group[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            if obs[i].text == obs[j].text:
+                d = abs((obs[i].bearing_deg - obs[j].bearing_deg + 180.0) % 360.0 - 180.0)
+                if d <= within_deg:
+                    group[root(j)] = root(i)
+    roots = [root(i) for i in range(n)]
+    sizes = {r: roots.count(r) for r in set(roots)}
+    if all(v == 1 for v in sizes.values()):
+        return None
+    return np.asarray([1.0 / sizes[r] for r in roots], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -284,6 +369,8 @@ def _terms(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(P, n, K)`` log of ``w_a U(d; 0, range_a) N(beta; predicted, sigma)`` per candidate,
     and the bearing residuals (radians)."""
+    if pb.soft:
+        return _soft_terms(x, pb, sigma)
     v = pb.lxy[None, :, :, :] - x[:, None, None, :]
     dist = np.hypot(v[..., 0], v[..., 1])
     pred = np.arctan2(v[..., 0], v[..., 1])
@@ -292,6 +379,125 @@ def _terms(
     t -= math.log(sigma)
     t = np.where(dist <= pb.rng_m[None], t, -np.inf)
     return t, db
+
+
+def _soft_terms(
+    x: NDArray[np.float64], pb: _Problem, sigma: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_terms` of the ``"mixture"`` visibility model: ``(P, n, K)`` log of
+    ``w_a D(d; range_a, tail_a) [(1 - q_a) N(beta; pred, sigma) + q_a N(beta; pred,
+    wide(d))]`` with ``D`` flat to the range then a half-normal tail, ``wide`` from
+    :func:`_bearing_sigma`; and the bearing residuals (radians). Computed on the valid
+    (observation, candidate) cells only (``-inf`` and 0 in the padding), in place where it
+    can: this is the filter's inner loop."""
+    assert pb.pos_sd is not None and pb.tail is not None and pb.off_q is not None
+    vi, vk = np.nonzero(pb.valid)
+    spans = None
+    if pb.span_a is not None and pb.span_b is not None:
+        spans = (pb.span_a[vi, vk], pb.span_b[vi, vk])
+    tc, dbc = _soft_cells(
+        x,
+        pb.beta[vi],
+        pb.lxy[vi, vk],
+        pb.pos_sd[vi, vk],
+        pb.tail[vi, vk],
+        pb.off_q[vi, vk],
+        pb.rng_m[vi, vk],
+        pb.logw[vi, vk],
+        sigma,
+        spans,
+    )
+    n, k = pb.shape
+    if len(vi) == n * k:  # no padding: the cells are the (n, K) grid in order
+        return tc.reshape(len(x), n, k), dbc.reshape(len(x), n, k)
+    t = np.full((len(x), n, k), -np.inf)
+    db = np.zeros((len(x), n, k))
+    t[:, vi, vk] = tc
+    db[:, vi, vk] = dbc
+    return t, db
+
+
+def _soft_cells(
+    x: NDArray[np.float64],
+    beta: NDArray[np.float64],
+    lxy: NDArray[np.float64],
+    pos_sd: NDArray[np.float64],
+    tail: NDArray[np.float64],
+    off_q: NDArray[np.float64],
+    rng_m: NDArray[np.float64],
+    logw: NDArray[np.float64],
+    sigma: float,
+    spans: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_soft_terms` on ``C`` flat cells: particles ``x`` ``(P, 2)``; per cell the
+    observed bearing (rad), the landmark point ``(C, 2)``, its position spread, tail, off-point
+    share, range and log mixture weight ``(C,)``, optionally its span ends ``(C, 2)`` each.
+    Returns ``(P, C)`` log terms and bearing residuals."""
+    if spans is not None:  # street names: spans of street
+        db, dist = span_residual(x[:, None, :], spans[0][None], spans[1][None], beta[None, :])
+        vx, vy = np.empty_like(dist), np.empty_like(dist)
+    else:
+        vx = lxy[None, :, 0] - x[:, 0, None]
+        vy = lxy[None, :, 1] - x[:, 1, None]
+        dist = np.hypot(vx, vy)
+        db = np.arctan2(vx, vy)
+        np.subtract((beta + math.pi)[None, :], db, out=db)
+        np.mod(db, 2.0 * math.pi, out=db)
+        db -= math.pi
+    db2 = db * db
+    # wide variance sigma^2 + atan(pos_sd / max(d, 1))^2, in vx's buffer
+    w2 = np.maximum(dist, 1.0, out=vx)
+    np.divide(pos_sd[None], w2, out=w2)
+    np.arctan(w2, out=w2)
+    w2 *= w2
+    w2 += sigma * sigma
+    with np.errstate(divide="ignore"):
+        log_q = np.log(off_q)[None]
+        log_keep = np.log1p(-off_q)[None]
+    # sharp and wide log terms (without the shared constants), in vy's and db2's buffers
+    sharp = np.multiply(db2, -0.5 / (sigma * sigma), out=vy)
+    sharp += log_keep - math.log(sigma)
+    wide = np.divide(db2, w2, out=db2)
+    wide *= -0.5
+    wide += log_q
+    np.log(w2, out=w2)
+    w2 *= 0.5
+    wide -= w2
+    t = np.logaddexp(sharp, wide, out=sharp)
+    t += (logw - _log_range_norm(rng_m, tail) - _LOG_SQRT_2PI)[None]
+    over = np.subtract(dist, rng_m[None], out=w2)
+    np.maximum(over, 0.0, out=over)
+    if np.all(tail > 0):
+        over /= tail[None]
+        over *= over
+        over *= 0.5
+        t -= over
+    else:  # a zero tail is the hard range
+        with np.errstate(divide="ignore", invalid="ignore"):
+            pen = np.where(
+                over > 0, np.where(tail[None] > 0, 0.5 * (over / tail) ** 2, np.inf), 0.0
+            )
+        t -= pen
+    return t, db
+
+
+def _bearing_sigma(
+    sigma: float, pos_sd: NDArray[np.float64], dist: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Bearing noise (radians, broadcast shape) of a sign whose position is uncertain by
+    ``pos_sd`` metres, seen from ``dist`` metres (at least 1): ``sqrt(sigma^2 +
+    atan(pos_sd / dist)^2)``.
+
+    >>> float(_bearing_sigma(0.1, np.array(0.0), np.array(20.0)))
+    0.1
+    """
+    return np.sqrt(sigma**2 + np.arctan(pos_sd / np.maximum(dist, 1.0)) ** 2)
+
+
+def _log_range_norm(rng_m: NDArray[np.float64], tail: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Log normalizer of the soft distance density: flat to ``rng_m``, then a half-normal of
+    scale ``tail`` (``R + tail sqrt(pi / 2)``)."""
+    return np.log(rng_m + tail * math.sqrt(math.pi / 2.0))
 
 
 def _penalize_blocked(
@@ -399,7 +605,8 @@ def _log_weights(
     fac, slot = _factors(red, lik.problem, lik.floor)
     if own is not None:
         fac[np.arange(len(x)), own] = 0.0  # the proposing observation is not in its own weight
-    logw = fac.sum(axis=1)
+    pb = lik.problem
+    logw = fac.sum(axis=1) if pb.expo is None else fac @ pb.expo
     if lik.gps is not None or lik.sight is not None:
         logw = logw + _prior(x, lik)
     return logw, slot
@@ -449,12 +656,29 @@ def _propose(pb: _Problem, n_particles: int, sigma: float, rng: np.random.Genera
     a distance within its range, and the bearing with compass noise."""
     n, _ = pb.shape
     p = n_particles
-    own = rng.integers(0, n, size=p)
+    if pb.expo is None:
+        own = rng.integers(0, n, size=p)
+    else:  # observations of one text share one observation's share of the proposals
+        own = rng.choice(n, size=p, p=pb.expo / pb.expo.sum())
     u = rng.random(p)
     k = np.minimum((u[:, None] > pb.cum[own]).sum(axis=1), pb.valid[own].sum(axis=1) - 1)
     lm_xy = pb.lxy[own, k]
-    d = rng.random(p) * pb.rng_m[own, k]
-    b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
+    if pb.span_a is not None and pb.span_b is not None:  # a point of the street's span
+        a, b = pb.span_a[own, k], pb.span_b[own, k]
+        lm_xy = a + rng.random(p)[:, None] * (b - a)
+    r_m = pb.rng_m[own, k]
+    d = rng.random(p) * r_m
+    if pb.soft:  # the soft range: flat to R, then a half-normal tail; wider bearing noise
+        assert pb.pos_sd is not None and pb.tail is not None
+        tail = pb.tail[own, k]
+        beyond = rng.random(p) * (r_m + tail * math.sqrt(math.pi / 2.0)) > r_m
+        d = np.where(beyond, r_m + np.abs(rng.normal(0.0, 1.0, size=p)) * tail, d)
+        assert pb.off_q is not None
+        off = rng.random(p) < pb.off_q[own, k]
+        sig = np.where(off, _bearing_sigma(sigma, pb.pos_sd[own, k], d), sigma)
+        b = pb.beta[own] + rng.normal(0.0, 1.0, size=p) * sig
+    else:
+        b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
     x = lm_xy - d[:, None] * np.stack([np.sin(b), np.cos(b)], axis=1)
     return _Proposal(x=x, own=own, slot=k)
 
@@ -506,6 +730,36 @@ def _rank(gr: _Groups, p: int, cfg: SignConfig) -> NDArray[np.intp]:
     score = gr.sums / gr.counts if cfg.mode_score == "mean" else gr.sums
     # lexsort: last key is primary
     return np.lexsort((-gr.sums, -np.where(ok, score, -1.0), ~ok)).astype(np.intp)
+
+
+def mean_shift(
+    x: NDArray[np.float64],
+    w: NDArray[np.float64],
+    start: NDArray[np.float64],
+    bandwidth_m: float,
+    steps: int = 8,
+) -> NDArray[np.float64]:
+    """The local mode ``(2,)`` of the weighted particle density near ``start`` (metres):
+    ``steps`` mean-shift iterations with a Gaussian kernel of ``bandwidth_m``, particles ``x``
+    ``(P, 2)`` with weights ``w`` ``(P,)``. A posterior whose likelihood has wide components
+    (signs off their map point) has a mean pulled towards them; its mode stays where the
+    sharp terms agree.
+
+    >>> x = np.array([[0.0, 0.0], [0.2, 0.0], [30.0, 0.0]])
+    >>> mean_shift(x, np.array([1.0, 1.0, 1.0]), np.array([10.0, 0.0]), 5.0).round(1).tolist()
+    [0.1, 0.0]
+    """
+    c = np.asarray(start, np.float64)
+    if not len(x) or bandwidth_m <= 0:
+        return c
+    for _ in range(steps):
+        d2 = ((x - c) ** 2).sum(axis=1)
+        k = w * np.exp(-0.5 * d2 / bandwidth_m**2)
+        s = k.sum()
+        if not s > 0:
+            break
+        c = (x * k[:, None]).sum(axis=0) / s
+    return c
 
 
 def _radius(
@@ -638,6 +892,10 @@ def estimate_pose(
     gps_xy: NDArray[np.float64] | None = None,
     gps_accuracy_m: float | None = None,
     sight: SightModel | None = None,
+    position_sd: NDArray[np.float64] | None = None,
+    range_tail: NDArray[np.float64] | None = None,
+    off_point: NDArray[np.float64] | None = None,
+    spans: NDArray[np.float64] | None = None,
 ) -> FilterResult:
     """Run the importance-sampling filter on non-empty observations (at least one).
 
@@ -657,6 +915,17 @@ def estimate_pose(
     sight:
         Optional building model (used when ``config.avoid_buildings`` or
         ``config.line_of_sight``).
+    position_sd, range_tail, off_point:
+        Optional ``(N,)`` per landmark: sign position spread and soft-range tail scale
+        (metres), and the share of signs away from the map's point (the ``"mixture"``
+        visibility model, :class:`~geosense.signs.config.SignConfig`): the bearing likelihood
+        is ``(1 - q) N(sigma) + q N(sqrt(sigma^2 + atan(position_sd / d)^2))`` and the distance
+        likelihood has a half-normal tail beyond the range. All three None (default): exact
+        positions, hard range.
+    spans:
+        Optional ``(N, 2, 2)`` span ``[A, B]`` per landmark (:mod:`geosense.signs.spans`; with
+        the three above): a street name is read anywhere along its span, so its bearing
+        residual and distance are to the span (:func:`~geosense.signs.spans.span_residual`).
 
     Steps: propose (eq. 3), weigh (eq. 4-5, trimmed), group the particles by data
     association and rank the groups, optionally refine the best, then fold the ranked groups
@@ -666,7 +935,16 @@ def estimate_pose(
     obs = [o for o in observations if len(o)]
     if not obs:
         raise ValueError("estimate_pose needs at least one observation with candidates")
-    pb = _problem(obs, np.asarray(xy, np.float64), np.asarray(ranges, np.float64), cfg)
+    pb = _problem(
+        obs,
+        np.asarray(xy, np.float64),
+        np.asarray(ranges, np.float64),
+        cfg,
+        None if position_sd is None else np.asarray(position_sd, np.float64),
+        None if range_tail is None else np.asarray(range_tail, np.float64),
+        None if off_point is None else np.asarray(off_point, np.float64),
+        None if spans is None else np.asarray(spans, np.float64),
+    )
     sigma = math.radians(cfg.compass_sigma_deg)
     p = cfg.n_particles
 
@@ -678,7 +956,14 @@ def estimate_pose(
         sigma=sigma,
         floor=_floors(red.raw, prop.own, cfg.trim_percentile, pb.log_u0),
         sight=sight if (cfg.line_of_sight or cfg.avoid_buildings) else None,
-        gps=GpsPrior(np.asarray(gps_xy, np.float64), float(gps_accuracy_m)) if use_gps else None,
+        gps=GpsPrior(
+            np.asarray(gps_xy, np.float64),
+            float(gps_accuracy_m),
+            cfg.gps_outlier_prob,
+            cfg.gps_outlier_sigma_m,
+        )
+        if use_gps
+        else None,
     )
     logw, slot = _weigh(prop.x, prop.own, lik, red)
     w = _normalize(logw)
@@ -690,6 +975,8 @@ def estimate_pose(
     g0 = int(order[0])
     sel = gr.inv == g0
     best = _Chosen(gr.xy[g0], prop.x[sel], w[sel])
+    if cfg.estimator == "mode":
+        best = _Chosen(mean_shift(best.x, best.w, best.xy, cfg.mode_bandwidth_m), best.x, best.w)
     if cfg.refine:
         best = _refine(gr.keys[g0], best, lik, rng, cfg.n_particles)
     radius = _radius(best.x, best.w, best.xy, cfg)

@@ -1,0 +1,385 @@
+"""The Ray runtime: batch work spread over processes of one machine or over a cluster.
+
+One small API for every batch command (``photos index``, ``eval signs``, ...)::
+
+    with runtime(workers=2) as rt:                 # local Ray with 2 CPUs
+        out = rt.map_ordered(fn, items, desc="SIFT")
+        out = rt.actor_map(make_state, fn, items)  # fn(state, item); state made once per actor
+
+* ``workers=1`` (the default) runs everything **in-process**, in order, and never imports Ray
+  (for debugging, and for the tests of the serial path).
+* ``workers=N > 1`` starts a local Ray runtime with ``N`` CPUs (no dashboard) and shuts it down
+  on exit.
+* ``address="HOST:PORT"`` (``--ray-address``, or the ``RAY_ADDRESS`` environment variable)
+  joins an existing cluster (``ray start --head`` on the head node); ``workers`` then caps the
+  tasks in flight (``None``: the cluster's CPUs). The cluster is left running on exit.
+
+Results come back **in the order of the items**, whatever order the tasks finish in, so a
+parallel run gives the same output as the serial one when ``fn`` is deterministic per item
+(every caller seeds per item, never from a shared generator).
+
+Errors: a user error (:class:`~geosense.errors.GeosenseError`) raised inside a task is
+re-raised in the caller as the same exception with the same one-line message (not Ray's
+wrapper with a remote traceback); the tasks still in flight are cancelled. Anything else
+keeps its traceback (a bug). Ctrl-C and SIGTERM (:class:`~geosense.errors.Terminated`) cancel
+the tasks in flight and shut the local runtime down before they propagate.
+
+Our additions to plain Ray: the in-process path, ordered results with a tqdm bar over
+completions, the one-line error contract, and an up-front TCP check of a cluster address (an
+unreachable head is a one-line :class:`~geosense.errors.InputError` within seconds, instead of
+Ray's minute of retries).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import signal
+import socket
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from geosense.errors import GeosenseError, InputError
+
+__all__ = [
+    "MAX_WORKERS",
+    "Runtime",
+    "check_address",
+    "check_workers",
+    "resolve_address",
+    "runtime",
+]
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+R = TypeVar("R")
+S = TypeVar("S")
+
+MAX_WORKERS = 1024
+"""Largest ``--workers`` accepted (a local runtime starts one process per worker)."""
+
+CONNECT_TIMEOUT_S = 5.0
+"""Seconds the up-front TCP check of a cluster address waits for the head node."""
+
+_POLL_S = 0.5
+"""How often the driver wakes while waiting for tasks (so Ctrl-C / SIGTERM are handled)."""
+
+
+def check_workers(workers: int | None) -> int | None:
+    """``workers`` checked: ``None`` or an integer in ``[1, MAX_WORKERS]``.
+
+    >>> check_workers(2)
+    2
+    >>> check_workers(0)
+    Traceback (most recent call last):
+    ...
+    geosense.errors.InputError: --workers must be an integer in [1, 1024], got 0
+    """
+    if workers is None:
+        return None
+    if (
+        isinstance(workers, bool)
+        or not isinstance(workers, int)
+        or not (1 <= workers <= MAX_WORKERS)
+    ):
+        raise InputError(f"--workers must be an integer in [1, {MAX_WORKERS}], got {workers!r}")
+    return int(workers)
+
+
+def resolve_address(address: str | None, workers: int | None) -> str | None:
+    """The cluster to join: ``address``, else ``$RAY_ADDRESS``; ``None`` for no cluster.
+
+    An explicit ``workers=1`` means in-process: ``$RAY_ADDRESS`` is then ignored, and an
+    explicit ``address`` with it is an :class:`InputError` (the two ask for opposite things).
+    """
+    if address is not None:
+        address = address.strip()
+        if not address:
+            raise InputError("--ray-address is empty")
+        if workers == 1:
+            raise InputError("--workers 1 runs in-process: drop --ray-address (or raise --workers)")
+        return address
+    if workers == 1:
+        return None
+    env = os.environ.get("RAY_ADDRESS", "").strip()
+    return env or None
+
+
+def check_address(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+    """Raise :class:`InputError` unless the head node at ``address`` (``HOST:PORT``, or
+    ``ray://HOST:PORT``) accepts a TCP connection within ``timeout_s``. ``"auto"`` and
+    ``"local"`` (Ray's own discovery of a cluster started on this machine) are not checked.
+
+    >>> check_address("nonsense")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    geosense.errors.InputError: --ray-address must be HOST:PORT (...), got 'nonsense'
+    """
+    if address in ("auto", "local"):
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(
+            f"--ray-address must be HOST:PORT (ray://HOST:PORT, or auto), got {address!r}"
+        )
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or type(exc).__name__
+        raise InputError(f"cannot reach the Ray cluster at {address}: {reason}") from None
+
+
+# ------------------------------------------------------------------------- task wrappers
+@dataclass(frozen=True)
+class _UserError:
+    """A user error raised inside a task, carried back as a value (type + message)."""
+
+    error: GeosenseError
+
+
+def _call(fn: Callable[..., R], *args: Any) -> R | _UserError:
+    try:
+        return fn(*args)
+    except GeosenseError as exc:
+        return _UserError(exc)
+
+
+def _unwrap(value: Any) -> Any:
+    if isinstance(value, _UserError):
+        raise value.error
+    return value
+
+
+class _StatefulCall:
+    """What an actor runs: ``state = make_state()`` once, then ``fn(state, item)`` per call."""
+
+    def __init__(self, make_state: Callable[[], Any]) -> None:
+        out = _call(make_state)
+        self.state = out
+        self.error = out if isinstance(out, _UserError) else None
+
+    def run(self, fn: Callable[[Any, Any], Any], item: Any) -> Any:
+        if self.error is not None:
+            return self.error
+        return _call(fn, self.state, item)
+
+
+# ------------------------------------------------------------------------------ runtime
+@dataclass
+class Runtime:
+    """A place to run tasks: in-process (``ray is None``) or a Ray runtime.
+
+    ``workers`` is how many tasks run at once (``None`` on a cluster: its CPUs).
+    """
+
+    workers: int | None
+    address: str | None = None
+    ray: Any = None
+
+    @property
+    def in_process(self) -> bool:
+        return self.ray is None
+
+    @property
+    def parallelism(self) -> int:
+        """How many tasks (or actors) run at once."""
+        if self.ray is None:
+            return 1
+        if self.workers is not None:
+            return self.workers
+        return max(1, int(self.ray.cluster_resources().get("CPU", 1)))
+
+    def map_ordered(
+        self,
+        fn: Callable[[T], R],
+        items: Sequence[T],
+        *,
+        desc: str | None = None,
+        unit: str = "item",
+        progress: bool = True,
+        num_cpus: float = 1.0,
+    ) -> list[R]:
+        """``[fn(item) for item in items]``, as Ray tasks of ``num_cpus`` each; results in
+        the order of ``items``; a tqdm bar over completions on stderr (``progress``).
+
+        ``fn`` and the items must be picklable (module-level functions, dataclasses, paths);
+        on a cluster every path they name must be on storage all nodes see.
+        """
+        from tqdm import tqdm
+
+        items = list(items)
+        bar = tqdm(total=len(items), desc=desc, unit=unit, disable=None if progress else True)
+        with bar:
+            if self.ray is None:
+                out = []
+                for it in items:
+                    out.append(fn(it))
+                    bar.update(1)
+                return out
+            ray = self.ray
+            task = ray.remote(num_cpus=num_cpus, max_retries=0)(_call)
+            fn_ref = ray.put(fn)
+            limit = max(1, self.parallelism) * 2  # a queue of one per worker keeps it busy
+            return self._drive(len(items), lambda i: task.remote(fn_ref, items[i]), limit, bar)
+
+    def actor_map(
+        self,
+        make_state: Callable[[], S],
+        fn: Callable[[S, T], R],
+        items: Sequence[T],
+        *,
+        desc: str | None = None,
+        unit: str = "item",
+        progress: bool = True,
+        num_cpus: float = 1.0,
+    ) -> list[R]:
+        """``[fn(state, item) for item in items]`` with ``state = make_state()`` made once per
+        worker (a Ray actor of ``num_cpus``: a map or an index loaded once, not per item);
+        results in the order of ``items``. In-process: one state, items in order."""
+        from tqdm import tqdm
+
+        items = list(items)
+        bar = tqdm(total=len(items), desc=desc, unit=unit, disable=None if progress else True)
+        with bar:
+            if self.ray is None:
+                state = make_state()
+                out = []
+                for it in items:
+                    out.append(fn(state, it))
+                    bar.update(1)
+                return out
+            if not items:
+                return []
+            ray = self.ray
+            actor_cls = ray.remote(num_cpus=num_cpus, max_restarts=0)(_StatefulCall)
+            n = min(self.parallelism, len(items))
+            actors = [actor_cls.remote(make_state) for _ in range(n)]
+            fn_ref = ray.put(fn)
+            free = list(range(n))
+            owner: dict[int, int] = {}
+
+            def submit(i: int) -> Any:
+                a = free.pop()
+                owner[i] = a
+                return actors[a].run.remote(fn_ref, items[i])
+
+            try:
+                return self._drive(
+                    len(items), submit, n, bar, on_done=lambda i: free.append(owner.pop(i))
+                )
+            finally:
+                for a in actors:
+                    with contextlib.suppress(Exception):
+                        ray.kill(a)
+
+    def _drive(
+        self,
+        n: int,
+        submit: Callable[[int], Any],
+        limit: int,
+        bar: Any,
+        on_done: Callable[[int], None] | None = None,
+    ) -> list[Any]:
+        """Keep at most ``limit`` tasks in flight, collect results by index; cancel what is
+        in flight on any error, Ctrl-C or SIGTERM."""
+        ray = self.ray
+        results: list[Any] = [None] * n
+        pending: dict[Any, int] = {}
+        nxt = 0
+        try:
+            while nxt < n or pending:
+                while nxt < n and len(pending) < limit:
+                    pending[submit(nxt)] = nxt
+                    nxt += 1
+                done, _ = ray.wait(list(pending), num_returns=1, timeout=_POLL_S)
+                for ref in done:
+                    i = pending.pop(ref)
+                    try:
+                        value = ray.get(ref)
+                    except ray.exceptions.RayTaskError as exc:
+                        cause = getattr(exc, "cause", None)
+                        if isinstance(cause, BaseException):
+                            raise cause from None
+                        raise
+                    results[i] = _unwrap(value)
+                    if on_done is not None:
+                        on_done(i)
+                    bar.update(1)
+        finally:
+            for ref in pending:
+                with contextlib.suppress(Exception):
+                    ray.cancel(ref, force=True)
+        return results
+
+
+@contextlib.contextmanager
+def runtime(workers: int | None = 1, address: str | None = None) -> Iterator[Runtime]:
+    """The runtime for ``workers`` / ``address`` (see the module docstring), shut down on exit.
+
+    ``workers=None`` and no address (argument or ``$RAY_ADDRESS``) is in-process. A Ray that
+    is already initialised in this process (a test, a notebook) is used as it is and left
+    running.
+
+    Raises
+    ------
+    InputError
+        ``workers`` outside ``[1, MAX_WORKERS]``, ``workers=1`` with an address, a malformed
+        or unreachable cluster address, or Ray refusing to start.
+    """
+    workers = check_workers(workers)
+    addr = resolve_address(address, workers)
+    if addr is None and (workers is None or workers == 1):
+        yield Runtime(workers=1)
+        return
+    if addr is not None:
+        check_address(addr)
+    ray, started = _start(workers, addr)
+    try:
+        yield Runtime(workers=workers, address=addr, ray=ray)
+    finally:
+        if started:
+            with contextlib.suppress(Exception):
+                ray.shutdown()
+
+
+def _start(workers: int | None, address: str | None) -> tuple[Any, bool]:
+    """Import Ray and initialise it (local with ``workers`` CPUs, or joining ``address``);
+    returns ``(ray, started_here)``. The caller's SIGINT/SIGTERM handlers are kept."""
+    try:
+        import ray
+    except ImportError:  # pragma: no cover - ray is a dependency
+        raise InputError("--workers > 1 needs Ray: pip install 'ray>=2.9'") from None
+    if ray.is_initialized():
+        return ray, False
+    handlers = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(ValueError):
+            handlers[sig] = signal.getsignal(sig)
+    kwargs: dict[str, Any] = {
+        "include_dashboard": False,
+        "log_to_driver": logging.getLogger("geosense").isEnabledFor(logging.INFO),
+        "logging_level": logging.WARNING,
+        "configure_logging": True,
+    }
+    if address is None:  # resolve_address found no $RAY_ADDRESS either
+        kwargs["num_cpus"] = workers
+    else:
+        kwargs["address"] = address
+    try:
+        ray.init(**kwargs)
+    except (ConnectionError, RuntimeError, ValueError, TimeoutError) as exc:
+        from geosense.errors import first_line
+
+        where = f"join the Ray cluster at {address}" if address else "start a local Ray runtime"
+        raise InputError(f"cannot {where}: {first_line(exc)}") from None
+    finally:
+        for sig, h in handlers.items():
+            with contextlib.suppress(ValueError, TypeError):
+                signal.signal(sig, h)
+    log.info("Ray runtime: %s", ray.cluster_resources())
+    return ray, True

@@ -203,29 +203,58 @@ class Runtime:
         unit: str = "item",
         progress: bool = True,
         num_cpus: float = 1.0,
+        size: Callable[[T], int] | None = None,
     ) -> list[R]:
-        """``[fn(item) for item in items]``, as Ray tasks of ``num_cpus`` each; results in
-        the order of ``items``; a tqdm bar over completions on stderr (``progress``).
+        """``[fn(item) for item in items]`` (see :meth:`imap_ordered`)."""
+        return list(
+            self.imap_ordered(
+                fn, items, desc=desc, unit=unit, progress=progress, num_cpus=num_cpus, size=size
+            )
+        )
 
-        ``fn`` and the items must be picklable (module-level functions, dataclasses, paths);
-        on a cluster every path they name must be on storage all nodes see.
+    def imap_ordered(
+        self,
+        fn: Callable[[T], R],
+        items: Sequence[T],
+        *,
+        desc: str | None = None,
+        unit: str = "item",
+        progress: bool = True,
+        num_cpus: float = 1.0,
+        size: Callable[[T], int] | None = None,
+    ) -> Iterator[R]:
+        """``fn(item)`` for each item, as Ray tasks of ``num_cpus`` each, yielded in the order
+        of ``items`` as soon as every earlier one is done (a consumer writes them in order
+        while later tasks run; at most ``2 * parallelism`` results wait in memory).
+
+        A tqdm bar over completions on stderr (``progress``); ``size(item)`` is how many
+        ``unit`` an item counts for on the bar (default 1). ``fn`` and the items must be
+        picklable (module-level functions, dataclasses, paths); on a cluster every path they
+        name must be on storage all nodes see.
         """
         from tqdm import tqdm
 
         items = list(items)
-        bar = tqdm(total=len(items), desc=desc, unit=unit, disable=None if progress else True)
+        weight = size or (lambda _: 1)
+        total = sum(weight(it) for it in items)
+        bar = tqdm(total=total, desc=desc, unit=unit, disable=None if progress else True)
         with bar:
             if self.ray is None:
-                out = []
                 for it in items:
-                    out.append(fn(it))
-                    bar.update(1)
-                return out
+                    value = fn(it)
+                    bar.update(weight(it))
+                    yield value
+                return
             ray = self.ray
             task = ray.remote(num_cpus=num_cpus, max_retries=0)(_call)
             fn_ref = ray.put(fn)
-            limit = max(1, self.parallelism) * 2  # a queue of one per worker keeps it busy
-            return self._drive(len(items), lambda i: task.remote(fn_ref, items[i]), limit, bar)
+            window = max(1, self.parallelism) * 2  # one queued task per worker keeps it busy
+            yield from self._drive(
+                len(items),
+                lambda i: task.remote(fn_ref, items[i]),
+                window,
+                lambda i: bar.update(weight(items[i])),
+            )
 
     def actor_map(
         self,
@@ -268,10 +297,12 @@ class Runtime:
                 owner[i] = a
                 return actors[a].run.remote(fn_ref, items[i])
 
+            def done(i: int) -> None:
+                free.append(owner.pop(i))
+                bar.update(1)
+
             try:
-                return self._drive(
-                    len(items), submit, n, bar, on_done=lambda i: free.append(owner.pop(i))
-                )
+                return list(self._drive(len(items), submit, len(items), done, lambda: bool(free)))
             finally:
                 for a in actors:
                     with contextlib.suppress(Exception):
@@ -281,40 +312,43 @@ class Runtime:
         self,
         n: int,
         submit: Callable[[int], Any],
-        limit: int,
-        bar: Any,
-        on_done: Callable[[int], None] | None = None,
-    ) -> list[Any]:
-        """Keep at most ``limit`` tasks in flight, collect results by index; cancel what is
-        in flight on any error, Ctrl-C or SIGTERM."""
+        window: int,
+        done: Callable[[int], None],
+        can_submit: Callable[[], bool] = lambda: True,
+    ) -> Iterator[Any]:
+        """Yield the results of tasks ``0..n-1`` in order: ``submit(i)`` starts task ``i``
+        (an object ref) once fewer than ``window`` tasks are started and not yet yielded;
+        ``done(i)`` is called when task ``i`` finishes. What is in flight is cancelled on any
+        error, Ctrl-C, SIGTERM or an abandoned generator."""
         ray = self.ray
-        results: list[Any] = [None] * n
+        ready: dict[int, Any] = {}
         pending: dict[Any, int] = {}
-        nxt = 0
+        nxt = first = 0
         try:
-            while nxt < n or pending:
-                while nxt < n and len(pending) < limit:
+            while first < n:
+                while nxt < n and nxt - first < window and can_submit():
                     pending[submit(nxt)] = nxt
                     nxt += 1
-                done, _ = ray.wait(list(pending), num_returns=1, timeout=_POLL_S)
-                for ref in done:
-                    i = pending.pop(ref)
-                    try:
-                        value = ray.get(ref)
-                    except ray.exceptions.RayTaskError as exc:
-                        cause = getattr(exc, "cause", None)
-                        if isinstance(cause, BaseException):
-                            raise cause from None
-                        raise
-                    results[i] = _unwrap(value)
-                    if on_done is not None:
-                        on_done(i)
-                    bar.update(1)
+                if first not in ready:
+                    got, _ = ray.wait(list(pending), num_returns=1, timeout=_POLL_S)
+                    for ref in got:
+                        i = pending.pop(ref)
+                        try:
+                            value = ray.get(ref)
+                        except ray.exceptions.RayTaskError as exc:
+                            cause = getattr(exc, "cause", None)
+                            if isinstance(cause, BaseException):
+                                raise cause from None
+                            raise
+                        ready[i] = _unwrap(value)
+                        done(i)
+                while first in ready:
+                    yield ready.pop(first)
+                    first += 1
         finally:
             for ref in pending:
                 with contextlib.suppress(Exception):
                     ray.cancel(ref, force=True)
-        return results
 
 
 @contextlib.contextmanager

@@ -54,6 +54,26 @@ def set_option() -> Any:
     )
 
 
+def workers_option() -> Any:
+    """``--workers N``: 1 runs in-process (no Ray); N > 1 starts a local Ray runtime of N CPUs
+    (with ``--ray-address``: at most N tasks at once on that cluster). Checked by the library
+    (:func:`geosense.parallel.check_workers`), so a bad value is a one-line user error."""
+    return typer.Option(
+        None,
+        "--workers",
+        help="Processes to run on: 1 = in-process (default); N = a local Ray runtime of N CPUs.",
+    )
+
+
+def ray_address_option() -> Any:
+    """``--ray-address HOST:PORT``: join a running Ray cluster (default ``$RAY_ADDRESS``)."""
+    return typer.Option(
+        None,
+        "--ray-address",
+        help="Join the Ray cluster at HOST:PORT (default: $RAY_ADDRESS; see docs/scale.md).",
+    )
+
+
 def load_config(cls: type[T], config: Path | None, sets: list[str] | None, **options: Any) -> T:
     """A config of ``cls`` from a ``--config`` file, then ``--set`` pairs, then the command's
     own options (``None`` values skipped), all checked by :func:`geosense.config.load`."""

@@ -7,7 +7,7 @@ from typing import Any
 
 import typer
 
-from geosense.cli._common import print_json
+from geosense.cli._common import print_json, ray_address_option, workers_option
 
 app = typer.Typer(
     help="Photo geotagging (AMIGO): index geotagged photos, locate a query photo.",
@@ -39,6 +39,8 @@ def index(
     ),
     preset: str | None = typer.Option(None, "--preset", help="Named settings: fast."),
     set_: list[str] | None = typer.Option(None, "--set", help=_SET_HELP),
+    workers: int | None = workers_option(),
+    ray_address: str | None = ray_address_option(),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Extract SIFT features and build the visual index; new photos are added incrementally.
@@ -52,7 +54,9 @@ def index(
         preset, set_, max_image_size=max_image_size, max_num_features=max_features,
         first_octave=first_octave,
     )  # fmt: skip
-    info = build_index(photo_dir, out, gps, config=given or None).info()
+    info = build_index(
+        photo_dir, out, gps, config=given or None, workers=workers, ray_address=ray_address
+    ).info()
     if as_json:
         print_json(info)
         return

@@ -42,6 +42,7 @@ from geosense.atomic import output_dir, sha256_file, write_json
 from geosense.config import load, to_dict
 from geosense.errors import InputError, PhotoIndexError
 from geosense.imagefile import check_image_file
+from geosense.parallel import Runtime, check_workers, resolve_address, runtime
 from geosense.photos.collection import (
     CollectionScan,
     PhotoRecord,
@@ -52,7 +53,6 @@ from geosense.photos.collection import (
 from geosense.photos.colmap import (
     QUERY_IMAGE_ID,
     check_database_file,
-    copy_image,
     database,
     index_lock,
     quiet_colmap,
@@ -64,10 +64,12 @@ __all__ = [
     "FORMAT",
     "QUERY_IMAGE_ID",
     "VERSION",
+    "ExtractJob",
     "Features",
     "IndexConfig",
     "PhotoIndex",
     "build_index",
+    "extract_chunk",
     "extract_query_features",
     "keypoints4",
     "photo_sha256",
@@ -397,8 +399,15 @@ def build_index(
     gps_csv: str | os.PathLike[str] | None = None,
     *,
     config: IndexConfig | Mapping[str, Any] | None = None,
+    workers: int | None = 1,
+    ray_address: str | None = None,
 ) -> PhotoIndex:
     """Index a photo folder into ``out`` (created, or extended when it is already an index).
+
+    ``workers`` / ``ray_address``: where feature extraction runs (:func:`geosense.parallel.
+    runtime`: 1 = in-process, N = a local Ray runtime of N CPUs, an address = a cluster whose
+    nodes all see ``photo_dir``). This process stays the one writer of the database; the index
+    is the same whatever runs the extraction.
 
     ``config`` is an :class:`IndexConfig` or the settings a user gave (a mapping for
     :func:`geosense.config.load`, ``"preset"`` allowed; for an existing index they are applied
@@ -414,13 +423,15 @@ def build_index(
     Raises :class:`InputError` for a missing/empty folder, an unreadable photo, no GPS tag on
     any photo, or a bad CSV; :class:`PhotoIndexError` when ``out`` is a corrupt index.
     """
+    resolve_address(ray_address, check_workers(workers))  # bad values: before any work
+    where = {"workers": workers, "address": ray_address}
     photo_dir = Path(photo_dir).resolve()
     out = Path(out)
     if (out / "index.json").is_file():
         idx = PhotoIndex.load(out)
         if isinstance(config, Mapping):
             config = load(IndexConfig, config, base=idx.config)
-        return _extend_index(idx, photo_dir, gps_csv, config)
+        return _extend_index(idx, photo_dir, gps_csv, config, where)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"output exists and is not a photo index: {out}")
     if isinstance(config, Mapping):
@@ -432,12 +443,16 @@ def build_index(
             f"no photo in {photo_dir} has a GPS tag (EXIF or --gps CSV): nothing to geotag with"
         )
     _log_scan(scan)
-    with output_dir(out, kind="photo-index") as tmp:
+    with output_dir(out, kind="photo-index") as tmp, runtime(**where) as rt:
         idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0)
-        _add_photos(idx, scan, new_vocabulary=True)
+        _add_photos(idx, scan, new_vocabulary=True, rt=rt)
         idx.save_manifest()
     idx.root = out
     return idx
+
+
+def _job_size(job: ExtractJob) -> int:
+    return len(job.names)
 
 
 def _log_scan(scan: CollectionScan) -> None:
@@ -446,7 +461,11 @@ def _log_scan(scan: CollectionScan) -> None:
 
 
 def _extend_index(
-    idx: PhotoIndex, photo_dir: Path, gps_csv: Any, config: IndexConfig | None
+    idx: PhotoIndex,
+    photo_dir: Path,
+    gps_csv: Any,
+    config: IndexConfig | None,
+    where: dict[str, Any],
 ) -> PhotoIndex:
     if config is not None and config != idx.config:
         changed = [k for k, v in to_dict(config).items() if to_dict(idx.config)[k] != v]
@@ -474,46 +493,99 @@ def _extend_index(
         log.info("index %s is up to date (%d photos)", idx.root, len(idx.photos))
         return idx
     _log_scan(scan)
-    with index_lock(idx.root):
-        _add_photos(idx, scan, new_vocabulary=False)
+    with index_lock(idx.root), runtime(**where) as rt:
+        _add_photos(idx, scan, new_vocabulary=False, rt=rt)
         idx.save_manifest()
     return idx
 
 
-def _add_photos(idx: PhotoIndex, scan: CollectionScan, *, new_vocabulary: bool) -> None:
-    """Extract the scan's photos into scratch databases (in batches, COLMAP's threads), copy
-    them into the index database in name order, and add them to the visual index."""
-    import pycolmap
-    from tqdm import tqdm
+@dataclass(frozen=True)
+class ExtractJob:
+    """One task of feature extraction: the photos ``names`` of ``photo_dir`` (sorted), SIFT
+    with ``config`` (its ``num_threads`` threads). Picklable: a Ray task's argument."""
 
+    photo_dir: Path
+    names: tuple[str, ...]
+    config: IndexConfig
+
+
+def extract_chunk(job: ExtractJob) -> list[Features]:
+    """SIFT features of ``job.names``, in that order (one scratch database, removed after).
+
+    Runs anywhere the photo folder is visible (a Ray worker on shared storage); writes nothing
+    into the index. Raises :class:`InputError` when a photo yields no features record.
+    """
+    seed_colmap(job.config.seed)
+    out: list[Features] = []
+    with tempfile.TemporaryDirectory(prefix="geosense-sift-") as tmp:
+        scratch = Path(tmp) / "sift.db"
+        _extract_into(scratch, job.photo_dir, list(job.names), job.config)
+        with database(scratch) as src:
+            for name in job.names:
+                im = src.read_image_with_name(name)
+                if im is None or not src.exists_keypoints(im.image_id):
+                    raise InputError(f"could not extract features from {job.photo_dir / name}")
+                out.append(read_features(src, im.image_id))
+    return out
+
+
+def _write_features(dst: Any, name: str, f: Features) -> int:
+    """Append one photo (camera, image row, keypoints, descriptors) to the index database;
+    returns its new image id."""
+    import pycolmap
+
+    cid = dst.write_camera(f.camera)
+    iid = int(dst.write_image(pycolmap.Image(name=name, camera_id=cid, image_id=0), False))
+    dst.write_keypoints(iid, np.ascontiguousarray(f.keypoints))
+    dst.write_descriptors(iid, f.colmap_descriptors())
+    return iid
+
+
+def _chunks(names: list[str], parallelism: int) -> list[tuple[str, ...]]:
+    """Photo names cut into extraction tasks: one batch of COLMAP's threads in-process; on Ray
+    about four tasks per worker (a slow chunk does not hold the others up), at most 16 photos
+    each (results are streamed into the database in order)."""
+    if parallelism <= 1:
+        size = max(2, os.cpu_count() or 2)
+    else:
+        size = int(np.clip(-(-len(names) // (4 * parallelism)), 1, 16))
+    return [tuple(names[i : i + size]) for i in range(0, len(names), size)]
+
+
+def _add_photos(
+    idx: PhotoIndex, scan: CollectionScan, *, new_vocabulary: bool, rt: Runtime | None = None
+) -> None:
+    """Extract the scan's photos (chunks of photos: in-process with COLMAP's threads, or Ray
+    tasks of one thread each), write them into the index database in name order (this process
+    is the one writer), and add them to the visual index.
+
+    The features of a photo do not depend on the chunk or the thread it was extracted in, so
+    serial and parallel runs give the same database and the same visual index."""
+    import dataclasses
+
+    import pycolmap
+
+    rt = rt or Runtime(workers=1)
     seed_colmap(idx.config.seed)
     records = sorted(scan.records, key=lambda r: r.name)
     names = [r.name for r in records]
-    batch = max(2, os.cpu_count() or 2)
-    new_ids: list[int] = []
     ids: dict[str, int] = {}
-    with tqdm(total=len(names), desc="SIFT", unit="photo", disable=None) as bar:
-        for i in range(0, len(names), batch):
-            chunk = names[i : i + batch]
-            with database(idx.db_path) as dst:  # left by an interrupted run: kept
-                for name in chunk:
-                    old = dst.read_image_with_name(name)
-                    if old is not None and dst.exists_keypoints(old.image_id):
-                        ids[name] = int(old.image_id)
-            todo = [n for n in chunk if n not in ids]
-            if todo:
-                with tempfile.TemporaryDirectory(prefix="geosense-sift-") as tmp:
-                    scratch = Path(tmp) / "sift.db"
-                    _extract_into(scratch, idx.photo_dir, todo, idx.config)
-                    with database(scratch) as src, database(idx.db_path) as dst:
-                        for name in todo:
-                            im = src.read_image_with_name(name)
-                            if im is None or not src.exists_keypoints(im.image_id):
-                                raise InputError(
-                                    f"could not extract features from {idx.photo_dir / name}"
-                                )
-                            ids[name] = copy_image(src, dst, im.image_id, keep_id=False)
-            bar.update(len(chunk))
+    with index_lock(idx.root), database(idx.db_path) as dst:  # left by an interrupted run: kept
+        for name in names:
+            old = dst.read_image_with_name(name)
+            if old is not None and dst.exists_keypoints(old.image_id):
+                ids[name] = int(old.image_id)
+    todo = [n for n in names if n not in ids]
+    cfg = idx.config if rt.in_process else dataclasses.replace(idx.config, num_threads=1)
+    jobs = [ExtractJob(idx.photo_dir, c, cfg) for c in _chunks(todo, rt.parallelism)]
+    for job, feats in zip(
+        jobs,
+        rt.imap_ordered(extract_chunk, jobs, desc="SIFT", unit="photo", size=_job_size),
+        strict=True,
+    ):
+        with index_lock(idx.root), database(idx.db_path) as dst:
+            for name, f in zip(job.names, feats, strict=True):
+                ids[name] = _write_features(dst, name, f)
     new_ids = [ids[n] for n in names]
     for r, iid in zip(records, new_ids, strict=True):
         idx.image_ids[r.name] = iid

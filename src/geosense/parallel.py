@@ -287,7 +287,8 @@ class Runtime:
             ray = self.ray
             actor_cls = ray.remote(num_cpus=num_cpus, max_restarts=0)(_StatefulCall)
             n = min(self.parallelism, len(items))
-            actors = [actor_cls.remote(make_state) for _ in range(n)]
+            state_ref = ray.put(make_state)  # a map or an index: shipped once, not per actor
+            actors = [actor_cls.remote(state_ref) for _ in range(n)]
             fn_ref = ray.put(fn)
             free = list(range(n))
             owner: dict[int, int] = {}

@@ -6,7 +6,13 @@ from pathlib import Path
 
 import typer
 
-from geosense.cli._common import output_option, print_json, seed_option
+from geosense.cli._common import (
+    output_option,
+    print_json,
+    ray_address_option,
+    seed_option,
+    workers_option,
+)
 
 app = typer.Typer(
     help="Evaluate both pipelines and write paper-style reports.", no_args_is_help=True
@@ -22,6 +28,8 @@ def signs(
     seed: int = seed_option(help="Base random seed; pose k draws from the seed pair (seed, k)."),
     use_gps: bool = typer.Option(False, help="Give the phone GPS fix to the engine as a prior."),
     maps: int = typer.Option(3, min=0, help="Number of sample poses drawn as bird's-eye maps."),
+    workers: int | None = workers_option(),
+    ray_address: str | None = ray_address_option(),
     as_json: bool = typer.Option(False, "--json", help="Print the headline results as JSON."),
 ) -> None:
     """Locate every pose of a sign dataset; results.json + figures + report.html in OUT."""
@@ -31,7 +39,7 @@ def signs(
 
     settings = {"mode": mode, "seed": seed, "use_gps": use_gps, "n_maps": maps}
     cfg = load(SignsEvalConfig, settings, what="eval signs")
-    res = eval_signs(dataset, map_path, out, cfg)
+    res = eval_signs(dataset, map_path, out, cfg, workers=workers, ray_address=ray_address)
     summary = {**headline(res, HEADLINE_SIGNS), "report": str(out / "report.html")}
     if as_json:
         print_json(summary)

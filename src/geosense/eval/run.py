@@ -34,23 +34,29 @@ def eval_signs(
     engine_config: Any = None,
     locators: dict[str, Any] | None = None,
     progress: bool = True,
+    workers: int | None = 1,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Evaluate sign localization on ``dataset`` with the map at ``map_path`` (a folder or a
     loaded :class:`~geosense.maps.LandmarkMap`); write ``out``; return ``results.json``.
 
-    ``out`` is checked first: a folder that is not a report is refused before any work.
+    ``out`` is checked first: a folder that is not a report is refused before any work (and
+    ``workers`` / ``ray_address``, see :func:`~geosense.eval.signs_eval.evaluate_signs`).
     """
     from geosense.maps import LandmarkMap
+    from geosense.parallel import check_workers, resolve_address
 
     check_output_dir(out, kind=report.REPORT_KIND)
+    resolve_address(ray_address, check_workers(workers))
     ds = load_signs_dataset(dataset)
     lmap = map_path if isinstance(map_path, LandmarkMap) else LandmarkMap.load(map_path)
     warn = check_map_matches(lmap, ds)
     if warn:
         log.warning(warn)
     ev = evaluate_signs(
-        lmap, ds, cfg, engine_config=engine_config, locators=locators, progress=progress
-    )
+        lmap, ds, cfg, engine_config=engine_config, locators=locators, progress=progress,
+        workers=workers, ray_address=ray_address,
+    )  # fmt: skip
     return report.write_signs_report(ev, lmap, ds, out)
 
 

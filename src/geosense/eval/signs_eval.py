@@ -325,6 +325,29 @@ def run_poses(
     return out
 
 
+@dataclass(frozen=True)
+class _PoseState:
+    """What a worker holds for the whole evaluation (made once per Ray actor): the map, the
+    dataset and the locators by name."""
+
+    lmap: Any
+    ds: SignsDataset
+    locators: dict[str, Locator]
+    cfg: SignsEvalConfig
+
+
+def _make_state(
+    lmap: Any, ds: SignsDataset, locators: dict[str, Locator], cfg: SignsEvalConfig
+) -> _PoseState:
+    return _PoseState(lmap, ds, locators, cfg)
+
+
+def _evaluate_item(state: _PoseState, item: tuple[str, int]) -> dict[str, Any]:
+    """``item = (locator name, index of the pose in the dataset)`` -> the pose record."""
+    name, k = item
+    return evaluate_pose(state.lmap, state.ds, state.ds.poses[k], state.locators[name], state.cfg)
+
+
 def pose_errors(per_pose: Sequence[dict[str, Any]], key: str = "error_m") -> np.ndarray:
     """``(N,)`` float64 of ``record[key]`` per pose record, NaN where it is missing (not
     located).
@@ -418,21 +441,45 @@ def evaluate_signs(
     engine_config: Any = None,
     locators: dict[str, Locator] | None = None,
     progress: bool = True,
+    workers: int | None = 1,
+    ray_address: str | None = None,
 ) -> SignsEvaluation:
     """Evaluate every pose of ``ds`` on ``lmap``.
 
     ``locators`` overrides the ``"text"`` / ``"images"`` locators (tests, other engines).
+    ``workers`` / ``ray_address`` (:func:`geosense.parallel.runtime`): 1 evaluates the poses
+    in-process, one after the other; otherwise they are spread over Ray actors that each hold
+    the map once (the main run and the ground-truth-text baseline share the actors). Every pose
+    draws from its own seed pair ``(seed, pose_id)``, so the records are the same either way
+    (except their ``seconds``).
     """
+    from geosense.parallel import runtime
+
     loc = {
         "text": text_locator(engine_config, use_gps=cfg.use_gps),
         "images": images_locator(engine_config, use_gps=cfg.use_gps),
     }
     loc.update(locators or {})
-    main = run_poses(lmap, ds, loc[cfg.mode], cfg, desc=f"signs ({cfg.mode})", progress=progress)
-    if cfg.mode == "text":
-        baseline = main
-    else:
-        baseline = run_poses(lmap, ds, loc["text"], cfg, desc="signs (text)", progress=progress)
+    runs = [cfg.mode] if cfg.mode == "text" else [cfg.mode, "text"]
+    with runtime(workers, ray_address) as rt:
+        if rt.in_process:
+            per_run = [
+                run_poses(lmap, ds, loc[r], cfg, desc=f"signs ({r})", progress=progress)
+                for r in runs
+            ]
+        else:
+            import functools
+
+            items = [(r, k) for r in runs for k in range(len(ds.poses))]
+            make = functools.partial(_make_state, lmap, ds, {r: loc[r] for r in runs}, cfg)
+            flat = rt.actor_map(
+                make, _evaluate_item, items, desc=f"signs ({'+'.join(runs)})", unit="pose",
+                progress=progress,
+            )  # fmt: skip
+            n = len(ds.poses)
+            per_run = [flat[i * n : (i + 1) * n] for i in range(len(runs))]
+    main = per_run[0]
+    baseline = main if cfg.mode == "text" else per_run[1]
     params = {
         "dataset": str(ds.root),
         "dataset_seed": ds.manifest.get("seed"),

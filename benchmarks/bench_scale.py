@@ -1,0 +1,341 @@
+"""Past one machine: ``photos index`` and ``eval signs --mode images`` with 1 and 2 workers,
+side by side in one run, plus the per-photo and per-shard costs docs/scale.md plans from.
+
+1. ``geosense photos index`` of a simulated collection (default 200 photos on the Helsinki
+   extract pyrosm ships, 1024x768 px, default SIFT settings, ``num_threads=1`` so the
+   vocabulary is reproducible), run as a user runs it (a fresh process each time, Ray start
+   included): ``--workers 1`` (in-process, one core), ``--workers 2`` (a local Ray runtime),
+   and, for reference, in-process with COLMAP's own threads on all cores (``num_threads=-1``;
+   its k-means is not deterministic, so only its time is compared). The two indexes must be
+   identical: manifest (paths aside), database rows, visual index bytes, and the top-20
+   visual-word retrieval of every query (COLMAP's spatially verified re-ranking is not
+   repeatable even on one index; whether it was is recorded).
+2. ``geosense eval signs --mode images`` of a simulated 20-pose walk-free dataset, ``--workers
+   1`` vs ``--workers 2``: results.json identical (per-pose ``seconds`` aside) and the figures
+   byte-identical.
+3. Per-photo costs of one index (SIFT seconds, vocabulary + inverted-file seconds, bytes per
+   photo on disk) and retrieval time per query against synthetic indexes of three sizes
+   (random SIFT-like descriptors; the cost curve, not accuracy).
+
+The load average (1 min) is recorded with every timing: the machine this was written on is
+shared, so the ratios are indicative; re-run on an idle machine for the record.
+
+Run: ``.venv/bin/python benchmarks/bench_scale.py`` (about 15-20 min on 2 cores);
+``--photos N --poses N`` to change the sizes, ``--quick`` for a smoke run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import sqlite3
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import REPO, save
+
+GEOSENSE = [sys.executable, "-m", "geosense"]
+SEED = 2026
+
+
+def _load() -> float:
+    return round(os.getloadavg()[0], 2)
+
+
+def _run(args: list[str], cwd: Path) -> dict[str, Any]:
+    """Run ``geosense ARGS``; its wall time and the load average before and after."""
+    before = _load()
+    t0 = time.perf_counter()
+    p = subprocess.run(
+        [*GEOSENSE, *args], cwd=cwd, capture_output=True, text=True, env={**os.environ}
+    )
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise SystemExit(f"geosense {' '.join(args)} failed ({p.returncode}): {p.stderr[-2000:]}")
+    return {"wall_s": round(wall, 2), "load_before": before, "load_after": _load()}
+
+
+def _db_digest(db: Path) -> dict[str, Any]:
+    con = sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True)
+    try:
+        out = {}
+        for t in ("cameras", "images", "keypoints", "descriptors"):
+            h = hashlib.sha256()
+            n = 0
+            for row in con.execute(f"SELECT * FROM {t} ORDER BY 1"):
+                h.update(repr(row).encode())
+                n += 1
+            out[t] = [n, h.hexdigest()[:16]]
+        return out
+    finally:
+        con.close()
+
+
+def _manifest(index: Path) -> dict[str, Any]:
+    d = json.loads((index / "index.json").read_text())
+    d.pop("photo_dir", None)
+    return d
+
+
+def _retrievals(index: Path, queries: list[Path], *, verify: bool) -> list[list[str]]:
+    from geosense.photos.index import PhotoIndex, extract_query_features, retrieve
+
+    idx = PhotoIndex.load(index)
+    return [
+        retrieve(idx, extract_query_features(q, idx.config), top_k=20, verify=verify)
+        for q in queries
+    ]
+
+
+def _strip_seconds(o: Any) -> Any:
+    if isinstance(o, dict):
+        return {k: _strip_seconds(v) for k, v in o.items() if k != "seconds"}
+    if isinstance(o, list):
+        return [_strip_seconds(v) for v in o]
+    return o
+
+
+def bench_index(work: Path, m: Any, n_photos: int, n_queries: int) -> dict[str, Any]:
+    from geosense.sim.scenarios import simulate_photos
+
+    ds = work / "photos-ds"
+    simulate_photos(m, ds, photos=n_photos, queries=n_queries, seed=SEED, progress=False)
+    coll = ds / "collection"
+    runs: dict[str, Any] = {}
+    base = ["photos", "index", str(coll), "--set", "num_threads=1", "-o"]
+    # interleaved order: serial, parallel, colmap-threads
+    runs["workers_1"] = _run([*base, str(work / "i1"), "--workers", "1"], work)
+    print(f"  photos index --workers 1: {runs['workers_1']}", flush=True)
+    runs["workers_2"] = _run([*base, str(work / "i2"), "--workers", "2"], work)
+    print(f"  photos index --workers 2: {runs['workers_2']}", flush=True)
+    runs["in_process_colmap_threads_all"] = _run(
+        ["photos", "index", str(coll), "--set", "num_threads=-1", "-o", str(work / "i3")], work
+    )
+    print(f"  photos index in-process, COLMAP threads: {runs['in_process_colmap_threads_all']}")
+    queries = sorted((ds / "queries").glob("*.jpg"))
+    r1 = _retrievals(work / "i1", queries, verify=False)
+    r2 = _retrievals(work / "i2", queries, verify=False)
+    # COLMAP's spatial re-ranking is not repeatable even on one index (seen while writing
+    # this): recorded, not used as the identity check
+    v1a = _retrievals(work / "i1", queries, verify=True)
+    v1b = _retrievals(work / "i1", queries, verify=True)
+    same = {
+        "manifest": _manifest(work / "i1") == _manifest(work / "i2"),
+        "database_rows": _db_digest(work / "i1" / "database.db")
+        == _db_digest(work / "i2" / "database.db"),
+        "visual_index_bytes": (work / "i1" / "visual_index.bin").read_bytes()
+        == (work / "i2" / "visual_index.bin").read_bytes(),
+        "retrieval_top20_visual_words": r1 == r2,
+        "verified_retrieval_repeatable_on_one_index": v1a == v1b,
+        "n_queries": len(queries),
+        "database_rows_colmap_threads": _db_digest(work / "i1" / "database.db")
+        == _db_digest(work / "i3" / "database.db"),
+    }
+    sizes = {
+        "database_bytes": (work / "i1" / "database.db").stat().st_size,
+        "visual_index_bytes": (work / "i1" / "visual_index.bin").stat().st_size,
+    }
+    return {
+        "n_photos": n_photos,
+        "runs": runs,
+        "speedup_2_vs_1": round(runs["workers_1"]["wall_s"] / runs["workers_2"]["wall_s"], 3),
+        "speedup_colmap_threads_vs_1": round(
+            runs["workers_1"]["wall_s"] / runs["in_process_colmap_threads_all"]["wall_s"], 3
+        ),
+        "identical": same,
+        "disk": {**sizes, "bytes_per_photo": round(sum(sizes.values()) / n_photos)},
+        "stages_1_core": _stage_costs(work / "i1", coll, n_photos),
+    }
+
+
+def _stage_costs(index: Path, coll: Path, n_photos: int) -> dict[str, Any]:
+    """In this process, one core: SIFT seconds per photo (on 8 photos), vocabulary training
+    and inverted-file seconds for the whole index (the parts one writer does)."""
+    import dataclasses
+
+    from geosense.photos import index as I
+    from geosense.photos.colmap import database
+
+    idx = I.PhotoIndex.load(index)
+    cfg = dataclasses.replace(idx.config, num_threads=1)
+    names = sorted(idx.image_ids)[:8]
+    load0 = _load()
+    t0 = time.perf_counter()
+    I.extract_chunk(I.ExtractJob(coll.resolve(), tuple(names), cfg))
+    sift = (time.perf_counter() - t0) / len(names)
+    ids = sorted(idx.image_ids.values())
+    with database(idx.db_path) as db:
+        t0 = time.perf_counter()
+        vi = I._train_vocabulary(db, ids, cfg)
+        train = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        I._add_to_visual_index(vi, db, ids, cfg)
+        add = time.perf_counter() - t0
+    return {
+        "sift_s_per_photo": round(sift, 3),
+        "vocabulary_train_s": round(train, 2),
+        "inverted_file_s_per_photo": round(add / len(ids), 4),
+        "num_visual_words": int(vi.num_visual_words()),
+        "load": [load0, _load()],
+    }
+
+
+def bench_eval(work: Path, m: Any, map_dir: Path, n_poses: int) -> dict[str, Any]:
+    from geosense.sim.scenarios import simulate_signs
+
+    ds = work / "signs-ds"
+    simulate_signs(m, ds, poses=n_poses, seed=SEED, progress=False)
+    runs = {}
+    for w in (1, 2):
+        args = ["eval", "signs", str(ds), "--map", str(map_dir), "--mode", "images",
+                "--workers", str(w), "-o", str(work / f"report{w}")]  # fmt: skip
+        runs[f"workers_{w}"] = _run(args, work)
+        print(f"  eval signs --mode images --workers {w}: {runs[f'workers_{w}']}", flush=True)
+    a, b = (
+        _strip_seconds(json.loads((work / f"report{w}" / "results.json").read_text()))
+        for w in (1, 2)
+    )
+    figs1 = sorted((work / "report1" / "figures").iterdir())
+    same_figs = all(
+        f.read_bytes() == (work / "report2" / "figures" / f.name).read_bytes() for f in figs1
+    )
+    return {
+        "n_poses": n_poses,
+        "runs": runs,
+        "speedup_2_vs_1": round(runs["workers_1"]["wall_s"] / runs["workers_2"]["wall_s"], 3),
+        "identical": {
+            "results_json_without_seconds": a == b,
+            "figures_bytes": same_figs,
+            "n_figures": len(figs1),
+        },
+    }
+
+
+def bench_ray_start() -> dict[str, Any]:
+    from geosense.parallel import runtime
+
+    t0 = time.perf_counter()
+    with runtime(2) as rt:
+        up = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        rt.map_ordered(abs, list(range(100)), progress=False)
+        tasks = time.perf_counter() - t1
+    return {"start_s": round(up, 2), "s_per_trivial_task": round(tasks / 100, 4), "load": _load()}
+
+
+def bench_retrieval(work: Path, sizes: tuple[int, ...], n_desc: int, n_q: int) -> list[dict]:
+    """Retrieval (visual words + spatial verification of the top 20, pycolmap) time per query
+    against synthetic indexes of ``sizes`` photos, ``n_desc`` random descriptors each."""
+    import pycolmap
+
+    from geosense.photos import index as I
+    from geosense.photos.colmap import database
+
+    rng = np.random.default_rng(SEED)
+    cfg = I.IndexConfig(num_threads=1, seed=SEED)
+    out = []
+    for n in sizes:
+        root = work / f"synth{n}"
+        root.mkdir()
+        cam = pycolmap.Camera.create_from_model_name(1, "SIMPLE_RADIAL", 1200.0, 1024, 768)
+        ids = {}
+        t0 = time.perf_counter()
+        with database(root / "database.db") as db:
+            for k in range(n):
+                kp = np.zeros((n_desc, 6), np.float32)
+                kp[:, 0] = rng.uniform(0, 1024, n_desc)
+                kp[:, 1] = rng.uniform(0, 768, n_desc)
+                kp[:, 2] = kp[:, 5] = 2.0
+                f = I.Features(kp, _sift_like(rng, n_desc), cam)
+                ids[f"p{k:06d}.jpg"] = I._write_features(db, f"p{k:06d}.jpg", f)
+            vi = I._train_vocabulary(db, list(ids.values()), cfg)
+            I._add_to_visual_index(vi, db, list(ids.values()), cfg)
+        vi.write(root / "visual_index.bin")
+        build = time.perf_counter() - t0
+        idx = I.PhotoIndex(root, root, cfg, [], ids, int(vi.num_visual_words()))
+        times = []
+        load0 = _load()
+        for _ in range(n_q):
+            kp = np.zeros((n_desc, 6), np.float32)
+            kp[:, 0] = rng.uniform(0, 1024, n_desc)
+            kp[:, 1] = rng.uniform(0, 768, n_desc)
+            kp[:, 2] = kp[:, 5] = 2.0
+            q = I.Features(kp, _sift_like(rng, n_desc), cam)
+            t0 = time.perf_counter()
+            I.retrieve(idx, q, top_k=20)
+            times.append(time.perf_counter() - t0)
+        row = {
+            "n_photos": n,
+            "descriptors_per_photo": n_desc,
+            "build_s": round(build, 2),
+            "query_s_median": round(float(np.median(times)), 4),
+            "query_s_p90": round(float(np.percentile(times, 90)), 4),
+            "visual_index_bytes": (root / "visual_index.bin").stat().st_size,
+            "load": [load0, _load()],
+        }
+        print(f"  retrieval, {n} photos: {row}", flush=True)
+        out.append(row)
+    return out
+
+
+def _sift_like(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``(n, 128)`` uint8 non-negative descriptors with SIFT's L2 norm of ~512."""
+    d = rng.gamma(0.6, 1.0, size=(n, 128))
+    d = d / np.linalg.norm(d, axis=1, keepdims=True) * 512.0
+    return np.clip(d, 0, 255).astype(np.uint8)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--photos", type=int, default=200)
+    ap.add_argument("--queries", type=int, default=4)
+    ap.add_argument("--poses", type=int, default=20)
+    ap.add_argument("--quick", action="store_true", help="smoke run: 12 photos, 4 poses")
+    ap.add_argument("--skip", nargs="*", default=[], choices=["index", "eval", "retrieval"])
+    a = ap.parse_args()
+    if a.quick:
+        a.photos, a.poses = 12, 4
+    import pyrosm
+
+    from geosense.maps import LandmarkMap
+    from geosense.osm.build import build_map
+
+    print("NOTE: the machine is shared while this runs; the lead should re-run it on an idle")
+    print("      machine for the record (load averages are printed with every figure).")
+    results: dict[str, Any] = {"cpus": os.cpu_count(), "load_at_start": _load()}
+    with tempfile.TemporaryDirectory(prefix="bench-scale-", dir=REPO.parent) as tmp:
+        work = Path(tmp)
+        map_dir = work / "map"
+        build_map(Path(pyrosm.get_data("helsinki_pbf"))).save(map_dir)
+        m = LandmarkMap.load(map_dir)
+        results["ray_runtime"] = bench_ray_start()
+        print(f"ray runtime: {results['ray_runtime']}", flush=True)
+        if "index" not in a.skip:
+            print(f"photos index, {a.photos} photos:", flush=True)
+            results["photos_index"] = bench_index(work, m, a.photos, a.queries)
+        if "eval" not in a.skip:
+            print(f"eval signs --mode images, {a.poses} poses:", flush=True)
+            results["eval_signs_images"] = bench_eval(work, m, map_dir, a.poses)
+        if "retrieval" not in a.skip:
+            print("retrieval time per query vs index size (synthetic descriptors):", flush=True)
+            sizes = (100, 400, 1600) if not a.quick else (20, 40, 80)
+            results["retrieval_vs_size"] = bench_retrieval(work, sizes, 500, 10)
+    results["load_at_end"] = _load()
+    for k in ("photos_index", "eval_signs_images"):
+        if k in results:
+            r = results[k]
+            print(f"{k}: speed-up 2 vs 1 worker {r['speedup_2_vs_1']}x, identical {r['identical']}")
+    save("scale" if not a.quick else "scale_quick", results)
+
+
+if __name__ == "__main__":
+    main()

@@ -638,6 +638,16 @@ INPUT_CASES = [
         ("eval", "signs", "{sds}", "--map", "{map}", "-o", "r", "--ray-address", " "),
         "--ray-address is empty",
     ),
+    Case(
+        "signs-locate-workers-on-a-whole-map",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--workers", "2"),
+        "apply to OBS.json on a tile folder",
+    ),
+    Case(
+        "signs-locate-tiles-workers-zero",
+        ("signs", "locate", "--map", "{tiles}", "obs.json", "--workers", "0"),
+        "--workers must be an integer in [1, 1024], got 0",
+    ),
     # ---- demo
     Case("demo-poses-zero", ("demo", "--poses", "0", "-o", "d"), "poses"),
     Case("demo-photos-zero", ("demo", "--photos", "0", "-o", "d"), "photos"),

@@ -201,3 +201,24 @@ def test_eval_signs_same_with_2_workers(ray2, signs_world, tmp_path):
     for name in figs:
         a = (tmp_path / "r1" / "figures" / name).read_bytes()
         assert a == (tmp_path / "r2" / "figures" / name).read_bytes(), name
+
+
+def test_tiled_locate_same_with_2_workers(ray2, signs_world, tmp_path):
+    """Routed tiles solved as Ray tasks: the same estimate as in-process (own child seeds)."""
+    from geosense.maps import LandmarkMap
+    from geosense.signs.tiled import locate_tiled
+    from geosense.tiles import TileSet, write_tiles
+
+    map_dir, ds = signs_world
+    write_tiles(LandmarkMap.load(map_dir), tmp_path / "tiles", tile_m=1000.0)
+    tiles = TileSet.load(tmp_path / "tiles")
+    pose = json.loads((ds / "poses.jsonl").read_text().splitlines()[0])
+    readings = [
+        {"text": v["text"], "bearing_deg": float(v["true_bearing_deg"]) % 360.0}
+        for ph in pose["photos"]
+        for v in ph.get("visible", [])
+    ]
+    assert readings
+    a, ta = locate_tiled(tiles, readings, rng=11, workers=1, tie_margin=1e9)
+    b, tb = locate_tiled(tiles, readings, rng=11, workers=2, tie_margin=1e9)
+    assert ta == tb and a.to_dict() == b.to_dict()

@@ -347,6 +347,11 @@ def _load_tile(path: str) -> LandmarkMap:
     return LandmarkMap.load(path)
 
 
+def load_tile(path: str | Path) -> LandmarkMap:
+    """The tile map folder ``path`` (cached per process: a worker loads a tile once)."""
+    return _load_tile(str(path))
+
+
 def __getattr__(name: str) -> Any:
     """The sign localizer over a tile set moved to :mod:`geosense.signs.tiled`; the old name
     ``geosense.tiles.locate_tiled`` stays for one release (a map layer imports no localizer:
@@ -365,4 +370,4 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'geosense.tiles' has no attribute {name!r}")
 
 
-__all__ = ["TileInfo", "TileSet", "split_map", "write_tiles"]
+__all__ = ["TileInfo", "TileSet", "load_tile", "split_map", "write_tiles"]

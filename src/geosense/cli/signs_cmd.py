@@ -8,7 +8,7 @@ from typing import Any
 import typer
 
 from geosense.cli import signs_read
-from geosense.cli._common import print_json
+from geosense.cli._common import print_json, ray_address_option, workers_option
 
 app = typer.Typer(
     help="Sign localization: read signs, locate from words and bearings.", no_args_is_help=True
@@ -49,6 +49,8 @@ def locate(
     rec_model: Path | None = typer.Option(None, "--rec-model", help=signs_read.REC_MODEL_HELP),
     rec_keys: Path | None = typer.Option(None, "--rec-keys", help=signs_read.REC_KEYS_HELP),
     bearing: str = typer.Option("word", "--bearing", help="word (per box) | photo (paper)."),
+    workers: int | None = workers_option(),
+    ray_address: str | None = ray_address_option(),
 ) -> None:
     """Locate the observer from words read on signs and the compass bearings they were seen at."""
     from geosense.errors import InputError
@@ -59,6 +61,15 @@ def locate(
     cfg = _engine_config(config, paper, settings or [])
     fmt = _output_format(as_json, as_geojson)
     rng = as_generator(seed)
+    from geosense.parallel import check_workers, resolve_address
+
+    if (check_workers(workers) not in (None, 1) or ray_address is not None) and (
+        image or not (map_dir / "tiles.json").is_file()
+    ):
+        raise InputError(
+            "--workers and --ray-address apply to OBS.json on a tile folder (--map TILES) only"
+        )
+    resolve_address(ray_address, workers)
     if image and obs_file is not None:
         raise InputError(
             f"give either an observation file ({obs_file}) or --image photos, not both"
@@ -87,7 +98,7 @@ def locate(
 
         est, _ = locate_tiled(
             TileSet.load(map_dir), obs.readings, rng=rng, config=cfg, gps=obs.gps,
-            n_images=obs.n_images,
+            n_images=obs.n_images, workers=workers, ray_address=ray_address,
         )  # fmt: skip
     else:
         est = locate_signs(LandmarkMap.load(map_dir), obs, rng=rng, config=cfg)

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from geosense.parallel import runtime
 from geosense.signs.config import SignConfig
 from geosense.signs.locate import as_generator, locate_signs
 from geosense.signs.observations import GpsFix, parse_gps, parse_observations
@@ -34,6 +36,23 @@ def _rank_key(est: Estimate, router_score: float) -> tuple[float, float, float, 
     return (0.0, -float(explained), -router_score, float(est.radius_m or math.inf))
 
 
+@dataclass(frozen=True)
+class _TileJob:
+    """One tile to solve (a Ray task's argument): the tile's map folder, the readings, the
+    tile's own child generator and ``locate_signs``'s keyword arguments."""
+
+    tile_dir: str
+    readings: tuple[Reading, ...]
+    rng: np.random.Generator
+    kwargs: dict[str, Any]
+
+
+def _solve_tile(job: _TileJob) -> Estimate:
+    from geosense.tiles import load_tile
+
+    return locate_signs(load_tile(job.tile_dir), list(job.readings), rng=job.rng, **job.kwargs)
+
+
 def locate_tiled(
     tiles: TileSet,
     readings: Iterable[Reading | Mapping[str, Any]],
@@ -44,6 +63,8 @@ def locate_tiled(
     n_images: int | None = None,
     max_tiles: int = 3,
     tie_margin: float = 0.5,
+    workers: int | None = 1,
+    ray_address: str | None = None,
 ) -> tuple[Estimate, str | None]:
     """Sign localization over a tile set: route, solve each chosen tile, keep the best.
 
@@ -54,7 +75,9 @@ def locate_tiled(
     score is within ``tie_margin`` of the best (at most ``max_tiles``) are solved. Returns
     ``(estimate, tile name or None)``. Every tile is solved with its own child generator
     spawned from ``rng``, so the result does not depend on the order tiles are solved in (they
-    may be solved by different workers).
+    may be solved by different workers): ``workers`` / ``ray_address``
+    (:func:`geosense.parallel.runtime`) solve the chosen tiles as Ray tasks, each loading its
+    tile from the folder (which every node must see), with the same answer as in-process.
 
     Raises
     ------
@@ -70,10 +93,16 @@ def locate_tiled(
     chosen = [(t, sc) for t, sc in scored if sc >= scored[0][1] - tie_margin]
     children = gen.spawn(max(1, len(chosen)))
     kwargs: dict[str, Any] = {"config": config, "gps": fix, "n_images": n_images}
-    results = []
-    for (k, sc), child in zip(chosen, children, strict=False):
-        est = locate_signs(tiles.tile_map(k), obs.readings, rng=child, **kwargs)
-        results.append((_rank_key(est, sc), est, tiles.tiles[k].name))
+    jobs = [
+        _TileJob(str(tiles.path / tiles.tiles[k].name), tuple(obs.readings), child, kwargs)
+        for (k, _), child in zip(chosen, children, strict=False)
+    ]
+    with runtime(workers, ray_address) as rt:
+        solved = rt.map_ordered(_solve_tile, jobs, progress=False)
+    results = [
+        (_rank_key(est, sc), est, tiles.tiles[k].name)
+        for (k, sc), est in zip(chosen, solved, strict=True)
+    ]
     if not results:
         # no tile knows any of the words: let one tile produce the engine's own "unknown" answer
         est = locate_signs(tiles.tile_map(0), obs.readings, rng=children[0], **kwargs)

@@ -41,6 +41,12 @@ def index(
     set_: list[str] | None = typer.Option(None, "--set", help=_SET_HELP),
     workers: int | None = workers_option(),
     ray_address: str | None = ray_address_option(),
+    shard_m: float | None = typer.Option(
+        None, "--shard-m", help="One sub-index per GPS cell of this size (metres, >= 100)."
+    ),
+    shard_margin_m: float = typer.Option(
+        500.0, "--shard-margin-m", help="With --shard-m: photos this near a cell join it too."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Extract SIFT features and build the visual index; new photos are added incrementally.
@@ -54,6 +60,24 @@ def index(
         preset, set_, max_image_size=max_image_size, max_num_features=max_features,
         first_octave=first_octave,
     )  # fmt: skip
+    if shard_m is not None:
+        from geosense.photos.shards import build_sharded_index
+
+        sharded = build_sharded_index(
+            photo_dir, out, gps, shard_m=shard_m, margin_m=shard_margin_m,
+            config=given or None, workers=workers, ray_address=ray_address,
+        ).info()  # fmt: skip
+        if as_json:
+            print_json(sharded)
+            return
+        pps = sharded["photos_per_shard"]
+        typer.echo(
+            f"indexed {sharded['n_shards']} shards ({pps['min']}-{pps['max']} photos each, "
+            f"{pps['total']} with the margins) into {out}"
+        )
+        if sharded["n_no_gps"]:
+            typer.echo(f"{sharded['n_no_gps']} photos without GPS (listed, not indexed)")
+        return
     info = build_index(
         photo_dir, out, gps, config=given or None, workers=workers, ray_address=ray_address
     ).info()
@@ -85,6 +109,11 @@ def locate(
     set_: list[str] | None = typer.Option(None, "--set", help=_SET_HELP),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
     as_geojson: bool = typer.Option(False, "--geojson", help="Print GeoJSON."),
+    near: str | None = typer.Option(
+        None, "--near", help="Sharded index: the shards near LAT,LON,RADIUS_M (else EXIF GPS)."
+    ),
+    workers: int | None = workers_option(),
+    ray_address: str | None = ray_address_option(),
 ) -> None:
     """Where was the photo taken, which way was the camera looking, where is the scene."""
     from geosense.config import load
@@ -97,7 +126,19 @@ def locate(
         preset, set_, top_k=top_k, min_cluster_photos=min_cluster,
         query_first_octave=query_octave, seed=seed, use_cache=False if no_cache else None,
     )  # fmt: skip
-    res = geotag_photo(index_dir, query, config=load(PhotoConfig, given))
+    from geosense.parallel import check_workers, resolve_address
+    from geosense.photos.shards import is_sharded, locate_sharded, parse_near
+
+    resolve_address(ray_address, check_workers(workers))
+    pos = None if near is None else parse_near(near)
+    cfg = load(PhotoConfig, given)
+    if is_sharded(index_dir):
+        res, _ = locate_sharded(index_dir, query, config=cfg, near=pos, workers=workers,
+                                ray_address=ray_address)  # fmt: skip
+    elif near is not None or workers not in (None, 1) or ray_address is not None:
+        raise InputError("--near, --workers and --ray-address apply to a sharded index only")
+    else:
+        res = geotag_photo(index_dir, query, config=cfg)
     if as_json:
         print_json(res.to_dict())
         return

@@ -30,7 +30,7 @@ import os
 import shutil
 import sqlite3
 import tempfile
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -401,8 +401,12 @@ def build_index(
     config: IndexConfig | Mapping[str, Any] | None = None,
     workers: int | None = 1,
     ray_address: str | None = None,
+    names: Sequence[str] | None = None,
 ) -> PhotoIndex:
     """Index a photo folder into ``out`` (created, or extended when it is already an index).
+
+    ``names`` restricts the index to those photos of the folder (one shard of a sharded
+    index, :mod:`geosense.photos.shards`); default all.
 
     ``workers`` / ``ray_address``: where feature extraction runs (:func:`geosense.parallel.
     runtime`: 1 = in-process, N = a local Ray runtime of N CPUs, an address = a cluster whose
@@ -431,13 +435,13 @@ def build_index(
         idx = PhotoIndex.load(out)
         if isinstance(config, Mapping):
             config = load(IndexConfig, config, base=idx.config)
-        return _extend_index(idx, photo_dir, gps_csv, config, where)
+        return _extend_index(idx, photo_dir, gps_csv, config, where, names)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"output exists and is not a photo index: {out}")
     if isinstance(config, Mapping):
         config = load(IndexConfig, config)
     config = config or IndexConfig()
-    scan = read_collection(photo_dir, gps_csv)
+    scan = read_collection(photo_dir, gps_csv, names=None if names is None else list(names))
     if not any(r.has_gps for r in scan.records):
         raise InputError(
             f"no photo in {photo_dir} has a GPS tag (EXIF or --gps CSV): nothing to geotag with"
@@ -466,6 +470,7 @@ def _extend_index(
     gps_csv: Any,
     config: IndexConfig | None,
     where: dict[str, Any],
+    only: Sequence[str] | None = None,
 ) -> PhotoIndex:
     if config is not None and config != idx.config:
         changed = [k for k, v in to_dict(config).items() if to_dict(idx.config)[k] != v]
@@ -480,6 +485,9 @@ def _extend_index(
     with index_lock(idx.root):
         idx.check_files(deep=True)
     names, _ = list_photos(photo_dir)
+    if only is not None:
+        keep = set(only)
+        names = [n for n in names if n in keep]
     new = [n for n in names if n not in idx.image_ids]
     scan = read_collection(photo_dir, gps_csv, names=new) if new else None
     if scan is None or not scan.records:

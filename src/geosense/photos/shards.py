@@ -1,0 +1,376 @@
+"""Geo-sharded photo index: one sub-index per GPS cell, a router, and routed queries.
+
+A query only needs the photos within AMIGO's cluster radius (500 m) of where it may be, so a
+city- or planet-scale collection is cut into square GPS cells of ``shard_m``; every photo goes
+into the shard of its own cell **and** into every neighbouring cell it is within ``margin_m``
+of (default: the cluster radius), so a query in a cell finds every photo its cluster can hold
+in that cell's shard alone. Each shard is an ordinary :class:`~geosense.photos.index.
+PhotoIndex` (its own vocabulary, database and scene cache) built by
+:func:`~geosense.photos.index.build_index`; shards are independent, so they can be built and
+queried on different machines.
+
+Layout of a sharded ``INDEX`` folder::
+
+    shards.json         manifest + router: format, version, shard_m, margin_m, photo folder,
+                        per shard its cell key, folder, photo count and bounds (lat/lon);
+                        the photos without GPS (see below)
+    shards/<key>/       one photo index per cell (``r<row>_c<col>``)
+
+Cells: rows of ``shard_m`` metres of latitude from the south pole, each row cut into columns
+of ``shard_m`` metres of longitude at the row's central latitude (an equal-area-ish grid that
+works anywhere on the globe, no projection zone to pick).
+
+Photos without GPS cannot tag a query (the tags are what geotagging fits to) and an index
+needs at least one tagged photo, so they are listed in ``shards.json`` (``no_gps``) instead of
+a catch-all index of their own; an incremental run picks them up once they have a tag.
+
+Our additions: the margin rule, the row/column grid, and queries without a coarse position
+sent to every shard (in parallel, :mod:`geosense.parallel`) keeping the best answer.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from geosense.atomic import check_output_dir, output_dir, write_json
+from geosense.errors import InputError, PhotoIndexError
+from geosense.photos.collection import read_collection, read_exif_gps
+
+__all__ = [
+    "SHARDS_FORMAT",
+    "ShardedIndex",
+    "assign_cells",
+    "build_sharded_index",
+    "cell_bounds",
+    "cell_of",
+    "is_sharded",
+    "locate_sharded",
+    "parse_near",
+]
+
+SHARDS_FORMAT = "geosense-sharded-photo-index"
+SHARDS_VERSION = 1
+M_PER_DEG_LAT = 111_320.0
+"""Metres per degree of latitude (spherical Earth; cells need no better)."""
+
+
+def _dlat(shard_m: float) -> float:
+    return shard_m / M_PER_DEG_LAT
+
+
+def cell_of(lat: float, lon: float, shard_m: float) -> tuple[int, int]:
+    """``(row, col)`` of the cell holding ``lat, lon`` (degrees) on a grid of ``shard_m``.
+
+    >>> cell_of(60.17, 24.94, 1000.0)
+    (16716, 11349)
+    """
+    dlat = _dlat(shard_m)
+    row = math.floor((lat + 90.0) / dlat)
+    mid = -90.0 + (row + 0.5) * dlat
+    dlon = dlat / max(math.cos(math.radians(mid)), 1e-6)
+    return row, math.floor((lon + 180.0) / dlon)
+
+
+def cell_bounds(row: int, col: int, shard_m: float) -> tuple[float, float, float, float]:
+    """``(lat0, lon0, lat1, lon1)`` degrees of cell ``(row, col)``."""
+    dlat = _dlat(shard_m)
+    lat0 = -90.0 + row * dlat
+    dlon = dlat / max(math.cos(math.radians(lat0 + 0.5 * dlat)), 1e-6)
+    lon0 = -180.0 + col * dlon
+    return lat0, lon0, lat0 + dlat, lon0 + dlon
+
+
+def _box_distance_m(lat: float, lon: float, box: Sequence[float]) -> float:
+    """Metres from ``lat, lon`` to the nearest point of the lat/lon ``box`` (0 inside);
+    local equirectangular approximation (good to a fraction of a percent at cell sizes)."""
+    lat0, lon0, lat1, lon1 = box
+    dy = max(lat0 - lat, 0.0, lat - lat1) * M_PER_DEG_LAT
+    dx = max(lon0 - lon, 0.0, lon - lon1) * M_PER_DEG_LAT * math.cos(math.radians(lat))
+    return math.hypot(dx, dy)
+
+
+def _key(row: int, col: int) -> str:
+    return f"r{row}_c{col}"
+
+
+def assign_cells(
+    lat: Sequence[float], lon: Sequence[float], shard_m: float, margin_m: float
+) -> dict[str, list[int]]:
+    """Cell key -> indices of the photos it holds: each photo's own cell plus every cell of
+    the surrounding ring (rows +-1, the columns of those rows that come near) whose box is
+    within ``margin_m`` of it. ``lat``, ``lon``: ``(N,)`` degrees. Keys sorted; indices
+    ascending.
+
+    >>> assign_cells([60.17, 60.1700001], [24.94, 24.94], 1000.0, 0.0)
+    {'r16716_c11349': [0, 1]}
+    """
+    if not (math.isfinite(shard_m) and shard_m >= 100.0):
+        raise InputError(f"--shard-m must be a number >= 100 (metres), got {shard_m}")
+    if not (math.isfinite(margin_m) and 0.0 <= margin_m <= shard_m):
+        raise InputError(f"--shard-margin-m must be in [0, --shard-m], got {margin_m}")
+    out: dict[str, list[int]] = {}
+    for i, (la, lo) in enumerate(zip(lat, lon, strict=True)):
+        row, _ = cell_of(la, lo, shard_m)
+        keys = set()
+        for r in (row - 1, row, row + 1):
+            # the columns of row r near this longitude: its own, and one either side
+            c = cell_of(-90.0 + (r + 0.5) * _dlat(shard_m), lo, shard_m)[1]
+            for cc in (c - 1, c, c + 1):
+                if _box_distance_m(la, lo, cell_bounds(r, cc, shard_m)) <= margin_m:
+                    keys.add(_key(r, cc))
+        keys.add(_key(*cell_of(la, lo, shard_m)))
+        for k in keys:
+            out.setdefault(k, []).append(i)
+    return dict(sorted(out.items()))
+
+
+@dataclass(frozen=True)
+class ShardInfo:
+    """One shard of the router: its cell, folder (relative), photo count and bounds."""
+
+    key: str
+    folder: str
+    n_photos: int
+    bounds: tuple[float, float, float, float]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"key": self.key, "folder": self.folder, "n_photos": self.n_photos,
+                "bounds": list(self.bounds)}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class ShardedIndex:
+    """An opened sharded index folder (``shards.json``)."""
+
+    root: Path
+    photo_dir: Path
+    shard_m: float
+    margin_m: float
+    shards: tuple[ShardInfo, ...]
+    no_gps: tuple[str, ...]
+
+    @classmethod
+    def load(cls, path: str | os.PathLike[str]) -> ShardedIndex:
+        """Open ``path``; :class:`PhotoIndexError` when it is not a whole sharded index."""
+        root = Path(path)
+        man = root / "shards.json"
+        try:
+            d = json.loads(man.read_text(encoding="utf-8"))
+            if d.get("format") != SHARDS_FORMAT or d.get("version") != SHARDS_VERSION:
+                raise PhotoIndexError(f"{man} is not a {SHARDS_FORMAT} v{SHARDS_VERSION}")
+            shards = tuple(
+                ShardInfo(str(s["key"]), str(s["folder"]), int(s["n_photos"]),
+                          tuple(float(b) for b in s["bounds"]))  # type: ignore[arg-type]
+                for s in d["shards"]
+            )  # fmt: skip
+            idx = cls(root, Path(d["photo_dir"]), float(d["shard_m"]), float(d["margin_m"]),
+                      shards, tuple(str(n) for n in d.get("no_gps", [])))  # fmt: skip
+        except PhotoIndexError:
+            raise
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
+            raise PhotoIndexError(f"corrupt sharded photo index manifest {man}") from None
+        for s in idx.shards:
+            if not (root / s.folder / "index.json").is_file():
+                raise PhotoIndexError(f"sharded photo index incomplete: {root / s.folder}")
+        return idx
+
+    def route(self, lat: float, lon: float, radius_m: float) -> list[ShardInfo]:
+        """Shards whose cell lies within ``radius_m`` of ``lat, lon``, nearest first."""
+        d = [(_box_distance_m(lat, lon, s.bounds), s.key, s) for s in self.shards]
+        return [s for dist, _, s in sorted(d) if dist <= radius_m]
+
+    def info(self) -> dict[str, Any]:
+        """Summary for ``geosense photos index --json``."""
+        counts = [s.n_photos for s in self.shards]
+        return {
+            "format": SHARDS_FORMAT,
+            "index": str(self.root),
+            "photo_dir": str(self.photo_dir),
+            "shard_m": self.shard_m,
+            "margin_m": self.margin_m,
+            "n_shards": len(self.shards),
+            "photos_per_shard": {
+                "min": min(counts, default=0),
+                "max": max(counts, default=0),
+                "total": sum(counts),
+            },
+            "n_no_gps": len(self.no_gps),
+            "no_gps": list(self.no_gps),
+            "shards": [s.to_dict() for s in self.shards],
+        }
+
+
+def is_sharded(path: str | os.PathLike[str]) -> bool:
+    """``path`` is a sharded index folder (has ``shards.json``)."""
+    return (Path(path) / "shards.json").is_file()
+
+
+def build_sharded_index(
+    photo_dir: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    gps_csv: str | os.PathLike[str] | None = None,
+    *,
+    shard_m: float = 1000.0,
+    margin_m: float = 500.0,
+    config: Any = None,
+    workers: int | None = 1,
+    ray_address: str | None = None,
+) -> ShardedIndex:
+    """Index ``photo_dir`` into one sub-index per GPS cell of ``shard_m`` (plus ``margin_m``)
+    under ``out`` (created, or extended: new photos join their shards, new cells get new
+    shards). ``config`` and ``workers`` / ``ray_address`` as
+    :func:`~geosense.photos.index.build_index` (one runtime for every shard).
+
+    Raises :class:`InputError` for bad sizes, a folder that is not a sharded index, or the
+    collection's own errors (:func:`~geosense.photos.index.build_index`).
+    """
+    from geosense.parallel import check_workers, resolve_address
+
+    resolve_address(ray_address, check_workers(workers))
+    assign_cells([], [], shard_m, margin_m)  # the sizes checked before any work
+    photo_dir = Path(photo_dir).resolve()
+    out = Path(out)
+    if is_sharded(out):
+        old = ShardedIndex.load(out)
+        if (old.shard_m, old.margin_m) != (float(shard_m), float(margin_m)):
+            raise InputError(
+                f"{out} keeps --shard-m {old.shard_m:g} and --shard-margin-m {old.margin_m:g}"
+            )
+        if old.photo_dir.resolve() != photo_dir:
+            raise InputError(f"index {out} was built from {old.photo_dir}; add photos there")
+    else:
+        check_output_dir(out, kind="sharded-photo-index")
+    scan = read_collection(photo_dir, gps_csv)
+    tagged = [r for r in scan.records if r.has_gps]
+    if not tagged:
+        raise InputError(f"no photo in {photo_dir} has a GPS tag: nothing to geotag with")
+    cells = assign_cells([r.lat for r in tagged], [r.lon for r in tagged], shard_m, margin_m)
+    names = {k: sorted(tagged[i].name for i in members) for k, members in cells.items()}
+    doc = {
+        "format": SHARDS_FORMAT,
+        "version": SHARDS_VERSION,
+        "photo_dir": str(photo_dir),
+        "shard_m": float(shard_m),
+        "margin_m": float(margin_m),
+        "shards": [],
+        "no_gps": sorted(r.name for r in scan.records if not r.has_gps),
+    }
+    where = {"workers": workers, "ray_address": ray_address}
+    if is_sharded(out):  # each shard is extended under its own lock; the router is rewritten
+        doc["shards"] = _build_shards(out, photo_dir, gps_csv, names, shard_m, config, where)
+        write_json(out / "shards.json", doc)
+    else:
+        with output_dir(out, kind="sharded-photo-index") as tmp:
+            doc["shards"] = _build_shards(tmp, photo_dir, gps_csv, names, shard_m, config, where)
+            write_json(tmp / "shards.json", doc)
+    return ShardedIndex.load(out)
+
+
+def _build_shards(
+    root: Path,
+    photo_dir: Path,
+    gps_csv: Any,
+    names: dict[str, list[str]],
+    shard_m: float,
+    config: Any,
+    where: dict[str, Any],
+) -> list[dict[str, Any]]:
+    from geosense.parallel import runtime
+    from geosense.photos.index import build_index
+
+    infos = []
+    (root / "shards").mkdir(exist_ok=True)
+    with runtime(where["workers"], where["ray_address"]):  # one Ray start for all shards
+        for key, members in names.items():
+            idx = build_index(photo_dir, root / "shards" / key, gps_csv, config=config,
+                              names=members, **where)  # fmt: skip
+            row, col = (int(x[1:]) for x in key.split("_"))
+            info = ShardInfo(key, f"shards/{key}", len(idx.photos), cell_bounds(row, col, shard_m))
+            infos.append(info.to_dict())
+    return infos
+
+
+@dataclass(frozen=True)
+class _ShardQuery:
+    shard_dir: str
+    image: str
+    config: Any
+
+
+def _locate_in_shard(q: _ShardQuery) -> Any:
+    from geosense.photos.locate import geotag_photo
+
+    return geotag_photo(q.shard_dir, q.image, config=q.config)
+
+
+def _rank(res: Any) -> tuple[float, float, float]:
+    """Best answer first: located, most tag inliers, largest verified cluster."""
+    ok = bool(getattr(res, "ok", False))
+    return (0.0 if ok else 1.0, -float(getattr(res, "inliers", 0) or 0),
+            -float(getattr(res, "cluster_photos", 0) or 0))  # fmt: skip
+
+
+def locate_sharded(
+    index: ShardedIndex | str | os.PathLike[str],
+    image: str | os.PathLike[str],
+    *,
+    config: Any = None,
+    near: tuple[float, float, float] | None = None,
+    workers: int | None = 1,
+    ray_address: str | None = None,
+) -> tuple[Any, str | None]:
+    """Geotag ``image`` with a sharded index; returns ``(GeoContext, shard key or None)``.
+
+    The shards asked: those within ``near = (lat, lon, radius_m)`` of the given position,
+    else within ``margin_m`` of the query's EXIF GPS tag, else all of them (as parallel
+    tasks with ``workers``); the best answer wins (located, most tag inliers, largest cluster).
+    With a position and no shard near it, the answer is the nearest shard's.
+    """
+    from geosense.parallel import runtime
+
+    idx = index if isinstance(index, ShardedIndex) else ShardedIndex.load(index)
+    if not idx.shards:
+        raise PhotoIndexError(f"sharded photo index {idx.root} has no shards")
+    pos = near
+    if pos is None:
+        tag = read_exif_gps(image)
+        if tag is not None:
+            pos = (tag[0], tag[1], idx.margin_m)
+    if pos is not None:
+        lat, lon, radius_m = pos
+        chosen = idx.route(lat, lon, radius_m) or idx.route(lat, lon, math.inf)[:1]
+    else:
+        chosen = list(idx.shards)
+    jobs = [_ShardQuery(str(idx.root / s.folder), str(image), config) for s in chosen]
+    with runtime(workers, ray_address) as rt:
+        results = rt.map_ordered(_locate_in_shard, jobs, desc="shards", unit="shard",
+                                 progress=len(jobs) > 1)  # fmt: skip
+    order = sorted(range(len(results)), key=lambda i: (_rank(results[i]), i))
+    best = order[0]
+    return results[best], chosen[best].key
+
+
+def parse_near(text: str) -> tuple[float, float, float]:
+    """``"LAT,LON,RADIUS_M"`` -> floats, checked.
+
+    >>> parse_near("60.17,24.94,300")
+    (60.17, 24.94, 300.0)
+    """
+    parts = text.split(",")
+    try:
+        lat, lon, r = (float(p) for p in parts)
+    except ValueError:
+        raise InputError(f"--near must be LAT,LON,RADIUS_M, got {text!r}") from None
+    if not (np.isfinite([lat, lon, r]).all() and -90 <= lat <= 90 and -180 <= lon <= 180):
+        raise InputError(f"--near must be LAT,LON,RADIUS_M on the globe, got {text!r}")
+    if r <= 0:
+        raise InputError(f"--near radius must be > 0 metres, got {r:g}")
+    return lat, lon, r

@@ -287,6 +287,68 @@ def bench_retrieval(work: Path, sizes: tuple[int, ...], n_desc: int, n_q: int) -
     return out
 
 
+def bench_sharded(work: Path, n_photos: int, n_queries: int, shard_m: float) -> dict[str, Any]:
+    """Sharded vs single index on a collection simulated over Vancouver (spanning several
+    km): ``eval photos`` of the same queries on both (each query routed by its phone fix),
+    located share and errors side by side, build time and shard sizes."""
+    from _common import shared_data
+
+    from geosense.eval.run import eval_photos
+    from geosense.geo import haversine_m
+    from geosense.maps import LandmarkMap
+    from geosense.osm.build import build_map
+    from geosense.photos.index import IndexConfig, build_index
+    from geosense.photos.shards import build_sharded_index
+    from geosense.sim.scenarios import simulate_photos
+
+    map_dir = work / "vancouver-map"
+    build_map(shared_data() / "osm" / "vancouver.osm.pbf").save(map_dir)
+    m = LandmarkMap.load(map_dir)
+    ds = work / "vancouver-photos"
+    simulate_photos(m, ds, photos=n_photos, queries=n_queries, seed=SEED, progress=False)
+    truth = [json.loads(line) for line in (ds / "collection_truth.jsonl").read_text().splitlines()]
+    lats = [t["lat"] for t in truth]
+    lons = [t["lon"] for t in truth]
+    span = {
+        "north_south_m": round(float(haversine_m(min(lats), lons[0], max(lats), lons[0]))),
+        "east_west_m": round(float(haversine_m(lats[0], min(lons), lats[0], max(lons)))),
+    }
+    print(f"  collection span: {span}", flush=True)
+    cfg = IndexConfig(first_octave=0, num_threads=1)  # the fast preset, reproducible
+    out: dict[str, Any] = {
+        "n_photos": n_photos,
+        "n_queries": n_queries,
+        "span": span,
+        "shard_m": shard_m,
+        "margin_m": 500.0,
+        "index": "fast preset",
+    }
+    t0 = time.perf_counter()
+    build_index(ds / "collection", work / "single", ds / "collection.csv", config=cfg)
+    out["single_build_s"] = round(time.perf_counter() - t0, 1)
+    t0 = time.perf_counter()
+    sh = build_sharded_index(ds / "collection", work / "sharded", ds / "collection.csv",
+                             shard_m=shard_m, margin_m=500.0, config=cfg)  # fmt: skip
+    out["sharded_build_s"] = round(time.perf_counter() - t0, 1)
+    out["shards"] = [s.n_photos for s in sh.shards]
+    rows = {}
+    for name in ("single", "sharded"):
+        t0 = time.perf_counter()
+        res = eval_photos(ds, work / f"report-{name}", index_path=work / name, progress=False)
+        rows[name] = {
+            "seconds": round(time.perf_counter() - t0, 1),
+            "located_fraction": res["located_fraction"],
+            "user_mean_error_m": res["user"]["mean_error_m"],
+            "user_median_error_m": res["user"]["median_error_m"],
+            "scene_mean_error_m": res["scene"]["mean_error_m"],
+            "per_query_user_error_m": [q.get("user_error_m") for q in res["per_query"]],
+            "load": _load(),
+        }
+        print(f"  eval photos on the {name} index: {rows[name]}", flush=True)
+    out["eval"] = rows
+    return out
+
+
 def _sift_like(rng: np.random.Generator, n: int) -> np.ndarray:
     """``(n, 128)`` uint8 non-negative descriptors with SIFT's L2 norm of ~512."""
     d = rng.gamma(0.6, 1.0, size=(n, 128))
@@ -300,10 +362,17 @@ def main() -> None:
     ap.add_argument("--queries", type=int, default=4)
     ap.add_argument("--poses", type=int, default=20)
     ap.add_argument("--quick", action="store_true", help="smoke run: 12 photos, 4 poses")
-    ap.add_argument("--skip", nargs="*", default=[], choices=["index", "eval", "retrieval"])
+    ap.add_argument(
+        "--skip", nargs="*", default=[], choices=["index", "eval", "retrieval", "sharded"]
+    )
+    ap.add_argument("--only", choices=["index", "eval", "retrieval", "sharded"])
+    ap.add_argument("--sharded-photos", type=int, default=120)
+    ap.add_argument("--sharded-queries", type=int, default=12)
     a = ap.parse_args()
     if a.quick:
         a.photos, a.poses = 12, 4
+    parts = ["index", "eval", "retrieval", "sharded"]
+    a.skip = [p for p in parts if p != a.only] if a.only else a.skip
     import pyrosm
 
     from geosense.maps import LandmarkMap
@@ -317,8 +386,9 @@ def main() -> None:
         map_dir = work / "map"
         build_map(Path(pyrosm.get_data("helsinki_pbf"))).save(map_dir)
         m = LandmarkMap.load(map_dir)
-        results["ray_runtime"] = bench_ray_start()
-        print(f"ray runtime: {results['ray_runtime']}", flush=True)
+        if "index" not in a.skip or "eval" not in a.skip:
+            results["ray_runtime"] = bench_ray_start()
+            print(f"ray runtime: {results['ray_runtime']}", flush=True)
         if "index" not in a.skip:
             print(f"photos index, {a.photos} photos:", flush=True)
             results["photos_index"] = bench_index(work, m, a.photos, a.queries)
@@ -329,12 +399,18 @@ def main() -> None:
             print("retrieval time per query vs index size (synthetic descriptors):", flush=True)
             sizes = (100, 400, 1600) if not a.quick else (20, 40, 80)
             results["retrieval_vs_size"] = bench_retrieval(work, sizes, 500, 10)
+        if "sharded" not in a.skip:
+            print("sharded vs single index (Vancouver):", flush=True)
+            results["sharded_vs_single"] = bench_sharded(
+                work, a.sharded_photos, a.sharded_queries, 1000.0
+            )
     results["load_at_end"] = _load()
     for k in ("photos_index", "eval_signs_images"):
         if k in results:
             r = results[k]
             print(f"{k}: speed-up 2 vs 1 worker {r['speedup_2_vs_1']}x, identical {r['identical']}")
-    save("scale" if not a.quick else "scale_quick", results)
+    name = "scale_quick" if a.quick else f"scale_{a.only}" if a.only else "scale"
+    save(name, results)
 
 
 if __name__ == "__main__":

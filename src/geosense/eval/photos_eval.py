@@ -62,6 +62,24 @@ def default_geotagger(photo_config: Any = None) -> Geotagger:
     return run
 
 
+def sharded_geotagger(ds: PhotosDataset, photo_config: Any = None) -> Geotagger:
+    """:func:`geosense.photos.shards.locate_sharded` for a sharded index: each query routed
+    by its phone GPS fix to the shard of the fix's cell (which holds every photo within the
+    index margin of the cell), like a phone that sends its coarse position; a query without
+    a fix asks every shard."""
+    fixes = {ds.root / q["name"]: q.get("gps") for q in ds.queries}
+
+    def run(index: Any, image: Path) -> dict[str, Any]:
+        from geosense.photos.shards import locate_sharded
+
+        g = fixes.get(image)
+        near = None if not g else (float(g["lat"]), float(g["lon"]), 0.0)
+        res, _ = locate_sharded(index, image, config=photo_config, near=near)
+        return res.to_dict()
+
+    return run
+
+
 def open_index(ds: PhotosDataset, index_path: Path, *, rebuild: bool = False) -> Any:
     """Load the index at ``index_path`` or build it from the dataset's collection there.
 
@@ -72,7 +90,10 @@ def open_index(ds: PhotosDataset, index_path: Path, *, rebuild: bool = False) ->
     """
     from geosense.atomic import check_output_dir
     from geosense.photos.index import PhotoIndex, build_index
+    from geosense.photos.shards import ShardedIndex, is_sharded
 
+    if is_sharded(index_path) and not rebuild:  # built by `photos index --shard-m`
+        return ShardedIndex.load(index_path)
     if index_path.exists() and not rebuild:
         try:
             return PhotoIndex.load(index_path)

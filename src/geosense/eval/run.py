@@ -84,6 +84,12 @@ def eval_photos(
     ipath = Path(index_path) if index_path else ds.root / "index"
     if index is None:
         index = open_index(ds, ipath, rebuild=rebuild_index)
+    from geosense.photos.shards import ShardedIndex
+
+    if geotagger is None and isinstance(index, ShardedIndex):
+        from geosense.eval.photos_eval import sharded_geotagger
+
+        geotagger = sharded_geotagger(ds, photo_config)
     lmap = None
     if map_path is not None:
         from geosense.maps import LandmarkMap

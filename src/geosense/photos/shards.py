@@ -329,10 +329,11 @@ def locate_sharded(
 ) -> tuple[Any, str | None]:
     """Geotag ``image`` with a sharded index; returns ``(GeoContext, shard key or None)``.
 
-    The shards asked: those within ``near = (lat, lon, radius_m)`` of the given position,
-    else within ``margin_m`` of the query's EXIF GPS tag, else all of them (as parallel
-    tasks with ``workers``); the best answer wins (located, most tag inliers, largest cluster).
-    With a position and no shard near it, the answer is the nearest shard's.
+    The shards asked: those within ``near = (lat, lon, radius_m)`` of the given position
+    (``radius_m = 0``: the shard of that cell alone, which holds every photo within the
+    index margin of the cell), else the shard of the query's EXIF GPS tag, else all of them
+    (as parallel tasks with ``workers``); the best answer wins (located, most tag inliers,
+    largest cluster). With a position and no shard near it, the nearest shard answers.
     """
     from geosense.parallel import runtime
 
@@ -343,7 +344,7 @@ def locate_sharded(
     if pos is None:
         tag = read_exif_gps(image)
         if tag is not None:
-            pos = (tag[0], tag[1], idx.margin_m)
+            pos = (tag[0], tag[1], 0.0)
     if pos is not None:
         lat, lon, radius_m = pos
         chosen = idx.route(lat, lon, radius_m) or idx.route(lat, lon, math.inf)[:1]

@@ -64,6 +64,9 @@ MAX_WORKERS = 1024
 CONNECT_TIMEOUT_S = 5.0
 """Seconds the up-front TCP check of a cluster address waits for the head node."""
 
+WORKER_NICENESS_ENV = "RAY_worker_niceness"
+"""Ray's setting of its worker processes' niceness (read by the raylet from the environment)."""
+
 _POLL_S = 0.5
 """How often the driver wakes while waiting for tasks (so Ctrl-C / SIGTERM are handled)."""
 
@@ -403,6 +406,10 @@ def _start(workers: int | None, address: str | None) -> tuple[Any, bool]:
     }
     if address is None:  # resolve_address found no $RAY_ADDRESS either
         kwargs["num_cpus"] = workers
+        # Ray starts its workers at nice 15; ours do the command's work while this process
+        # waits, so they run at the priority the in-process path runs at (on a busy machine
+        # nice-15 workers got ~20 % of a core each: measured, docs/scale.md)
+        os.environ.setdefault(WORKER_NICENESS_ENV, "0")
     else:
         kwargs["address"] = address
     try:

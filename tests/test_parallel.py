@@ -222,3 +222,40 @@ def test_tiled_locate_same_with_2_workers(ray2, signs_world, tmp_path):
     a, ta = locate_tiled(tiles, readings, rng=11, workers=1, tie_margin=1e9)
     b, tb = locate_tiled(tiles, readings, rng=11, workers=2, tie_margin=1e9)
     assert ta == tb and a.to_dict() == b.to_dict()
+
+
+def test_sigterm_stops_the_ray_runtime_and_leaves_nothing(tmp_path):
+    """SIGTERM while Ray tasks extract features: exit 143, one line, no partial index (before,
+    pycolmap's glog handler took SIGTERM: a native stack trace and the temporary folder left)."""
+    import os
+    import signal
+    import time
+
+    from PIL import Image
+
+    from geosense.photos.collection import write_gps_exif
+
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for k in range(24):
+        p = _photo(photos / f"p{k:02d}.jpg", k, (60.17 + 1e-4 * k, 24.94))
+        Image.open(p).resize((1024, 768)).save(p)  # bigger: SIFT takes a while
+        write_gps_exif(p, p, 60.17 + 1e-4 * k, 24.94)
+    out = tmp_path / "index"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "geosense", "photos", "index", str(photos), "-o", str(out),
+         "--workers", "2"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if any((d / "database.db").exists() for d in tmp_path.glob(".index*")):
+            break  # the first chunk is written: Ray is up, tasks are in flight
+        time.sleep(0.1)
+    assert proc.poll() is None, "finished before it could be stopped"
+    os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines()[-1] == "geosense: terminated"
+    assert "Traceback" not in err and "stack trace" not in err
+    assert not out.exists() and not list(tmp_path.glob(".index*"))

@@ -39,14 +39,29 @@ MAX_SEED = 2**31 - 1
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 
 
+def keep_python_sigterm() -> None:
+    """Give SIGTERM back to Python's handler after pycolmap is imported: importing it installs
+    glog's failure handler for SIGTERM, which printed a native stack trace and killed the
+    process before any clean-up (a ``photos index`` stopped with SIGTERM left its temporary
+    folder behind). Python's own record of the handler is unchanged, so re-installing it is
+    enough; only possible in the main thread (elsewhere a no-op)."""
+    import signal
+
+    with contextlib.suppress(ValueError, TypeError):
+        handler = signal.getsignal(signal.SIGTERM)
+        if handler is not None:
+            signal.signal(signal.SIGTERM, handler)
+
+
 def quiet_colmap() -> None:
     """Keep COLMAP's glog lines (INFO and WARNING) off the terminal unless the user asked for
-    debug output (``-vv``); its errors still show."""
+    debug output (``-vv``); its errors still show. Also :func:`keep_python_sigterm`."""
+    import pycolmap
+
+    keep_python_sigterm()
     if logging.getLogger("geosense").isEnabledFor(logging.DEBUG):
         return
     os.environ.setdefault("GLOG_minloglevel", "2")
-    import pycolmap
-
     with contextlib.suppress(AttributeError):
         pycolmap.logging.minloglevel = 2
 
@@ -55,6 +70,7 @@ def seed_colmap(seed: int) -> None:
     """Seed COLMAP's global random generator (used by its samplers that take no seed)."""
     import pycolmap
 
+    keep_python_sigterm()
     pycolmap.set_random_seed(int(seed))
 
 

@@ -189,17 +189,21 @@ def _stage_costs(index: Path, coll: Path, n_photos: int) -> dict[str, Any]:
     }
 
 
-def bench_eval(work: Path, m: Any, map_dir: Path, n_poses: int) -> dict[str, Any]:
+def bench_eval(
+    work: Path, m: Any, map_dir: Path, n_poses: int, interleave: bool = False
+) -> dict[str, Any]:
     from geosense.sim.scenarios import simulate_signs
 
     ds = work / "signs-ds"
     simulate_signs(m, ds, poses=n_poses, seed=SEED, progress=False)
-    runs = {}
-    for w in (1, 2):
+    runs: dict[str, Any] = {}
+    for w in (1, 2, 2, 1) if interleave else (1, 2):  # 1,2,2,1: a load drift hits both
         args = ["eval", "signs", str(ds), "--map", str(map_dir), "--mode", "images",
                 "--workers", str(w), "-o", str(work / f"report{w}")]  # fmt: skip
-        runs[f"workers_{w}"] = _run(args, work)
-        print(f"  eval signs --mode images --workers {w}: {runs[f'workers_{w}']}", flush=True)
+        r = _run(args, work)
+        print(f"  eval signs --mode images --workers {w}: {r}", flush=True)
+        runs.setdefault(f"workers_{w}", r)
+        runs.setdefault(f"all_workers_{w}", []).append(r)
     a, b = (
         _strip_seconds(json.loads((work / f"report{w}" / "results.json").read_text()))
         for w in (1, 2)
@@ -208,10 +212,11 @@ def bench_eval(work: Path, m: Any, map_dir: Path, n_poses: int) -> dict[str, Any
     same_figs = all(
         f.read_bytes() == (work / "report2" / "figures" / f.name).read_bytes() for f in figs1
     )
+    tot = {w: sum(r["wall_s"] for r in runs[f"all_workers_{w}"]) for w in (1, 2)}
     return {
         "n_poses": n_poses,
         "runs": runs,
-        "speedup_2_vs_1": round(runs["workers_1"]["wall_s"] / runs["workers_2"]["wall_s"], 3),
+        "speedup_2_vs_1": round(tot[1] / tot[2], 3),
         "identical": {
             "results_json_without_seconds": a == b,
             "figures_bytes": same_figs,
@@ -366,6 +371,7 @@ def main() -> None:
         "--skip", nargs="*", default=[], choices=["index", "eval", "retrieval", "sharded"]
     )
     ap.add_argument("--only", choices=["index", "eval", "retrieval", "sharded"])
+    ap.add_argument("--interleave", action="store_true", help="eval signs runs 1, 2, 2, 1")
     ap.add_argument("--sharded-photos", type=int, default=120)
     ap.add_argument("--sharded-queries", type=int, default=12)
     a = ap.parse_args()
@@ -394,7 +400,7 @@ def main() -> None:
             results["photos_index"] = bench_index(work, m, a.photos, a.queries)
         if "eval" not in a.skip:
             print(f"eval signs --mode images, {a.poses} poses:", flush=True)
-            results["eval_signs_images"] = bench_eval(work, m, map_dir, a.poses)
+            results["eval_signs_images"] = bench_eval(work, m, map_dir, a.poses, a.interleave)
         if "retrieval" not in a.skip:
             print("retrieval time per query vs index size (synthetic descriptors):", flush=True)
             sizes = (100, 400, 1600) if not a.quick else (20, 40, 80)
@@ -410,6 +416,7 @@ def main() -> None:
             r = results[k]
             print(f"{k}: speed-up 2 vs 1 worker {r['speedup_2_vs_1']}x, identical {r['identical']}")
     name = "scale_quick" if a.quick else f"scale_{a.only}" if a.only else "scale"
+    name += "_interleaved" if a.interleave else ""
     save(name, results)
 
 

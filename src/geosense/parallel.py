@@ -48,6 +48,7 @@ __all__ = [
     "Runtime",
     "check_address",
     "check_workers",
+    "default_threads",
     "resolve_address",
     "runtime",
 ]
@@ -63,6 +64,11 @@ MAX_WORKERS = 1024
 
 CONNECT_TIMEOUT_S = 5.0
 """Seconds the up-front TCP check of a cluster address waits for the head node."""
+
+THREADS_ENV = "GEOSENSE_THREADS"
+"""Set in every Ray worker to its task's CPUs: what "all cores" means there for the native
+libraries geosense starts (ONNX Runtime's text spotting, :func:`default_threads`), so N workers
+on N cores do not each start N threads."""
 
 WORKER_NICENESS_ENV = "RAY_worker_niceness"
 """Ray's setting of its worker processes' niceness (read by the raylet from the environment)."""
@@ -137,6 +143,20 @@ def check_address(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
         raise InputError(f"cannot reach the Ray cluster at {address}: {reason}") from None
 
 
+def default_threads() -> int:
+    """Threads a stage asked for "all cores" should start: ``$GEOSENSE_THREADS`` inside a Ray
+    worker (its task's CPUs), else the machine's cores."""
+    try:
+        n = int(os.environ.get(THREADS_ENV, "0"))
+    except ValueError:
+        n = 0
+    return n if n > 0 else max(1, os.cpu_count() or 1)
+
+
+def _in_worker(threads: float) -> None:
+    os.environ[THREADS_ENV] = str(max(1, int(threads)))
+
+
 # ------------------------------------------------------------------------- task wrappers
 @dataclass(frozen=True)
 class _UserError:
@@ -152,6 +172,11 @@ def _call(fn: Callable[..., R], *args: Any) -> R | _UserError:
         return _UserError(exc)
 
 
+def _task(threads: float, fn: Callable[..., R], *args: Any) -> R | _UserError:
+    _in_worker(threads)
+    return _call(fn, *args)
+
+
 def _unwrap(value: Any) -> Any:
     if isinstance(value, _UserError):
         raise value.error
@@ -161,7 +186,8 @@ def _unwrap(value: Any) -> Any:
 class _StatefulCall:
     """What an actor runs: ``state = make_state()`` once, then ``fn(state, item)`` per call."""
 
-    def __init__(self, make_state: Callable[[], Any]) -> None:
+    def __init__(self, make_state: Callable[[], Any], threads: float = 1.0) -> None:
+        _in_worker(threads)
         out = _call(make_state)
         self.state = out
         self.error = out if isinstance(out, _UserError) else None
@@ -249,12 +275,12 @@ class Runtime:
                     yield value
                 return
             ray = self.ray
-            task = ray.remote(num_cpus=num_cpus, max_retries=0)(_call)
+            task = ray.remote(num_cpus=num_cpus, max_retries=0)(_task)
             fn_ref = ray.put(fn)
             window = max(1, self.parallelism) * 2  # one queued task per worker keeps it busy
             yield from self._drive(
                 len(items),
-                lambda i: task.remote(fn_ref, items[i]),
+                lambda i: task.remote(num_cpus, fn_ref, items[i]),
                 window,
                 lambda i: bar.update(weight(items[i])),
             )
@@ -291,7 +317,7 @@ class Runtime:
             actor_cls = ray.remote(num_cpus=num_cpus, max_restarts=0)(_StatefulCall)
             n = min(self.parallelism, len(items))
             state_ref = ray.put(make_state)  # a map or an index: shipped once, not per actor
-            actors = [actor_cls.remote(state_ref) for _ in range(n)]
+            actors = [actor_cls.remote(state_ref, num_cpus) for _ in range(n)]
             fn_ref = ray.put(fn)
             free = list(range(n))
             owner: dict[int, int] = {}

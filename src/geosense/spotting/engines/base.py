@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from typing import ClassVar, Protocol
 
 import numpy as np
@@ -37,5 +36,8 @@ class EngineClass(Protocol):
 
 
 def thread_count(n: int) -> int:
-    """``n`` threads, or all cores for ``n <= 0``."""
-    return n if n > 0 else max(1, os.cpu_count() or 1)
+    """``n`` threads, or all cores for ``n <= 0`` (inside a Ray worker: its task's CPUs,
+    :func:`geosense.parallel.default_threads`)."""
+    from geosense.parallel import default_threads
+
+    return n if n > 0 else default_threads()

@@ -104,7 +104,9 @@ def _strip_seconds(o: Any) -> Any:
     return o
 
 
-def bench_index(work: Path, m: Any, n_photos: int, n_queries: int) -> dict[str, Any]:
+def bench_index(
+    work: Path, m: Any, n_photos: int, n_queries: int, interleave: bool = False
+) -> dict[str, Any]:
     from geosense.sim.scenarios import simulate_photos
 
     ds = work / "photos-ds"
@@ -112,15 +114,20 @@ def bench_index(work: Path, m: Any, n_photos: int, n_queries: int) -> dict[str, 
     coll = ds / "collection"
     runs: dict[str, Any] = {}
     base = ["photos", "index", str(coll), "--set", "num_threads=1", "-o"]
-    # interleaved order: serial, parallel, colmap-threads
-    runs["workers_1"] = _run([*base, str(work / "i1"), "--workers", "1"], work)
-    print(f"  photos index --workers 1: {runs['workers_1']}", flush=True)
-    runs["workers_2"] = _run([*base, str(work / "i2"), "--workers", "2"], work)
-    print(f"  photos index --workers 2: {runs['workers_2']}", flush=True)
-    runs["in_process_colmap_threads_all"] = _run(
-        ["photos", "index", str(coll), "--set", "num_threads=-1", "-o", str(work / "i3")], work
-    )
-    print(f"  photos index in-process, COLMAP threads: {runs['in_process_colmap_threads_all']}")
+    for k, w in enumerate((1, 2, 2, 1) if interleave else (1, 2)):  # 1,2,2,1: drift hits both
+        out = work / f"i{w}" if k < 2 else work / f"i{w}b"
+        r = _run([*base, str(out), "--workers", str(w)], work)
+        print(f"  photos index --workers {w}: {r}", flush=True)
+        runs.setdefault(f"workers_{w}", r)
+        runs.setdefault(f"all_workers_{w}", []).append(r)
+    if not interleave:
+        runs["in_process_colmap_threads_all"] = _run(
+            ["photos", "index", str(coll), "--set", "num_threads=-1", "-o", str(work / "i3")],
+            work,
+        )
+        print(f"  photos index in-process, COLMAP threads: {runs['in_process_colmap_threads_all']}")
+    else:
+        (work / "i3").symlink_to(work / "i1b")  # the other serial build, for the row check
     queries = sorted((ds / "queries").glob("*.jpg"))
     r1 = _retrievals(work / "i1", queries, verify=False)
     r2 = _retrievals(work / "i2", queries, verify=False)
@@ -144,13 +151,15 @@ def bench_index(work: Path, m: Any, n_photos: int, n_queries: int) -> dict[str, 
         "database_bytes": (work / "i1" / "database.db").stat().st_size,
         "visual_index_bytes": (work / "i1" / "visual_index.bin").stat().st_size,
     }
+    tot = {w: sum(r["wall_s"] for r in runs[f"all_workers_{w}"]) for w in (1, 2)}
+    c3 = runs.get("in_process_colmap_threads_all")
     return {
         "n_photos": n_photos,
         "runs": runs,
-        "speedup_2_vs_1": round(runs["workers_1"]["wall_s"] / runs["workers_2"]["wall_s"], 3),
-        "speedup_colmap_threads_vs_1": round(
-            runs["workers_1"]["wall_s"] / runs["in_process_colmap_threads_all"]["wall_s"], 3
-        ),
+        "speedup_2_vs_1": round(tot[1] / tot[2], 3),
+        "speedup_colmap_threads_vs_1": None
+        if c3 is None
+        else round(runs["workers_1"]["wall_s"] / c3["wall_s"], 3),
         "identical": same,
         "disk": {**sizes, "bytes_per_photo": round(sum(sizes.values()) / n_photos)},
         "stages_1_core": _stage_costs(work / "i1", coll, n_photos),
@@ -371,7 +380,7 @@ def main() -> None:
         "--skip", nargs="*", default=[], choices=["index", "eval", "retrieval", "sharded"]
     )
     ap.add_argument("--only", choices=["index", "eval", "retrieval", "sharded"])
-    ap.add_argument("--interleave", action="store_true", help="eval signs runs 1, 2, 2, 1")
+    ap.add_argument("--interleave", action="store_true", help="runs 1, 2, 2, 1 workers")
     ap.add_argument("--sharded-photos", type=int, default=120)
     ap.add_argument("--sharded-queries", type=int, default=12)
     a = ap.parse_args()
@@ -397,7 +406,7 @@ def main() -> None:
             print(f"ray runtime: {results['ray_runtime']}", flush=True)
         if "index" not in a.skip:
             print(f"photos index, {a.photos} photos:", flush=True)
-            results["photos_index"] = bench_index(work, m, a.photos, a.queries)
+            results["photos_index"] = bench_index(work, m, a.photos, a.queries, a.interleave)
         if "eval" not in a.skip:
             print(f"eval signs --mode images, {a.poses} poses:", flush=True)
             results["eval_signs_images"] = bench_eval(work, m, map_dir, a.poses, a.interleave)

@@ -53,7 +53,8 @@ class DemoIncomplete(GeosenseError):
 class DemoConfig:
     """Sizes of the demo (defaults fit ``make demo`` in 10 minutes on 2 cores).
 
-    poses : poses of the simulated walk. Default 12.
+    poses : poses of the simulated walk. Default 40 (enough that the ground-truth-text figures
+        are measured on 40 poses).
     photos : photos in the simulated collection (10 per scene). Default 30.
     queries : query photos to geotag. Default 3.
     seed : seed of both simulations and of the evaluation. Default 0.
@@ -61,7 +62,7 @@ class DemoConfig:
         (ground-truth words only). Default ``"images"``.
     """
 
-    poses: int = 12
+    poses: int = 40
     photos: int = 30
     queries: int = 3
     seed: int = 0

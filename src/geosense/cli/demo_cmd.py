@@ -16,7 +16,7 @@ def demo(
         "--out",
         help="Folder for the map, datasets and report (new, empty or an earlier demo's).",
     ),
-    poses: int = typer.Option(12, help="Poses of the simulated walk."),
+    poses: int = typer.Option(40, help="Poses of the simulated walk."),
     photos: int = typer.Option(30, help="Photos in the simulated collection."),
     queries: int = typer.Option(3, help="Query photos to geotag."),
     seed: int = seed_option(help="Seed of the simulations and the evaluation."),

@@ -53,7 +53,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = ap.parse_args(argv)
     work = args.work or Path(tempfile.mkdtemp(prefix="geosense-image-walks-"))
     results: dict[str, Any] = {"poses": args.poses, "seed": args.seed, "cities": {}}
-    engines = {"default": SignConfig(), "old default": SignConfig().replace(**OLD_DEFAULT)}
+    engines = {
+        "default": SignConfig(),
+        "mixture visibility": SignConfig(visibility="mixture"),
+        "old default": SignConfig().replace(**OLD_DEFAULT),
+    }
     for city in args.cities.split(","):
         root = work / city
         root.mkdir(parents=True, exist_ok=True)

@@ -54,6 +54,7 @@ def configs() -> dict[str, SignConfig]:
     """The configurations compared (the old default's facing veto is reachable by settings)."""
     return {
         "default": SignConfig(),
+        "mixture visibility": SignConfig(visibility="mixture"),
         "default + street spans": SignConfig(street_spans=True),
         "default + ambiguous": SignConfig(flag_ambiguous=True),
         "paper": SignConfig.paper(),
@@ -67,8 +68,9 @@ OLD_DEFAULT: dict[str, Any] = {
     "n_particles": 1000,
     "gps_outlier_prob": 0.0,
 }
-"""Settings that turn the default back into the previous default (hard facing veto, plain GPS
-prior, no ambiguous status; the brand-word filter change has no switch)."""
+"""Settings that turn the default back into the previous default (1000 particles, plain GPS
+prior, no tempering of repeated text; the brand-word filter change has no switch). The default
+visibility is the veto again, so ``"visibility": "veto"`` is a no-op kept for clarity."""
 
 
 def _case(m: LandmarkMap, xy: np.ndarray, readings: list, gps: dict | None) -> dict[str, Any]:

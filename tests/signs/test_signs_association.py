@@ -129,7 +129,7 @@ def test_visibility_veto_follows_the_facing_of_the_sign():
 
 def test_visibility_mixture_keeps_signs_facing_away_with_less_probability():
     m = _map(["Cafe Java", "Cafe Java"], xy=[[0, 0], [100, 0]], facing=[0.0, 180.0])
-    cfg = SignConfig()
+    cfg = SignConfig(visibility="mixture")
     o = _obs(m, "Cafe Java", bearing=180.0, cfg=cfg)
     assert o.candidates.tolist() == [0, 1]  # the facing-consistent one first
     limit = cfg.view_limit_deg + cfg.view_noise_sigmas * cfg.compass_sigma_deg

@@ -81,7 +81,9 @@ class SignConfig:
     view_noise_sigmas:
         ... plus this many ``compass_sigma_deg``: the bearing is measured with compass noise.
     visibility:
-        ``"mixture"`` (default): the facing rule is a likelihood, not a veto. The view angle
+        ``"veto"`` (default): the paper's hard rule (a sign not facing the observer is no
+        candidate; exact points; hard range). ``"mixture"``: the facing rule is a likelihood,
+        not a veto. The view angle
         of a true sign is a mixture of a facing-consistent term (``U(0, L)``, ``L`` the limit
         above) with weight ``facing_weight`` and an any-direction term (``U(0, 180)``): OSM
         puts a shop's node anywhere in its footprint, corner shops face two streets, blade
@@ -91,8 +93,12 @@ class SignConfig:
         ``(1 - q) N(sigma) + q N(sqrt(sigma^2 + atan(s / d)^2))``), and the reading range is
         soft (a half-normal tail of ``range_tail_m`` beyond the map's range). Every weight is
         measured on Vancouver and Moscow (``tools/fit_sign_visibility.py``, 300 independent-
-        protocol poses each, seed 101), cities no benchmark reports. ``"veto"``: the paper's
-        hard rule (a sign not facing the observer is no candidate; exact points; hard range).
+        protocol poses each, seed 101), cities no benchmark reports. Not the default: on
+        ground-truth text of the independent protocol it ends the "unknown" answers (Munich
+        20 % -> 0 %), but on simulated image walks (OCR'd words, distractor texts, the
+        perturbed world; ``benchmarks/bench_signs_images.py``, 30 poses, seed 5) it answers
+        "ok" hundreds of metres away where the veto does not (mean error Munich 69.4 vs
+        6.5 m, Helsinki 32.5 vs 14.5 m; the largest error 1738 vs 17 m and 397 vs 82 m).
     facing_weight, street_facing_weight:
         Weight of the facing-consistent term for places and for street-name plates (measured:
         0.39 and 0.0: a street's name is read from either side).
@@ -239,7 +245,7 @@ class SignConfig:
     top_n: int = 20
     view_limit_deg: float = 90.0
     view_noise_sigmas: float = 2.0
-    visibility: Literal["mixture", "veto"] = "mixture"
+    visibility: Literal["mixture", "veto"] = "veto"
     facing_weight: float = 0.39
     street_facing_weight: float = 0.0
     position_sigma_m: float = 160.0

@@ -135,17 +135,17 @@ def locate(
     resolve_address(ray_address, check_workers(workers))
     pos = None if near is None else parse_near(near)
     cfg = load(PhotoConfig, given)
+    lmap = None
+    if map_path is not None:  # checked before any shard or index is opened
+        from geosense.maps import LandmarkMap
+
+        lmap = LandmarkMap.load(map_path)
     if is_sharded(index_dir):
         res, _ = locate_sharded(index_dir, query, config=cfg, near=pos, workers=workers,
                                 ray_address=ray_address, map_dir=map_path)  # fmt: skip
     elif near is not None or workers not in (None, 1) or ray_address is not None:
         raise InputError("--near, --workers and --ray-address apply to a sharded index only")
     else:
-        lmap = None
-        if map_path is not None:
-            from geosense.maps import LandmarkMap
-
-            lmap = LandmarkMap.load(map_path)
         res = geotag_photo(index_dir, query, config=cfg, lmap=lmap)
     if as_json:
         print_json(res.to_dict())

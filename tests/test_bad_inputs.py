@@ -245,6 +245,10 @@ def _walk(steps: list | None) -> dict:
     return doc
 
 
+_ONE_STEP_WALK = _write("w.json", json.dumps(_walk([_STEP0])))
+"""A valid one-step walk at ``{bad}/w.json``: the rows that test the options, not the file."""
+
+
 def _leg(distance: object, heading: object) -> str:
     return f'{{"distance_m": {distance}, "heading_deg": {heading}}}'
 
@@ -886,37 +890,37 @@ INPUT_CASES = [
         "track-unknown-map",
         ("signs", "track", "--map", "{sandbox}/nomap", "{bad}/w.json"),
         "map not found",
-        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+        setup=_ONE_STEP_WALK,
     ),
     Case(
         "track-map-is-a-dataset",
         ("signs", "track", "--map", "{sds}", "{bad}/w.json"),
         "map",
-        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+        setup=_ONE_STEP_WALK,
     ),
     Case(
         "track-unknown-setting",
         ("signs", "track", "--map", "{map}", "{bad}/w.json", "--set", "particles=9"),
         "unknown settings: particles",
-        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+        setup=_ONE_STEP_WALK,
     ),
     Case(
         "track-bad-setting",
         ("signs", "track", "--map", "{map}", "{bad}/w.json", "--set", "recovery_share=2"),
         "recovery_share",
-        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+        setup=_ONE_STEP_WALK,
     ),
     Case(
         "track-json-and-geojson",
         ("signs", "track", "--map", "{map}", "{bad}/w.json", "--json", "--geojson"),
         "exclude each other",
-        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+        setup=_ONE_STEP_WALK,
     ),
     Case(
         "track-seed-negative",
         ("signs", "track", "--map", "{map}", "{bad}/w.json", "--seed", "-1"),
         "seed",
-        setup=_write("w.json", json.dumps(_walk([_STEP0]))),
+        setup=_ONE_STEP_WALK,
     ),
 ]
 

@@ -229,12 +229,17 @@ class Server:
         return code
 
 
-def signs_load(srv: Server, bodies: list[dict[str, Any]], clients: int) -> dict[str, Any]:
-    """:func:`_signs_load` plus the CPU time per request of the server's processes and of the
-    client (this process), which share the machine's cores."""
+def signs_load(
+    srv: Server, bodies: list[dict[str, Any]], clients: int, client: str = "httpx"
+) -> dict[str, Any]:
+    """:func:`_signs_load` (``client="httpx"``) or :func:`_signs_load_aiohttp` plus the CPU
+    time per request of the server's processes and of the client (this process), which share
+    the machine's cores."""
     pids = srv.pids()
     s0, c0 = {p: _cpu_s(p) for p in pids}, time.process_time()
-    res = asyncio.run(_signs_load(srv.url, bodies, clients))
+    load = _signs_load if client == "httpx" else _signs_load_aiohttp
+    res = asyncio.run(load(srv.url, bodies, clients))
+    res["client"] = client
     used = {p: _cpu_s(p) - s0[p] for p in pids}
     res["server_cpu_ms_per_request"] = 1000 * sum(used.values()) / len(bodies)
     # how the work split between the processes (the kernel hands connections to workers)
@@ -264,6 +269,56 @@ async def _signs_load(url: str, bodies: list[dict[str, Any]], clients: int) -> d
                 parts = dict(
                     p.strip().split(";dur=") for p in r.headers["server-timing"].split(",")
                 )
+                wait.append(float(parts["queue"]) / 1000)
+                solve.append(float(parts["solve"]) / 1000)
+
+    t0 = time.perf_counter()
+    await asyncio.gather(*(client() for _ in range(clients)))
+    total = time.perf_counter() - t0
+    return {
+        "clients": clients,
+        "requests": len(bodies),
+        "statuses": {str(k): v for k, v in statuses.items()},
+        "requests_per_s": len(bodies) / total,
+        **_summary_ms(rtt),
+        "server_solve_p50_ms": 1000 * _pct(solve, 50),
+        "server_queue_p50_ms": 1000 * _pct(wait, 50),
+        "server_queue_p95_ms": 1000 * _pct(wait, 95),
+    }
+
+
+async def _signs_load_aiohttp(
+    url: str, bodies: list[dict[str, Any]], clients: int
+) -> dict[str, Any]:
+    """:func:`_signs_load` with aiohttp's client (a keep-alive connection per client): the
+    same requests for a fifth of httpx's client CPU per request, which on a 2-core machine
+    is CPU the server does not get."""
+    import aiohttp
+
+    queue: asyncio.Queue[int] = asyncio.Queue()
+    for i in range(len(bodies)):
+        queue.put_nowait(i)
+    rtt: list[float] = []
+    solve: list[float] = []
+    wait: list[float] = []
+    statuses: dict[int, int] = {}
+
+    async def client() -> None:
+        conn = aiohttp.TCPConnector(limit=1)
+        timeout = aiohttp.ClientTimeout(total=120.0)
+        async with aiohttp.ClientSession(url, connector=conn, timeout=timeout) as c:
+            async with c.get("/healthz") as r:  # open the connection outside the timing
+                await r.read()
+            while not queue.empty():
+                body = bodies[queue.get_nowait()]
+                t = time.perf_counter()
+                async with c.post("/v1/signs/locate", json=body) as r:
+                    await r.read()
+                    rtt.append(time.perf_counter() - t)
+                    statuses[r.status] = statuses.get(r.status, 0) + 1
+                    parts = dict(
+                        p.strip().split(";dur=") for p in r.headers["server-timing"].split(",")
+                    )
                 wait.append(float(parts["queue"]) / 1000)
                 solve.append(float(parts["solve"]) / 1000)
 
@@ -339,22 +394,26 @@ def main() -> None:
             "--index", f"fountain={fountain['index']}",
         ]  # fmt: skip
         runs: dict[str, Any] = {}
-        for workers in (1, 2):
-            print(f"server, {workers} worker(s) ...", flush=True)
-            srv = Server(
-                [*serve_args, "--workers", str(workers)], tmp / f"server-{workers}.log", workers
-            )
+        setups = [
+            ("workers_1", ["--workers", "1"], 1),
+            ("workers_2", ["--workers", "2"], 2),
+            ("sign_processes_2", ["--workers", "1", "--sign-processes", "2"], 1),
+        ]
+        for name, extra, workers in setups:
+            print(f"server, {' '.join(extra)} ...", flush=True)
+            srv = Server([*serve_args, *extra], tmp / f"server-{name}.log", workers)
             run: dict[str, Any] = {"start_s": srv.start_s, "memory_at_start": srv.memory_mb()}
             half = len(bodies) // 2
-            if workers == 1:
+            if name != "workers_2":
                 run["signs_1_client"] = signs_load(srv, bodies[:half], 1)
             run["signs_8_clients"] = signs_load(srv, bodies, 8)
-            if workers == 1:
+            run["signs_8_clients_aiohttp"] = signs_load(srv, bodies, 8, client="aiohttp")
+            if name == "workers_1":
                 run["photos_sequential"] = asyncio.run(_photos(srv.url, fountain["queries"][:6], 1))
                 run["photos_4_at_once"] = asyncio.run(_photos(srv.url, fountain["queries"][6:], 4))
             run["memory_peak"] = srv.memory_mb("VmHWM")
             run["exit_code"] = srv.stop()
-            runs[f"workers_{workers}"] = run
+            runs[name] = run
         print("server, 1 worker, no access log ...", flush=True)
         srv = Server([*serve_args, "--no-access-log"], tmp / "server-quiet.log")
         runs["workers_1_no_access_log"] = {
@@ -363,6 +422,12 @@ def main() -> None:
         }
         out["http"] = runs
     one = out["http"]["workers_1"]["signs_1_client"]
+    out["summary_8_clients_p50_ms"] = {
+        f"{name} / {client}": round(run[key]["p50_ms"], 2)
+        for name, run in out["http"].items()
+        for key, client in (("signs_8_clients", "httpx"), ("signs_8_clients_aiohttp", "aiohttp"))
+        if key in run
+    }
     out["ratios"] = {
         "cli_over_http_1_client_p50": out["cli"]["p50_ms"] / one["p50_ms"],
         "http_1_client_over_in_process_p50": one["p50_ms"] / out["in_process"]["p50_ms"],
@@ -379,7 +444,12 @@ def main() -> None:
     save("serve", out)
     print(
         json.dumps(
-            {"ratios": out["ratios"], "load": [out["load_before"], out["load_after"]]}, indent=2
+            {
+                "8_clients_p50_ms": out["summary_8_clients_p50_ms"],
+                "ratios": out["ratios"],
+                "load": [out["load_before"], out["load_after"]],
+            },
+            indent=2,
         )
     )
 

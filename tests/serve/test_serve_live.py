@@ -149,6 +149,60 @@ def test_workers_share_the_port_and_stop_together(helsinki_dir, tmp_path):
     assert "Traceback" not in server.output()
 
 
+def test_sign_processes_answer_as_the_thread_does_and_spread_the_work(helsinki_dir, tmp_path):
+    """``--sign-processes 2``: the same answers as the in-thread server for the same requests,
+    concurrent ones solved by both solver processes; a solver killed between
+    requests costs a 503 at most, then the pool answers again; SIGTERM stops everything."""
+    bodies = _jittered(24, seed=3)
+    plain = LiveServer(["--map", f"helsinki={helsinki_dir}"], tmp_path / "plain.log")
+    plain.start()
+    try:
+        want = [httpx.post(plain.url + "/v1/signs/locate", json=b).json() for b in bodies]
+    finally:
+        assert plain.stop() == 0
+    server = LiveServer(
+        ["--map", f"helsinki={helsinki_dir}", "--sign-processes", "2"], tmp_path / "log"
+    )
+    server.start()
+    try:
+        lanes = httpx.get(server.url + "/healthz").json()["lanes"]
+        assert lanes["signs"]["processes"] == 2
+        solvers = lanes["signs"]["pids"]
+        assert len(solvers) == 2 and set(solvers) <= set(_children(server.proc.pid)), solvers
+        before = {p: _cpu_ticks(p) for p in solvers}
+        answers = asyncio.run(_load(server.url, bodies, clients=4))
+        assert [a.json() for a in answers] == want
+        busy = [p for p in solvers if _cpu_ticks(p) > before[p]]
+        assert len(busy) == 2, "concurrent solves should run in both solver processes"
+        os.kill(solvers[0], 9)
+        codes = []
+        for b in bodies[:6]:
+            r = httpx.post(server.url + "/v1/signs/locate", json=b)
+            codes.append(r.status_code)
+            assert r.status_code in (200, 503), r.text
+            if r.status_code == 503:
+                assert "restarted" in r.json()["error"]
+        assert codes[-1] == 200, codes
+    finally:
+        code = server.stop()
+    assert code == 0, server.output()
+    assert "Traceback" not in server.output()
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in os.listdir(f"/proc/{pid}/task"):
+        with open(f"/proc/{pid}/task/{task}/children") as f:
+            out += [int(c) for c in f.read().split()]
+    return out
+
+
+def _cpu_ticks(pid: int) -> int:
+    with open(f"/proc/{pid}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])
+
+
 def test_port_in_use_is_one_line(helsinki_dir):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -174,6 +228,10 @@ def test_port_in_use_is_one_line(helsinki_dir):
         (["--map", "a=MAP", "--port", "0"], "--port must be in [1, 65535]"),
         (["--map", "a=MAP", "--port", "70000"], "--port must be in [1, 65535]"),
         (["--map", "a=MAP", "--workers", "0"], "--workers must be in [1, 64]"),
+        (["--map", "a=MAP", "--sign-processes", "-1"], "sign_processes must be in [0, 64]"),
+        (["--map", "a=MAP", "--sign-processes", "65"], "sign_processes must be in [0, 64]"),
+        (["--map", "a=MAP", "--sign-processes", "two"], "--sign-processes"),
+        (["--map", "a=MAP", "--set", "sign_processes=1.5"], "sign_processes"),
         (["--map", "a=MAP", "--set", "max_fotos=3"], "max_fotos"),
         (["--map", "a=MAP", "--set", "max_photos=-1"], "max_photos must be >= 1"),
         (["--map", "a=MAP", "--set", "oops"], "--set expects key=value"),

@@ -197,3 +197,38 @@ def test_association_is_fast_on_a_large_dictionary():
         assert q in {str(m.names[i]) for i in o.candidates}
     per_query_ms = (time.process_time() - t0) / len(queries) * 1000
     assert per_query_ms < 100, per_query_ms
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_dense_pair_pass_gives_the_grid_and_kdtree_answer(seed, monkeypatch):
+    """Few candidates are compared pair by pair (one array), many through the grid and the
+    KD-tree: both must give the same candidates, order and support. Random chains of shops
+    with mixed ranges, repeated texts, and a far cluster, so both passes have work."""
+    import geosense.signs.association as assoc
+
+    rng = np.random.default_rng(seed)
+    chains = ["Starbucks", "Cafe Java", "Volksbank", "Apotheke", "Rossmann", "Kiosk"]
+    names = [chains[i] for i in rng.integers(0, len(chains), 300)]
+    xy = rng.uniform(-800, 800, size=(300, 2))
+    xy[:40] += 5000.0  # a far cluster
+    ranges = rng.uniform(20.0, 90.0, 300)
+    m = LandmarkMap.from_arrays(
+        frame=FRAME,
+        ids=[f"node/{i}" for i in range(300)],
+        names=names,
+        xy=xy,
+        facing_deg=np.full(300, np.nan),
+        range_m=ranges,
+    )
+    cfg = SignConfig(top_n=8)
+    texts = [chains[i] for i in rng.integers(0, len(chains), int(rng.integers(2, 6)))]
+    obs = [_obs(m, t, float(rng.uniform(0, 360)), cfg) for t in texts]
+    assert sum(len(o) for o in obs) <= assoc.DENSE_SUPPORT_MAX
+    dense = prune_cooccurrence(obs, m, cfg)
+    monkeypatch.setattr(assoc, "DENSE_SUPPORT_MAX", -1)
+    grid = prune_cooccurrence(obs, m, cfg)
+    assert any(len(o) for o in grid)
+    for a, b in zip(dense, grid, strict=True):
+        assert a.candidates.tolist() == b.candidates.tolist()
+        assert a.support.tolist() == b.support.tolist()
+        assert a.probs.tolist() == b.probs.tolist()

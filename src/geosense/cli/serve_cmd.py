@@ -21,6 +21,12 @@ def serve(
     workers: int = typer.Option(
         1, "--workers", help="Worker processes, each with its own copy of the maps (~cores)."
     ),
+    sign_processes: int | None = typer.Option(
+        None,
+        "--sign-processes",
+        help="Sign solver processes fed by each server process (~cores; 0: in-thread). "
+        "Spreads solves evenly whatever connection they arrive on.",
+    ),
     limits: Path | None = typer.Option(
         None, "--limits", help="JSON file of limits (see docs/serve.md)."
     ),
@@ -46,6 +52,8 @@ def serve(
 
     base = load_config_file(ServeConfig, limits) if limits is not None else ServeConfig()
     cfg = load_config(ServeConfig, parse_settings(settings or []), base=base)
+    if sign_processes is not None:
+        cfg = load_config(ServeConfig, {"sign_processes": sign_processes}, base=cfg)
     run_server(
         parse_named(maps or [], "--map"),
         parse_named(indexes or [], "--index"),

@@ -44,12 +44,13 @@ from geosense.serve.engines import (
     check_gps,
     check_image_file,
     config_dict,
-    estimate_document,
     images_document,
+    json_bytes,
     photo_document,
 )
 from geosense.serve.limits import BodyLimit, ServeConfig
 from geosense.serve.runtime import Busy, Runtime, make_lanes
+from geosense.serve.solvers import SolverRestarted
 
 log = logging.getLogger(__name__)
 
@@ -74,27 +75,6 @@ NAME_RE = re.compile(r"[^A-Za-z0-9._-]+")
 
 
 # ------------------------------------------------------------------------------ JSON answers
-def _finite(obj: Any) -> Any:
-    """``obj`` with non-finite floats as None (JSON has no NaN)."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
-
-
-def json_bytes(obj: Any) -> bytes:
-    """UTF-8 JSON; a non-finite float (which JSON cannot carry) becomes null."""
-    try:
-        text = json.dumps(obj, ensure_ascii=False, allow_nan=False)
-    except ValueError:
-        log.warning("answer held a non-finite number; sent as null")
-        text = json.dumps(_finite(obj), ensure_ascii=False, allow_nan=False)
-    return text.encode("utf-8")
-
-
 def json_response(body: bytes | Any, status: int = 200, **headers: str) -> Response:
     data = body if isinstance(body, bytes) else json_bytes(body)
     return Response(data, status_code=status, media_type="application/json", headers=headers)
@@ -285,13 +265,21 @@ def create_app(runtime: Runtime) -> FastAPI:
     reverse proxy gives it (uvicorn's ``root_path``, ``geosense serve --root-path``).
     """
     cfg = runtime.config
-    lanes = make_lanes(cfg)
+    lanes = make_lanes(cfg, runtime.maps)
 
     @contextlib.asynccontextmanager
     async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
-        yield
-        for lane in lanes.values():
-            lane.shutdown()
+        # solver processes (--sign-processes) load their maps before the first request; started
+        # from this thread, which lives as long as the server (their parent-death signal
+        # follows the thread that started them)
+        solvers = lanes["signs"].start()
+        if solvers:
+            log.info("sign solver processes ready: %s", ", ".join(map(str, solvers)))
+        try:
+            yield
+        finally:
+            for lane in lanes.values():
+                lane.shutdown()
 
     app = FastAPI(
         title="geosense",
@@ -318,7 +306,8 @@ def create_app(runtime: Runtime) -> FastAPI:
         return error_response(500, "the server could not read its own map or index data")
 
     @app.exception_handler(Busy)
-    async def _busy(_request: Request, exc: Busy) -> Response:
+    @app.exception_handler(SolverRestarted)
+    async def _busy(_request: Request, exc: Exception) -> Response:
         return error_response(503, str(exc), **{"Retry-After": "1"})
 
     @app.exception_handler(HTTPException)
@@ -450,13 +439,8 @@ def create_app(runtime: Runtime) -> FastAPI:
                 f"too many observations: {len(obs)} (this server's limit is {cfg.max_observations})"
             )
 
-        def solve() -> tuple[bytes, float, float]:
-            started = time.perf_counter()
-            body = json_bytes(estimate_document(engine.locate(doc, seed=seed), fmt))
-            return body, started, time.perf_counter()
-
         queued = time.perf_counter()
-        body, started, done = await lanes["signs"].run(solve)
+        body, started, done = await lanes["signs"].solve(engine, doc, seed, fmt)
         timing = f"queue;dur={1e3 * (started - queued):.2f}, solve;dur={1e3 * (done - started):.2f}"
         return json_response(body, **{"Server-Timing": timing})
 

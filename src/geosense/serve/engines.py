@@ -18,6 +18,7 @@ import json
 import logging
 import math
 import os
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -65,6 +66,27 @@ COORD_DIGITS = 7
 
 
 # --------------------------------------------------------------------------- result documents
+def _finite(obj: Any) -> Any:
+    """``obj`` with non-finite floats as None (JSON has no NaN)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def json_bytes(obj: Any) -> bytes:
+    """UTF-8 JSON; a non-finite float (which JSON cannot carry) becomes null."""
+    try:
+        text = json.dumps(obj, ensure_ascii=False, allow_nan=False)
+    except ValueError:
+        log.warning("answer held a non-finite number; sent as null")
+        text = json.dumps(_finite(obj), ensure_ascii=False, allow_nan=False)
+    return text.encode("utf-8")
+
+
 def estimate_document(estimate: Any, fmt: Format) -> dict[str, Any]:
     """A sign estimate as ``signs locate --json`` (``"json"``), ``--geojson`` (``"geojson"``) or
     both in one envelope (``"both"``: ``{"estimate": ..., "geojson": ...}``, for the page)."""
@@ -73,6 +95,16 @@ def estimate_document(estimate: Any, fmt: Format) -> dict[str, Any]:
     if fmt == "geojson":
         return estimate.to_geojson()
     return {"estimate": estimate.to_dict(), "geojson": estimate.to_geojson()}
+
+
+def solve_signs(
+    engine: MapEngine, doc: dict[str, Any], seed: int | None, fmt: Format
+) -> tuple[bytes, float, float]:
+    """One ``POST /v1/signs/locate``: the answer's bytes and when the solve started and ended
+    (``time.perf_counter``, a clock shared by the server's processes on Linux)."""
+    started = time.perf_counter()
+    body = json_bytes(estimate_document(engine.locate(doc, seed=seed), fmt))
+    return body, started, time.perf_counter()
 
 
 def images_document(result: Any, fmt: Format) -> dict[str, Any]:
@@ -247,8 +279,13 @@ def probe_map(path: Path) -> Literal["map", "tiles"]:
 def _warm(m: Any) -> None:
     """One solve on ``m`` so everything the sign engine builds per map on first use (the
     word-match index, the building raster) exists before the first request."""
+    from geosense.signs.config import SignConfig
     from geosense.signs.locate import locate_signs
+    from geosense.signs.sight import Sight
 
+    cfg = SignConfig()
+    if cfg.line_of_sight or cfg.avoid_buildings:  # the building raster, which a solve whose
+        Sight.for_map(m, cfg.sight_cell_m)  # two words never co-occur would not build
     names = list(dict.fromkeys(str(n) for n in m.names if n))[:2]
     if len(names) < 2:
         return
@@ -273,6 +310,8 @@ class MapEngine:
     name: str
     kind: Literal["map", "tiles"]
     features: FeatureIndex
+    path: Path | None = None
+    """The folder it was loaded from (for the sign-solver processes; never sent to clients)."""
     _map: Any = field(default=None, repr=False)
     _tiles: Any = field(default=None, repr=False)
     _info: dict[str, Any] = field(default_factory=dict, repr=False)
@@ -302,7 +341,7 @@ class MapEngine:
                 **{k: len(v) for k, v in feats.features.items()},
                 "bbox": list(feats.bbox) if feats.bbox else None,
             }
-            return cls(name, "tiles", feats, _tiles=ts, _info=info)
+            return cls(name, "tiles", feats, p.resolve(), _tiles=ts, _info=info)
         from geosense.maps import LandmarkMap
 
         m = LandmarkMap.load(p)
@@ -310,7 +349,7 @@ class MapEngine:
         info = {"kind": "map", **m.info()}
         if info.get("source"):
             info["source"] = Path(str(info["source"])).name  # no server paths in answers
-        return cls(name, "map", build_features([m]), _map=m, _info=info)
+        return cls(name, "map", build_features([m]), p.resolve(), _map=m, _info=info)
 
     def info(self) -> dict[str, Any]:
         """``GET /v1/maps/{name}``: the map's counts, box and provenance (``map info --json``;

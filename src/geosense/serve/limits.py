@@ -44,6 +44,11 @@ class ServeConfig:
     sign_queue:
         Sign solves waiting per worker process before the server answers 503 (busy).
         Default 64.
+    sign_processes:
+        Solver processes for the sign solves (``--sign-processes``), each with its own copy of
+        the maps, fed by the server process: solves spread evenly over the cores whatever
+        connection they arrive on. Default 0: solves run in one thread of the server process
+        (parallelism then comes from ``--workers`` only).
     heavy_queue:
         Photo requests (text spotting, photo geotagging) waiting per worker process before 503.
         Default 8.
@@ -66,6 +71,7 @@ class ServeConfig:
     max_observations: int = 200
     max_features: int = 50_000
     sign_queue: int = 64
+    sign_processes: int = 0
     heavy_queue: int = 8
     serialize_photo_queries: bool = True
     graceful_timeout_s: float = 30.0
@@ -87,10 +93,20 @@ class ServeConfig:
         ):
             if getattr(self, name) < 1:
                 raise InputError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 <= self.sign_processes <= 64:
+            raise InputError(f"sign_processes must be in [0, 64], got {self.sign_processes}")
         if not 16 <= self.thumbnail_px <= 2048:
             raise InputError(f"thumbnail_px must be in [16, 2048], got {self.thumbnail_px}")
         if not self.graceful_timeout_s > 0:
             raise InputError(f"graceful_timeout_s must be > 0, got {self.graceful_timeout_s}")
+
+
+class Busy(Exception):
+    """A lane's queue is full: the request is refused with 503 and ``Retry-After``."""
+
+    def __init__(self, lane: str, waiting: int) -> None:
+        super().__init__(f"server busy: {waiting} {lane} requests already waiting; retry shortly")
+        self.lane = lane
 
 
 def load_serve_config(mapping: dict[str, Any] | None) -> ServeConfig:

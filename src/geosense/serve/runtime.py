@@ -8,7 +8,9 @@ answers 503 (busy) at once instead of queueing without end:
 
 * ``signs``: sign solves (CPU-bound numpy and Python, milliseconds). One thread per process:
   two solves in one process would only take turns on the GIL, so parallelism comes from
-  worker processes (``--workers``), each with its own copy of the maps.
+  worker processes (``--workers``), each with its own copy of the maps, or from solver
+  processes fed by this one (``--sign-processes``, :mod:`geosense.serve.solvers`), which
+  spread the solves evenly over the cores whatever connection they arrive on.
 * ``ocr``: text spotting of uploaded photos (ONNX Runtime, about a second per photo).
 * ``files``: thumbnails of collection photos for the page (two threads, so they never wait
   behind a photo query).
@@ -34,19 +36,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-from geosense.serve.engines import InputError, MapEngine, PhotoEngine
-from geosense.serve.limits import ServeConfig
+from geosense.serve.engines import Format, InputError, MapEngine, PhotoEngine, solve_signs
+from geosense.serve.limits import Busy, ServeConfig
+from geosense.serve.solvers import ProcessSignLane
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
-
-
-class Busy(Exception):
-    """A lane's queue is full: the request is refused with 503 and ``Retry-After``."""
-
-    def __init__(self, lane: str, waiting: int) -> None:
-        super().__init__(f"server busy: {waiting} {lane} requests already waiting; retry shortly")
-        self.lane = lane
 
 
 class Lane:
@@ -87,6 +82,20 @@ class Lane:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
+
+
+class SignLane(Lane):
+    """The ``signs`` lane in this process: one thread (see the module docstring)."""
+
+    async def solve(
+        self, engine: MapEngine, doc: dict[str, Any], seed: int | None, fmt: Format
+    ) -> tuple[bytes, float, float]:
+        """:func:`~geosense.serve.engines.solve_signs` in the lane's thread."""
+        return await self.run(solve_signs, engine, doc, seed, fmt)
+
+    def start(self) -> list[int]:
+        """Nothing to start (the thread starts on first use); no solver processes."""
+        return []
 
 
 class IndexLock:
@@ -150,11 +159,16 @@ class Runtime:
             yield
 
 
-def make_lanes(config: ServeConfig) -> dict[str, Lane]:
-    """The lanes of one app (see the module docstring); they live as long as the app."""
+def make_lanes(config: ServeConfig, maps: Mapping[str, MapEngine] | None = None) -> dict[str, Any]:
+    """The lanes of one app (see the module docstring); they live as long as the app. With
+    ``config.sign_processes``, the ``signs`` lane is a pool of solver processes loading
+    ``maps`` (:class:`~geosense.serve.solvers.ProcessSignLane`)."""
     photo_threads = 1 if config.serialize_photo_queries else 2
+    signs: Any = SignLane("signs", 1, config.sign_queue)
+    if config.sign_processes and maps:
+        signs = ProcessSignLane(dict(maps), config.sign_processes, config.sign_queue)
     return {
-        "signs": Lane("signs", 1, config.sign_queue),
+        "signs": signs,
         "ocr": Lane("ocr", 1, config.heavy_queue),
         "photos": Lane("photos", photo_threads, config.heavy_queue),
         "files": Lane("files", 2, 4 * config.heavy_queue),

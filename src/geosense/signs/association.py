@@ -162,6 +162,7 @@ class MatchIndex:
     vocab: Vocabulary
     texts: NDArray[np.object_]
     texts_nospace: NDArray[np.object_]
+    text_spaced: NDArray[np.bool_]
     text_chars: NDArray[np.intp]
     text_ntok: NDArray[np.intp]
     text_tok_ptr: NDArray[np.intp]
@@ -217,6 +218,7 @@ class MatchIndex:
             vocab=vocab,
             texts=texts,
             texts_nospace=nospace,
+            text_spaced=np.asarray([" " in t for t in texts], dtype=bool),
             text_chars=chars,
             text_ntok=np.diff(text_tok_ptr),
             text_tok_ptr=text_tok_ptr,
@@ -346,9 +348,13 @@ def match_text(
     # no text needs more edits than this to pass (rapidfuzz stops early above the cutoff)
     cut = math.ceil(s_max * float(longer.max()) / scale) if len(cand) else 0
     kw = {"scorer": Levenshtein.distance, "score_cutoff": cut, "dtype": np.int32}
-    d_full = process.cdist([query], index.texts[cand], **kw)[0]
-    d_ns = process.cdist([qn], index.texts_nospace[cand], **kw)[0]
-    s = scale * np.minimum(d_full, d_ns) / longer
+    d = process.cdist([query], index.texts[cand], **kw)[0]
+    # without spaces: a query of one word against a text of one word is the same pair again
+    spaced = slice(None) if qn != query else np.flatnonzero(index.text_spaced[cand])
+    if qn != query or len(spaced):
+        d_ns = process.cdist([qn], index.texts_nospace[cand[spaced]], **kw)[0]
+        d[spaced] = np.minimum(d[spaced], d_ns)
+    s = scale * d / longer
     # token-wise, for the texts that can pass that way: each read word to the closest word of
     # the text, unread words of the text cost partial_penalty
     sub = np.flatnonzero(tok_ok)
@@ -506,10 +512,9 @@ def prune_cooccurrence(
     others can). With fewer than two non-empty observations nothing is pruned.
 
     Cost: one grid lookup per candidate and neighbouring cell, then one KD-tree query per
-    observation over the candidates of all the others (not one per pair of observations).
+    observation over the candidates of all the others (not one per pair of observations);
+    up to :data:`DENSE_SUPPORT_MAX` candidates, every pair at once.
     """
-    from scipy.spatial import cKDTree
-
     cfg = config or SignConfig()
     rng = _ranges(m, cfg)
     live = [i for i, o in enumerate(observations) if len(o)]
@@ -523,7 +528,51 @@ def prune_cooccurrence(
     # coarse pass on a grid of cells as large as any two reading ranges: a candidate can only
     # have a partner in its own or a neighbouring cell (and the relation is symmetric, so the
     # exact pass only needs the candidates that survive the coarse one)
-    coarse = _coarse_support(observations, live, group, m, rng)
+    total = sum(len(observations[i]) for i in live)
+    if total <= DENSE_SUPPORT_MAX:
+        coarse, support_of = _dense_support(observations, live, group, m, rng)
+    else:
+        coarse = _coarse_support(observations, live, group, m, rng)
+        support_of = _exact_support(observations, live, group, m, rng, coarse)
+    n_groups_live = np.bincount(np.asarray(list(group.values())), minlength=len(text_id))
+    for i in live:
+        o = observations[i]
+        if n_groups_live[group[i]] == len(live):  # no observation of another text
+            out[i] = _cut(o, cfg.top_n)
+            continue
+        support = np.zeros(len(o), dtype=np.intp)
+        if i in support_of:
+            support[coarse[i]] = support_of[i]
+        keep = support > 0
+        order = np.lexsort((o.candidates[keep], -o.probs[keep], -support[keep]))[: cfg.top_n]
+        out[i] = replace(
+            o,
+            candidates=o.candidates[keep][order],
+            probs=o.probs[keep][order],
+            support=support[keep][order],
+        )
+    return out
+
+
+DENSE_SUPPORT_MAX = 1024
+"""Up to this many candidates in all, :func:`prune_cooccurrence` compares every pair at once
+(:func:`_dense_support`, one ``(N, N)`` array) instead of the grid and KD-tree passes: the
+same answer with a tenth of the calls for the tens of candidates a phone's few words have."""
+
+
+def _exact_support(
+    observations: Sequence[Observation],
+    live: list[int],
+    group: dict[int, int],
+    m: LandmarkMap,
+    rng: NDArray[np.float64],
+    coarse: dict[int, NDArray[np.intp]],
+) -> dict[int, NDArray[np.intp]]:
+    """Support of the candidates that passed the coarse pass (``coarse``), per live
+    observation: how many observations of another text have a surviving candidate within the
+    two reading ranges (the candidate's own plus the largest of theirs)."""
+    from scipy.spatial import cKDTree
+
     # exact pass: per observation j, one KD-tree of its surviving candidates, queried with the
     # surviving candidates of every observation of another text
     askers = [i for i in live if len(coarse[i])]
@@ -550,25 +599,50 @@ def prune_cooccurrence(
         )
         hits[sel] += d <= reach
     starts = np.concatenate([[0], np.cumsum([len(coarse[i]) for i in askers])])
-    support_of = {i: hits[starts[k] : starts[k + 1]] for k, i in enumerate(askers)}
-    n_groups_live = np.bincount(np.asarray(list(group.values())), minlength=len(text_id))
-    for i in live:
-        o = observations[i]
-        if n_groups_live[group[i]] == len(live):  # no observation of another text
-            out[i] = _cut(o, cfg.top_n)
+    return {i: hits[starts[k] : starts[k + 1]] for k, i in enumerate(askers)}
+
+
+def _dense_support(
+    observations: Sequence[Observation],
+    live: list[int],
+    group: dict[int, int],
+    m: LandmarkMap,
+    rng: NDArray[np.float64],
+) -> tuple[dict[int, NDArray[np.intp]], dict[int, NDArray[np.intp]]]:
+    """:func:`_coarse_support` and :func:`_exact_support` in one pass over every pair of the
+    ``N`` candidates (``(N, N)`` arrays; for small ``N``): the same grid cells and the same
+    distance rule, so the same support. Returns ``(coarse survivors, their support)``."""
+    cand = np.concatenate([observations[i].candidates for i in live])
+    owner = np.concatenate([np.full(len(observations[i]), i, np.intp) for i in live])
+    grp = np.asarray([group[i] for i in owner.tolist()], dtype=np.intp)
+    pts, reach = m.xy[cand], rng[cand]
+    other = grp[:, None] != grp[None, :]
+    cell = 2.0 * float(reach.max())
+    lo = pts.min(0) - cell
+    shape = np.ceil((pts.max(0) + cell - lo) / cell).astype(np.int64) + 1
+    if int(shape[0]) * int(shape[1]) > 16_000_000:  # as the grid pass: everything passes
+        surv = np.ones(len(cand), dtype=bool)
+    else:
+        c = np.floor((pts - lo) / cell).astype(np.int64)
+        near = (np.abs(c[:, None, :] - c[None, :, :]) <= 1).all(axis=2)
+        surv = (near & other).any(axis=1)
+    d = np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    hits = np.zeros(len(cand), dtype=np.intp)
+    for j in live:
+        mine = surv & (owner == j)
+        if not mine.any():
             continue
-        support = np.zeros(len(o), dtype=np.intp)
-        if i in support_of:
-            support[coarse[i]] = support_of[i]
-        keep = support > 0
-        order = np.lexsort((o.candidates[keep], -o.probs[keep], -support[keep]))[: cfg.top_n]
-        out[i] = replace(
-            o,
-            candidates=o.candidates[keep][order],
-            probs=o.probs[keep][order],
-            support=support[keep][order],
-        )
-    return out
+        ask = surv & (grp != group[j])
+        dmin = d[:, mine].min(axis=1)
+        hits += ask & (dmin <= reach + float(reach[mine].max()))
+    coarse, support_of = {}, {}
+    for i in live:
+        rows = np.flatnonzero(owner == i)
+        keep = surv[rows]
+        coarse[i] = np.flatnonzero(keep)
+        if keep.any():
+            support_of[i] = hits[rows[keep]]
+    return coarse, support_of
 
 
 def _lookup(keys: NDArray[np.int64], counts: NDArray[np.intp], q: NDArray[np.int64]):

@@ -772,6 +772,23 @@ INPUT_CASES = [
         ("photos", "index", "{pds}/collection", "-o", "{map}", "--shard-m", "500"),
         "landmark map",
     ),
+    # ---- the map an index remembers (photos index --map)
+    Case(
+        "photos-index-map-not-a-map",
+        ("photos", "index", "{pds}/collection", "-o", "i", "--map", "{docs}"),
+        "not a geosense map",
+    ),
+    Case(
+        "photos-index-map-elsewhere",
+        ("photos", "index", "{pds}/collection", "-o", "i", "--map", "{bad}/farmap"),
+        "does not cover the collection",
+        setup=_far_map,
+    ),
+    Case(
+        "photos-index-map-sharded",
+        ("photos", "index", "{pds}/collection", "-o", "i", "--map", "{map}", "--shard-m", "500"),
+        "not recorded in a sharded index",
+    ),
     Case(
         "photos-locate-near-garbage",
         (

@@ -21,3 +21,20 @@ def noise_photo(path: Path, seed: int, *, gps=None, size=(256, 192)) -> Path:
     write_gps_exif(tmp, path, *(gps or (None, None)))
     tmp.unlink()
     return path
+
+
+def square_map(path: Path, lat: float, lon: float) -> Path:
+    """A map folder with one 10 m building and one named landmark at ``lat, lon`` (written
+    with the real map writer; enough for map coverage checks and a map digest)."""
+    from geosense.geo import LocalFrame
+    from geosense.maps import Buildings, LandmarkMap, object_array
+
+    ring = np.array([[-5.0, -5.0], [5, -5], [5, 5], [-5, 5], [-5, -5]])
+    m = LandmarkMap.from_arrays(
+        frame=LocalFrame(lat, lon), ids=["node/1"], names=["Cafe"],
+        xy=np.array([[0.0, 20.0]]), facing_deg=np.array([0.0]), range_m=np.array([30.0]),
+        buildings=Buildings(object_array(["way/1"]), [ring], np.array([np.nan]),
+                            np.array([np.nan])),
+    )  # fmt: skip
+    m.save(path)
+    return path

@@ -25,7 +25,7 @@ from types import SimpleNamespace
 
 import pytest
 from cli_harness import assert_user_error, run_cli, snapshot
-from photo_images import noise_photo
+from photo_images import noise_photo, square_map
 from PIL import ExifTags, Image, TiffImagePlugin
 
 Case = Callable[[Path, SimpleNamespace], tuple[list[str], list[Path]]]
@@ -209,6 +209,41 @@ def _out_is_another_folder(tmp: Path, tiny: SimpleNamespace) -> tuple[list[str],
     return ["photos", "index", _folder(tmp), "-o", tmp / "docs"], [tmp / "docs"]
 
 
+def _tiny_map(tmp: Path, lat: float = 46.5, lon: float = 6.5) -> Path:
+    return square_map(tmp / "map", lat, lon)
+
+
+def _index_map(make_map: Callable[[Path], Path], *extra: str) -> Case:
+    """``photos index --map MAP`` over a copy of the tiny index (no new photos)."""
+
+    def case(tmp: Path, tiny: SimpleNamespace) -> tuple[list[str], list[Path]]:
+        idx = _index_copy(tmp, tiny)
+        return ["photos", "index", tiny.photos, "-o", idx, "--map", make_map(tmp), *extra], [
+            idx, tiny.photos]  # fmt: skip
+
+    return case
+
+
+def _recorded(change: Callable[[Path], None]) -> Callable[[Path], None]:
+    """Damage for :func:`_locate_in`: the index records a map next to it, then ``change``
+    happens to that map folder."""
+
+    def damage(idx: Path) -> None:
+        from geosense.photos.map_record import map_record
+
+        mdir = square_map(idx.parent / "recorded_map", 46.5, 6.5)
+        _edit_manifest(lambda d: d.update(map=map_record(mdir)))(idx)
+        change(mdir)
+
+    return damage
+
+
+def _rewrite_meta(mdir: Path) -> None:
+    meta = json.loads((mdir / "meta.json").read_text())
+    meta["built_at"] = "2030-01-01T00:00:00Z"
+    (mdir / "meta.json").write_text(json.dumps(meta))
+
+
 # ------------------------------------------------------------------------------ the table
 INDEX_CASES: dict[str, tuple[Case, str]] = {
     "folder missing": (
@@ -300,6 +335,19 @@ INDEX_CASES: dict[str, tuple[Case, str]] = {
         "unsupported index version",
     ),
     "index: other settings": (_index_over(None, "--max-features", "1000"), "keeps its settings"),
+    "index: --map missing": (_index_map(lambda t: t / "nomap"), "map not found"),
+    "index: --map not a map": (
+        _index_map(lambda t: _folder(t)),
+        "not a geosense map folder",
+    ),
+    "index: --map of another city": (
+        _index_map(lambda t: _tiny_map(t, 60.17, 24.94)),
+        "does not cover the collection",
+    ),
+    "index: --map with --shard-m": (
+        _index_map(_tiny_map, "--shard-m", "1000"),
+        "not recorded in a sharded index",
+    ),
     "index: other photo folder": (
         lambda t, tiny: (["photos", "index", _folder(t), "-o", _index_copy(t, tiny)], [t / "idx"]),
         "built from",
@@ -336,6 +384,12 @@ LOCATE_CASES: dict[str, tuple[Case, str]] = {
         _locate_in(_edit_manifest(lambda d: d["config"].update(top=1))),
         "corrupt photo index manifest",
     ),
+    "index.json map malformed": (
+        _locate_in(_edit_manifest(lambda d: d.update(map={"path": 3}))),
+        "corrupt photo index manifest",
+    ),
+    "recorded map missing": (_locate_in(_recorded(shutil.rmtree)), "which is missing"),
+    "recorded map changed": (_locate_in(_recorded(_rewrite_meta)), "has changed since"),
     "database.db missing": (_locate_in(lambda i: (i / "database.db").unlink()), "missing"),
     "database.db empty": (
         _locate_in(lambda i: (i / "database.db").write_bytes(b"")),

@@ -27,11 +27,23 @@ def _mapping(preset: str | None, pairs: list[str] | None, **options: Any) -> dic
     return out
 
 
+def _recorded_map(idx: Any) -> Any:
+    """The map ``idx`` recorded (``photos index --map``), loaded, or ``None``."""
+    from geosense.maps import LandmarkMap
+    from geosense.photos.map_record import recorded_map_path
+
+    path = recorded_map_path(idx.map, idx.root)
+    return None if path is None else LandmarkMap.load(path)
+
+
 @app.command("index")
 def index(
     photo_dir: Path = typer.Argument(..., help="Folder of photos with GPS in EXIF."),
     out: Path = typer.Option(..., "-o", "--out", help="Index folder (new, or one to extend)."),
     gps: Path | None = typer.Option(None, "--gps", help="CSV name,lat,lon[,accuracy_m]."),
+    map_path: Path | None = typer.Option(
+        None, "--map", help="Map folder the index remembers: locate anchors on it by default."
+    ),
     max_image_size: int | None = typer.Option(None, help="Longer side (px) SIFT runs at [1600]."),
     max_features: int | None = typer.Option(None, help="SIFT features per photo [4096]."),
     first_octave: int | None = typer.Option(
@@ -54,6 +66,7 @@ def index(
     An existing index keeps its settings (giving different ones is an error). Photos of a
     size COLMAP cannot take are skipped and counted.
     """
+    from geosense.errors import InputError
     from geosense.photos.index import build_index
 
     given = _mapping(
@@ -62,6 +75,12 @@ def index(
     )  # fmt: skip
     if shard_m is not None:
         from geosense.photos.shards import build_sharded_index
+
+        if map_path is not None:
+            raise InputError(
+                "--map is not recorded in a sharded index (--shard-m): give --map to "
+                "`photos locate` instead"
+            )
 
         sharded = build_sharded_index(
             photo_dir, out, gps, shard_m=shard_m, margin_m=shard_margin_m,
@@ -79,8 +98,9 @@ def index(
             typer.echo(f"{sharded['n_no_gps']} photos without GPS (listed, not indexed)")
         return
     info = build_index(
-        photo_dir, out, gps, config=given or None, workers=workers, ray_address=ray_address
-    ).info()
+        photo_dir, out, gps, config=given or None, workers=workers, ray_address=ray_address,
+        map_dir=map_path,
+    ).info()  # fmt: skip
     if as_json:
         print_json(info)
         return
@@ -97,7 +117,10 @@ def locate(
     query: Path = typer.Argument(..., help="Query photo."),
     index_dir: Path = typer.Option(..., "--index", help="Index folder (geosense photos index)."),
     map_path: Path | None = typer.Option(
-        None, "--map", help="Map folder: anchor the fit on its buildings (and the compass)."
+        None,
+        "--map",
+        help="Map folder: anchor the fit on its buildings (and the compass) "
+        "[the map the index recorded, if any].",
     ),
     no_cache: bool = typer.Option(False, "--no-cache", help="Reconstruct (AMIGO's way)."),
     top_k: int | None = typer.Option(None, help="Photos retrieved [20]."),
@@ -146,7 +169,12 @@ def locate(
     elif near is not None or workers not in (None, 1) or ray_address is not None:
         raise InputError("--near, --workers and --ray-address apply to a sharded index only")
     else:
-        res = geotag_photo(index_dir, query, config=cfg, lmap=lmap)
+        from geosense.photos.index import PhotoIndex
+
+        idx = PhotoIndex.load(index_dir)
+        if lmap is None:  # the map the index remembers (a missing or changed one: MapError)
+            lmap = _recorded_map(idx)
+        res = geotag_photo(idx, query, config=cfg, lmap=lmap)
     if as_json:
         print_json(res.to_dict())
         return

@@ -80,9 +80,10 @@ def eval_photos(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Evaluate photo geotagging on ``dataset``; the index is built at ``index_path`` (default
-    ``DATASET/index``) or reused when it is already there. ``map_path`` (optional) anchors
-    every query on the map (:mod:`geosense.photos.anchor`; ``photo_config.anchor=False``
-    keeps AMIGO's fit) and gives the bird's-eye views streets and buildings; it must cover
+    ``DATASET/index``) or reused when it is already there. ``map_path`` (optional; default
+    the map the index recorded with ``photos index --map``) anchors every query on the map
+    (:mod:`geosense.photos.anchor`; ``photo_config.anchor=False`` keeps AMIGO's fit) and
+    gives the bird's-eye views streets and buildings; it must cover
     the collection (:class:`~geosense.errors.MapError`). Writes ``out``; returns
     ``results.json``.
 
@@ -99,6 +100,14 @@ def eval_photos(
     ipath = Path(index_path) if index_path else ds.root / "index"
     if index is None:
         index = open_index(ds, ipath, rebuild=rebuild_index)
+    if map_path is None and getattr(index, "map", None):
+        # the map the index remembers (`photos index --map`); missing or changed: MapError
+        from geosense.maps import LandmarkMap
+        from geosense.photos.map_record import recorded_map_path
+
+        map_path = recorded_map_path(index.map, index.root)
+        lmap = LandmarkMap.load(map_path)
+        check_map_covers_photos(lmap, ds)
     from geosense.photos.shards import ShardedIndex
 
     if geotagger is None and isinstance(index, ShardedIndex):

@@ -44,10 +44,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from geosense.errors import InputError, MapError
 from geosense.geo import LocalFrame
 from geosense.photos.compass import kappa_of_sigma
 from geosense.photos.georegister import Similarity2D, heading_from_vector
+from geosense.photos.map_record import check_map_covers
 from geosense.photos.sfm import SceneModel
 
 __all__ = [
@@ -217,17 +217,6 @@ def scene_geometry(
         compass_deg=np.array(vc, dtype=np.float64),
         height_scale=hs,
     )
-
-
-def _map_extent(m: Any) -> tuple[float, float, float, float] | None:
-    xs, ys = [m.xy[:, 0]] if len(m) else [], [m.xy[:, 1]] if len(m) else []
-    for ring in m.buildings.rings:
-        xs.append(ring[:, 0])
-        ys.append(ring[:, 1])
-    if not xs:
-        return None
-    x, y = np.concatenate(xs), np.concatenate(ys)
-    return float(x.min()), float(y.min()), float(x.max()), float(y.max())
 
 
 def outlines_near(
@@ -748,22 +737,6 @@ def _report(
 
 # --------------------------------------------------------------------------------------------
 # The stage: what geotag_photo calls
-
-
-def check_map_covers(m: Any, lat: float, lon: float) -> None:
-    """:class:`~geosense.errors.MapError` unless ``(lat, lon)`` lies inside the extent of the
-    map's landmarks and buildings (a map of another place, or one that does not reach the
-    scene, cannot anchor it)."""
-    ext = _map_extent(m)
-    try:
-        cx, cy = (float(v) for v in np.ravel(m.frame.xy(lat, lon)))
-    except InputError:  # farther from the map's origin than a local frame reaches
-        cx = cy = math.inf
-    if ext is None or not (ext[0] <= cx <= ext[2] and ext[1] <= cy <= ext[3]):
-        raise MapError(
-            f"the map does not cover the scene at {float(lat):.6f}, {float(lon):.6f} "
-            "(use the map of the collection's area)"
-        )
 
 
 def camera_view_dir(rec: Any, name: str) -> NDArray[np.float64] | None:

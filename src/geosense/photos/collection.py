@@ -33,6 +33,7 @@ from PIL import ExifTags, Image, TiffImagePlugin
 from geosense.atomic import sha256_file
 from geosense.errors import InputError
 from geosense.imagefile import ImageSizeError, check_image_file
+from geosense.spotting.camera import read_exif_direction
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +55,10 @@ class PhotoRecord:
     in degrees (``None`` without a tag); ``accuracy_m`` the tag's 1-sigma accuracy in metres;
     ``gps_source`` is ``"exif"``, ``"csv"`` or ``None``; ``width``/``height`` in pixels;
     ``sha256`` of the file's bytes (used to recognise a query that is itself in the index).
+    ``compass_deg``: the photo's EXIF compass heading (``GPSImgDirection``, degrees in
+    ``[0, 360)``, ``None`` without one), read once when the photo is indexed;
+    ``compass_read`` is False for a record of an index written before that reading was
+    stored (the caller then reads the EXIF itself, :meth:`compass`).
     """
 
     name: str
@@ -64,17 +69,36 @@ class PhotoRecord:
     width: int
     height: int
     sha256: str
+    compass_deg: float | None = None
+    compass_read: bool = False
 
     @property
     def has_gps(self) -> bool:
         return self.lat is not None and self.lon is not None
 
+    def compass(self, photo_dir: str | os.PathLike[str]) -> float | None:
+        """The stored compass reading, or (an old index's record) the EXIF's, read now."""
+        if self.compass_read:
+            return self.compass_deg
+        return read_exif_direction(Path(photo_dir) / self.name)
+
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        d = asdict(self)
+        read = d.pop("compass_read")
+        if not read:  # keeps the old manifest's form: "absent" means "not read"
+            d.pop("compass_deg")
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PhotoRecord:
-        return cls(**d)
+        d = dict(d)
+        read = "compass_deg" in d
+        deg = d.pop("compass_deg", None)
+        if deg is not None:
+            deg = float(deg)
+            if not (math.isfinite(deg) and 0.0 <= deg < 360.0):
+                raise ValueError(f"compass_deg {deg!r} not in [0, 360)")
+        return cls(**d, compass_deg=deg, compass_read=read)
 
 
 @dataclass(frozen=True)
@@ -356,9 +380,10 @@ def read_collection(
         lat, lon, acc = tag if tag is not None else (None, None, None)
         if tag is not None and acc is None:
             acc = DEFAULT_ACCURACY_M
-        records.append(
-            PhotoRecord(name, lat, lon, acc, source, info.width, info.height, sha256_file(path))
-        )
+        sha = sha256_file(path)
+        compass = read_exif_direction(path)
+        rec = PhotoRecord(name, lat, lon, acc, source, info.width, info.height, sha, compass, True)
+        records.append(rec)
     if not records and skipped:
         raise InputError(
             f"no usable photos in {root}: all {len(skipped)} are of a size COLMAP cannot take "

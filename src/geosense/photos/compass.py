@@ -3,43 +3,22 @@
 A phone that knew its orientation writes ``GPSImgDirection`` (0x0011, degrees, rational) with
 ``GPSImgDirectionRef`` (0x0010, ``T`` true or ``M`` magnetic north) in the GPS IFD. Magnetic
 readings are taken as true (the declination, under 5 deg in Europe, is well inside a phone
-compass's own 10-20 deg error). Readings that do not parse or are not finite are no reading.
+compass's own 10-20 deg error). Readings that do not parse, are not finite or are outside
+[0, 360] are no reading. The reader is :func:`geosense.spotting.camera.read_exif_direction`
+(the one EXIF direction reader; re-exported here); the collection's readings are read once
+when the index is built and stored in it (``PhotoRecord.compass_deg``).
 """
 
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from PIL import ExifTags, Image
 
-_GPS_IFD = ExifTags.IFD.GPSInfo
-_IMG_DIRECTION = 0x0011
+from geosense.spotting.camera import read_exif_direction
 
-
-def read_exif_direction(path: str | os.PathLike[str]) -> float | None:
-    """Compass heading (degrees clockwise from north, [0, 360)) of a photo, or ``None``.
-
-    ``None`` when the file has no EXIF, no GPS block, no ``GPSImgDirection``, or one that is
-    not a finite number (never an error: a compass is optional).
-    """
-    try:
-        with Image.open(path) as im:
-            gps = dict(im.getexif().get_ifd(_GPS_IFD))
-    except (OSError, ValueError, SyntaxError, TypeError, KeyError):
-        return None
-    value = gps.get(_IMG_DIRECTION)
-    if value is None:
-        return None
-    try:
-        deg = float(value)
-    except (TypeError, ValueError, ZeroDivisionError):
-        return None
-    if not math.isfinite(deg):
-        return None
-    return deg % 360.0
+__all__ = ["compass_cost", "kappa_of_sigma", "read_exif_direction"]
 
 
 def kappa_of_sigma(sigma_deg: float) -> float:

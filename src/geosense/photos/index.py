@@ -59,6 +59,7 @@ from geosense.photos.colmap import (
     seed_colmap,
 )
 from geosense.photos.config import IndexConfig
+from geosense.photos.map_record import map_record
 
 __all__ = [
     "FORMAT",
@@ -103,6 +104,8 @@ class PhotoIndex:
     meta: dict[str, Any] = field(default_factory=dict)
     skipped: list[SkippedPhoto] = field(default_factory=list)
     visual_index_sha256: str | None = None
+    map: dict[str, Any] | None = None
+    """The map the index remembers (``photos index --map``; :mod:`geosense.photos.map_record`)."""
 
     @property
     def db_path(self) -> Path:
@@ -148,6 +151,7 @@ class PhotoIndex:
             if self.scenes_dir.is_dir()
             else 0,
             "config": to_dict(self.config),
+            "map": self.map,
         }
 
     def _manifest(self) -> dict[str, Any]:
@@ -161,6 +165,7 @@ class PhotoIndex:
             "photos": [{**p.to_dict(), "image_id": self.image_ids[p.name]} for p in self.photos],
             "skipped": [s.to_dict() for s in self.skipped],
             **({"meta": self.meta} if self.meta else {}),
+            **({"map": self.map} if self.map else {}),
         }
 
     def save_manifest(self, root: Path | None = None) -> None:
@@ -207,6 +212,7 @@ class PhotoIndex:
                     SkippedPhoto(str(s["name"]), str(s["reason"])) for s in d.get("skipped", [])
                 ],
                 visual_index_sha256=None if sha is None else str(sha),
+                map=_map_entry(d.get("map")),
             )
         except (KeyError, TypeError, ValueError, AttributeError, InputError) as exc:
             what = f"missing {exc}" if isinstance(exc, KeyError) else "malformed"
@@ -406,11 +412,15 @@ def build_index(
     workers: int | None = 1,
     ray_address: str | None = None,
     names: Sequence[str] | None = None,
+    map_dir: str | os.PathLike[str] | None = None,
 ) -> PhotoIndex:
     """Index a photo folder into ``out`` (created, or extended when it is already an index).
 
     ``names`` restricts the index to those photos of the folder (one shard of a sharded
-    index, :mod:`geosense.photos.shards`); default all.
+    index, :mod:`geosense.photos.shards`); default all. ``map_dir``: a map folder the index
+    records (:func:`geosense.photos.map_record.map_record`; it must cover the collection) and
+    ``photos locate`` / ``eval photos`` anchor on when no map is given; on an existing index
+    it replaces the recorded one.
 
     ``workers`` / ``ray_address``: where feature extraction runs (:func:`geosense.parallel.
     runtime`: 1 = in-process, N = a local Ray runtime of N CPUs, an address = a cluster whose
@@ -439,6 +449,13 @@ def build_index(
         idx = PhotoIndex.load(out)
         if isinstance(config, Mapping):
             config = load(IndexConfig, config, base=idx.config)
+        if map_dir is not None:
+            rec = map_record(map_dir, [(p.lat, p.lon) for p in idx.photos if p.has_gps])
+            idx = _extend_index(idx, photo_dir, gps_csv, config, where, names)
+            with index_lock(idx.root):
+                idx.map = rec
+                idx.save_manifest()
+            return idx
         return _extend_index(idx, photo_dir, gps_csv, config, where, names)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"output exists and is not a photo index: {out}")
@@ -450,13 +467,26 @@ def build_index(
         raise InputError(
             f"no photo in {photo_dir} has a GPS tag (EXIF or --gps CSV): nothing to geotag with"
         )
+    rec = None
+    if map_dir is not None:  # before any work
+        rec = map_record(map_dir, [(r.lat, r.lon) for r in scan.records if r.has_gps])
     _log_scan(scan)
     with output_dir(out, kind="photo-index") as tmp, runtime(**where) as rt:
-        idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0)
+        idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0, map=rec)
         _add_photos(idx, scan, new_vocabulary=True, rt=rt)
         idx.save_manifest()
     idx.root = out
     return idx
+
+
+def _map_entry(d: Any) -> dict[str, Any] | None:
+    """The manifest's ``"map"`` entry, checked (``None`` when absent)."""
+    if d is None:
+        return None
+    if not (isinstance(d, dict) and isinstance(d.get("path"), str)
+            and isinstance(d.get("sha256"), str)):  # fmt: skip
+        raise ValueError("map")
+    return dict(d)
 
 
 def _job_size(job: ExtractJob) -> int:

@@ -195,7 +195,8 @@ def _anchor(
     config: PhotoConfig,
     rng: np.random.Generator,
 ) -> Anchoring:
-    """Stage 6's inputs gathered from the stages before it (compass readings from EXIF)."""
+    """Stage 6's inputs gathered from the stages before it (the collection's compass
+    readings as stored in the index, the query's from its EXIF)."""
     assert pose.scene is not None and pose.registration is not None
     settings = AnchorSettings(
         facades=config.anchor_facades, compass=config.anchor_compass,
@@ -205,9 +206,10 @@ def _anchor(
     compass: dict[str, float] = {}
     if config.anchor_compass:
         registered = set(pose.scene.registered)
+        recs = idx.by_name
         for name in cluster.reconstruct:
-            if name in registered:
-                deg = read_exif_direction(idx.photo_dir / name)
+            if name in registered and name in recs:
+                deg = recs[name].compass(idx.photo_dir)  # stored at index time
                 if deg is not None:
                     compass[name] = deg
     q_deg = read_exif_direction(image) if config.anchor_compass else None

@@ -25,6 +25,8 @@ from fractions import Fraction
 
 from PIL import Image, TiffImagePlugin
 
+from geosense.spotting.camera import read_exif_direction
+
 SENSOR_WIDTH_MM = 6.17
 """Simulated sensor width (a 1/2.3" phone sensor); focal_mm = focal_px * width_mm / width_px."""
 
@@ -145,8 +147,6 @@ def read_gps(jpeg: bytes) -> tuple[float, float] | None:
 
 
 def read_heading(jpeg: bytes) -> float | None:
-    """``GPSImgDirection`` in degrees (true north) from a JPEG's EXIF, or ``None``."""
-    g = _gps_ifd(jpeg)
-    if _IMG_DIRECTION not in g:
-        return None
-    return float(g[_IMG_DIRECTION])  # type: ignore[arg-type]
+    """``GPSImgDirection`` in degrees (true north) from a JPEG's EXIF, or ``None`` (the one
+    reader, :func:`geosense.spotting.camera.read_exif_direction`)."""
+    return read_exif_direction(jpeg)

@@ -10,7 +10,9 @@ is seen at ``atan((u - W/2) / f_px)`` degrees right of the optical axis, with
 
 from __future__ import annotations
 
+import io
 import math
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -84,8 +86,52 @@ def hfov_from_exif(exif: Mapping[str, Any], width: int, height: int) -> float | 
     return None
 
 
+GPS_IFD_TAG = 0x8825
+"""EXIF pointer to the GPS IFD (``ExifTags.IFD.GPSInfo``)."""
+
+GPS_IMG_DIRECTION_TAG = 0x0011
+"""``GPSImgDirection`` in the GPS IFD (degrees, rational; ``GPSImgDirectionRef`` 0x0010 says
+``T`` true or ``M`` magnetic north)."""
+
+
+def parse_direction(value: Any) -> float | None:
+    """A ``GPSImgDirection`` value as a heading in ``[0, 360)``, or ``None`` when it is not a
+    finite number in ``[0, 360]`` (the tolerant parse every reader shares).
+
+    Magnetic readings (``GPSImgDirectionRef = M``) are taken as true: the declination, under
+    5 deg in Europe, is well inside a phone compass's own 10-20 deg error.
+
+    >>> parse_direction((2701, 10)), parse_direction(360.0), parse_direction(-1.0)
+    (270.1, 0.0, None)
+    >>> parse_direction("north") is None and parse_direction((1, 0)) is None
+    True
+    """
+    h = _num(value)
+    if h is None or not (0.0 <= h <= 360.0):
+        return None
+    return float(h % 360.0)
+
+
+def read_exif_direction(source: str | os.PathLike[str] | bytes) -> float | None:
+    """Compass heading (degrees clockwise from north, ``[0, 360)``) of a photo file or of
+    encoded image bytes, from EXIF ``GPSImgDirection``; ``None`` when the image has no EXIF,
+    no GPS block, no such tag, or one that :func:`parse_direction` rejects, and when the file
+    cannot be read (never an error: a compass is optional). The one EXIF direction reader:
+    :func:`heading_from_exif` layers the strict check on the same parse."""
+    from PIL import Image
+
+    try:
+        src = io.BytesIO(source) if isinstance(source, bytes | bytearray) else source
+        with Image.open(src) as im:
+            gps = dict(im.getexif().get_ifd(GPS_IFD_TAG))
+    except (OSError, ValueError, SyntaxError, TypeError, KeyError, Image.DecompressionBombError):
+        return None
+    return parse_direction(gps.get(GPS_IMG_DIRECTION_TAG))
+
+
 def heading_from_exif(exif: Mapping[str, Any]) -> float | None:
-    """Compass heading (degrees in ``[0, 360)``) from ``GPSImgDirection``, or ``None``.
+    """Compass heading (degrees in ``[0, 360)``) from ``GPSImgDirection``, or ``None``: the
+    strict form of :func:`read_exif_direction` for a user's sign photos.
 
     Raises :class:`InputError` when the tag is present but not a number in ``[0, 360]``.
 
@@ -96,12 +142,12 @@ def heading_from_exif(exif: Mapping[str, Any]) -> float | None:
     """
     if "GPSImgDirection" not in exif:
         return None
-    h = _num(exif["GPSImgDirection"])
-    if h is None or not (0.0 <= h <= 360.0):
+    h = parse_direction(exif["GPSImgDirection"])
+    if h is None:
         raise InputError(
             f"EXIF GPSImgDirection is not a heading in [0, 360]: {exif['GPSImgDirection']!r}"
         )
-    return float(h % 360.0)
+    return h
 
 
 def check_heading(heading_deg: float, *, what: str = "heading") -> float:

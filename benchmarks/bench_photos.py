@@ -424,8 +424,10 @@ ANCHOR_CITIES = {"munich": "munich_altstadt.osm.pbf", "helsinki": "helsinki.osm.
 ANCHOR_ABLATION = {
     "amigo": None,  # no map: AMIGO's fit, exactly as without anchoring
     "facades": {"anchor_compass": False},
+    "signs": {"anchor_facades": False, "anchor_compass": False, "anchor_signs": True},
     "compass": {"anchor_facades": False},
-    "all": {},
+    "fac+comp": {"anchor_signs": False},  # the previous session's "all"
+    "all": {"anchor_signs": True},
 }
 
 
@@ -437,8 +439,11 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
     """Issue #15's ablation, side by side in one run: for each city a simulated crowd
     collection (``simulate photos --photos N --queries Q --seed S``: crowd GPS tags, EXIF
     compass on half the photos with a 15 deg phone error, a world that differs from the map)
-    indexed once; every query located with AMIGO only (no map), + facades, + compass, and
-    all, on the cached scene (one untimed AMIGO call first builds it). Per configuration:
+    indexed once; every query located with AMIGO only (no map), + facades, + signs (words
+    read in the scene's photos pinned to the map's landmarks), + compass, facades + compass
+    (the previous "all") and all three, on the cached scene with its cached words (one
+    untimed AMIGO call first builds the scene, one untimed call with signs reads its words;
+    what that OCR cost is kept per query in ``scene_words_first``). Per configuration:
     located share, median user error and the phone GPS's on the same queries, median
     heading error, anchor statuses, and the anchoring stage's time (``details.timing.
     anchor_s``, cached scene). ``work`` keeps the maps, datasets and indexes (reused when
@@ -473,10 +478,14 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
             path = ds.root / q["name"]
             truth = ds.truth[q["name"]]
             geotag_photo(idx, path)  # builds / finds the cached scene
+            # reads the scene's words once (cached in INDEX/words/): the timed calls below
+            # are on a cached scene with cached words
+            warm = geotag_photo(idx, path, config=PhotoConfig(anchor_signs=True), lmap=m)
             row: dict[str, Any] = {
                 "query": q["name"],
                 "phone_gps_error_m": haversine_m(q["gps"]["lat"], q["gps"]["lon"],
                                                  truth["lat"], truth["lon"]),
+                "scene_words_first": warm.details.get("scene_words"),
             }  # fmt: skip
             for label, opts in ANCHOR_ABLATION.items():
                 cfg = PhotoConfig(**(opts or {}))
@@ -527,6 +536,12 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
                 "anchor_cpu_s_median": med(cpu) if cpu else None,
                 "query_s_median": med(r[label]["s"] for r in rows),
             }
+        first = [r["scene_words_first"] for r in rows if r.get("scene_words_first")]
+        read = sum(w["read_now"] for w in first)
+        summary["ocr_photos_read"] = read
+        summary["ocr_s_per_photo"] = (
+            sum(w["s"] for w in first if w["read_now"]) / read if read else None
+        )
         summary["load_average_1min_at_end"] = os.getloadavg()[0]
         out[city] = {"summary": summary, "per_query": rows}
         json.dumps(out[city])  # every value is JSON-ready

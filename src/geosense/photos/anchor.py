@@ -17,7 +17,15 @@ lands) that minimises a negative log-likelihood (up to constants) of four indepe
 * **tags** ``0.5 * sum_k |x_k - tag_k|^2 / sigma_k^2`` over the AMIGO inlier tags
   (``sigma_k`` their stated accuracy);
 * **compass** ``sum_j kappa (1 - cos(h_j - compass_j))`` over the photos (collection and
-  query) whose EXIF has a ``GPSImgDirection`` (:mod:`geosense.photos.compass`).
+  query) whose EXIF has a ``GPSImgDirection`` (:mod:`geosense.photos.compass`);
+* **signs** ``w_sign * sum_g min(min_k [|x_g - L_gk|^2 / (2 sigma^2) - log p_gk], cap)``
+  over the groups of words read in the scene's photos and lifted to the model
+  (:mod:`geosense.photos.scene_words`, :mod:`geosense.photos.sign_anchors`): ``x_g`` where
+  the hypothesis puts the word's model point, ``L_gk`` its candidate landmarks (the sign
+  engine's association, ``p_gk`` its text probability), only candidates that face the
+  camera which read the word under this hypothesis (the engine's visibility); ``sigma`` =
+  ``sign_sigma_m`` (a sign is not at the map's node), ``cap`` = ``sign_cap_nll`` (a word
+  whose landmark is elsewhere or missing costs at most that).
 
 The search: rotation over the full circle (``rotation_step_deg``), both mirror states, the
 scale over ``[s0 / scale_range, s0 * scale_range]`` (``s0`` the AMIGO scale, ``scale_steps``
@@ -38,17 +46,22 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from geosense.errors import InputError
 from geosense.geo import LocalFrame
 from geosense.photos.compass import kappa_of_sigma
 from geosense.photos.georegister import Similarity2D, heading_from_vector
 from geosense.photos.map_record import check_map_covers
+from geosense.photos.scene_words import SceneWord
 from geosense.photos.sfm import SceneModel
+from geosense.photos.sign_anchors import SignPins, associate_words
+from geosense.signs.association import visible
 
 __all__ = [
     "AnchorSettings",
@@ -93,6 +106,11 @@ class AnchorSettings:
     placement within ``ambiguity_nll`` shares the best one's rotation and mirror (a straight
     street), keep its rotation and scale and let the tags place it (status
     ``"rotation_only"``) instead of falling back to AMIGO.
+    ``signs`` (True): use the sign pins of :attr:`SceneGeometry.signs` when there are any;
+    ``sign_sigma_m`` (8; the simulated signs stand a median 5 m, 90 % within 15 m, from their
+    map node), ``sign_cap_nll`` (4.5 = 3 sigma), ``w_sign`` (1 per sign),
+    ``sign_view_limit_deg`` (110 = the sign engine's 90 deg plus twice its 10 deg compass
+    sigma), ``sign_reach_m`` (40: landmarks this much beyond the search area are candidates).
     """
 
     facades: bool = True
@@ -120,6 +138,12 @@ class AnchorSettings:
     height_scale_range: float = 1.3
     rotation_only: bool = True
     max_radius_m: float = 60.0
+    signs: bool = True
+    sign_sigma_m: float = 8.0
+    sign_cap_nll: float = 4.5
+    w_sign: float = 1.0
+    sign_view_limit_deg: float = 110.0
+    sign_reach_m: float = 40.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -142,6 +166,8 @@ class SceneGeometry:
     view_xy: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
     compass_deg: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     height_scale: float | None = None
+    signs: SignPins | None = None
+    """Words lifted to the model and their candidate landmarks (None: no sign anchors)."""
 
 
 def height_scale(
@@ -417,6 +443,18 @@ class _Problem:
         self.kappa = kappa_of_sigma(s.compass_sigma_deg)
         self.use_facades = s.facades and len(self.fac) > 0
         self.use_compass = s.compass and len(geom.compass_deg) > 0
+        pins = geom.signs
+        self.use_signs = bool(s.signs and pins is not None and len(pins) > 0)
+        if self.use_signs:
+            assert pins is not None
+            self.pin_xy = pins.model_xy - self.ref  # (G, 2)
+            self.pin_dir = pins.model_xy - pins.cam_xy  # camera -> word, model units
+            k = np.array([len(c) for c in pins.cand_xy])
+            self.pin_group = np.repeat(np.arange(len(k)), k)  # (N,) contiguous groups
+            self.pin_start = np.concatenate([[0], np.cumsum(k)[:-1]]).astype(np.intp)
+            self.cand_xy = np.vstack(pins.cand_xy)  # (N, 2)
+            self.cand_nll = np.concatenate(pins.cand_nll)
+            self.cand_facing = np.concatenate(pins.cand_facing)
 
     # compass: heading of A v = 90 - (phi_m + theta) in degrees (F flips phi_m)
     def compass_nll(self, theta_deg: float, reflect: bool) -> float:
@@ -427,6 +465,35 @@ class _Problem:
         heading = 90.0 - phi
         d = np.radians(heading - self.g.compass_deg)
         return float(self.kappa * np.sum(1.0 - np.cos(d)))
+
+    def signs_nll(self, A: NDArray[np.float64], c: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Signs' NLL at centres ``c`` (..., 2) for the linear part ``A`` (2, 2)."""
+        if not self.use_signs:
+            return np.zeros(np.shape(c)[:-1])
+        d = self.pin_dir @ A.T
+        bearing = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0  # (G,)
+        vis = visible(self.cand_facing - bearing[self.pin_group], 0.0,
+                      self.s.sign_view_limit_deg)  # fmt: skip
+        base = self.cand_xy - (self.pin_xy @ A.T)[self.pin_group]  # (N, 2): c that pins it
+        c = np.asarray(c, dtype=np.float64)
+        d2 = ((c[..., None, :] - base) ** 2).sum(axis=-1)  # (..., N)
+        nll = d2 / (2.0 * self.s.sign_sigma_m**2) + self.cand_nll
+        nll = np.where(vis, nll, np.inf)
+        per = np.minimum.reduceat(nll, self.pin_start, axis=-1)  # (..., G)
+        return self.s.w_sign * np.minimum(per, self.s.sign_cap_nll).sum(axis=-1)
+
+    def tags_signs_centre(
+        self, A: NDArray[np.float64], c0: NDArray[np.float64], search: float, res_m: float = 0.5
+    ) -> NDArray[np.float64]:
+        """The centre (2,) within ``search`` of ``c0`` that the tags and the signs together
+        prefer for the linear part ``A`` (a grid of ``res_m``)."""
+        S = max(1, math.floor(search / res_m))
+        off = (np.arange(2 * S + 1) - S) * res_m
+        oy, ox = np.meshgrid(off, off, indexing="ij")
+        keep = (ox**2 + oy**2) <= search**2
+        grid = np.stack([ox[keep] + c0[0], oy[keep] + c0[1]], axis=-1)
+        cost = self.tags_nll(A, grid) + self.signs_nll(A, grid)
+        return grid[int(np.argmin(cost))].copy()
 
     def tags_nll(self, A: NDArray[np.float64], c: NDArray[np.float64]) -> NDArray[np.float64]:
         """Tags' NLL at centres ``c`` (..., 2)."""
@@ -449,6 +516,8 @@ class _Problem:
             "tags": float(self.tags_nll(A, c)),
             "compass": self.compass_nll(theta_deg, reflect),
         }
+        if self.use_signs:
+            terms["signs"] = float(self.signs_nll(A, c))
         if self.use_facades and fine is not None:
             pf = self.fac @ A.T + c
             pg = self.free @ A.T + c
@@ -484,7 +553,7 @@ def anchor_scene(
     pb = _Problem(geom, tag_model_xy, tag_xy, tag_sigma_m, s)
     use_fac = pb.use_facades and bool(rings)
     pb.use_facades = use_fac
-    if not use_fac and not pb.use_compass:
+    if not use_fac and not pb.use_compass and not pb.use_signs:
         why = "no compass readings" if s.compass else "no anchors enabled"
         if s.facades:
             why = (
@@ -542,13 +611,14 @@ def anchor_scene(
             # e.g. a straight street: every good placement agrees on the rotation, not on
             # the place along the street. Keep the rotation and scale; the tags place it.
             A = best.linear()
-            c = pb.best_centre(A)
+            c = pb.best_centre(A) if not pb.use_signs else pb.tags_signs_centre(A, c0, search)
             h = pb.exact(best.theta_deg, best.scale, best.reflect, c, fine)
             return Anchoring(
                 "rotation_only",
                 f"the placements that fit agree on the rotation ({best.theta_deg:.0f} deg) but "
                 f"not on the place ({np.linalg.norm(best.centre_xy - second.centre_xy):.0f} m "
-                "apart): rotation and scale from the map, position from the tags",
+                "apart): rotation and scale from the map, position from the tags"
+                + (" and signs" if pb.use_signs else ""),
                 h.similarity(geom.ref_xy), h, second, anchors,
             )  # fmt: skip
         return Anchoring(
@@ -573,6 +643,26 @@ def _coarse_search(
     """The best translation of every (rotation, mirror, scale): FFT cross-correlation of the
     points' histograms with the rasters (circular, but the valid window never wraps)."""
     out: list[Hypothesis] = []
+    if raster is None and pb.use_signs:  # tags + signs (+ compass) over a grid of centres
+        res = pb.s.coarse_res_m
+        S = max(1, math.floor(search / res))
+        off = (np.arange(2 * S + 1) - S) * res
+        oy, ox = np.meshgrid(off, off, indexing="ij")
+        keep = (ox**2 + oy**2) <= search**2
+        grid = np.stack([ox[keep] + c0[0], oy[keep] + c0[1]], axis=-1)  # (C, 2)
+        for f in mirrors:
+            for th in thetas:
+                comp = pb.compass_nll(float(th), f)
+                for sc in scales:
+                    A = _linear(math.radians(th), float(sc), f)
+                    tg = pb.tags_nll(A, grid)
+                    sg = pb.signs_nll(A, grid)
+                    i = int(np.argmin(tg + sg))
+                    out.append(Hypothesis(float(th), float(sc), f, grid[i].copy(),
+                                          float(tg[i] + sg[i]) + comp,
+                                          {"tags": float(tg[i]), "compass": comp,
+                                           "signs": float(sg[i])}))  # fmt: skip
+        return out
     if raster is None:
         for f in mirrors:
             for th in thetas:
@@ -627,13 +717,16 @@ def _coarse_search(
             spec = FH[:, 0] * FD + FH[:, 1] * FI
             corr = fft.irfft2(spec, s=(M, M), axes=(-2, -1))[:, : 2 * S + 1, : 2 * S + 1]
             for k, A in enumerate(As):
-                total = np.where(disc, corr[k] + pb.tags_nll(A, centres), np.inf)
+                sg = pb.signs_nll(A, centres) if pb.use_signs else 0.0
+                total = np.where(disc, corr[k] + pb.tags_nll(A, centres) + sg, np.inf)
                 i, j = np.unravel_index(int(np.argmin(total)), total.shape)
                 tg = float(pb.tags_nll(A, centres[i, j]))
+                terms = {"tags": tg, "compass": comp, "map": float(corr[k, i, j])}
+                if pb.use_signs:
+                    terms["signs"] = float(np.asarray(sg)[i, j])
                 out.append(Hypothesis(
                     float(th), float(scales[k]), f, centres[i, j].copy(),
-                    float(total[i, j]) + comp,
-                    {"tags": tg, "compass": comp, "map": float(corr[k, i, j])},
+                    float(total[i, j]) + comp, terms,
                 ))  # fmt: skip
     return out
 
@@ -725,6 +818,8 @@ def _report(
             "residual_deg_median": round(float(np.median(res)), 3),
             "rotation_deg": round(mean % 360.0, 3),
         })  # fmt: skip
+    if pb.use_signs:
+        out.append(_sign_report(pb, best, geom))
     r = np.linalg.norm(pb.tm @ A.T + best.centre_xy - pb.tags, axis=1)
     out.append({
         "kind": "tags",
@@ -733,6 +828,56 @@ def _report(
         "rotation_deg": round(best.theta_deg, 3),
     })  # fmt: skip
     return out
+
+
+def _sign_report(pb: _Problem, best: Hypothesis, geom: SceneGeometry) -> dict[str, Any]:
+    """``details.anchors`` entry of kind ``"signs"``: the groups pinned at the best hypothesis
+    (their best visible candidate within the cap), residuals, and the rotation the pins imply
+    on their own (a least-squares similarity of the pinned model points to their landmarks,
+    with two or more pins)."""
+    from geosense.photos.georegister import fit_similarity
+
+    pins = geom.signs
+    assert pins is not None
+    A = best.linear()
+    d = pb.pin_dir @ A.T
+    bearing = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0
+    vis = visible(pb.cand_facing - bearing[pb.pin_group], 0.0, pb.s.sign_view_limit_deg)
+    world = pb.pin_xy @ A.T + best.centre_xy  # (G, 2)
+    d2 = ((world[pb.pin_group] - pb.cand_xy) ** 2).sum(axis=1)
+    nll = np.where(vis, d2 / (2.0 * pb.s.sign_sigma_m**2) + pb.cand_nll, np.inf)
+    rows, src, dst = [], [], []
+    for g in range(len(pins)):
+        lo = int(pb.pin_start[g])
+        hi = lo + len(pins.cand_xy[g])
+        k = lo + int(np.argmin(nll[lo:hi]))
+        if not nll[k] < pb.s.sign_cap_nll:
+            continue
+        j = k - lo
+        rows.append({
+            "text": pins.texts[g], "landmark_id": pins.cand_ids[g][j],
+            "name": pins.cand_names[g][j], "readings": int(pins.n_readings[g]),
+            "residual_m": round(float(np.sqrt(d2[k])), 3),
+        })  # fmt: skip
+        src.append(pb.pin_xy[g])
+        dst.append(pb.cand_xy[k])
+    rot = None
+    if len(src) >= 2:
+        try:
+            sim = fit_similarity(np.array(src), np.array(dst), reflect=best.reflect)
+            rot = round(float(sim.rotation_deg) % 360.0, 3)
+        except InputError:
+            rot = None
+    res = [r["residual_m"] for r in rows]
+    return {
+        "kind": "signs",
+        "count": len(rows),
+        "groups": len(pins),
+        "words": pins.n_words,
+        "residual_m_median": round(float(np.median(res)), 3) if res else None,
+        "rotation_deg": rot,
+        "pins": rows,
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -762,12 +907,16 @@ def anchor_on_map(
     frame: LocalFrame,
     settings: AnchorSettings,
     rng: np.random.Generator,
+    words: Sequence[SceneWord] = (),
+    sign_config: Any = None,
 ) -> Anchoring:
     """The anchoring stage: the scene's geometry, the map's outlines around AMIGO's
-    placement (``lmap`` a :class:`~geosense.maps.LandmarkMap`, ``None``: no facades) and the
-    compass readings (``photo_compass_deg`` of collection photos by name, the query's),
-    then :func:`anchor_scene`. Raises :class:`~geosense.errors.MapError` when the map does
-    not cover the scene."""
+    placement (``lmap`` a :class:`~geosense.maps.LandmarkMap`, ``None``: no facades, no
+    signs), the compass readings (``photo_compass_deg`` of collection photos by name, the
+    query's) and the words read in the scene's photos (``words``, lifted to the model;
+    associated with ``lmap``'s landmarks with ``sign_config``, a
+    :class:`~geosense.signs.config.SignConfig`), then :func:`anchor_scene`. Raises
+    :class:`~geosense.errors.MapError` when the map does not cover the scene."""
     views = [(query_view_dir, float(query_compass_deg))] if query_compass_deg is not None else []
     for name, deg in sorted(photo_compass_deg.items()):
         d = camera_view_dir(scene.rec, name)
@@ -775,7 +924,8 @@ def anchor_on_map(
             views.append((d, deg))
     geom = scene_geometry(scene, scale=amigo.scale, rng=rng, settings=settings, views=views)
     rings = None
-    if lmap is not None and settings.facades:
+    use_signs = lmap is not None and settings.signs and len(words) > 0
+    if lmap is not None and (settings.facades or use_signs):
         c0 = amigo.apply(geom.ref_xy)
         lat, lon = frame.to_latlon(c0[0], c0[1])
         check_map_covers(lmap, float(lat), float(lon))
@@ -789,7 +939,12 @@ def anchor_on_map(
         else:
             s_hi = amigo.scale * settings.scale_range
         reach = search + extent * s_hi + 2 * settings.facade_trunc_m
-        rings = outlines_near(lmap, frame, c0, reach)
+        if settings.facades:
+            rings = outlines_near(lmap, frame, c0, reach)
+        if use_signs:
+            pins = associate_words(words, lmap, frame, c0, reach + settings.sign_reach_m,
+                                   config=sign_config)  # fmt: skip
+            geom = replace(geom, signs=pins)
     return anchor_scene(
         geom, tag_model_xy=tag_model_xy, tag_xy=tag_xy, tag_sigma_m=tag_sigma_m, amigo=amigo,
         rings=rings, settings=settings,

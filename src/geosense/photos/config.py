@@ -212,6 +212,13 @@ class PhotoConfig:
     anchor_compass:
         Use the photos' EXIF ``GPSImgDirection`` (query and collection) as a prior on the
         rotation. Default True.
+    anchor_signs:
+        Sign anchors: read the words in the scene's photos (text spotting, cached per scene
+        in ``INDEX/words/``), lift them to the model and pin them to the map's landmarks of
+        that name (:mod:`geosense.photos.sign_anchors`). Default False (the first query of a
+        scene then runs OCR on its photos; see docs/photos.md for what it measured).
+    sign_sigma_m:
+        How far a sign stands from its landmark's map position (m, 1 sigma) [8].
     compass_sigma_deg:
         A phone compass's error (von Mises sigma). Default 15 deg (phones are off by 10-20).
     anchor_ambiguity_nll:
@@ -257,6 +264,8 @@ class PhotoConfig:
     anchor: bool = True
     anchor_facades: bool = True
     anchor_compass: bool = True
+    anchor_signs: bool = False
+    sign_sigma_m: float = 8.0
     compass_sigma_deg: float = 15.0
     anchor_ambiguity_nll: float = 3.0
     anchor_scale_range: float = 2.0
@@ -293,6 +302,8 @@ class PhotoConfig:
             raise InputError(f"{name}: collinear_ratio must be in [0, 1)")
         if not 0.0 < self.compass_sigma_deg <= 90.0:
             raise InputError(f"{name}: compass_sigma_deg must be in (0, 90]")
+        if not 0.5 <= self.sign_sigma_m <= 100.0:
+            raise InputError(f"{name}: sign_sigma_m must be in [0.5, 100]")
         if self.anchor_ambiguity_nll < 0:
             raise InputError(f"{name}: anchor_ambiguity_nll must be >= 0")
         if self.anchor_scale_range < 1.0:

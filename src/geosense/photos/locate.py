@@ -51,6 +51,7 @@ from geosense.photos.georegister import (
 from geosense.photos.index import PhotoIndex
 from geosense.photos.register import ScenePose, locate_in_scene
 from geosense.photos.retrieve import Retrieval, retrieve_and_verify
+from geosense.photos.scene_words import lift_words, scene_lines
 from geosense.photos.timing import StageTimer
 
 __all__ = [
@@ -165,7 +166,7 @@ def geotag_photo(
     timer.lap("georegister_s")
     if lmap is not None and config.anchor:
         cpu0 = time.process_time()
-        anch = _anchor(idx, image, pose, tags, fit, cluster, lmap, config, rng)
+        anch = _anchor(idx, image, pose, tags, fit, cluster, lmap, config, rng, out.details)
         timer.lap("anchor_s")
         out.details["anchor_cpu_s"] = round(time.process_time() - cpu0, 4)
         anchored = out.anchoring(anch, place, cluster)
@@ -194,6 +195,7 @@ def _anchor(
     lmap: Any,
     config: PhotoConfig,
     rng: np.random.Generator,
+    details: dict[str, Any],
 ) -> Anchoring:
     """Stage 6's inputs gathered from the stages before it (the collection's compass
     readings as stored in the index, the query's from its EXIF)."""
@@ -202,6 +204,7 @@ def _anchor(
         facades=config.anchor_facades, compass=config.anchor_compass,
         compass_sigma_deg=config.compass_sigma_deg, ambiguity_nll=config.anchor_ambiguity_nll,
         scale_range=config.anchor_scale_range, allow_reflection=config.allow_reflection,
+        signs=config.anchor_signs, sign_sigma_m=config.sign_sigma_m,
     )  # fmt: skip
     compass: dict[str, float] = {}
     if config.anchor_compass:
@@ -213,13 +216,23 @@ def _anchor(
                 if deg is not None:
                     compass[name] = deg
     q_deg = read_exif_direction(image) if config.anchor_compass else None
+    words: list[Any] = []
+    if config.anchor_signs:
+        t0 = time.perf_counter()
+        registered = [n for n in pose.scene.registered if n in idx.by_name]
+        lines, n_read = scene_lines(idx, pose.scene.key, registered)
+        words = lift_words(pose.scene, lines)
+        details["scene_words"] = {
+            "photos": len(lines), "read_now": n_read, "lines": sum(map(len, lines.values())),
+            "lifted": len(words), "s": round(time.perf_counter() - t0, 4),
+        }  # fmt: skip
     inl = fit.inliers
     return anchor_on_map(
         pose.scene, query_view_dir=pose.registration.view_dir, query_compass_deg=q_deg,
         photo_compass_deg=compass, tag_model_xy=tags.model_xy[inl], tag_xy=tags.tags_xy[inl],
         tag_sigma_m=tags.accuracy_m[inl], amigo=fit.sim,
-        lmap=lmap if config.anchor_facades else None, frame=cluster.frame, settings=settings,
-        rng=rng,
+        lmap=lmap if (config.anchor_facades or config.anchor_signs) else None,
+        frame=cluster.frame, settings=settings, rng=rng, words=words,
     )  # fmt: skip
 
 

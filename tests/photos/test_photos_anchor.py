@@ -157,6 +157,103 @@ def test_square_block_is_ambiguous_without_compass_and_resolved_with_it():
     assert abs((comp["rotation_deg"] - TRUE.rotation_deg + 180) % 360 - 180) < 10.0
 
 
+def _pins(signs_world, cams_world, facing_deg, *, offset_m=3.0, decoy=None):
+    """Sign pins as the stage builds them: each sign's model point (its true world position
+    mapped back through ``TRUE``), the camera that read it (the nearest camera), and its
+    candidate landmark ``offset_m`` from it (a map node is never where the sign hangs);
+    ``decoy`` adds a second candidate of the same name at that position (a chain)."""
+    from geosense.photos.sign_anchors import SignPins
+
+    signs_world = np.asarray(signs_world, dtype=np.float64)
+    near = [cams_world[np.argmin(np.linalg.norm(cams_world - p, axis=1))] for p in signs_world]
+    cand, nll, fac, ids, names = [], [], [], [], []
+    for k, p in enumerate(signs_world):
+        c = [p + np.array([offset_m, 0.0])]
+        f = [facing_deg[k]]
+        if decoy is not None:
+            c.append(np.asarray(decoy[k], dtype=np.float64))
+            f.append(facing_deg[k])
+        cand.append(np.array(c))
+        nll.append(np.zeros(len(c)))
+        fac.append(np.array(f, dtype=np.float64))
+        ids.append(tuple(f"node/{k}{j}" for j in range(len(c))))
+        names.append(tuple(f"Shop {k}" for _ in c))
+    return SignPins(
+        tuple(f"shop {k}" for k in range(len(signs_world))), to_model(signs_world),
+        to_model(np.array(near)), np.ones(len(signs_world), dtype=np.intp), tuple(cand),
+        tuple(nll), tuple(fac), tuple(ids), tuple(names), n_words=len(signs_world),
+    )  # fmt: skip
+
+
+def test_square_block_is_resolved_by_its_signs():
+    """The square block of the test above (four rotations fit its facades): two shop signs
+    on two of its walls, pinned to their landmarks (3 m off), pick the right rotation, and
+    the report lists both pins; with signs alone (no outlines, no compass) three signs place
+    the model."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(5)
+    block = [rect(-8, -8, 8, 8)]
+    ang = np.radians(np.arange(0, 360, 45) + 10)
+    cams = np.column_stack([15 * np.cos(ang), 15 * np.sin(ang)])
+    geom, tags, rings, _ = scene(block, cams, rng, tag_sigma_m=60.0, map_offset_m=0.5)
+    # a sign on the east wall (facing east) and one on the north wall (facing north)
+    pins = _pins([[8.0, 2.0], [-3.0, 8.0]], cams, [90.0, 0.0])
+    cams_m = to_model(cams)
+    a = guess(70.0, 1.3, (8.0, -6.0))
+    kw = dict(tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(len(cams), 60.0), amigo=a)
+    plain = anchor_scene(geom, **kw, rings=rings, settings=AnchorSettings(compass=False))
+    assert plain.status == "ambiguous"
+    res = anchor_scene(replace(geom, signs=pins), **kw, rings=rings,
+                       settings=AnchorSettings(compass=False))  # fmt: skip
+    assert res.status == "anchored", res.to_dict()
+    assert abs((res.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180) < 6.0
+    sg = next(x for x in res.anchors if x["kind"] == "signs")
+    assert sg["count"] == 2 and sg["groups"] == 2
+    assert all(r["residual_m"] < 5.0 for r in sg["pins"])
+    assert abs((sg["rotation_deg"] - TRUE.rotation_deg + 180) % 360 - 180) < 15.0
+    # signs on their own (no outlines, no compass): two pins fix a similarity but not whether
+    # the model is mirrored; a third (south wall) does, and places it within a few metres
+    two = anchor_scene(replace(geom, signs=pins), **kw, rings=None,
+                       settings=AnchorSettings(facades=False, compass=False))  # fmt: skip
+    assert two.status != "anchored" or abs(
+        (two.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180) < 6.0  # fmt: skip
+    three = _pins([[8.0, 2.0], [-3.0, 8.0], [2.0, -8.0]], cams, [90.0, 0.0, 180.0])
+    only = anchor_scene(replace(geom, signs=three), **kw, rings=None,
+                        settings=AnchorSettings(facades=False, compass=False))  # fmt: skip
+    assert only.status == "anchored", only.to_dict()
+    err = np.linalg.norm(only.sim.apply(cams_m) - cams, axis=1)
+    assert np.median(err) < 6.0
+    # signs off: the same geometry is the ambiguous answer again
+    off = anchor_scene(replace(geom, signs=pins), **kw, rings=rings,
+                       settings=AnchorSettings(compass=False, signs=False))  # fmt: skip
+    assert off.status == "ambiguous"
+
+
+def test_a_sign_facing_away_is_not_pinned():
+    """Visibility, as the sign engine has it: the same two pins with their landmarks facing
+    away from the cameras that read them cannot be pinned at the right rotation (the answer
+    is not the pinned one), and the report pins nothing there."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(5)
+    block = [rect(-8, -8, 8, 8)]
+    ang = np.radians(np.arange(0, 360, 45) + 10)
+    cams = np.column_stack([15 * np.cos(ang), 15 * np.sin(ang)])
+    geom, tags, rings, _ = scene(block, cams, rng, tag_sigma_m=60.0, map_offset_m=0.5)
+    away = _pins([[8.0, 2.0], [-3.0, 8.0]], cams, [270.0, 180.0])  # facing into the block
+    cams_m = to_model(cams)
+    kw = dict(tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(len(cams), 60.0),
+              amigo=guess(70.0, 1.3, (8.0, -6.0)), rings=rings)  # fmt: skip
+    res = anchor_scene(replace(geom, signs=away), **kw, settings=AnchorSettings(compass=False))
+    sg = next(x for x in res.anchors if x["kind"] == "signs")
+    if res.best is not None and abs(
+        (res.best.theta_deg - TRUE.rotation_deg + 180) % 360 - 180) < 20:  # fmt: skip
+        assert sg["count"] == 0
+    assert res.status != "anchored" or abs(
+        (res.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180) > 20  # fmt: skip
+
+
 def test_two_identical_blocks_are_ambiguous():
     """The same L-shaped block twice, 40 m apart, tags (50 m) in between: two places."""
     rng = np.random.default_rng(11)

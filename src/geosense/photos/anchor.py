@@ -18,14 +18,16 @@ lands) that minimises a negative log-likelihood (up to constants) of four indepe
   (``sigma_k`` their stated accuracy);
 * **compass** ``sum_j kappa (1 - cos(h_j - compass_j))`` over the photos (collection and
   query) whose EXIF has a ``GPSImgDirection`` (:mod:`geosense.photos.compass`);
-* **signs** ``w_sign * sum_g min(min_k [|x_g - L_gk|^2 / (2 sigma^2) - log p_gk], cap)``
+* **signs** ``w_sign * sum_g min(min_k [rho(|x_g - L_gk|) - log p_gk], cap)``
   over the groups of words read in the scene's photos and lifted to the model
   (:mod:`geosense.photos.scene_words`, :mod:`geosense.photos.sign_anchors`): ``x_g`` where
   the hypothesis puts the word's model point, ``L_gk`` its candidate landmarks (the sign
   engine's association, ``p_gk`` its text probability), only candidates that face the
-  camera which read the word under this hypothesis (the engine's visibility); ``sigma`` =
-  ``sign_sigma_m`` (a sign is not at the map's node), ``cap`` = ``sign_cap_nll`` (a word
-  whose landmark is elsewhere or missing costs at most that).
+  camera which read the word under this hypothesis (the engine's visibility); ``rho`` the
+  negative log of a 2-D two-Gaussian mixture (``sign_sigma_m``, ``sign_tail_sigma_m``,
+  ``sign_tail_share``; 0 at distance 0), since a sign is not at the map's node;
+  ``cap`` = ``sign_cap_nll`` (a word whose landmark is elsewhere or missing costs at most
+  that).
 
 The search: rotation over the full circle (``rotation_step_deg``), both mirror states, the
 scale over ``[s0 / scale_range, s0 * scale_range]`` (``s0`` the AMIGO scale, ``scale_steps``
@@ -107,8 +109,9 @@ class AnchorSettings:
     street), keep its rotation and scale and let the tags place it (status
     ``"rotation_only"``) instead of falling back to AMIGO.
     ``signs`` (True): use the sign pins of :attr:`SceneGeometry.signs` when there are any;
-    ``sign_sigma_m`` (8; the simulated signs stand a median 5 m, 90 % within 15 m, from their
-    map node), ``sign_cap_nll`` (4.5 = 3 sigma), ``w_sign`` (1 per sign),
+    ``sign_sigma_m`` (4), ``sign_tail_sigma_m`` (12), ``sign_tail_share`` (0.4): how far a
+    sign stands from its map node, a two-Gaussian mixture (the simulated signs stand a median
+    5 m, 90 % within 15 m, from it), ``sign_cap_nll`` (4.5), ``w_sign`` (1 per sign),
     ``sign_view_limit_deg`` (110 = the sign engine's 90 deg plus twice its 10 deg compass
     sigma), ``sign_reach_m`` (40: landmarks this much beyond the search area are candidates).
     """
@@ -139,7 +142,9 @@ class AnchorSettings:
     rotation_only: bool = True
     max_radius_m: float = 60.0
     signs: bool = True
-    sign_sigma_m: float = 8.0
+    sign_sigma_m: float = 4.0
+    sign_tail_sigma_m: float = 12.0
+    sign_tail_share: float = 0.4
     sign_cap_nll: float = 4.5
     w_sign: float = 1.0
     sign_view_limit_deg: float = 110.0
@@ -421,6 +426,25 @@ class Anchoring:
         }
 
 
+def sign_offset_nll(d2_m2: NDArray[np.float64], s: AnchorSettings) -> NDArray[np.float64]:
+    """``-log`` of the sign-to-node offset density at squared distances ``d2_m2`` (any
+    shape, m^2), relative to distance 0: a 2-D mixture ``(1 - q) N(0, s1) + q N(0, s2)``
+    (``s1 = sign_sigma_m``, ``s2 = sign_tail_sigma_m``, ``q = sign_tail_share``).
+
+    >>> s = AnchorSettings()
+    >>> d2 = np.array([0.0, 121.0])  # 0 and 11 m
+    >>> sign_offset_nll(d2, s).round(2).tolist()
+    [0.0, 2.7]
+    """
+    a = (1.0 - s.sign_tail_share) / s.sign_sigma_m**2
+    b = s.sign_tail_share / s.sign_tail_sigma_m**2
+    d2 = np.asarray(d2_m2, dtype=np.float64)
+    mix = a * np.exp(-d2 / (2.0 * s.sign_sigma_m**2)) + b * np.exp(
+        -d2 / (2.0 * s.sign_tail_sigma_m**2)
+    )
+    return -np.log(np.maximum(mix / (a + b), 1e-300))
+
+
 class _Problem:
     """The cost of a hypothesis, vectorised over translations on a raster (coarse search) or
     exact with bilinear sampling (refinement)."""
@@ -477,8 +501,7 @@ class _Problem:
         base = self.cand_xy - (self.pin_xy @ A.T)[self.pin_group]  # (N, 2): c that pins it
         c = np.asarray(c, dtype=np.float64)
         d2 = ((c[..., None, :] - base) ** 2).sum(axis=-1)  # (..., N)
-        nll = d2 / (2.0 * self.s.sign_sigma_m**2) + self.cand_nll
-        nll = np.where(vis, nll, np.inf)
+        nll = np.where(vis, sign_offset_nll(d2, self.s) + self.cand_nll, np.inf)
         per = np.minimum.reduceat(nll, self.pin_start, axis=-1)  # (..., G)
         return self.s.w_sign * np.minimum(per, self.s.sign_cap_nll).sum(axis=-1)
 
@@ -845,7 +868,7 @@ def _sign_report(pb: _Problem, best: Hypothesis, geom: SceneGeometry) -> dict[st
     vis = visible(pb.cand_facing - bearing[pb.pin_group], 0.0, pb.s.sign_view_limit_deg)
     world = pb.pin_xy @ A.T + best.centre_xy  # (G, 2)
     d2 = ((world[pb.pin_group] - pb.cand_xy) ** 2).sum(axis=1)
-    nll = np.where(vis, d2 / (2.0 * pb.s.sign_sigma_m**2) + pb.cand_nll, np.inf)
+    nll = np.where(vis, sign_offset_nll(d2, pb.s) + pb.cand_nll, np.inf)
     rows, src, dst = [], [], []
     for g in range(len(pins)):
         lo = int(pb.pin_start[g])

@@ -7,6 +7,7 @@ holds at least ``min_cluster_photos`` photos (AMIGO: "more than five").
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,11 +92,22 @@ def cluster_retrieved(
     radius_m: float,
     include_untagged: bool = True,
     default_accuracy_m: float = 10.0,
+    verified: Mapping[str, int] | None = None,
 ) -> Cluster | None:
     """The largest GPS cluster of the ``retrieved`` photos, or ``None`` when none is tagged.
 
     ``records`` maps every name to its :class:`PhotoRecord`; a tag without an accuracy counts
-    as ``default_accuracy_m``.
+    as ``default_accuracy_m``. With ``verified`` (``{name: verified matches}`` of the photos
+    that passed geometric verification; our addition) the cluster holding the most verified
+    photos is taken instead (ties: the larger); with none of them tagged, the largest.
+
+    >>> from geosense.photos.collection import PhotoRecord
+    >>> recs = {n: PhotoRecord(n, 48.0, 11.0 + d, 10.0, "csv", 1, 1, "")
+    ...         for n, d in [("a", 0.0), ("b", 0.001), ("c", 0.002), ("v", 0.05), ("w", 0.0501)]}
+    >>> cluster_retrieved(list(recs), recs, radius_m=500.0).photos
+    ('a', 'b', 'c')
+    >>> cluster_retrieved(list(recs), recs, radius_m=500.0, verified={"v": 80}).photos
+    ('v', 'w')
     """
     tagged = [n for n in retrieved if records[n].has_gps]
     if not tagged:
@@ -105,7 +117,15 @@ def cluster_retrieved(
     frame = LocalFrame.around(lat, lon)
     xy = frame.xy(lat, lon)
     labels = gps_clusters(xy, radius_m)
-    keep = labels == 0
+    chosen = 0
+    if verified:
+        votes = np.bincount(
+            [lab for n, lab in zip(tagged, labels, strict=True) if n in verified],
+            minlength=int(labels.max()) + 1,
+        )
+        if votes.max() > 0:
+            chosen = int(np.argmax(votes))  # first of the ties = the larger cluster
+    keep = labels == chosen
     photos = tuple(n for n, k in zip(tagged, keep, strict=True) if k)
     untagged = tuple(n for n in retrieved if not records[n].has_gps) if include_untagged else ()
     acc = np.array([records[n].accuracy_m or default_accuracy_m for n in photos])

@@ -169,6 +169,16 @@ class PhotoConfig:
         GPS single-linkage radius (AMIGO: 500 m).
     min_cluster_photos:
         Smallest accepted cluster (AMIGO: "more than five", so 6).
+    cluster_by_verified:
+        Take the GPS cluster holding the most geometrically verified photos (ties: the
+        larger), not simply the largest. Default True (our addition: in a small collection
+        the top 20 are half false positives, and single linkage chained them into a larger
+        cluster than the query's own scene; AMIGO's largest cluster then held none of the
+        verified photos, and the query could not register into its model).
+    expand_top_k:
+        When the chosen cluster holds verified photos but fewer than ``min_cluster_photos``,
+        retrieve this many instead of ``top_k`` (same query features) and cluster again;
+        0 (or <= ``top_k``) turns it off. Default 40 (our addition).
     include_untagged:
         Reconstruct retrieved photos without GPS along with the cluster (they never enter
         the similarity fit). Default True.
@@ -185,6 +195,11 @@ class PhotoConfig:
     register_images:
         Best-ranked retrieved photos the query is matched to (pycolmap matching + two-view
         geometric verification); their inliers give the 2D-3D correspondences. Default 3.
+    verify_depth:
+        When none of the best ``register_images`` verifies (also after the retry with the
+        index's features), the next ranks are verified, ``register_images`` at a time, down
+        to rank ``verify_depth``; 0 (or <= ``register_images``) turns it off. Default 12 (our
+        addition: a query 40 m from its scene ranked its own scene's photos 6th-14th).
     min_verified_matches:
         Verified matches a retrieved photo needs to count as showing the query's scene; none
         among ``register_images`` -> "no collection photo matches". Default 30.
@@ -218,7 +233,8 @@ class PhotoConfig:
         that name (:mod:`geosense.photos.sign_anchors`). Default False (the first query of a
         scene then runs OCR on its photos; see docs/photos.md for what it measured).
     sign_sigma_m:
-        How far a sign stands from its landmark's map position (m, 1 sigma) [8].
+        How far a sign stands from its landmark's map position (m, the core sigma of
+        :class:`~geosense.photos.anchor.AnchorSettings`' mixture; its tail 12 m) [4].
     compass_sigma_deg:
         A phone compass's error (von Mises sigma). Default 15 deg (phones are off by 10-20).
     anchor_ambiguity_nll:
@@ -249,11 +265,14 @@ class PhotoConfig:
     verify: bool = True
     cluster_radius_m: float = 500.0
     min_cluster_photos: int = 6
+    cluster_by_verified: bool = True
+    expand_top_k: int = 40
     include_untagged: bool = True
     use_cache: bool = True
     cache_min_overlap: float = 0.5
     exclude_query_photo: bool = True
     register_images: int = 3
+    verify_depth: int = 12
     min_verified_matches: int = 30
     min_pose_inliers: int = 30
     pose_max_error_px: float = 12.0
@@ -265,7 +284,7 @@ class PhotoConfig:
     anchor_facades: bool = True
     anchor_compass: bool = True
     anchor_signs: bool = False
-    sign_sigma_m: float = 8.0
+    sign_sigma_m: float = 4.0
     compass_sigma_deg: float = 15.0
     anchor_ambiguity_nll: float = 3.0
     anchor_scale_range: float = 2.0
@@ -286,6 +305,10 @@ class PhotoConfig:
             )
         if not 0.0 <= self.cache_min_overlap <= 1.0:
             raise InputError(f"{name}: cache_min_overlap must be in [0, 1]")
+        if self.verify_depth < 0:
+            raise InputError(f"{name}: verify_depth must be >= 0")
+        if self.expand_top_k < 0:
+            raise InputError(f"{name}: expand_top_k must be >= 0")
         if self.register_images < 1:
             raise InputError(f"{name}: register_images must be >= 1")
         if self.min_verified_matches < 1:

@@ -50,7 +50,7 @@ from geosense.photos.georegister import (
 )
 from geosense.photos.index import PhotoIndex
 from geosense.photos.register import ScenePose, locate_in_scene
-from geosense.photos.retrieve import Retrieval, retrieve_and_verify
+from geosense.photos.retrieve import Retrieval, retrieve_and_verify, retrieve_more
 from geosense.photos.scene_words import lift_words, scene_lines
 from geosense.photos.timing import StageTimer
 
@@ -105,10 +105,27 @@ def geotag_photo(
             f"no collection photo matches the query (none of the top {len(found.matches)} "
             f"retrieved photos has {config.min_verified_matches} verified matches)"
         )
+    verified = found.verified if config.cluster_by_verified else None
     cluster = cluster_retrieved(
         list(found.names), idx.by_name, radius_m=config.cluster_radius_m,
         include_untagged=config.include_untagged, default_accuracy_m=DEFAULT_ACCURACY_M,
+        verified=verified,
     )  # fmt: skip
+    if (
+        cluster is not None
+        and len(cluster.photos) < config.min_cluster_photos
+        and config.expand_top_k > config.top_k
+        and verified
+        and any(n in verified for n in cluster.photos)
+    ):  # the query's own scene, too few of its photos in the top k: retrieve deeper
+        found = retrieve_more(idx, found, config, config.expand_top_k, timer)
+        out.retrieval(found, idx)
+        out.details["expanded_top_k"] = config.expand_top_k
+        cluster = cluster_retrieved(
+            list(found.names), idx.by_name, radius_m=config.cluster_radius_m,
+            include_untagged=config.include_untagged, default_accuracy_m=DEFAULT_ACCURACY_M,
+            verified=verified,
+        )  # fmt: skip
     if cluster is None:
         return out.unknown("none of the retrieved photos has a GPS tag")
     out.cluster(cluster)

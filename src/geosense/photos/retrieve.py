@@ -94,6 +94,36 @@ def match_query(
     return out
 
 
+def _verify_deeper(
+    idx: PhotoIndex, found: Retrieval, config: PhotoConfig, timer: StageTimer
+) -> Retrieval:
+    """None of the best ``register_images`` verified: the next ranks, ``register_images`` at
+    a time, down to ``config.verify_depth``; the first group with a verified photo is kept
+    (its matches are the ones registration uses). Lap ``verification_deeper_s``."""
+    step = config.register_images
+    for start in range(step, min(config.verify_depth, len(found.names)), step):
+        top = list(found.names[start : min(start + step, config.verify_depth)])
+        got = dict(zip(top, match_query(idx, found.query, top, seed=config.seed), strict=True))
+        res = replace(found, matches=got)
+        if res.verified:
+            timer.lap("verification_deeper_s")
+            log.info("verified at ranks %d-%d", start + 1, start + len(top))
+            return res
+    timer.lap("verification_deeper_s")
+    return found
+
+
+def retrieve_more(
+    idx: PhotoIndex, found: Retrieval, config: PhotoConfig, top_k: int, timer: StageTimer
+) -> Retrieval:
+    """``found`` with the top ``top_k`` retrieved (same query features, same verified
+    matches; lap ``retrieval_more_s``)."""
+    ranked = retrieve(idx, found.query, top_k=top_k + len(found.excluded), verify=config.verify)
+    names = tuple(n for n in ranked if n not in found.excluded)[:top_k]
+    timer.lap("retrieval_more_s")
+    return replace(found, names=names)
+
+
 def retrieve_and_verify(
     idx: PhotoIndex,
     image: str | os.PathLike[str],
@@ -126,8 +156,10 @@ def retrieve_and_verify(
         matches = dict(zip(top, match_query(idx, q, top, seed=config.seed), strict=True))
         timer.lap("verification_s")
         result = Retrieval(q, q_sha, excluded, names, matches, config.min_verified_matches)
-        if result.verified or q_cfg == idx.config:
+        if result.verified:
             return result
+        if q_cfg == idx.config:
+            return _verify_deeper(idx, result, config, timer)
         # the fast query features matched nothing: once more with the collection's own
         # setting (finer features retrieve small or distant scenes better)
         log.info("no verified match with the fast query features; retrying at the index's")

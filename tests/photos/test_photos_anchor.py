@@ -384,6 +384,43 @@ def test_cli_locate_with_map_end_to_end(tmp_path):
             assert (b["lat"], b["lon"]) == (a["lat"], a["lon"])
     assert located >= 1
 
+    # sign anchors: the scene's words are read once (cached in INDEX/words/), then free
+    ok_qs = [tmp_path / "ds" / "queries" / f"q{k:05d}.jpg" for k in range(3)]
+    signs = ["--map", tmp_path / "map", "--json", "--set", "anchor_signs=true"]
+    for q in ok_qs:
+        first = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
+                                    *signs]).stdout)  # fmt: skip
+        if first["status"] != "ok":
+            continue
+        again = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
+                                    *signs]).stdout)  # fmt: skip
+        words = again["details"]["scene_words"]
+        assert words["read_now"] == 0 and words["photos"] >= 2
+        assert (tmp_path / "idx" / "words" / f"{again['details']['scene_key']}.json").is_file()
+        sg = [x for x in again["details"]["anchors"] if x["kind"] == "signs"]
+        if sg:  # words lifted and associated: each pin names a landmark of the map
+            assert all(p["landmark_id"].startswith(("node/", "way/", "relation/"))
+                       for p in sg[0]["pins"])  # fmt: skip
+        again.pop("details"), first.pop("details")
+        assert again == first  # reading the words again changes nothing
+        break
+
+    # the index remembers its map: recorded once, then `locate` anchors without --map
+    rec = run_cli(["photos", "index", tmp_path / "ds" / "collection", "-o", tmp_path / "idx",
+                   "--gps", tmp_path / "ds" / "collection.csv", "--map", tmp_path / "map",
+                   "--json"])  # fmt: skip
+    assert rec.code == 0, rec.stderr
+    assert json.loads(rec.stdout)["map"]["sha256"]
+    for q in ok_qs:
+        given = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
+                                    "--map", tmp_path / "map", "--json"]).stdout)  # fmt: skip
+        remembered = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
+                                         "--json"]).stdout)  # fmt: skip
+        if given["status"] == "ok":
+            assert "anchor" in remembered["details"]
+            assert (remembered["lat"], remembered["lon"]) == (given["lat"], given["lon"])
+            break
+
     from geosense.geo import LocalFrame
     from geosense.maps import Buildings, LandmarkMap, object_array
 

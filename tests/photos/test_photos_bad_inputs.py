@@ -444,6 +444,13 @@ LOCATE_CASES: dict[str, tuple[Case, str]] = {
     "seed 2**40": (_locate_in(None, "--seed", str(2**40)), "seed"),
     "top_k as a string": (_locate_in(None, "--set", 'top_k="20"'), "must be an integer"),
     "mapper threads 0": (_locate_in(None, "--set", "mapper_threads=0"), "mapper_threads"),
+    "expand_top_k -1": (_locate_in(None, "--set", "expand_top_k=-1"), "expand_top_k"),
+    "verify_depth -1": (_locate_in(None, "--set", "verify_depth=-1"), "verify_depth"),
+    "sign_sigma_m 0.1": (_locate_in(None, "--set", "sign_sigma_m=0.1"), "sign_sigma_m"),
+    "anchor_signs a string": (
+        _locate_in(None, "--set", 'anchor_signs="yes"'),
+        "anchor_signs",
+    ),
     "unknown setting": (_locate_in(None, "--set", "nope=1"), "unknown settings"),
     "malformed --set": (_locate_in(None, "--set", "nope"), "key=value"),
     "unknown preset": (_locate_in(None, "--preset", "nope"), "unknown preset"),

@@ -328,6 +328,19 @@ def test_facades_that_miss_the_map_are_no_support():
                        amigo=amigo(cams_m, tags, 10.0), rings=far,
                        settings=AnchorSettings(compass=False))  # fmt: skip
     assert res.status == "no_support", res.to_dict()
+    # with compass readings the stage solves without the facades instead of keeping AMIGO
+    _, _, _, headings = scene(buildings, cams, np.random.default_rng(0), tag_sigma_m=10.0)
+    noisy = (headings + np.random.default_rng(1).normal(0, 15.0, len(cams))) % 360
+    geom_c, *_ = scene(buildings, cams, np.random.default_rng(0), tag_sigma_m=10.0,
+                       compass=noisy)  # fmt: skip
+    res_c = anchor_scene(geom_c, tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(10, 10.0),
+                         amigo=amigo(cams_m, tags, 10.0), rings=far,
+                         settings=AnchorSettings())  # fmt: skip
+    assert res_c.status == "anchored", res_c.to_dict()
+    assert "do not meet the map" in res_c.reason
+    fac = next(x for x in res_c.anchors if x["kind"] == "facades")
+    assert fac["used"] is False and fac["support"] < 0.25
+    assert abs((res_c.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180) < 10.0
 
 
 def test_compass_cost_is_von_mises():

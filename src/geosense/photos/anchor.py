@@ -108,6 +108,9 @@ class AnchorSettings:
     placement within ``ambiguity_nll`` shares the best one's rotation and mirror (a straight
     street), keep its rotation and scale and let the tags place it (status
     ``"rotation_only"``) instead of falling back to AMIGO.
+    ``fall_back_without_facades`` (True): when the facades do not meet the map
+    (``no_support``) but compass readings or sign pins exist, solve without the facades
+    (their report kept with ``"used": false``) instead of keeping AMIGO's fit.
     ``signs`` (True): use the sign pins of :attr:`SceneGeometry.signs` when there are any;
     ``sign_sigma_m`` (4), ``sign_tail_sigma_m`` (12), ``sign_tail_share`` (0.4): how far a
     sign stands from its map node, a two-Gaussian mixture (the simulated signs stand a median
@@ -141,6 +144,7 @@ class AnchorSettings:
     height_scale_range: float = 1.3
     rotation_only: bool = True
     max_radius_m: float = 60.0
+    fall_back_without_facades: bool = True
     signs: bool = True
     sign_sigma_m: float = 4.0
     sign_tail_sigma_m: float = 12.0
@@ -617,12 +621,22 @@ def anchor_scene(
     if use_fac:
         support = next(a for a in anchors if a["kind"] == "facades")["support"]
         if support < s.min_support:
-            return Anchoring(
-                "no_support",
+            why = (
                 f"the model's facades do not meet the map's outlines ({support:.2f} of the "
-                f"points within {s.facade_trunc_m:g} m, need {s.min_support:g})",
-                None, best, second, anchors,
-            )  # fmt: skip
+                f"points within {s.facade_trunc_m:g} m, need {s.min_support:g})"
+            )
+            if s.fall_back_without_facades and (pb.use_compass or pb.use_signs):
+                # the map's outlines cannot anchor it; the compass and signs still can
+                sub = anchor_scene(
+                    geom, tag_model_xy=tag_model_xy, tag_xy=tag_xy, tag_sigma_m=tag_sigma_m,
+                    amigo=amigo, rings=None, settings=replace(s, facades=False),
+                )  # fmt: skip
+                fac = next(a for a in anchors if a["kind"] == "facades")
+                reason = why + "; anchored without them" + (
+                    f" ({sub.reason})" if sub.reason else "")  # fmt: skip
+                return replace(sub, reason=reason,
+                               anchors=[{**fac, "used": False}, *sub.anchors])  # fmt: skip
+            return Anchoring("no_support", why, None, best, second, anchors)
     if second is not None and second.cost - best.cost < s.ambiguity_nll:
         close = [h for h in refined if h.cost - best.cost < s.ambiguity_nll]
         same_turn = all(

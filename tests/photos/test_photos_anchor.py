@@ -157,6 +157,103 @@ def test_square_block_is_ambiguous_without_compass_and_resolved_with_it():
     assert abs((comp["rotation_deg"] - TRUE.rotation_deg + 180) % 360 - 180) < 10.0
 
 
+def _pins(signs_world, cams_world, facing_deg, *, offset_m=3.0, decoy=None):
+    """Sign pins as the stage builds them: each sign's model point (its true world position
+    mapped back through ``TRUE``), the camera that read it (the nearest camera), and its
+    candidate landmark ``offset_m`` from it (a map node is never where the sign hangs);
+    ``decoy`` adds a second candidate of the same name at that position (a chain)."""
+    from geosense.photos.sign_anchors import SignPins
+
+    signs_world = np.asarray(signs_world, dtype=np.float64)
+    near = [cams_world[np.argmin(np.linalg.norm(cams_world - p, axis=1))] for p in signs_world]
+    cand, nll, fac, ids, names = [], [], [], [], []
+    for k, p in enumerate(signs_world):
+        c = [p + np.array([offset_m, 0.0])]
+        f = [facing_deg[k]]
+        if decoy is not None:
+            c.append(np.asarray(decoy[k], dtype=np.float64))
+            f.append(facing_deg[k])
+        cand.append(np.array(c))
+        nll.append(np.zeros(len(c)))
+        fac.append(np.array(f, dtype=np.float64))
+        ids.append(tuple(f"node/{k}{j}" for j in range(len(c))))
+        names.append(tuple(f"Shop {k}" for _ in c))
+    return SignPins(
+        tuple(f"shop {k}" for k in range(len(signs_world))), to_model(signs_world),
+        to_model(np.array(near)), np.ones(len(signs_world), dtype=np.intp), tuple(cand),
+        tuple(nll), tuple(fac), tuple(ids), tuple(names), n_words=len(signs_world),
+    )  # fmt: skip
+
+
+def test_square_block_is_resolved_by_its_signs():
+    """The square block of the test above (four rotations fit its facades): two shop signs
+    on two of its walls, pinned to their landmarks (3 m off), pick the right rotation, and
+    the report lists both pins; with signs alone (no outlines, no compass) three signs place
+    the model."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(5)
+    block = [rect(-8, -8, 8, 8)]
+    ang = np.radians(np.arange(0, 360, 45) + 10)
+    cams = np.column_stack([15 * np.cos(ang), 15 * np.sin(ang)])
+    geom, tags, rings, _ = scene(block, cams, rng, tag_sigma_m=60.0, map_offset_m=0.5)
+    # a sign on the east wall (facing east) and one on the north wall (facing north)
+    pins = _pins([[8.0, 2.0], [-3.0, 8.0]], cams, [90.0, 0.0])
+    cams_m = to_model(cams)
+    a = guess(70.0, 1.3, (8.0, -6.0))
+    kw = dict(tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(len(cams), 60.0), amigo=a)
+    plain = anchor_scene(geom, **kw, rings=rings, settings=AnchorSettings(compass=False))
+    assert plain.status == "ambiguous"
+    res = anchor_scene(replace(geom, signs=pins), **kw, rings=rings,
+                       settings=AnchorSettings(compass=False))  # fmt: skip
+    assert res.status == "anchored", res.to_dict()
+    assert abs((res.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180) < 6.0
+    sg = next(x for x in res.anchors if x["kind"] == "signs")
+    assert sg["count"] == 2 and sg["groups"] == 2
+    assert all(r["residual_m"] < 5.0 for r in sg["pins"])
+    assert abs((sg["rotation_deg"] - TRUE.rotation_deg + 180) % 360 - 180) < 15.0
+    # signs on their own (no outlines, no compass): two pins fix a similarity but not whether
+    # the model is mirrored; a third (south wall) does, and places it within a few metres
+    two = anchor_scene(replace(geom, signs=pins), **kw, rings=None,
+                       settings=AnchorSettings(facades=False, compass=False))  # fmt: skip
+    assert two.status != "anchored" or abs(
+        (two.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180) < 6.0  # fmt: skip
+    three = _pins([[8.0, 2.0], [-3.0, 8.0], [2.0, -8.0]], cams, [90.0, 0.0, 180.0])
+    only = anchor_scene(replace(geom, signs=three), **kw, rings=None,
+                        settings=AnchorSettings(facades=False, compass=False))  # fmt: skip
+    assert only.status == "anchored", only.to_dict()
+    err = np.linalg.norm(only.sim.apply(cams_m) - cams, axis=1)
+    assert np.median(err) < 6.0
+    # signs off: the same geometry is the ambiguous answer again
+    off = anchor_scene(replace(geom, signs=pins), **kw, rings=rings,
+                       settings=AnchorSettings(compass=False, signs=False))  # fmt: skip
+    assert off.status == "ambiguous"
+
+
+def test_a_sign_facing_away_is_not_pinned():
+    """Visibility, as the sign engine has it: the same two pins with their landmarks facing
+    away from the cameras that read them cannot be pinned at the right rotation (the answer
+    is not the pinned one), and the report pins nothing there."""
+    from dataclasses import replace
+
+    rng = np.random.default_rng(5)
+    block = [rect(-8, -8, 8, 8)]
+    ang = np.radians(np.arange(0, 360, 45) + 10)
+    cams = np.column_stack([15 * np.cos(ang), 15 * np.sin(ang)])
+    geom, tags, rings, _ = scene(block, cams, rng, tag_sigma_m=60.0, map_offset_m=0.5)
+    away = _pins([[8.0, 2.0], [-3.0, 8.0]], cams, [270.0, 180.0])  # facing into the block
+    cams_m = to_model(cams)
+    kw = dict(tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(len(cams), 60.0),
+              amigo=guess(70.0, 1.3, (8.0, -6.0)), rings=rings)  # fmt: skip
+    res = anchor_scene(replace(geom, signs=away), **kw, settings=AnchorSettings(compass=False))
+    sg = next(x for x in res.anchors if x["kind"] == "signs")
+    if res.best is not None and abs(
+        (res.best.theta_deg - TRUE.rotation_deg + 180) % 360 - 180) < 20:  # fmt: skip
+        assert sg["count"] == 0
+    assert res.status != "anchored" or abs(
+        (res.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180) > 20  # fmt: skip
+
+
 def test_two_identical_blocks_are_ambiguous():
     """The same L-shaped block twice, 40 m apart, tags (50 m) in between: two places."""
     rng = np.random.default_rng(11)
@@ -231,6 +328,19 @@ def test_facades_that_miss_the_map_are_no_support():
                        amigo=amigo(cams_m, tags, 10.0), rings=far,
                        settings=AnchorSettings(compass=False))  # fmt: skip
     assert res.status == "no_support", res.to_dict()
+    # with compass readings the stage solves without the facades instead of keeping AMIGO
+    _, _, _, headings = scene(buildings, cams, np.random.default_rng(0), tag_sigma_m=10.0)
+    noisy = (headings + np.random.default_rng(1).normal(0, 15.0, len(cams))) % 360
+    geom_c, *_ = scene(buildings, cams, np.random.default_rng(0), tag_sigma_m=10.0,
+                       compass=noisy)  # fmt: skip
+    res_c = anchor_scene(geom_c, tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(10, 10.0),
+                         amigo=amigo(cams_m, tags, 10.0), rings=far,
+                         settings=AnchorSettings())  # fmt: skip
+    assert res_c.status == "anchored", res_c.to_dict()
+    assert "do not meet the map" in res_c.reason
+    fac = next(x for x in res_c.anchors if x["kind"] == "facades")
+    assert fac["used"] is False and fac["support"] < 0.25
+    assert abs((res_c.sim.rotation_deg - TRUE.rotation_deg + 180) % 360 - 180) < 10.0
 
 
 def test_compass_cost_is_von_mises():
@@ -286,6 +396,43 @@ def test_cli_locate_with_map_end_to_end(tmp_path):
         else:  # not anchored: AMIGO's answer is the answer
             assert (b["lat"], b["lon"]) == (a["lat"], a["lon"])
     assert located >= 1
+
+    # sign anchors: the scene's words are read once (cached in INDEX/words/), then free
+    ok_qs = [tmp_path / "ds" / "queries" / f"q{k:05d}.jpg" for k in range(3)]
+    signs = ["--map", tmp_path / "map", "--json", "--set", "anchor_signs=true"]
+    for q in ok_qs:
+        first = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
+                                    *signs]).stdout)  # fmt: skip
+        if first["status"] != "ok":
+            continue
+        again = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
+                                    *signs]).stdout)  # fmt: skip
+        words = again["details"]["scene_words"]
+        assert words["read_now"] == 0 and words["photos"] >= 2
+        assert (tmp_path / "idx" / "words" / f"{again['details']['scene_key']}.json").is_file()
+        sg = [x for x in again["details"]["anchors"] if x["kind"] == "signs"]
+        if sg:  # words lifted and associated: each pin names a landmark of the map
+            assert all(p["landmark_id"].startswith(("node/", "way/", "relation/"))
+                       for p in sg[0]["pins"])  # fmt: skip
+        again.pop("details"), first.pop("details")
+        assert again == first  # reading the words again changes nothing
+        break
+
+    # the index remembers its map: recorded once, then `locate` anchors without --map
+    rec = run_cli(["photos", "index", tmp_path / "ds" / "collection", "-o", tmp_path / "idx",
+                   "--gps", tmp_path / "ds" / "collection.csv", "--map", tmp_path / "map",
+                   "--json"])  # fmt: skip
+    assert rec.code == 0, rec.stderr
+    assert json.loads(rec.stdout)["map"]["sha256"]
+    for q in ok_qs:
+        given = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
+                                    "--map", tmp_path / "map", "--json"]).stdout)  # fmt: skip
+        remembered = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
+                                         "--json"]).stdout)  # fmt: skip
+        if given["status"] == "ok":
+            assert "anchor" in remembered["details"]
+            assert (remembered["lat"], remembered["lon"]) == (given["lat"], given["lon"])
+            break
 
     from geosense.geo import LocalFrame
     from geosense.maps import Buildings, LandmarkMap, object_array

@@ -17,7 +17,17 @@ lands) that minimises a negative log-likelihood (up to constants) of four indepe
 * **tags** ``0.5 * sum_k |x_k - tag_k|^2 / sigma_k^2`` over the AMIGO inlier tags
   (``sigma_k`` their stated accuracy);
 * **compass** ``sum_j kappa (1 - cos(h_j - compass_j))`` over the photos (collection and
-  query) whose EXIF has a ``GPSImgDirection`` (:mod:`geosense.photos.compass`).
+  query) whose EXIF has a ``GPSImgDirection`` (:mod:`geosense.photos.compass`);
+* **signs** ``w_sign * sum_g min(min_k [rho(|x_g - L_gk|) - log p_gk], cap)``
+  over the groups of words read in the scene's photos and lifted to the model
+  (:mod:`geosense.photos.scene_words`, :mod:`geosense.photos.sign_anchors`): ``x_g`` where
+  the hypothesis puts the word's model point, ``L_gk`` its candidate landmarks (the sign
+  engine's association, ``p_gk`` its text probability), only candidates that face the
+  camera which read the word under this hypothesis (the engine's visibility); ``rho`` the
+  negative log of a 2-D two-Gaussian mixture (``sign_sigma_m``, ``sign_tail_sigma_m``,
+  ``sign_tail_share``; 0 at distance 0), since a sign is not at the map's node;
+  ``cap`` = ``sign_cap_nll`` (a word whose landmark is elsewhere or missing costs at most
+  that).
 
 The search: rotation over the full circle (``rotation_step_deg``), both mirror states, the
 scale over ``[s0 / scale_range, s0 * scale_range]`` (``s0`` the AMIGO scale, ``scale_steps``
@@ -38,17 +48,22 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from geosense.errors import InputError, MapError
+from geosense.errors import InputError
 from geosense.geo import LocalFrame
 from geosense.photos.compass import kappa_of_sigma
 from geosense.photos.georegister import Similarity2D, heading_from_vector
+from geosense.photos.map_record import check_map_covers
+from geosense.photos.scene_words import SceneWord
 from geosense.photos.sfm import SceneModel
+from geosense.photos.sign_anchors import SignPins, associate_words
+from geosense.signs.association import visible
 
 __all__ = [
     "AnchorSettings",
@@ -93,6 +108,15 @@ class AnchorSettings:
     placement within ``ambiguity_nll`` shares the best one's rotation and mirror (a straight
     street), keep its rotation and scale and let the tags place it (status
     ``"rotation_only"``) instead of falling back to AMIGO.
+    ``fall_back_without_facades`` (True): when the facades do not meet the map
+    (``no_support``) but compass readings or sign pins exist, solve without the facades
+    (their report kept with ``"used": false``) instead of keeping AMIGO's fit.
+    ``signs`` (True): use the sign pins of :attr:`SceneGeometry.signs` when there are any;
+    ``sign_sigma_m`` (4), ``sign_tail_sigma_m`` (12), ``sign_tail_share`` (0.4): how far a
+    sign stands from its map node, a two-Gaussian mixture (the simulated signs stand a median
+    5 m, 90 % within 15 m, from it), ``sign_cap_nll`` (4.5), ``w_sign`` (1 per sign),
+    ``sign_view_limit_deg`` (110 = the sign engine's 90 deg plus twice its 10 deg compass
+    sigma), ``sign_reach_m`` (40: landmarks this much beyond the search area are candidates).
     """
 
     facades: bool = True
@@ -120,6 +144,15 @@ class AnchorSettings:
     height_scale_range: float = 1.3
     rotation_only: bool = True
     max_radius_m: float = 60.0
+    fall_back_without_facades: bool = True
+    signs: bool = True
+    sign_sigma_m: float = 4.0
+    sign_tail_sigma_m: float = 12.0
+    sign_tail_share: float = 0.4
+    sign_cap_nll: float = 4.5
+    w_sign: float = 1.0
+    sign_view_limit_deg: float = 110.0
+    sign_reach_m: float = 40.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -142,6 +175,8 @@ class SceneGeometry:
     view_xy: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 2)))
     compass_deg: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     height_scale: float | None = None
+    signs: SignPins | None = None
+    """Words lifted to the model and their candidate landmarks (None: no sign anchors)."""
 
 
 def height_scale(
@@ -217,17 +252,6 @@ def scene_geometry(
         compass_deg=np.array(vc, dtype=np.float64),
         height_scale=hs,
     )
-
-
-def _map_extent(m: Any) -> tuple[float, float, float, float] | None:
-    xs, ys = [m.xy[:, 0]] if len(m) else [], [m.xy[:, 1]] if len(m) else []
-    for ring in m.buildings.rings:
-        xs.append(ring[:, 0])
-        ys.append(ring[:, 1])
-    if not xs:
-        return None
-    x, y = np.concatenate(xs), np.concatenate(ys)
-    return float(x.min()), float(y.min()), float(x.max()), float(y.max())
 
 
 def outlines_near(
@@ -406,6 +430,25 @@ class Anchoring:
         }
 
 
+def sign_offset_nll(d2_m2: NDArray[np.float64], s: AnchorSettings) -> NDArray[np.float64]:
+    """``-log`` of the sign-to-node offset density at squared distances ``d2_m2`` (any
+    shape, m^2), relative to distance 0: a 2-D mixture ``(1 - q) N(0, s1) + q N(0, s2)``
+    (``s1 = sign_sigma_m``, ``s2 = sign_tail_sigma_m``, ``q = sign_tail_share``).
+
+    >>> s = AnchorSettings()
+    >>> d2 = np.array([0.0, 121.0])  # 0 and 11 m
+    >>> sign_offset_nll(d2, s).round(2).tolist()
+    [0.0, 2.7]
+    """
+    a = (1.0 - s.sign_tail_share) / s.sign_sigma_m**2
+    b = s.sign_tail_share / s.sign_tail_sigma_m**2
+    d2 = np.asarray(d2_m2, dtype=np.float64)
+    mix = a * np.exp(-d2 / (2.0 * s.sign_sigma_m**2)) + b * np.exp(
+        -d2 / (2.0 * s.sign_tail_sigma_m**2)
+    )
+    return -np.log(np.maximum(mix / (a + b), 1e-300))
+
+
 class _Problem:
     """The cost of a hypothesis, vectorised over translations on a raster (coarse search) or
     exact with bilinear sampling (refinement)."""
@@ -428,6 +471,18 @@ class _Problem:
         self.kappa = kappa_of_sigma(s.compass_sigma_deg)
         self.use_facades = s.facades and len(self.fac) > 0
         self.use_compass = s.compass and len(geom.compass_deg) > 0
+        pins = geom.signs
+        self.use_signs = bool(s.signs and pins is not None and len(pins) > 0)
+        if self.use_signs:
+            assert pins is not None
+            self.pin_xy = pins.model_xy - self.ref  # (G, 2)
+            self.pin_dir = pins.model_xy - pins.cam_xy  # camera -> word, model units
+            k = np.array([len(c) for c in pins.cand_xy])
+            self.pin_group = np.repeat(np.arange(len(k)), k)  # (N,) contiguous groups
+            self.pin_start = np.concatenate([[0], np.cumsum(k)[:-1]]).astype(np.intp)
+            self.cand_xy = np.vstack(pins.cand_xy)  # (N, 2)
+            self.cand_nll = np.concatenate(pins.cand_nll)
+            self.cand_facing = np.concatenate(pins.cand_facing)
 
     # compass: heading of A v = 90 - (phi_m + theta) in degrees (F flips phi_m)
     def compass_nll(self, theta_deg: float, reflect: bool) -> float:
@@ -438,6 +493,34 @@ class _Problem:
         heading = 90.0 - phi
         d = np.radians(heading - self.g.compass_deg)
         return float(self.kappa * np.sum(1.0 - np.cos(d)))
+
+    def signs_nll(self, A: NDArray[np.float64], c: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Signs' NLL at centres ``c`` (..., 2) for the linear part ``A`` (2, 2)."""
+        if not self.use_signs:
+            return np.zeros(np.shape(c)[:-1])
+        d = self.pin_dir @ A.T
+        bearing = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0  # (G,)
+        vis = visible(self.cand_facing - bearing[self.pin_group], 0.0,
+                      self.s.sign_view_limit_deg)  # fmt: skip
+        base = self.cand_xy - (self.pin_xy @ A.T)[self.pin_group]  # (N, 2): c that pins it
+        c = np.asarray(c, dtype=np.float64)
+        d2 = ((c[..., None, :] - base) ** 2).sum(axis=-1)  # (..., N)
+        nll = np.where(vis, sign_offset_nll(d2, self.s) + self.cand_nll, np.inf)
+        per = np.minimum.reduceat(nll, self.pin_start, axis=-1)  # (..., G)
+        return self.s.w_sign * np.minimum(per, self.s.sign_cap_nll).sum(axis=-1)
+
+    def tags_signs_centre(
+        self, A: NDArray[np.float64], c0: NDArray[np.float64], search: float, res_m: float = 0.5
+    ) -> NDArray[np.float64]:
+        """The centre (2,) within ``search`` of ``c0`` that the tags and the signs together
+        prefer for the linear part ``A`` (a grid of ``res_m``)."""
+        S = max(1, math.floor(search / res_m))
+        off = (np.arange(2 * S + 1) - S) * res_m
+        oy, ox = np.meshgrid(off, off, indexing="ij")
+        keep = (ox**2 + oy**2) <= search**2
+        grid = np.stack([ox[keep] + c0[0], oy[keep] + c0[1]], axis=-1)
+        cost = self.tags_nll(A, grid) + self.signs_nll(A, grid)
+        return grid[int(np.argmin(cost))].copy()
 
     def tags_nll(self, A: NDArray[np.float64], c: NDArray[np.float64]) -> NDArray[np.float64]:
         """Tags' NLL at centres ``c`` (..., 2)."""
@@ -460,6 +543,8 @@ class _Problem:
             "tags": float(self.tags_nll(A, c)),
             "compass": self.compass_nll(theta_deg, reflect),
         }
+        if self.use_signs:
+            terms["signs"] = float(self.signs_nll(A, c))
         if self.use_facades and fine is not None:
             pf = self.fac @ A.T + c
             pg = self.free @ A.T + c
@@ -495,7 +580,7 @@ def anchor_scene(
     pb = _Problem(geom, tag_model_xy, tag_xy, tag_sigma_m, s)
     use_fac = pb.use_facades and bool(rings)
     pb.use_facades = use_fac
-    if not use_fac and not pb.use_compass:
+    if not use_fac and not pb.use_compass and not pb.use_signs:
         why = "no compass readings" if s.compass else "no anchors enabled"
         if s.facades:
             why = (
@@ -536,12 +621,22 @@ def anchor_scene(
     if use_fac:
         support = next(a for a in anchors if a["kind"] == "facades")["support"]
         if support < s.min_support:
-            return Anchoring(
-                "no_support",
+            why = (
                 f"the model's facades do not meet the map's outlines ({support:.2f} of the "
-                f"points within {s.facade_trunc_m:g} m, need {s.min_support:g})",
-                None, best, second, anchors,
-            )  # fmt: skip
+                f"points within {s.facade_trunc_m:g} m, need {s.min_support:g})"
+            )
+            if s.fall_back_without_facades and (pb.use_compass or pb.use_signs):
+                # the map's outlines cannot anchor it; the compass and signs still can
+                sub = anchor_scene(
+                    geom, tag_model_xy=tag_model_xy, tag_xy=tag_xy, tag_sigma_m=tag_sigma_m,
+                    amigo=amigo, rings=None, settings=replace(s, facades=False),
+                )  # fmt: skip
+                fac = next(a for a in anchors if a["kind"] == "facades")
+                reason = why + "; anchored without them" + (
+                    f" ({sub.reason})" if sub.reason else "")  # fmt: skip
+                return replace(sub, reason=reason,
+                               anchors=[{**fac, "used": False}, *sub.anchors])  # fmt: skip
+            return Anchoring("no_support", why, None, best, second, anchors)
     if second is not None and second.cost - best.cost < s.ambiguity_nll:
         close = [h for h in refined if h.cost - best.cost < s.ambiguity_nll]
         same_turn = all(
@@ -553,13 +648,14 @@ def anchor_scene(
             # e.g. a straight street: every good placement agrees on the rotation, not on
             # the place along the street. Keep the rotation and scale; the tags place it.
             A = best.linear()
-            c = pb.best_centre(A)
+            c = pb.best_centre(A) if not pb.use_signs else pb.tags_signs_centre(A, c0, search)
             h = pb.exact(best.theta_deg, best.scale, best.reflect, c, fine)
             return Anchoring(
                 "rotation_only",
                 f"the placements that fit agree on the rotation ({best.theta_deg:.0f} deg) but "
                 f"not on the place ({np.linalg.norm(best.centre_xy - second.centre_xy):.0f} m "
-                "apart): rotation and scale from the map, position from the tags",
+                "apart): rotation and scale from the map, position from the tags"
+                + (" and signs" if pb.use_signs else ""),
                 h.similarity(geom.ref_xy), h, second, anchors,
             )  # fmt: skip
         return Anchoring(
@@ -584,6 +680,26 @@ def _coarse_search(
     """The best translation of every (rotation, mirror, scale): FFT cross-correlation of the
     points' histograms with the rasters (circular, but the valid window never wraps)."""
     out: list[Hypothesis] = []
+    if raster is None and pb.use_signs:  # tags + signs (+ compass) over a grid of centres
+        res = pb.s.coarse_res_m
+        S = max(1, math.floor(search / res))
+        off = (np.arange(2 * S + 1) - S) * res
+        oy, ox = np.meshgrid(off, off, indexing="ij")
+        keep = (ox**2 + oy**2) <= search**2
+        grid = np.stack([ox[keep] + c0[0], oy[keep] + c0[1]], axis=-1)  # (C, 2)
+        for f in mirrors:
+            for th in thetas:
+                comp = pb.compass_nll(float(th), f)
+                for sc in scales:
+                    A = _linear(math.radians(th), float(sc), f)
+                    tg = pb.tags_nll(A, grid)
+                    sg = pb.signs_nll(A, grid)
+                    i = int(np.argmin(tg + sg))
+                    out.append(Hypothesis(float(th), float(sc), f, grid[i].copy(),
+                                          float(tg[i] + sg[i]) + comp,
+                                          {"tags": float(tg[i]), "compass": comp,
+                                           "signs": float(sg[i])}))  # fmt: skip
+        return out
     if raster is None:
         for f in mirrors:
             for th in thetas:
@@ -638,13 +754,16 @@ def _coarse_search(
             spec = FH[:, 0] * FD + FH[:, 1] * FI
             corr = fft.irfft2(spec, s=(M, M), axes=(-2, -1))[:, : 2 * S + 1, : 2 * S + 1]
             for k, A in enumerate(As):
-                total = np.where(disc, corr[k] + pb.tags_nll(A, centres), np.inf)
+                sg = pb.signs_nll(A, centres) if pb.use_signs else 0.0
+                total = np.where(disc, corr[k] + pb.tags_nll(A, centres) + sg, np.inf)
                 i, j = np.unravel_index(int(np.argmin(total)), total.shape)
                 tg = float(pb.tags_nll(A, centres[i, j]))
+                terms = {"tags": tg, "compass": comp, "map": float(corr[k, i, j])}
+                if pb.use_signs:
+                    terms["signs"] = float(np.asarray(sg)[i, j])
                 out.append(Hypothesis(
                     float(th), float(scales[k]), f, centres[i, j].copy(),
-                    float(total[i, j]) + comp,
-                    {"tags": tg, "compass": comp, "map": float(corr[k, i, j])},
+                    float(total[i, j]) + comp, terms,
                 ))  # fmt: skip
     return out
 
@@ -736,6 +855,8 @@ def _report(
             "residual_deg_median": round(float(np.median(res)), 3),
             "rotation_deg": round(mean % 360.0, 3),
         })  # fmt: skip
+    if pb.use_signs:
+        out.append(_sign_report(pb, best, geom))
     r = np.linalg.norm(pb.tm @ A.T + best.centre_xy - pb.tags, axis=1)
     out.append({
         "kind": "tags",
@@ -746,24 +867,58 @@ def _report(
     return out
 
 
+def _sign_report(pb: _Problem, best: Hypothesis, geom: SceneGeometry) -> dict[str, Any]:
+    """``details.anchors`` entry of kind ``"signs"``: the groups pinned at the best hypothesis
+    (their best visible candidate within the cap), residuals, and the rotation the pins imply
+    on their own (a least-squares similarity of the pinned model points to their landmarks,
+    with two or more pins)."""
+    from geosense.photos.georegister import fit_similarity
+
+    pins = geom.signs
+    assert pins is not None
+    A = best.linear()
+    d = pb.pin_dir @ A.T
+    bearing = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0
+    vis = visible(pb.cand_facing - bearing[pb.pin_group], 0.0, pb.s.sign_view_limit_deg)
+    world = pb.pin_xy @ A.T + best.centre_xy  # (G, 2)
+    d2 = ((world[pb.pin_group] - pb.cand_xy) ** 2).sum(axis=1)
+    nll = np.where(vis, sign_offset_nll(d2, pb.s) + pb.cand_nll, np.inf)
+    rows, src, dst = [], [], []
+    for g in range(len(pins)):
+        lo = int(pb.pin_start[g])
+        hi = lo + len(pins.cand_xy[g])
+        k = lo + int(np.argmin(nll[lo:hi]))
+        if not nll[k] < pb.s.sign_cap_nll:
+            continue
+        j = k - lo
+        rows.append({
+            "text": pins.texts[g], "landmark_id": pins.cand_ids[g][j],
+            "name": pins.cand_names[g][j], "readings": int(pins.n_readings[g]),
+            "residual_m": round(float(np.sqrt(d2[k])), 3),
+        })  # fmt: skip
+        src.append(pb.pin_xy[g])
+        dst.append(pb.cand_xy[k])
+    rot = None
+    if len(src) >= 2:
+        try:
+            sim = fit_similarity(np.array(src), np.array(dst), reflect=best.reflect)
+            rot = round(float(sim.rotation_deg) % 360.0, 3)
+        except InputError:
+            rot = None
+    res = [r["residual_m"] for r in rows]
+    return {
+        "kind": "signs",
+        "count": len(rows),
+        "groups": len(pins),
+        "words": pins.n_words,
+        "residual_m_median": round(float(np.median(res)), 3) if res else None,
+        "rotation_deg": rot,
+        "pins": rows,
+    }
+
+
 # --------------------------------------------------------------------------------------------
 # The stage: what geotag_photo calls
-
-
-def check_map_covers(m: Any, lat: float, lon: float) -> None:
-    """:class:`~geosense.errors.MapError` unless ``(lat, lon)`` lies inside the extent of the
-    map's landmarks and buildings (a map of another place, or one that does not reach the
-    scene, cannot anchor it)."""
-    ext = _map_extent(m)
-    try:
-        cx, cy = (float(v) for v in np.ravel(m.frame.xy(lat, lon)))
-    except InputError:  # farther from the map's origin than a local frame reaches
-        cx = cy = math.inf
-    if ext is None or not (ext[0] <= cx <= ext[2] and ext[1] <= cy <= ext[3]):
-        raise MapError(
-            f"the map does not cover the scene at {float(lat):.6f}, {float(lon):.6f} "
-            "(use the map of the collection's area)"
-        )
 
 
 def camera_view_dir(rec: Any, name: str) -> NDArray[np.float64] | None:
@@ -789,12 +944,16 @@ def anchor_on_map(
     frame: LocalFrame,
     settings: AnchorSettings,
     rng: np.random.Generator,
+    words: Sequence[SceneWord] = (),
+    sign_config: Any = None,
 ) -> Anchoring:
     """The anchoring stage: the scene's geometry, the map's outlines around AMIGO's
-    placement (``lmap`` a :class:`~geosense.maps.LandmarkMap`, ``None``: no facades) and the
-    compass readings (``photo_compass_deg`` of collection photos by name, the query's),
-    then :func:`anchor_scene`. Raises :class:`~geosense.errors.MapError` when the map does
-    not cover the scene."""
+    placement (``lmap`` a :class:`~geosense.maps.LandmarkMap`, ``None``: no facades, no
+    signs), the compass readings (``photo_compass_deg`` of collection photos by name, the
+    query's) and the words read in the scene's photos (``words``, lifted to the model;
+    associated with ``lmap``'s landmarks with ``sign_config``, a
+    :class:`~geosense.signs.config.SignConfig`), then :func:`anchor_scene`. Raises
+    :class:`~geosense.errors.MapError` when the map does not cover the scene."""
     views = [(query_view_dir, float(query_compass_deg))] if query_compass_deg is not None else []
     for name, deg in sorted(photo_compass_deg.items()):
         d = camera_view_dir(scene.rec, name)
@@ -802,7 +961,8 @@ def anchor_on_map(
             views.append((d, deg))
     geom = scene_geometry(scene, scale=amigo.scale, rng=rng, settings=settings, views=views)
     rings = None
-    if lmap is not None and settings.facades:
+    use_signs = lmap is not None and settings.signs and len(words) > 0
+    if lmap is not None and (settings.facades or use_signs):
         c0 = amigo.apply(geom.ref_xy)
         lat, lon = frame.to_latlon(c0[0], c0[1])
         check_map_covers(lmap, float(lat), float(lon))
@@ -816,7 +976,12 @@ def anchor_on_map(
         else:
             s_hi = amigo.scale * settings.scale_range
         reach = search + extent * s_hi + 2 * settings.facade_trunc_m
-        rings = outlines_near(lmap, frame, c0, reach)
+        if settings.facades:
+            rings = outlines_near(lmap, frame, c0, reach)
+        if use_signs:
+            pins = associate_words(words, lmap, frame, c0, reach + settings.sign_reach_m,
+                                   config=sign_config)  # fmt: skip
+            geom = replace(geom, signs=pins)
     return anchor_scene(
         geom, tag_model_xy=tag_model_xy, tag_xy=tag_xy, tag_sigma_m=tag_sigma_m, amigo=amigo,
         rings=rings, settings=settings,

@@ -50,7 +50,8 @@ from geosense.photos.georegister import (
 )
 from geosense.photos.index import PhotoIndex
 from geosense.photos.register import ScenePose, locate_in_scene
-from geosense.photos.retrieve import Retrieval, retrieve_and_verify
+from geosense.photos.retrieve import Retrieval, retrieve_and_verify, retrieve_more
+from geosense.photos.scene_words import lift_words, scene_lines
 from geosense.photos.timing import StageTimer
 
 __all__ = [
@@ -104,10 +105,27 @@ def geotag_photo(
             f"no collection photo matches the query (none of the top {len(found.matches)} "
             f"retrieved photos has {config.min_verified_matches} verified matches)"
         )
+    verified = found.verified if config.cluster_by_verified else None
     cluster = cluster_retrieved(
         list(found.names), idx.by_name, radius_m=config.cluster_radius_m,
         include_untagged=config.include_untagged, default_accuracy_m=DEFAULT_ACCURACY_M,
+        verified=verified,
     )  # fmt: skip
+    if (
+        cluster is not None
+        and len(cluster.photos) < config.min_cluster_photos
+        and config.expand_top_k > config.top_k
+        and verified
+        and any(n in verified for n in cluster.photos)
+    ):  # the query's own scene, too few of its photos in the top k: retrieve deeper
+        found = retrieve_more(idx, found, config, config.expand_top_k, timer)
+        out.retrieval(found, idx)
+        out.details["expanded_top_k"] = config.expand_top_k
+        cluster = cluster_retrieved(
+            list(found.names), idx.by_name, radius_m=config.cluster_radius_m,
+            include_untagged=config.include_untagged, default_accuracy_m=DEFAULT_ACCURACY_M,
+            verified=verified,
+        )  # fmt: skip
     if cluster is None:
         return out.unknown("none of the retrieved photos has a GPS tag")
     out.cluster(cluster)
@@ -165,7 +183,7 @@ def geotag_photo(
     timer.lap("georegister_s")
     if lmap is not None and config.anchor:
         cpu0 = time.process_time()
-        anch = _anchor(idx, image, pose, tags, fit, cluster, lmap, config, rng)
+        anch = _anchor(idx, image, pose, tags, fit, cluster, lmap, config, rng, out.details)
         timer.lap("anchor_s")
         out.details["anchor_cpu_s"] = round(time.process_time() - cpu0, 4)
         anchored = out.anchoring(anch, place, cluster)
@@ -194,30 +212,44 @@ def _anchor(
     lmap: Any,
     config: PhotoConfig,
     rng: np.random.Generator,
+    details: dict[str, Any],
 ) -> Anchoring:
-    """Stage 6's inputs gathered from the stages before it (compass readings from EXIF)."""
+    """Stage 6's inputs gathered from the stages before it (the collection's compass
+    readings as stored in the index, the query's from its EXIF)."""
     assert pose.scene is not None and pose.registration is not None
     settings = AnchorSettings(
         facades=config.anchor_facades, compass=config.anchor_compass,
         compass_sigma_deg=config.compass_sigma_deg, ambiguity_nll=config.anchor_ambiguity_nll,
         scale_range=config.anchor_scale_range, allow_reflection=config.allow_reflection,
+        signs=config.anchor_signs, sign_sigma_m=config.sign_sigma_m,
     )  # fmt: skip
     compass: dict[str, float] = {}
     if config.anchor_compass:
         registered = set(pose.scene.registered)
+        recs = idx.by_name
         for name in cluster.reconstruct:
-            if name in registered:
-                deg = read_exif_direction(idx.photo_dir / name)
+            if name in registered and name in recs:
+                deg = recs[name].compass(idx.photo_dir)  # stored at index time
                 if deg is not None:
                     compass[name] = deg
     q_deg = read_exif_direction(image) if config.anchor_compass else None
+    words: list[Any] = []
+    if config.anchor_signs:
+        t0 = time.perf_counter()
+        registered = [n for n in pose.scene.registered if n in idx.by_name]
+        lines, n_read = scene_lines(idx, pose.scene.key, registered)
+        words = lift_words(pose.scene, lines)
+        details["scene_words"] = {
+            "photos": len(lines), "read_now": n_read, "lines": sum(map(len, lines.values())),
+            "lifted": len(words), "s": round(time.perf_counter() - t0, 4),
+        }  # fmt: skip
     inl = fit.inliers
     return anchor_on_map(
         pose.scene, query_view_dir=pose.registration.view_dir, query_compass_deg=q_deg,
         photo_compass_deg=compass, tag_model_xy=tags.model_xy[inl], tag_xy=tags.tags_xy[inl],
         tag_sigma_m=tags.accuracy_m[inl], amigo=fit.sim,
-        lmap=lmap if config.anchor_facades else None, frame=cluster.frame, settings=settings,
-        rng=rng,
+        lmap=lmap if (config.anchor_facades or config.anchor_signs) else None,
+        frame=cluster.frame, settings=settings, rng=rng, words=words,
     )  # fmt: skip
 
 

@@ -186,7 +186,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         cfgs = {k: cfgs[k] for k in args.configs.split(",")}
     results: dict[str, Any] = {"poses": args.poses, "seed": args.seed, "cities": {}}
     for city in args.cities.split(","):
-        osm = shared_data() / "osm" / CITIES[city]
+        osm = shared_data() / "osm" / {**CITIES, **HELD_OUT}[city]
         m = build_map(osm)
         MatchIndex.for_map(m)
         Sight.for_map(m, SignConfig().sight_cell_m)

@@ -221,6 +221,24 @@ class SignConfig:
         Not in the paper.
     ambiguous_below, ambiguous_ratio, ambiguous_separation_m:
         See ``flag_ambiguous``.
+    min_mode_support:
+        Independent signs a mode must rest on to be the answer
+        (:func:`~geosense.signs.particles.mode_support`: distinct landmarks explained,
+        readings of one text counting once). Modes with fewer compete only when no mode has
+        enough, and the answer is then ``status "ambiguous"`` (reason ``"rests on one
+        sign"``, a radius covering the hypotheses) unless a GPS fix agrees with it (within
+        :meth:`gps_limit_m`: one sign and an agreeing fix are two pieces of evidence).
+        Issue 14: on simulated image walks every confident far-off answer (69-1742 m off,
+        radius 7-29 m) was a mode explained by one sign ("Keskuskatu" read twice, a token
+        "DO" matched to a consulate 1.7 km away) that outweighed a mode explaining two.
+        ``0`` or ``1``: off (the paper). Not in the paper.
+    gps_consistency_sigmas, gps_consistency_margin_m:
+        With a GPS fix: an answer farther than ``gps_consistency_sigmas * accuracy_m +
+        gps_consistency_margin_m`` from the fix is at most ``status "ambiguous"`` (reason
+        ``"far from the GPS fix"``; ``radius_m`` reaches the fix). The robust prior lets strong
+        sign evidence outvote a fix that is an outlier (the simulator's phone has 10 % fixes
+        60-150 m off that claim 10-35 m), so such an answer may be right, but it is not a
+        confident one. ``gps_consistency_sigmas = 0``: off. Not in the paper.
     min_observations:
         Fewer surviving observations than this -> ``"unknown"``, reason ``"not enough data"``.
     min_text_image_fraction:
@@ -288,6 +306,9 @@ class SignConfig:
     ambiguous_below: float = 0.5
     ambiguous_ratio: float = 0.5
     ambiguous_separation_m: float = 10.0
+    min_mode_support: int = 2
+    gps_consistency_sigmas: float = 3.0
+    gps_consistency_margin_m: float = 50.0
     min_observations: int = 2
     min_text_image_fraction: float = 0.5
 
@@ -370,8 +391,25 @@ class SignConfig:
             raise bad("temper_within_deg must be in [0, 180]")
         if self.ambiguous_separation_m < 0:
             raise bad("ambiguous_separation_m must be >= 0")
+        if self.min_mode_support < 0:
+            raise bad("min_mode_support must be >= 0")
+        for name in ("gps_consistency_sigmas", "gps_consistency_margin_m"):
+            if getattr(self, name) < 0:
+                raise bad(f"{name} must be >= 0")
         if self.partial_penalty < 0:
             raise bad("partial_penalty must be >= 0")
+
+    def gps_limit_m(self, accuracy_m: float) -> float:
+        """Distance from a GPS fix of ``accuracy_m`` within which an answer agrees with it
+        (``gps_consistency_sigmas * accuracy_m + gps_consistency_margin_m``, metres;
+        ``inf`` when the check is off).
+
+        >>> SignConfig().gps_limit_m(20.0)
+        110.0
+        """
+        if self.gps_consistency_sigmas <= 0:
+            return math.inf
+        return self.gps_consistency_sigmas * accuracy_m + self.gps_consistency_margin_m
 
     # ----------------------------------------------------------------------- presets
     @classmethod
@@ -446,6 +484,8 @@ _PAPER: dict[str, Any] = {
     "mode_score": "mean",
     "estimator": "mean",
     "min_mode_fraction": 0.0,
+    "min_mode_support": 0,
+    "gps_consistency_sigmas": 0.0,
 }
 
 

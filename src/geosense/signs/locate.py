@@ -11,8 +11,9 @@ low-bandwidth mode where a phone runs OCR itself and sends only words; parsed an
 "unknown" with reason ``"not enough data"`` when fewer than ``min_observations`` (2) observations
 keep a candidate, or when ``n_images`` is given and text survived in fewer than half of them;
 with reason ``"gps outside the map"`` when the GPS prior lies outside the map's frame.
-``"ambiguous"`` (with the estimate, the hypotheses and a radius covering them) when the best
-mode does not dominate (:func:`ambiguity`).
+``"ambiguous"`` (with the estimate, the hypotheses and a radius covering them) when the answer
+is not a confident one (:func:`doubt`): its mode rests on one sign, it is far outside the GPS
+fix's accuracy, or (``flag_ambiguous``) the best mode does not dominate (:func:`ambiguity`).
 """
 
 from __future__ import annotations
@@ -43,10 +44,13 @@ if TYPE_CHECKING:
     from geosense.maps import LandmarkMap
 
 __all__ = [
+    "DOUBTS",
     "NOT_ENOUGH",
+    "Doubt",
     "GpsFix",
     "ObservationSet",
     "as_generator",
+    "doubt",
     "load_observations",
     "locate_signs",
     "parse_observations",
@@ -225,7 +229,7 @@ def _run(
         return _unknown(ev, NOT_ENOUGH, detail)
     live = [i for i, o in enumerate(ev.observations) if len(o)]
     res = _filter(m, [ev.observations[i] for i in live], rng, cfg, gps_xy, gps_acc)
-    return _estimate(m, ev, live, res, cfg)
+    return _estimate(m, ev, live, res, cfg, gps_xy, gps_acc)
 
 
 # ---------------------------------------------------------------------------- results
@@ -255,6 +259,65 @@ def ambiguity(res: FilterResult, cfg: SignConfig) -> str | None:
     return None
 
 
+@dataclass(frozen=True)
+class Doubt:
+    """Why a located answer is ``"ambiguous"``: ``reason`` (one of :data:`DOUBTS`),
+    ``detail`` (the numbers) and the ``radius_m`` it answers with."""
+
+    reason: str
+    detail: str
+    radius_m: float
+
+
+WEAK_SUPPORT = "rests on one sign"
+FAR_FROM_GPS = "far from the GPS fix"
+NOT_DOMINANT = "best hypothesis does not dominate"
+DOUBTS = (WEAK_SUPPORT, FAR_FROM_GPS, NOT_DOMINANT)
+"""The reasons of an ``"ambiguous"`` answer, in the order they are checked."""
+
+
+def doubt(
+    res: FilterResult,
+    cfg: SignConfig,
+    gps_xy: NDArray[np.float64] | None = None,
+    gps_accuracy_m: float | None = None,
+) -> Doubt | None:
+    """Why the filter's answer is not a confident one, or ``None`` when it is (issue 14).
+
+    * the best mode rests on fewer than ``min_mode_support`` independent signs (no mode had
+      enough: :func:`~geosense.signs.particles.mode_support`), a GPS fix it agrees with
+      counting as one; radius: covering the reported hypotheses;
+    * with a GPS fix: the answer is farther than ``gps_consistency_sigmas * accuracy +
+      gps_consistency_margin_m`` from it; radius: at least the distance to the fix;
+    * with ``flag_ambiguous``: the best hypothesis does not dominate (:func:`ambiguity`)."""
+    q = cfg.radius_quantile
+    d_gps = limit = None
+    if gps_xy is not None and gps_accuracy_m is not None:
+        d_gps = float(np.hypot(*(res.xy - np.asarray(gps_xy, np.float64))))
+        limit = cfg.gps_limit_m(gps_accuracy_m)
+    n = res.modes[0].support if res.modes else 0
+    agrees = d_gps is not None and limit is not None and d_gps <= limit
+    if cfg.min_mode_support > 1 and n + int(agrees) < cfg.min_mode_support:
+        return Doubt(
+            WEAK_SUPPORT,
+            f"the best hypothesis rests on {n} independent sign(s)"
+            f"{'' if d_gps is None else ' and a GPS fix it does not agree with'}, "
+            f"{cfg.min_mode_support} needed; no hypothesis has more",
+            _covering_radius(res, q),
+        )
+    if d_gps is not None and limit is not None and d_gps > limit:
+        return Doubt(
+            FAR_FROM_GPS,
+            f"the answer is {d_gps:.0f} m from the GPS fix (accuracy {gps_accuracy_m:g} m; "
+            f"consistent within {limit:.0f} m)",
+            max(_covering_radius(res, q), d_gps),
+        )
+    why = ambiguity(res, cfg)
+    if why is not None:
+        return Doubt(NOT_DOMINANT, why, _covering_radius(res, q))
+    return None
+
+
 def _covering_radius(res: FilterResult, q: float) -> float:
     """The ``q`` weighted quantile of the distances of every reported hypothesis' particles
     from the estimate (metres): a radius that covers the hypotheses, for ambiguous answers."""
@@ -266,7 +329,13 @@ def _covering_radius(res: FilterResult, q: float) -> float:
 
 
 def _estimate(
-    m: LandmarkMap, ev: _Evidence, live: Sequence[int], res: FilterResult, cfg: SignConfig
+    m: LandmarkMap,
+    ev: _Evidence,
+    live: Sequence[int],
+    res: FilterResult,
+    cfg: SignConfig,
+    gps_xy: NDArray[np.float64] | None = None,
+    gps_acc: float | None = None,
 ) -> Estimate:
     """The filter's result in the user's terms: WGS84, OSM ids, one association per reading."""
     pts = np.asarray([res.xy, *(md.xy for md in res.modes)], dtype=np.float64)
@@ -308,14 +377,14 @@ def _estimate(
             )
         else:
             assocs.append(_unmatched(c, o))
-    why = ambiguity(res, cfg)
+    why = doubt(res, cfg, gps_xy, gps_acc)
     return Estimate(
         status="ok" if why is None else AMBIGUOUS,
-        reason=None if why is None else "best hypothesis does not dominate",
-        detail=why,
+        reason=None if why is None else why.reason,
+        detail=None if why is None else why.detail,
         lat=float(lats[0]),
         lon=float(lons[0]),
-        radius_m=float(res.radius_m) if why is None else _covering_radius(res, cfg.radius_quantile),
+        radius_m=float(res.radius_m) if why is None else why.radius_m,
         xy=res.xy,
         hypotheses=hyps,
         associations=tuple(assocs),

@@ -55,6 +55,7 @@ __all__ = [
     "SightModel",
     "estimate_pose",
     "mean_shift",
+    "mode_support",
     "observation_log_likelihood",
     "propose_particles",
     "weighted_quantile",
@@ -143,6 +144,9 @@ class Mode:
     """Average normalized weight of its particles (times the particle count)."""
     n_particles: int
     radius_m: float
+    support: int = 0
+    """Independent signs it rests on (:func:`mode_support`): distinct landmarks explained,
+    readings of one text counting once."""
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -152,6 +156,7 @@ class Mode:
             "mean_weight": self.mean_weight,
             "n_particles": self.n_particles,
             "radius_m": self.radius_m,
+            "support": self.support,
         }
 
 
@@ -722,11 +727,42 @@ def _modes(keys: NDArray[np.intp], xy: NDArray[np.float64], w: NDArray[np.float6
     return _Groups(inv, keys[first], sums, counts, np.stack([gx, gy], axis=1))
 
 
-def _rank(gr: _Groups, p: int, cfg: SignConfig) -> NDArray[np.intp]:
-    """Group indices, best first: eligible modes (enough particles, positive weight) by
+def mode_support(keys: NDArray[np.intp], text_ids: NDArray[np.intp]) -> NDArray[np.intp]:
+    """``(G,)`` independent signs each association row of ``keys`` ``(G, n)`` rests on: the
+    distinct landmarks among its explained observations (``keys >= 0``), where observations
+    of one text (``text_ids`` ``(n,)``) count once, i.e. ``min(distinct landmarks, distinct
+    texts)``. "CUPIDO" read in two photos plus one street plate is 2; one word matched to a
+    far landmark while the other words stay unexplained is 1.
+
+    >>> keys = np.array([[5, 5, 7, -1], [5, -1, -1, -1], [5, 6, -1, -1]])
+    >>> mode_support(keys, np.array([0, 0, 1, 2])).tolist()
+    [2, 1, 1]
+    """
+    keys = np.asarray(keys)
+    if keys.ndim != 2 or keys.shape[1] == 0:
+        return np.zeros(len(keys), dtype=np.intp)
+
+    def distinct(a: NDArray[np.intp]) -> NDArray[np.intp]:
+        a = np.sort(a, axis=1)
+        new = (np.diff(a, axis=1) != 0) & (a[:, 1:] >= 0)
+        return (new.sum(axis=1) + (a[:, 0] >= 0)).astype(np.intp)
+
+    texts = np.where(keys >= 0, np.asarray(text_ids)[None, :], -1)
+    return np.minimum(distinct(keys), distinct(texts))
+
+
+def _rank(
+    gr: _Groups, p: int, cfg: SignConfig, support: NDArray[np.intp] | None = None
+) -> NDArray[np.intp]:
+    """Group indices, best first: eligible modes (enough particles, positive weight and, when
+    any has them, at least ``min_mode_support`` independent signs: ``support`` ``(G,)``) by
     ``mode_score``, then the rest by weight."""
     min_count = max(2, math.ceil(cfg.min_mode_fraction * p))
     ok = (gr.counts >= min_count) & (gr.sums > 0)
+    if support is not None and cfg.min_mode_support > 1:
+        strong = ok & (support >= cfg.min_mode_support)
+        if strong.any():  # else the weak ones compete (the answer is then "ambiguous")
+            ok = strong
     score = gr.sums / gr.counts if cfg.mode_score == "mean" else gr.sums
     # lexsort: last key is primary
     return np.lexsort((-gr.sums, -np.where(ok, score, -1.0), ~ok)).astype(np.intp)
@@ -820,6 +856,7 @@ def _ranked_modes(
     best: _Chosen,
     radius_m: float,
     cfg: SignConfig,
+    support: NDArray[np.intp],
 ) -> tuple[tuple[Mode, ...], NDArray[np.intp]]:
     """The :class:`Mode` of every hypothesis (the first at the estimate, with its radius) and
     each particle's hypothesis rank (``-1``: none)."""
@@ -840,6 +877,7 @@ def _ranked_modes(
                 mean_weight=float(gr.sums[g] / gr.counts[g] * p),
                 n_particles=int(gr.counts[g]),
                 radius_m=r,
+                support=int(support[g]),
             )
         )
     return tuple(modes), labels
@@ -971,7 +1009,9 @@ def estimate_pose(
     keys = _association_keys(slot, pb)
     keys[np.arange(p), prop.own] = pb.cand[prop.own, prop.slot]
     gr = _modes(keys, prop.x, w)
-    order = _rank(gr, p, cfg)
+    texts = {o.text: k for k, o in enumerate(obs)}
+    support = mode_support(gr.keys, np.asarray([texts[o.text] for o in obs], dtype=np.intp))
+    order = _rank(gr, p, cfg, support)
     g0 = int(order[0])
     sel = gr.inv == g0
     best = _Chosen(gr.xy[g0], prop.x[sel], w[sel])
@@ -982,7 +1022,7 @@ def estimate_pose(
     radius = _radius(best.x, best.w, best.xy, cfg)
 
     kept, home_of = _fold_modes(gr, order, cfg.max_hypotheses)
-    modes, labels = _ranked_modes(gr, kept, home_of, prop.x, w, best, radius, cfg)
+    modes, labels = _ranked_modes(gr, kept, home_of, prop.x, w, best, radius, cfg, support)
     # posterior probability of each observation's association in the best mode
     assoc = ((keys == gr.keys[g0][None, :]) * w[:, None]).sum(axis=0)
     return FilterResult(

@@ -63,8 +63,26 @@ def configs() -> dict[str, SignConfig]:
     return {
         "previous default": SignConfig().replace(**PREVIOUS),
         "default": SignConfig(),
-        "default + ambiguous": SignConfig(flag_ambiguous=True),
-        "mixture, previous": SignConfig(visibility="mixture").replace(**PREVIOUS),
+        "support match 0.3": SignConfig(support_min_match=0.3),
+        "support match 0.5": SignConfig(support_min_match=0.5),
+        "support match 0.7": SignConfig(support_min_match=0.7),
+        "default + far ambiguous": SignConfig(
+            flag_ambiguous=True, ambiguous_below=0.0, ambiguous_separation_m=50.0
+        ),
+        "support 0.5 + far ambiguous": SignConfig(
+            support_min_match=0.5,
+            flag_ambiguous=True,
+            ambiguous_below=0.0,
+            ambiguous_separation_m=50.0,
+        ),
+        "support 0.5 + far ambiguous 0.7": SignConfig(
+            support_min_match=0.5,
+            flag_ambiguous=True,
+            ambiguous_below=0.0,
+            ambiguous_ratio=0.7,
+            ambiguous_separation_m=50.0,
+        ),
+        "mixture (previous)": SignConfig(visibility="mixture").replace(**PREVIOUS),
         "mixture": SignConfig(visibility="mixture"),
     }
 
@@ -211,6 +229,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--work", type=Path, default=None, help="datasets and OCR caches")
     ap.add_argument("--diagnose", action="store_true")
     ap.add_argument("--name", default="signs_honest")
+    ap.add_argument("--configs", default="", help="comma-separated subset of the configs")
     args = ap.parse_args(argv)
     from geosense.sim.scenarios import simulate_signs
 
@@ -233,7 +252,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         results["cities"][city] = {}
         for gps in (False, True):
             first: list[dict[str, Any]] | None = None
-            for name, cfg in configs().items():
+            cfgs = configs()
+            if args.configs:
+                cfgs = {k: cfgs[k] for k in args.configs.split(",")}
+            for name, cfg in cfgs.items():
                 label = f"{name}{' + gps' if gps else ''}"
                 row, per = run(m, cases, cfg, gps)
                 if first is None:

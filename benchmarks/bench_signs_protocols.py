@@ -54,13 +54,38 @@ def configs() -> dict[str, SignConfig]:
     """The configurations compared (the old default's facing veto is reachable by settings)."""
     return {
         "default": SignConfig(),
+        "previous default": SignConfig().replace(**NO_HONESTY),
         "mixture visibility": SignConfig(visibility="mixture"),
+        "mixture (previous)": SignConfig(visibility="mixture").replace(**NO_HONESTY),
+        "support match 0.3": SignConfig(support_min_match=0.3),
+        "support match 0.5": SignConfig(support_min_match=0.5),
+        "support match 0.7": SignConfig(support_min_match=0.7),
+        "default + far ambiguous": SignConfig(
+            flag_ambiguous=True, ambiguous_below=0.0, ambiguous_separation_m=50.0
+        ),
+        "support 0.5 + far ambiguous": SignConfig(
+            support_min_match=0.5,
+            flag_ambiguous=True,
+            ambiguous_below=0.0,
+            ambiguous_separation_m=50.0,
+        ),
+        "support 0.5 + far ambiguous 0.7": SignConfig(
+            support_min_match=0.5,
+            flag_ambiguous=True,
+            ambiguous_below=0.0,
+            ambiguous_ratio=0.7,
+            ambiguous_separation_m=50.0,
+        ),
         "default + street spans": SignConfig(street_spans=True),
         "default + ambiguous": SignConfig(flag_ambiguous=True),
         "paper": SignConfig.paper(),
         "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
     }
 
+
+NO_HONESTY: dict[str, Any] = {"min_mode_support": 0, "gps_consistency_sigmas": 0.0}
+"""Settings that turn the honesty rules of issue 14 off (the default before them): a mode
+resting on one sign can be the answer, and an answer far from the GPS fix can be "ok"."""
 
 OLD_DEFAULT: dict[str, Any] = {
     "visibility": "veto",
@@ -137,12 +162,29 @@ def run(m: LandmarkMap, cases: list[dict[str, Any]], cfg: SignConfig, gps: bool)
         "ambiguous": float(np.mean(st == "ambiguous")),
         "inside_radius": float(np.mean(e[ok] <= rad[ok])) if ok.any() else None,
         "ok_far_confident": int(np.sum((st == "ok") & ok & (e > 50) & (rad < 50))),
+        "ok_within_20m": int(np.sum((st == "ok") & ok & (e <= 20))),
         "max_error_m": float(np.nanmax(e)) if ok.any() else None,
         "gps_mean_error_m": float(np.mean(gps_err)),
         "cpu_ms_median": float(np.median(cpu) * 1000),
         "cpu_ms_mean": float(np.mean(cpu) * 1000),
         "wall_ms_median": float(np.median(wall) * 1000),
+        "per_pose": {  # for calibration and for counting demoted answers between rows
+            "error_m": [None if not np.isfinite(v) else round(float(v), 2) for v in e],
+            "radius_m": [None if not np.isfinite(v) else round(float(v), 2) for v in rad],
+            "status": [str(v) for v in st],
+        },
     }
+
+
+def demoted(a: dict[str, Any], b: dict[str, Any]) -> int:
+    """Poses that row ``a`` answered "ok" within 20 m of the truth and row ``b`` did not
+    answer "ok" (good answers a rule turned into "ambiguous" or "unknown")."""
+    pa, pb = a["per_pose"], b["per_pose"]
+    return sum(
+        1
+        for sa, ea, sb in zip(pa["status"], pa["error_m"], pb["status"], strict=True)
+        if sa == "ok" and ea is not None and ea <= 20 and sb != "ok"
+    )
 
 
 def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, Any]:
@@ -169,7 +211,8 @@ def _print(label: str, r: dict[str, Any]) -> None:
         f"  {label:38s} mean {_fmt(r['mean_error_m'], '6.2f')} med "
         f"{_fmt(r['median_error_m'], '5.2f')} <=10m {r['within_10m']:5.0%} unk "
         f"{r['unknown']:4.0%} amb {r['ambiguous']:4.0%} in-r {_fmt(r['inside_radius'], '4.0%')} "
-        f"far-ok {r['ok_far_confident']:2d} | cpu {r['cpu_ms_median']:5.1f} ms"
+        f"far-ok {r['ok_far_confident']:2d} ok<=20m {r['ok_within_20m']:3d} demoted "
+        f"{r.get('demoted_vs_first', 0):2d} | cpu {r['cpu_ms_median']:5.1f} ms"
     )
 
 
@@ -180,6 +223,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--cities", default="munich,helsinki")
     ap.add_argument("--configs", default="", help="comma-separated subset of the configs")
     ap.add_argument("--timing", type=int, default=3, help="alternating timing repetitions")
+    ap.add_argument("--name", default="signs_protocols", help="results/NAME.json")
     args = ap.parse_args(argv)
     cfgs = configs()
     if args.configs:
@@ -200,9 +244,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         results["cities"][city] = {}
         for pname, cases in protocols.items():
             for gps in (False, True):
+                first: dict[str, Any] | None = None
                 for name, cfg in cfgs.items():
                     label = f"{pname} {name}{' + gps' if gps else ''}"
                     r = run(m, cases, cfg, gps)
+                    if first is None:
+                        first = r
+                    else:
+                        r["demoted_vs_first"] = demoted(first, r)
                     results["cities"][city][label] = r
                     _print(label, r)
         if args.timing:
@@ -214,7 +263,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 f"{[round(v, 2) for v in t['cpu_ms_per_solve']['old default']]}, ratio "
                 f"{[round(v, 2) for v in t['ratio_default_over_old']]}"
             )
-    save("signs_protocols", results)
+    save(args.name, results)
     return results
 
 

@@ -741,6 +741,22 @@ INPUT_CASES = [
         ("signs", "locate", "--map", "{tiles}", "obs.json", "--workers", "0"),
         "--workers must be an integer in [1, 1024], got 0",
     ),
+    # ---- honest sign answers (issue 14): the new settings are checked like the others
+    Case(
+        "signs-locate-min-mode-support-negative",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "min_mode_support=-1"),
+        "min_mode_support must be >= 0",
+    ),
+    Case(
+        "signs-locate-gps-consistency-negative",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "gps_consistency_sigmas=-2"),
+        "gps_consistency_sigmas must be >= 0",
+    ),
+    Case(
+        "signs-locate-radius-floor-negative",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "radius_floor_m=-1"),
+        "radius_floor_m must be >= 0",
+    ),
     # ---- sharded photo index (--shard-m, --near)
     Case(
         "photos-index-shard-m-tiny",

@@ -314,6 +314,30 @@ LOCATE: dict[str, tuple[list[str], str]] = {
         ["{root}/good.json", "--set", "ambiguous_separation_m=-5"],
         "ambiguous_separation_m",
     ),
+    "set min_mode_support -1": (
+        ["{root}/good.json", "--set", "min_mode_support=-1"],
+        "min_mode_support",
+    ),
+    "set min_mode_support 1.5": (
+        ["{root}/good.json", "--set", "min_mode_support=1.5"],
+        "min_mode_support",
+    ),
+    "set support_min_match 2": (
+        ["{root}/good.json", "--set", "support_min_match=2"],
+        "support_min_match",
+    ),
+    "set gps_consistency_sigmas -1": (
+        ["{root}/good.json", "--set", "gps_consistency_sigmas=-1"],
+        "gps_consistency_sigmas",
+    ),
+    "set gps_consistency_margin_m nan": (
+        ["{root}/good.json", "--set", "gps_consistency_margin_m=nan"],
+        "gps_consistency_margin_m",
+    ),
+    "set radius_floor_m -3": (
+        ["{root}/good.json", "--set", "radius_floor_m=-3"],
+        "radius_floor_m",
+    ),
     "config missing": (["{root}/good.json", "--config", "{root}/nope.json"], "not found"),
     "config not json": (["{root}/good.json", "--config", "{root}/text.jpg"], "cannot read"),
     "config a list": (["{root}/good.json", "--config", "{root}/cfg_list.json"], "JSON object"),

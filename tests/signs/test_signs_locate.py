@@ -234,7 +234,7 @@ def test_two_equally_good_places_are_ambiguous_and_a_gps_fix_settles_it(m3):
     m2 = replicate_map(m3, 2, spacing_m=300.0)
     obs = _readings(m3)
     statuses = []
-    flag = SignConfig(flag_ambiguous=True)
+    flag = SignConfig()  # the default since issue 14
     for seed in range(4):
         est = locate_signs(m2, obs, rng=seed, config=flag)
         statuses.append(est.status)
@@ -246,8 +246,8 @@ def test_two_equally_good_places_are_ambiguous_and_a_gps_fix_settles_it(m3):
             assert est.to_dict()["status"] == "ambiguous"
             assert est.to_geojson()["features"][0]["geometry"] is not None
     assert statuses.count("ambiguous") >= 3, statuses
-    # the default (and the paper preset) answer "ok"
-    assert locate_signs(m2, obs, rng=0).status == "ok"
+    # without the rule (before issue 14), and the paper preset, one copy was pinned "ok"
+    assert locate_signs(m2, obs, rng=0, config=SignConfig(flag_ambiguous=False)).ok
     assert locate_signs(m2, obs, rng=0, config=SignConfig.paper()).status == "ok"
     # a phone fix 20 m from the truth (claiming 10 m) picks the right copy, confidently
     lat, lon = m2.frame.to_latlon(TRUE_XY[0] + 20.0, TRUE_XY[1])
@@ -267,3 +267,77 @@ def test_robust_gps_prior_keeps_the_true_signs_of_an_outlier_fix(m3):
     assert plain.status == "unknown"
     est = locate_signs(m3, obs, rng=0, gps=gps)
     assert est.located and np.hypot(*(est.xy - TRUE_XY)) < 5.0
+
+
+def _two_place_map():
+    """The same two shops at two places 400 m apart, "Apotheke Alpha" 40 m north of
+    "Baeckerei Beta" (facing unknown: readable from any side, reading range 50 m)."""
+    from geosense.maps import LandmarkMap
+
+    return LandmarkMap.from_arrays(
+        frame=three_sign_map().frame,
+        ids=["node/1", "node/2", "node/3", "node/4"],
+        names=["Apotheke Alpha", "Baeckerei Beta"] * 2,
+        xy=np.array([[0.0, 20.0], [0.0, -20.0], [400.0, 20.0], [400.0, -20.0]]),
+        facing_deg=np.full(4, np.nan),
+        range_m=np.full(4, 50.0),
+        kinds=["amenity=pharmacy", "shop=bakery"] * 2,
+    )
+
+
+def test_two_places_each_explaining_one_word_are_ambiguous_not_a_confident_pin():
+    # issue 14: confident far-off answers were modes explained by one sign. Here Alpha is read
+    # due south and Beta due north: no position explains both (it would have to be north of
+    # Alpha and south of Beta, which stands south of Alpha), at either of the two places. The
+    # answer must say it rests on one sign and cover the places, not pin one of them.
+    from geosense.signs.locate import WEAK_SUPPORT
+
+    m = _two_place_map()
+    truth = np.array([0.0, 40.0])
+    obs = [Reading("Apotheke Alpha", 180.0), Reading("Baeckerei Beta", 0.0)]
+    for seed in range(3):
+        est = locate_signs(m, obs, rng=seed)
+        assert est.status == "ambiguous" and est.reason == WEAK_SUPPORT, est.detail
+        assert est.located and len(est.hypotheses) >= 2
+        assert all(sum(x is not None for x in h.landmarks) == 1 for h in est.hypotheses)
+        assert est.radius_m > 150.0  # covers both places, 400 m apart
+        assert est.result is not None and est.result.modes[0].support == 1
+    # the previous default (no support rule) pinned one of them with a small radius
+    prev = locate_signs(m, obs, rng=0, config=SignConfig(min_mode_support=0, flag_ambiguous=False))
+    assert prev.status == "ok" and prev.radius_m < 60.0
+    # a GPS fix that agrees with one of them is the second piece of evidence: "ok" there
+    lat, lon = m.frame.to_latlon(truth[0], truth[1] + 5.0)
+    est = locate_signs(m, obs, rng=0, gps={"lat": float(lat), "lon": float(lon), "accuracy_m": 5})
+    assert est.status == "ok" and np.hypot(*(est.xy - truth)) < 30.0
+
+
+def test_two_signs_of_one_place_are_ok_and_count_as_two(m3):
+    est = locate_signs(m3, _readings(m3, texts=("Cafe Java", "VOLKSBANK", "zzzz")), rng=0)
+    assert est.status == "ok" and est.result is not None
+    assert est.result.modes[0].support == 2
+    # one sign read in three photos is still one sign
+    b = float(bearing_deg(TRUE_XY, m3.xy[0]))
+    one = [Reading("Cafe Java", b, image=k) for k in range(3)]
+    est = locate_signs(m3, one, rng=0)
+    assert est.status == "ambiguous" and est.result.modes[0].support == 1
+
+
+def test_a_gps_fix_far_outside_its_accuracy_never_lets_a_far_answer_be_ok(m3):
+    # the robust prior lets three signs outvote a fix 200 m off that claims 10 m; the answer
+    # follows the signs but is not a confident one: "ambiguous", the radius reaching the fix
+    from geosense.signs.locate import FAR_FROM_GPS
+
+    obs = _readings(m3)
+    lat, lon = m3.frame.to_latlon(TRUE_XY[0] + 200.0, TRUE_XY[1])
+    gps = {"lat": float(lat), "lon": float(lon), "accuracy_m": 10}
+    for seed in range(3):
+        est = locate_signs(m3, obs, rng=seed, gps=gps)
+        assert est.status == "ambiguous" and est.reason == FAR_FROM_GPS, est.detail
+        assert np.hypot(*(est.xy - TRUE_XY)) < 5.0 and est.radius_m >= 190.0
+    # without the consistency check the far answer was "ok" with a radius of a few metres
+    off = locate_signs(m3, obs, rng=0, gps=gps, config=SignConfig(gps_consistency_sigmas=0))
+    assert off.status == "ok" and off.radius_m < 10.0
+    # a fix that agrees (30 m off, claiming 20 m) keeps it "ok"
+    lat, lon = m3.frame.to_latlon(TRUE_XY[0] + 30.0, TRUE_XY[1])
+    ok = locate_signs(m3, obs, rng=0, gps={"lat": float(lat), "lon": float(lon), "accuracy_m": 20})
+    assert ok.status == "ok" and np.hypot(*(ok.xy - TRUE_XY)) < 5.0

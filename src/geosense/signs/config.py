@@ -207,6 +207,12 @@ class SignConfig:
     radius_quantile:
         ``radius_m`` is this weighted quantile of the distances of the mode's particles from
         the estimate (0.68, like a phone's GPS accuracy circle).
+    radius_floor_m:
+        ``radius_m`` is the particles' quantile above in quadrature with this floor,
+        ``sqrt(r^2 + floor^2)``: the map's own error (a sign metres from its map point, an
+        outline offset), which particles weighed against the map cannot see. Chosen on the
+        held-out cities (``docs/signs.md``, "Calibration"). ``0``: the particles alone (the
+        paper). Hypotheses keep their particles' radius.
     max_hypotheses:
         Ranked hypotheses reported.
     flag_ambiguous:
@@ -214,11 +220,14 @@ class SignConfig:
         covers all of them) instead of ``"ok"`` when the best mode does not dominate: the
         hypotheses within ``max(2 radius, ambiguous_separation_m)`` of it hold less than
         ``ambiguous_below`` of the posterior, or a hypothesis farther away holds at least
-        ``ambiguous_ratio`` of theirs. Off by default for now: with the ``"mixture"`` model a
-        pose read off three street names is often spread over several plates 20-40 m apart
-        and would be "ambiguous" where every client and test expects "ok" (the rule's
-        thresholds were chosen on Moscow and Vancouver, before the near-mass refinement).
-        Not in the paper.
+        ``ambiguous_ratio`` of theirs. On by default since issue 14 in its "far" form only:
+        ``ambiguous_below = 0`` (the near-mass test flagged poses read off street names
+        whose plates are 20-40 m apart) and ``ambiguous_separation_m = 50``: a hypothesis
+        more than 50 m away holding at least half the mass of the best makes the answer
+        ambiguous. Chosen on Vancouver and Moscow (held out): with ``min_mode_support`` it
+        cut the confident far-off answers of the independent protocol from 36 to 3
+        (Vancouver) and 2 to 0 (Moscow), turning 5 of 17 and 5 of 47 good "ok" answers
+        (within 20 m) into "ambiguous" (``docs/signs.md``). Not in the paper.
     ambiguous_below, ambiguous_ratio, ambiguous_separation_m:
         See ``flag_ambiguous``.
     min_mode_support:
@@ -232,6 +241,10 @@ class SignConfig:
         radius 7-29 m) was a mode explained by one sign ("Keskuskatu" read twice, a token
         "DO" matched to a consulate 1.7 km away) that outweighed a mode explaining two.
         ``0`` or ``1``: off (the paper). Not in the paper.
+    support_min_match:
+        An association counts towards ``min_mode_support`` only when its match probability
+        ``p(t | l)`` is at least this (a word read that shares only a generic token with the
+        name, "Ross Street" matched to "Ash Street", says little about which landmark it is).
     gps_consistency_sigmas, gps_consistency_margin_m:
         With a GPS fix: an answer farther than ``gps_consistency_sigmas * accuracy_m +
         gps_consistency_margin_m`` from the fix is at most ``status "ambiguous"`` (reason
@@ -301,12 +314,14 @@ class SignConfig:
     mode_bandwidth_m: float = 3.0
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
+    radius_floor_m: float = 0.0
     max_hypotheses: int = 5
-    flag_ambiguous: bool = False
-    ambiguous_below: float = 0.5
+    flag_ambiguous: bool = True
+    ambiguous_below: float = 0.0
     ambiguous_ratio: float = 0.5
-    ambiguous_separation_m: float = 10.0
+    ambiguous_separation_m: float = 50.0
     min_mode_support: int = 2
+    support_min_match: float = 0.5
     gps_consistency_sigmas: float = 3.0
     gps_consistency_margin_m: float = 50.0
     min_observations: int = 2
@@ -370,7 +385,13 @@ class SignConfig:
             raise bad("range_m must be > 0 (or null for the map's ranges)")
         if self.view_noise_sigmas < 0:
             raise bad("view_noise_sigmas must be >= 0")
-        for name in ("min_confidence", "min_match_prob", "radius_quantile", "outlier_prob"):
+        for name in (
+            "min_confidence",
+            "min_match_prob",
+            "radius_quantile",
+            "outlier_prob",
+            "support_min_match",
+        ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
         for name in ("min_mode_fraction", "min_text_image_fraction"):
@@ -391,6 +412,8 @@ class SignConfig:
             raise bad("temper_within_deg must be in [0, 180]")
         if self.ambiguous_separation_m < 0:
             raise bad("ambiguous_separation_m must be >= 0")
+        if self.radius_floor_m < 0:
+            raise bad("radius_floor_m must be >= 0")
         if self.min_mode_support < 0:
             raise bad("min_mode_support must be >= 0")
         for name in ("gps_consistency_sigmas", "gps_consistency_margin_m"):
@@ -485,7 +508,10 @@ _PAPER: dict[str, Any] = {
     "estimator": "mean",
     "min_mode_fraction": 0.0,
     "min_mode_support": 0,
+    "support_min_match": 0.0,
+    "flag_ambiguous": False,
     "gps_consistency_sigmas": 0.0,
+    "radius_floor_m": 0.0,
 }
 
 

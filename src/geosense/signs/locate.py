@@ -384,7 +384,7 @@ def _estimate(
         detail=None if why is None else why.detail,
         lat=float(lats[0]),
         lon=float(lons[0]),
-        radius_m=float(res.radius_m) if why is None else why.radius_m,
+        radius_m=float(np.hypot(res.radius_m if why is None else why.radius_m, cfg.radius_floor_m)),
         xy=res.xy,
         hypotheses=hyps,
         associations=tuple(assocs),

@@ -751,6 +751,34 @@ def mode_support(keys: NDArray[np.intp], text_ids: NDArray[np.intp]) -> NDArray[
     return np.minimum(distinct(keys), distinct(texts))
 
 
+def _group_support(
+    obs: Sequence[Observation],
+    slot: NDArray[np.intp],
+    prop: _Proposal,
+    keys: NDArray[np.intp],
+    gr: _Groups,
+    cfg: SignConfig,
+) -> NDArray[np.intp]:
+    """``(G,)`` :func:`mode_support` of each group, counting only associations whose match
+    probability ``p(t | l)`` is at least ``support_min_match`` (a generic word shared with
+    the name, "Street" of "Ross Street" matched to "Ash Street", is no evidence of *which*
+    landmark was read). ``slot`` ``(P, n)``: best candidate slot per particle and observation
+    (``-1``: unexplained); the proposing observation's slot comes from ``prop``."""
+    p, n = keys.shape
+    k = max(len(o) for o in obs)
+    probs = np.zeros((n, k))
+    for j, o in enumerate(obs):
+        probs[j, : len(o)] = o.probs
+    s = slot.copy()
+    s[np.arange(p), prop.own] = prop.slot
+    strong = (s >= 0) & (probs[np.arange(n)[None, :], np.maximum(s, 0)] >= cfg.support_min_match)
+    texts = {o.text: j for j, o in enumerate(obs)}
+    ids = np.asarray([texts[o.text] for o in obs], dtype=np.intp)
+    out = np.zeros(len(gr.sums), dtype=np.intp)
+    out[gr.inv] = mode_support(np.where(strong, keys, -1), ids)
+    return out
+
+
 def _rank(
     gr: _Groups, p: int, cfg: SignConfig, support: NDArray[np.intp] | None = None
 ) -> NDArray[np.intp]:
@@ -1009,8 +1037,7 @@ def estimate_pose(
     keys = _association_keys(slot, pb)
     keys[np.arange(p), prop.own] = pb.cand[prop.own, prop.slot]
     gr = _modes(keys, prop.x, w)
-    texts = {o.text: k for k, o in enumerate(obs)}
-    support = mode_support(gr.keys, np.asarray([texts[o.text] for o in obs], dtype=np.intp))
+    support = _group_support(obs, slot, prop, keys, gr, cfg)
     order = _rank(gr, p, cfg, support)
     g0 = int(order[0])
     sel = gr.inv == g0

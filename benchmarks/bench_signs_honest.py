@@ -37,6 +37,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import save, shared_data
+from bench_signs_protocols import NO_HONESTY
 
 from geosense.maps import LandmarkMap
 from geosense.osm.build import build_map
@@ -54,7 +55,7 @@ CITIES = {
 settings are chosen."""
 
 
-PREVIOUS: dict[str, Any] = {"min_mode_support": 0, "gps_consistency_sigmas": 0.0}
+PREVIOUS = NO_HONESTY
 """Settings that turn the default back into the previous one (no honesty rules)."""
 
 
@@ -63,25 +64,7 @@ def configs() -> dict[str, SignConfig]:
     return {
         "previous default": SignConfig().replace(**PREVIOUS),
         "default": SignConfig(),
-        "support match 0.3": SignConfig(support_min_match=0.3),
-        "support match 0.5": SignConfig(support_min_match=0.5),
-        "support match 0.7": SignConfig(support_min_match=0.7),
-        "default + far ambiguous": SignConfig(
-            flag_ambiguous=True, ambiguous_below=0.0, ambiguous_separation_m=50.0
-        ),
-        "support 0.5 + far ambiguous": SignConfig(
-            support_min_match=0.5,
-            flag_ambiguous=True,
-            ambiguous_below=0.0,
-            ambiguous_separation_m=50.0,
-        ),
-        "support 0.5 + far ambiguous 0.7": SignConfig(
-            support_min_match=0.5,
-            flag_ambiguous=True,
-            ambiguous_below=0.0,
-            ambiguous_ratio=0.7,
-            ambiguous_separation_m=50.0,
-        ),
+        "default without the radius floor": SignConfig(radius_floor_m=0.0),
         "mixture (previous)": SignConfig(visibility="mixture").replace(**PREVIOUS),
         "mixture": SignConfig(visibility="mixture"),
     }

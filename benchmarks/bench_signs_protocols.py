@@ -83,9 +83,15 @@ def configs() -> dict[str, SignConfig]:
     }
 
 
-NO_HONESTY: dict[str, Any] = {"min_mode_support": 0, "gps_consistency_sigmas": 0.0}
+NO_HONESTY: dict[str, Any] = {
+    "min_mode_support": 0,
+    "gps_consistency_sigmas": 0.0,
+    "flag_ambiguous": False,
+    "radius_floor_m": 0.0,
+}
 """Settings that turn the honesty rules of issue 14 off (the default before them): a mode
-resting on one sign can be the answer, and an answer far from the GPS fix can be "ok"."""
+resting on one sign can be the answer, an answer far from the GPS fix or with a distant
+hypothesis of comparable mass can be "ok", and the radius is the particles' alone."""
 
 OLD_DEFAULT: dict[str, Any] = {
     "visibility": "veto",
@@ -188,9 +194,14 @@ def demoted(a: dict[str, Any], b: dict[str, Any]) -> int:
 
 
 def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, Any]:
-    """CPU ms per solve of the default and the old default, alternating ``reps`` times over the
-    same cases (side by side in one run: shared machines make single timings noisy)."""
-    cfgs = {"default": SignConfig(), "old default": SignConfig().replace(**OLD_DEFAULT)}
+    """CPU ms per solve of the default, the previous default (before the honesty rules) and
+    the old default, alternating ``reps`` times over the same cases (side by side in one run:
+    shared machines make single timings noisy)."""
+    cfgs = {
+        "default": SignConfig(),
+        "previous default": SignConfig().replace(**NO_HONESTY),
+        "old default": SignConfig().replace(**OLD_DEFAULT),
+    }
     out: dict[str, list[float]] = {k: [] for k in cfgs}
     for _ in range(reps):
         for name, cfg in cfgs.items():
@@ -199,7 +210,12 @@ def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, 
                 locate_signs(m, c["readings"], rng=np.random.default_rng(i), config=cfg)
             out[name].append((time.process_time() - c0) / len(cases) * 1000)
     ratio = [a / b for a, b in zip(out["default"], out["old default"], strict=True)]
-    return {"cpu_ms_per_solve": out, "ratio_default_over_old": ratio}
+    prev = [a / b for a, b in zip(out["default"], out["previous default"], strict=True)]
+    return {
+        "cpu_ms_per_solve": out,
+        "ratio_default_over_old": ratio,
+        "ratio_default_over_previous": prev,
+    }
 
 
 def _fmt(v: float | None, spec: str) -> str:
@@ -261,7 +277,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 f"  timing (CPU ms per solve, alternating): default "
                 f"{[round(v, 2) for v in t['cpu_ms_per_solve']['default']]}, old default "
                 f"{[round(v, 2) for v in t['cpu_ms_per_solve']['old default']]}, ratio "
-                f"{[round(v, 2) for v in t['ratio_default_over_old']]}"
+                f"{[round(v, 2) for v in t['ratio_default_over_old']]}; previous default "
+                f"{[round(v, 2) for v in t['cpu_ms_per_solve']['previous default']]}, ratio "
+                f"{[round(v, 2) for v in t['ratio_default_over_previous']]}"
             )
     save(args.name, results)
     return results

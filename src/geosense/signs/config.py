@@ -210,9 +210,12 @@ class SignConfig:
     radius_floor_m:
         ``radius_m`` is the particles' quantile above in quadrature with this floor,
         ``sqrt(r^2 + floor^2)``: the map's own error (a sign metres from its map point, an
-        outline offset), which particles weighed against the map cannot see. Chosen on the
-        held-out cities (``docs/signs.md``, "Calibration"). ``0``: the particles alone (the
-        paper). Hypotheses keep their particles' radius.
+        outline offset), which particles weighed against the map cannot see. 8 m was chosen
+        on the held-out cities (Vancouver, Moscow: image walks and the independent protocol;
+        with the particles alone the truth was inside ``radius_m`` for 23-43 % of located
+        image-walk poses and 30-34 % of independent ones, with 8 m 52-86 % and 38-72 %;
+        ``docs/signs.md``, "Calibration"). ``0``: the particles alone (the paper).
+        Hypotheses keep their particles' radius.
     max_hypotheses:
         Ranked hypotheses reported.
     flag_ambiguous:
@@ -314,7 +317,7 @@ class SignConfig:
     mode_bandwidth_m: float = 3.0
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
-    radius_floor_m: float = 0.0
+    radius_floor_m: float = 8.0
     max_hypotheses: int = 5
     flag_ambiguous: bool = True
     ambiguous_below: float = 0.0

@@ -765,18 +765,19 @@ def _group_support(
     landmark was read). ``slot`` ``(P, n)``: best candidate slot per particle and observation
     (``-1``: unexplained); the proposing observation's slot comes from ``prop``."""
     p, n = keys.shape
+    first = np.empty(len(gr.sums), dtype=np.intp)  # one particle per group (all share keys)
+    first[gr.inv[::-1]] = np.arange(p - 1, -1, -1, dtype=np.intp)
+    s = slot[first].copy()
+    mine = prop.own[first]
+    s[np.arange(len(first)), mine] = prop.slot[first]
     k = max(len(o) for o in obs)
     probs = np.zeros((n, k))
     for j, o in enumerate(obs):
         probs[j, : len(o)] = o.probs
-    s = slot.copy()
-    s[np.arange(p), prop.own] = prop.slot
     strong = (s >= 0) & (probs[np.arange(n)[None, :], np.maximum(s, 0)] >= cfg.support_min_match)
     texts = {o.text: j for j, o in enumerate(obs)}
     ids = np.asarray([texts[o.text] for o in obs], dtype=np.intp)
-    out = np.zeros(len(gr.sums), dtype=np.intp)
-    out[gr.inv] = mode_support(np.where(strong, keys, -1), ids)
-    return out
+    return mode_support(np.where(strong, gr.keys, -1), ids)
 
 
 def _rank(

@@ -212,8 +212,8 @@ class SignConfig:
         ``sqrt(r^2 + floor^2)``: the map's own error (a sign metres from its map point, an
         outline offset), which particles weighed against the map cannot see. 8 m was chosen
         on the held-out cities (Vancouver, Moscow: image walks and the independent protocol;
-        with the particles alone the truth was inside ``radius_m`` for 23-43 % of located
-        image-walk poses and 30-34 % of independent ones, with 8 m 52-86 % and 38-72 %;
+        the truth inside ``radius_m`` for 23-43 % of located image-walk poses with the
+        particles alone, 52-86 % with 8 m; Moscow's independent poses 30-38 % -> 64-74 %;
         ``docs/signs.md``, "Calibration"). ``0``: the particles alone (the paper).
         Hypotheses keep their particles' radius.
     max_hypotheses:

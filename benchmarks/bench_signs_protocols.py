@@ -56,6 +56,7 @@ def configs() -> dict[str, SignConfig]:
         "default": SignConfig(),
         "previous default": SignConfig().replace(**NO_HONESTY),
         "mixture visibility": SignConfig(visibility="mixture"),
+        "default without the veto fallback": SignConfig(veto_fallback=False),
         "mixture (previous)": SignConfig(visibility="mixture").replace(**NO_HONESTY),
         "support match 0.3": SignConfig(support_min_match=0.3),
         "support match 0.5": SignConfig(support_min_match=0.5),
@@ -88,6 +89,7 @@ NO_HONESTY: dict[str, Any] = {
     "gps_consistency_sigmas": 0.0,
     "flag_ambiguous": False,
     "radius_floor_m": 0.0,
+    "veto_fallback": False,
 }
 """Settings that turn the honesty rules of issue 14 off (the default before them): a mode
 resting on one sign can be the answer, an answer far from the GPS fix or with a distant

@@ -341,3 +341,24 @@ def test_a_gps_fix_far_outside_its_accuracy_never_lets_a_far_answer_be_ok(m3):
     lat, lon = m3.frame.to_latlon(TRUE_XY[0] + 30.0, TRUE_XY[1])
     ok = locate_signs(m3, obs, rng=0, gps={"lat": float(lat), "lon": float(lon), "accuracy_m": 20})
     assert ok.status == "ok" and np.hypot(*(ok.xy - TRUE_XY)) < 5.0
+
+
+def test_veto_fallback_locates_a_pose_whose_signs_face_away_but_only_as_ambiguous(m3):
+    # behind Cafe Java (it faces south, the observer stands north of it): the facing veto
+    # drops it, one observation is left and the default answers "unknown"; with the fallback
+    # the soft model locates the pose, "ambiguous" unless a GPS fix agrees
+    from geosense.signs.locate import SOFT_ONLY
+
+    truth = np.array([10.0, 45.0])
+    obs = _readings(m3, xy=truth, texts=("Cafe Java", "VOLKSBANK", "zzzz"))[:2]
+    assert locate_signs(m3, obs, rng=0, config=SignConfig(veto_fallback=False)).status == "unknown"
+    cfg = SignConfig()  # veto_fallback is the default
+    est = locate_signs(m3, obs, rng=0, config=cfg)
+    assert est.status == "ambiguous" and est.reason == SOFT_ONLY, est.detail
+    assert np.hypot(*(est.xy - truth)) < 10.0
+    lat, lon = m3.frame.to_latlon(truth[0] + 10.0, truth[1])
+    gps = {"lat": float(lat), "lon": float(lon), "accuracy_m": 10}
+    est = locate_signs(m3, obs, rng=0, config=cfg, gps=gps)
+    assert est.status == "ok" and np.hypot(*(est.xy - truth)) < 10.0
+    # the paper's hard rule stays hard
+    assert locate_signs(m3, obs, rng=0, config=SignConfig.paper()).status == "unknown"

@@ -89,6 +89,9 @@ class Observation:
     probs: NDArray[np.float64]
     support: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, np.intp))
     confidence: float = 1.0
+    match: NDArray[np.float64] | None = None
+    """``(K,)`` the text match ``p(t | l)`` alone, before the ``"mixture"`` model's facing
+    factor (None: ``probs`` is the text match)."""
 
     def __len__(self) -> int:
         return len(self.candidates)
@@ -457,6 +460,7 @@ def associate(
         return empty
     lms, p = index.landmarks_of(text_ids, p_text)
     limit = min(180.0, cfg.view_limit_deg + cfg.view_noise_sigmas * cfg.compass_sigma_deg)
+    p_match = p
     if cfg.visibility == "veto":
         keep = visible(m.facing_deg[lms], float(r.bearing_deg), limit)
     else:  # a likelihood: signs facing away keep a share of their probability
@@ -467,11 +471,12 @@ def associate(
         sd = max(gps_accuracy_m, cfg.gps_outlier_sigma_m) if cfg.gps_outlier_prob > 0 else None
         reach = _ranges(m, cfg)[lms] + cfg.gps_gate_sigmas * (sd or gps_accuracy_m)
         keep &= np.hypot(*(m.xy[lms] - gps_xy).T) <= reach
-    lms, p = lms[keep], p[keep]
+    lms, p, p_match = lms[keep], p[keep], p_match[keep]
     order = np.lexsort((lms, -p))
     limit = cfg.max_candidates if cfg.cooccurrence else cfg.top_n
     order = order[:limit]
-    return replace(empty, candidates=lms[order], probs=p[order])
+    match = None if cfg.visibility == "veto" else p_match[order]
+    return replace(empty, candidates=lms[order], probs=p[order], match=match)
 
 
 def _ranges(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:
@@ -567,6 +572,7 @@ def prune_cooccurrence(
             candidates=o.candidates[keep][order],
             probs=o.probs[keep][order],
             support=support[keep][order],
+            match=None if o.match is None else o.match[keep][order],
         )
     return out
 
@@ -623,5 +629,9 @@ _NEIGHBOURS = np.asarray([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], d
 
 def _cut(o: Observation, n: int) -> Observation:
     return replace(
-        o, candidates=o.candidates[:n], probs=o.probs[:n], support=np.zeros(min(n, len(o)), np.intp)
+        o,
+        candidates=o.candidates[:n],
+        probs=o.probs[:n],
+        support=np.zeros(min(n, len(o)), np.intp),
+        match=None if o.match is None else o.match[:n],
     )

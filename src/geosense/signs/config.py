@@ -99,6 +99,13 @@ class SignConfig:
         perturbed world; ``benchmarks/bench_signs_images.py``, 30 poses, seed 5) it answers
         "ok" hundreds of metres away where the veto does not (mean error Munich 69.4 vs
         6.5 m, Helsinki 32.5 vs 14.5 m; the largest error 1738 vs 17 m and 397 vs 82 m).
+    veto_fallback:
+        With ``visibility = "veto"``: a pose the veto leaves with fewer than
+        ``min_observations`` observations with candidates (while its words were enough) is
+        solved again with the ``"mixture"`` model instead of answering "unknown". Such an
+        answer is at most ``"ambiguous"`` (reason ``"only with signs facing away"``) unless a
+        GPS fix agrees with it, and the other honesty rules judge it like any other. Not in
+        the paper.
     facing_weight, street_facing_weight:
         Weight of the facing-consistent term for places and for street-name plates (measured:
         0.39 and 0.0: a street's name is read from either side).
@@ -280,6 +287,7 @@ class SignConfig:
     view_limit_deg: float = 90.0
     view_noise_sigmas: float = 2.0
     visibility: Literal["mixture", "veto"] = "veto"
+    veto_fallback: bool = True
     facing_weight: float = 0.39
     street_facing_weight: float = 0.0
     position_sigma_m: float = 160.0
@@ -507,6 +515,7 @@ _PAPER: dict[str, Any] = {
     "view_noise_sigmas": 0.0,
     "visibility": "veto",
     "refine": False,
+    "veto_fallback": False,
     "mode_score": "mean",
     "estimator": "mean",
     "min_mode_fraction": 0.0,

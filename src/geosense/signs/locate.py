@@ -19,7 +19,7 @@ fix's accuracy, or (``flag_ambiguous``) the best mode does not dominate (:func:`
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -160,6 +160,19 @@ def _not_enough(ev: _Evidence, cfg: SignConfig, n_images: int | None) -> str | N
     return None
 
 
+def _soft_retry(ev: _Evidence, cfg: SignConfig, n_images: int | None) -> bool:
+    """Whether a pose the facing veto left with too few observations is solved again with the
+    ``"mixture"`` visibility model (``veto_fallback``): only when the words themselves were
+    enough (text in enough of the images), i.e. the veto, not the reading, took them away."""
+    if not cfg.veto_fallback or cfg.visibility != "veto":
+        return False
+    if n_images is not None:
+        with_text = {c.reading.image for c in ev.clean if not c.dropped}
+        if len(with_text) < cfg.min_text_image_fraction * n_images:
+            return False
+    return True
+
+
 def _filter(
     m: LandmarkMap,
     live: Sequence[Observation],
@@ -225,11 +238,37 @@ def _run(
         gps_acc = gps.accuracy_m
     ev = _associate(m, readings, cfg, gps_xy, gps_acc)
     detail = _not_enough(ev, cfg, n_images)
+    vetoed = None
+    if detail is not None and _soft_retry(ev, cfg, n_images):
+        soft = replace(cfg, visibility="mixture")
+        ev_soft = _associate(m, readings, soft, gps_xy, gps_acc)
+        if _not_enough(ev_soft, soft, n_images) is None:
+            ev, cfg, vetoed, detail = ev_soft, soft, detail, None
     if detail is not None:
         return _unknown(ev, NOT_ENOUGH, detail)
     live = [i for i, o in enumerate(ev.observations) if len(o)]
     res = _filter(m, [ev.observations[i] for i in live], rng, cfg, gps_xy, gps_acc)
-    return _estimate(m, ev, live, res, cfg, gps_xy, gps_acc)
+    est = _estimate(m, ev, live, res, cfg, gps_xy, gps_acc)
+    if vetoed is not None and est.ok and not _gps_agrees(res, cfg, gps_xy, gps_acc):
+        est = replace(
+            est,
+            status=AMBIGUOUS,
+            reason=SOFT_ONLY,
+            detail=f"with the facing veto {vetoed}; located with signs that face away",
+        )
+    return est
+
+
+def _gps_agrees(
+    res: FilterResult,
+    cfg: SignConfig,
+    gps_xy: NDArray[np.float64] | None,
+    gps_acc: float | None,
+) -> bool:
+    """Whether a GPS fix was given and the answer lies within ``cfg.gps_limit_m`` of it."""
+    if gps_xy is None or gps_acc is None:
+        return False
+    return float(np.hypot(*(res.xy - np.asarray(gps_xy, np.float64)))) <= cfg.gps_limit_m(gps_acc)
 
 
 # ---------------------------------------------------------------------------- results
@@ -272,7 +311,8 @@ class Doubt:
 WEAK_SUPPORT = "rests on one sign"
 FAR_FROM_GPS = "far from the GPS fix"
 NOT_DOMINANT = "best hypothesis does not dominate"
-DOUBTS = (WEAK_SUPPORT, FAR_FROM_GPS, NOT_DOMINANT)
+SOFT_ONLY = "only with signs facing away"
+DOUBTS = (WEAK_SUPPORT, FAR_FROM_GPS, NOT_DOMINANT, SOFT_ONLY)
 """The reasons of an ``"ambiguous"`` answer, in the order they are checked."""
 
 

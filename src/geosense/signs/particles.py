@@ -759,11 +759,12 @@ def _group_support(
     gr: _Groups,
     cfg: SignConfig,
 ) -> NDArray[np.intp]:
-    """``(G,)`` :func:`mode_support` of each group, counting only associations whose match
-    probability ``p(t | l)`` is at least ``support_min_match`` (a generic word shared with
-    the name, "Street" of "Ross Street" matched to "Ash Street", is no evidence of *which*
-    landmark was read). ``slot`` ``(P, n)``: best candidate slot per particle and observation
-    (``-1``: unexplained); the proposing observation's slot comes from ``prop``."""
+    """``(G,)`` :func:`mode_support` of each group, counting only associations whose text
+    match ``p(t | l)`` (before any facing factor) is at least ``support_min_match`` (a
+    generic word shared with the name, "Street" of "Ross Street" matched to "Ash Street", is
+    no evidence of *which* landmark was read). ``slot`` ``(P, n)``: best candidate slot per
+    particle and observation (``-1``: unexplained); the proposing observation's slot comes
+    from ``prop``."""
     p, n = keys.shape
     first = np.empty(len(gr.sums), dtype=np.intp)  # one particle per group (all share keys)
     first[gr.inv[::-1]] = np.arange(p - 1, -1, -1, dtype=np.intp)
@@ -773,7 +774,7 @@ def _group_support(
     k = max(len(o) for o in obs)
     probs = np.zeros((n, k))
     for j, o in enumerate(obs):
-        probs[j, : len(o)] = o.probs
+        probs[j, : len(o)] = o.probs if o.match is None else o.match
     strong = (s >= 0) & (probs[np.arange(n)[None, :], np.maximum(s, 0)] >= cfg.support_min_match)
     texts = {o.text: j for j, o in enumerate(obs)}
     ids = np.asarray([texts[o.text] for o in obs], dtype=np.intp)

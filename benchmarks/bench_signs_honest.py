@@ -65,7 +65,7 @@ def configs() -> dict[str, SignConfig]:
         "previous default": SignConfig().replace(**PREVIOUS),
         "default": SignConfig(),
         "default without the radius floor": SignConfig(radius_floor_m=0.0),
-        "default without the veto fallback": SignConfig(veto_fallback=False),
+        "default + veto fallback": SignConfig(veto_fallback=True),
         "mixture (previous)": SignConfig(visibility="mixture").replace(**PREVIOUS),
         "mixture": SignConfig(visibility="mixture"),
     }

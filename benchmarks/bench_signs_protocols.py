@@ -56,7 +56,7 @@ def configs() -> dict[str, SignConfig]:
         "default": SignConfig(),
         "previous default": SignConfig().replace(**NO_HONESTY),
         "mixture visibility": SignConfig(visibility="mixture"),
-        "default without the veto fallback": SignConfig(veto_fallback=False),
+        "default + veto fallback": SignConfig(veto_fallback=True),
         "mixture (previous)": SignConfig(visibility="mixture").replace(**NO_HONESTY),
         "support match 0.3": SignConfig(support_min_match=0.3),
         "support match 0.5": SignConfig(support_min_match=0.5),

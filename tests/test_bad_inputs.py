@@ -753,6 +753,11 @@ INPUT_CASES = [
         "gps_consistency_sigmas must be >= 0",
     ),
     Case(
+        "signs-locate-veto-fallback-not-a-bool",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "veto_fallback=sometimes"),
+        "veto_fallback",
+    ),
+    Case(
         "signs-locate-radius-floor-negative",
         ("signs", "locate", "--map", "{map}", "obs.json", "--set", "radius_floor_m=-1"),
         "radius_floor_m must be >= 0",

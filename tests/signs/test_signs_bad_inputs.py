@@ -334,6 +334,10 @@ LOCATE: dict[str, tuple[list[str], str]] = {
         ["{root}/good.json", "--set", "gps_consistency_margin_m=nan"],
         "gps_consistency_margin_m",
     ),
+    "set veto_fallback maybe": (
+        ["{root}/good.json", "--set", "veto_fallback=maybe"],
+        "veto_fallback",
+    ),
     "set radius_floor_m -3": (
         ["{root}/good.json", "--set", "radius_floor_m=-3"],
         "radius_floor_m",

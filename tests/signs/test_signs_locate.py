@@ -351,8 +351,8 @@ def test_veto_fallback_locates_a_pose_whose_signs_face_away_but_only_as_ambiguou
 
     truth = np.array([10.0, 45.0])
     obs = _readings(m3, xy=truth, texts=("Cafe Java", "VOLKSBANK", "zzzz"))[:2]
-    assert locate_signs(m3, obs, rng=0, config=SignConfig(veto_fallback=False)).status == "unknown"
-    cfg = SignConfig()  # veto_fallback is the default
+    assert locate_signs(m3, obs, rng=0).status == "unknown"
+    cfg = SignConfig(veto_fallback=True)
     est = locate_signs(m3, obs, rng=0, config=cfg)
     assert est.status == "ambiguous" and est.reason == SOFT_ONLY, est.detail
     assert np.hypot(*(est.xy - truth)) < 10.0

@@ -104,8 +104,11 @@ class SignConfig:
         ``min_observations`` observations with candidates (while its words were enough) is
         solved again with the ``"mixture"`` model instead of answering "unknown". Such an
         answer is at most ``"ambiguous"`` (reason ``"only with signs facing away"``) unless a
-        GPS fix agrees with it, and the other honesty rules judge it like any other. Not in
-        the paper.
+        GPS fix agrees with it, and the other honesty rules judge it like any other. Off by
+        default: on the held-out independent protocol it ends the unknown answers (Moscow 34 %
+        -> 0 %) without a new confident far-off answer, but on image walks the poses it
+        rescues include answers hundreds of metres off (flagged "ambiguous", yet in the mean:
+        Moscow 7.6 -> 15.5 m; ``docs/signs.md``, "Honest answers"). Not in the paper.
     facing_weight, street_facing_weight:
         Weight of the facing-consistent term for places and for street-name plates (measured:
         0.39 and 0.0: a street's name is read from either side).
@@ -287,7 +290,7 @@ class SignConfig:
     view_limit_deg: float = 90.0
     view_noise_sigmas: float = 2.0
     visibility: Literal["mixture", "veto"] = "veto"
-    veto_fallback: bool = True
+    veto_fallback: bool = False
     facing_weight: float = 0.39
     street_facing_weight: float = 0.0
     position_sigma_m: float = 160.0

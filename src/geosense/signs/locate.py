@@ -336,7 +336,7 @@ def doubt(
         d_gps = float(np.hypot(*(res.xy - np.asarray(gps_xy, np.float64))))
         limit = cfg.gps_limit_m(gps_accuracy_m)
     n = res.modes[0].support if res.modes else 0
-    agrees = d_gps is not None and limit is not None and d_gps <= limit
+    agrees = _gps_agrees(res, cfg, gps_xy, gps_accuracy_m)
     if cfg.min_mode_support > 1 and n + int(agrees) < cfg.min_mode_support:
         return Doubt(
             WEAK_SUPPORT,

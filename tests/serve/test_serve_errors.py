@@ -528,6 +528,6 @@ def test_any_json_document_gets_an_answer_or_a_4xx(lenient_client, doc):
     assert r.status_code in (200, 400, 404), (r.status_code, r.text[:300], doc)
     d = r.json()
     if r.status_code == 200:
-        assert d["status"] in ("ok", "unknown")
+        assert d["status"] in ("ok", "ambiguous", "unknown")  # geosense.signs.results.STATUSES
     else:
         assert set(d) == {"error"} and "\n" not in d["error"]

@@ -107,4 +107,4 @@ def test_locate_image_needs_a_heading(sign_jpg, tmp_path, capsys):
     assert "[0, 360]" in capsys.readouterr().err
     assert main([*base, "--heading", "0", "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert doc["status"] in ("ok", "unknown") and doc["images"][0]["words"]
+    assert doc["status"] in ("ok", "ambiguous", "unknown") and doc["images"][0]["words"]

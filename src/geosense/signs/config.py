@@ -99,6 +99,16 @@ class SignConfig:
         perturbed world; ``benchmarks/bench_signs_images.py``, 30 poses, seed 5) it answers
         "ok" hundreds of metres away where the veto does not (mean error Munich 69.4 vs
         6.5 m, Helsinki 32.5 vs 14.5 m; the largest error 1738 vs 17 m and 397 vs 82 m).
+    veto_fallback:
+        With ``visibility = "veto"``: a pose the veto leaves with fewer than
+        ``min_observations`` observations with candidates (while its words were enough) is
+        solved again with the ``"mixture"`` model instead of answering "unknown". Such an
+        answer is at most ``"ambiguous"`` (reason ``"only with signs facing away"``) unless a
+        GPS fix agrees with it, and the other honesty rules judge it like any other. Off by
+        default: on the held-out independent protocol it ends the unknown answers (Moscow 34 %
+        -> 0 %) without a new confident far-off answer, but on image walks the poses it
+        rescues include answers hundreds of metres off (flagged "ambiguous", yet in the mean:
+        Moscow 7.6 -> 15.5 m; ``docs/signs.md``, "Honest answers"). Not in the paper.
     facing_weight, street_facing_weight:
         Weight of the facing-consistent term for places and for street-name plates (measured:
         0.39 and 0.0: a street's name is read from either side).
@@ -207,6 +217,15 @@ class SignConfig:
     radius_quantile:
         ``radius_m`` is this weighted quantile of the distances of the mode's particles from
         the estimate (0.68, like a phone's GPS accuracy circle).
+    radius_floor_m:
+        ``radius_m`` is the particles' quantile above in quadrature with this floor,
+        ``sqrt(r^2 + floor^2)``: the map's own error (a sign metres from its map point, an
+        outline offset), which particles weighed against the map cannot see. 8 m was chosen
+        on the held-out cities (Vancouver, Moscow: image walks and the independent protocol;
+        the truth inside ``radius_m`` for 23-43 % of located image-walk poses with the
+        particles alone, 52-86 % with 8 m; Moscow's independent poses 30-38 % -> 64-74 %;
+        ``docs/signs.md``, "Calibration"). ``0``: the particles alone (the paper).
+        Hypotheses keep their particles' radius.
     max_hypotheses:
         Ranked hypotheses reported.
     flag_ambiguous:
@@ -214,13 +233,38 @@ class SignConfig:
         covers all of them) instead of ``"ok"`` when the best mode does not dominate: the
         hypotheses within ``max(2 radius, ambiguous_separation_m)`` of it hold less than
         ``ambiguous_below`` of the posterior, or a hypothesis farther away holds at least
-        ``ambiguous_ratio`` of theirs. Off by default for now: with the ``"mixture"`` model a
-        pose read off three street names is often spread over several plates 20-40 m apart
-        and would be "ambiguous" where every client and test expects "ok" (the rule's
-        thresholds were chosen on Moscow and Vancouver, before the near-mass refinement).
-        Not in the paper.
+        ``ambiguous_ratio`` of theirs. On by default since issue 14 in its "far" form only:
+        ``ambiguous_below = 0`` (the near-mass test flagged poses read off street names
+        whose plates are 20-40 m apart) and ``ambiguous_separation_m = 50``: a hypothesis
+        more than 50 m away holding at least half the mass of the best makes the answer
+        ambiguous. Chosen on Vancouver and Moscow (held out): with ``min_mode_support`` it
+        cut the confident far-off answers of the independent protocol from 36 to 3
+        (Vancouver) and 2 to 0 (Moscow), turning 5 of 17 and 5 of 47 good "ok" answers
+        (within 20 m) into "ambiguous" (``docs/signs.md``). Not in the paper.
     ambiguous_below, ambiguous_ratio, ambiguous_separation_m:
         See ``flag_ambiguous``.
+    min_mode_support:
+        Independent signs a mode must rest on to be the answer
+        (:func:`~geosense.signs.particles.mode_support`: distinct landmarks explained,
+        readings of one text counting once). Modes with fewer compete only when no mode has
+        enough, and the answer is then ``status "ambiguous"`` (reason ``"rests on one
+        sign"``, a radius covering the hypotheses) unless a GPS fix agrees with it (within
+        :meth:`gps_limit_m`: one sign and an agreeing fix are two pieces of evidence).
+        Issue 14: on simulated image walks every confident far-off answer (69-1742 m off,
+        radius 7-29 m) was a mode explained by one sign ("Keskuskatu" read twice, a token
+        "DO" matched to a consulate 1.7 km away) that outweighed a mode explaining two.
+        ``0`` or ``1``: off (the paper). Not in the paper.
+    support_min_match:
+        An association counts towards ``min_mode_support`` only when its match probability
+        ``p(t | l)`` is at least this (a word read that shares only a generic token with the
+        name, "Ross Street" matched to "Ash Street", says little about which landmark it is).
+    gps_consistency_sigmas, gps_consistency_margin_m:
+        With a GPS fix: an answer farther than ``gps_consistency_sigmas * accuracy_m +
+        gps_consistency_margin_m`` from the fix is at most ``status "ambiguous"`` (reason
+        ``"far from the GPS fix"``; ``radius_m`` reaches the fix). The robust prior lets strong
+        sign evidence outvote a fix that is an outlier (the simulator's phone has 10 % fixes
+        60-150 m off that claim 10-35 m), so such an answer may be right, but it is not a
+        confident one. ``gps_consistency_sigmas = 0``: off. Not in the paper.
     min_observations:
         Fewer surviving observations than this -> ``"unknown"``, reason ``"not enough data"``.
     min_text_image_fraction:
@@ -246,6 +290,7 @@ class SignConfig:
     view_limit_deg: float = 90.0
     view_noise_sigmas: float = 2.0
     visibility: Literal["mixture", "veto"] = "veto"
+    veto_fallback: bool = False
     facing_weight: float = 0.39
     street_facing_weight: float = 0.0
     position_sigma_m: float = 160.0
@@ -283,11 +328,16 @@ class SignConfig:
     mode_bandwidth_m: float = 3.0
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
+    radius_floor_m: float = 8.0
     max_hypotheses: int = 5
-    flag_ambiguous: bool = False
-    ambiguous_below: float = 0.5
+    flag_ambiguous: bool = True
+    ambiguous_below: float = 0.0
     ambiguous_ratio: float = 0.5
-    ambiguous_separation_m: float = 10.0
+    ambiguous_separation_m: float = 50.0
+    min_mode_support: int = 2
+    support_min_match: float = 0.5
+    gps_consistency_sigmas: float = 3.0
+    gps_consistency_margin_m: float = 50.0
     min_observations: int = 2
     min_text_image_fraction: float = 0.5
 
@@ -349,7 +399,13 @@ class SignConfig:
             raise bad("range_m must be > 0 (or null for the map's ranges)")
         if self.view_noise_sigmas < 0:
             raise bad("view_noise_sigmas must be >= 0")
-        for name in ("min_confidence", "min_match_prob", "radius_quantile", "outlier_prob"):
+        for name in (
+            "min_confidence",
+            "min_match_prob",
+            "radius_quantile",
+            "outlier_prob",
+            "support_min_match",
+        ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
         for name in ("min_mode_fraction", "min_text_image_fraction"):
@@ -370,8 +426,27 @@ class SignConfig:
             raise bad("temper_within_deg must be in [0, 180]")
         if self.ambiguous_separation_m < 0:
             raise bad("ambiguous_separation_m must be >= 0")
+        if self.radius_floor_m < 0:
+            raise bad("radius_floor_m must be >= 0")
+        if self.min_mode_support < 0:
+            raise bad("min_mode_support must be >= 0")
+        for name in ("gps_consistency_sigmas", "gps_consistency_margin_m"):
+            if getattr(self, name) < 0:
+                raise bad(f"{name} must be >= 0")
         if self.partial_penalty < 0:
             raise bad("partial_penalty must be >= 0")
+
+    def gps_limit_m(self, accuracy_m: float) -> float:
+        """Distance from a GPS fix of ``accuracy_m`` within which an answer agrees with it
+        (``gps_consistency_sigmas * accuracy_m + gps_consistency_margin_m``, metres;
+        ``inf`` when the check is off).
+
+        >>> SignConfig().gps_limit_m(20.0)
+        110.0
+        """
+        if self.gps_consistency_sigmas <= 0:
+            return math.inf
+        return self.gps_consistency_sigmas * accuracy_m + self.gps_consistency_margin_m
 
     # ----------------------------------------------------------------------- presets
     @classmethod
@@ -443,9 +518,15 @@ _PAPER: dict[str, Any] = {
     "view_noise_sigmas": 0.0,
     "visibility": "veto",
     "refine": False,
+    "veto_fallback": False,
     "mode_score": "mean",
     "estimator": "mean",
     "min_mode_fraction": 0.0,
+    "min_mode_support": 0,
+    "support_min_match": 0.0,
+    "flag_ambiguous": False,
+    "gps_consistency_sigmas": 0.0,
+    "radius_floor_m": 0.0,
 }
 
 

@@ -663,6 +663,11 @@ INPUT_CASES = [
         ),
         "anchor_scale_range must be >= 1",
     ),
+    Case(
+        "photos-index-vocab-photos-negative",
+        ("photos", "index", "{pds}/collection", "-o", "i", "--set", "vocab_photos=-1"),
+        "vocab_photos must be >= 0",
+    ),
     # ---- --workers / --ray-address (geosense.parallel), checked before any work
     Case(
         "photos-index-workers-zero",

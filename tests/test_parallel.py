@@ -185,6 +185,30 @@ def test_photos_index_same_with_2_workers(ray2, photos, tmp_path):
             (photos / f"p{k}.jpg").unlink()
 
 
+def test_vocabulary_on_a_subset_overlapped_same_with_2_workers(ray2, photos, tmp_path):
+    """The vocabulary trained on 3 of the 7 photos (extracted first) as a Ray task while the
+    other 4 are extracted: the same index as in-process, and a vocabulary of its own (not
+    the one of all 7 photos)."""
+    from geosense.photos.index import IndexConfig, build_index, vocabulary_photos
+
+    cfg = IndexConfig(max_image_size=256, max_num_features=256, num_threads=1, vocab_photos=3)
+    first = vocabulary_photos(sorted(p.name for p in photos.glob("*.jpg")), cfg)
+    assert len(first) == 3
+    a = build_index(photos, tmp_path / "serial", config=cfg, workers=1)
+    b = build_index(photos, tmp_path / "ray", config=cfg, workers=2)
+    ma = json.loads((a.root / "index.json").read_text())
+    mb = json.loads((b.root / "index.json").read_text())
+    assert ma == mb and len(ma["photos"]) == 7
+    assert _db_rows(a.db_path) == _db_rows(b.db_path)
+    assert a.vocab_path.read_bytes() == b.vocab_path.read_bytes()
+    # image ids: the vocabulary photos first (by name), then the others
+    by_id = [n for _, n in sorted((i, n) for n, i in a.image_ids.items())]
+    assert by_id[:3] == first and by_id[3:] == sorted(set(by_id) - set(first))
+    full = build_index(photos, tmp_path / "all", config=IndexConfig(
+        max_image_size=256, max_num_features=256, num_threads=1), workers=1)  # fmt: skip
+    assert full.vocab_path.read_bytes() != a.vocab_path.read_bytes()
+
+
 def test_eval_signs_same_with_2_workers(ray2, signs_world, tmp_path):
     """The whole pipeline (text spotting on the photos) on 3 poses, plus the text baseline."""
     from geosense.eval.run import eval_signs

@@ -39,12 +39,13 @@ import signal
 import socket
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 from geosense.errors import GeosenseError, InputError
 
 __all__ = [
     "MAX_WORKERS",
+    "Pending",
     "Runtime",
     "check_address",
     "check_workers",
@@ -200,6 +201,44 @@ class _StatefulCall:
 
 # ------------------------------------------------------------------------------ runtime
 @dataclass
+class Pending(Generic[R]):
+    """A task started by :meth:`Runtime.submit`: a Ray object ref, or (in-process) its value."""
+
+    value: Any = None
+    ref: Any = None
+    ray: Any = None
+
+    def result(self) -> R:
+        """Wait for the task (waking every half second, so Ctrl-C / SIGTERM are handled) and
+        return its value; a user error raised in it is re-raised here as itself. The task is
+        cancelled if the wait is interrupted."""
+        if self.ref is None:
+            return _unwrap(self.value)
+        ray, ref = self.ray, self.ref
+        try:
+            while not ray.wait([ref], num_returns=1, timeout=_POLL_S)[0]:
+                pass
+            try:
+                self.value = ray.get(ref)
+            except ray.exceptions.RayTaskError as exc:
+                cause = getattr(exc, "cause", None)
+                if isinstance(cause, BaseException):
+                    raise cause from None
+                raise
+            self.ref = None
+        finally:
+            self.cancel()
+        return _unwrap(self.value)
+
+    def cancel(self) -> None:
+        """Stop the task if it still runs (after an error elsewhere); no-op when done."""
+        if self.ref is not None:
+            with contextlib.suppress(Exception):
+                self.ray.cancel(self.ref, force=True)
+            self.ref = None
+
+
+@dataclass
 class Runtime:
     """A place to run tasks: in-process (``ray is None``) or a Ray runtime.
 
@@ -284,6 +323,18 @@ class Runtime:
                 window,
                 lambda i: bar.update(weight(items[i])),
             )
+
+    def submit(self, fn: Callable[..., R], *args: Any, num_cpus: float = 1.0) -> Pending[R]:
+        """Start ``fn(*args)`` as one Ray task of ``num_cpus`` while the caller goes on (a
+        vocabulary trained while other tasks extract features); in-process it runs now, to
+        the end. :meth:`Pending.result` returns its value (a user error re-raised as itself)."""
+        if self.ray is None:
+            try:
+                return Pending(value=fn(*args))
+            except GeosenseError as exc:
+                return Pending(value=_UserError(exc))
+        task = self.ray.remote(num_cpus=num_cpus, max_retries=0)(_task)
+        return Pending(ref=task.remote(num_cpus, fn, *args), ray=self.ray)
 
     def actor_map(
         self,

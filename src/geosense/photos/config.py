@@ -81,6 +81,10 @@ class IndexConfig:
         word), so k-means stays cheap for small collections.
     train_descriptors:
         Largest number of descriptors sampled (seeded) to train the vocabulary. Default 200000.
+    vocab_photos:
+        Photos (a seeded subset, extracted first) whose descriptors the vocabulary is trained
+        on, so training overlaps the extraction of the others; ``0`` (default): a quarter of
+        the collection, at least 64 and at most 512 (all of a collection of <= 64 photos).
     kmeans_iterations:
         k-means iterations for the vocabulary. Default 15.
     num_threads:
@@ -98,6 +102,7 @@ class IndexConfig:
     first_octave: int = -1
     num_visual_words: int = 0
     train_descriptors: int = 200_000
+    vocab_photos: int = 0
     kmeans_iterations: int = 15
     num_threads: int = -1
     seed: int = 0
@@ -122,6 +127,8 @@ class IndexConfig:
             raise InputError(
                 f"IndexConfig: train_descriptors must be >= 1, got {self.train_descriptors}"
             )
+        if self.vocab_photos < 0:
+            raise InputError("IndexConfig: vocab_photos must be >= 0 (0 = automatic)")
         if self.kmeans_iterations < 1:
             raise InputError(
                 f"IndexConfig: kmeans_iterations must be >= 1, got {self.kmeans_iterations}"

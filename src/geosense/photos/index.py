@@ -16,9 +16,11 @@ verification (AMIGO 3.1). The installed pycolmap 4.2 binding of ``VisualIndex.qu
 output list and returns nothing, so retrieval goes through the pair generator, which runs the
 same query with verification inside COLMAP.
 
-Features are extracted into a scratch database and copied into ``database.db`` in name order
-under the index lock (:func:`~geosense.photos.colmap.index_lock`): image ids then follow the
-photo names whatever order COLMAP's threads finish in, so the same photos give the same index.
+Features are extracted into a scratch database and copied into ``database.db`` in a fixed
+order under the index lock (:func:`~geosense.photos.colmap.index_lock`): the vocabulary photos
+(:func:`vocabulary_photos`, a seeded subset) by name, then the others by name, whatever order
+COLMAP's threads or Ray's tasks finish in, so the same photos give the same index. The
+vocabulary trains on the first group while the second is extracted.
 """
 
 from __future__ import annotations
@@ -76,6 +78,9 @@ __all__ = [
     "query_database",
     "read_features",
     "retrieve",
+    "train_vocabulary",
+    "vocabulary_photos",
+    "vocabulary_sample",
 ]
 
 log = logging.getLogger(__name__)
@@ -356,33 +361,103 @@ def _auto_words(n_desc: int) -> int:
     return int(np.clip(k, 64, 65536))
 
 
-def _train_vocabulary(db: Any, image_ids: list[int], config: IndexConfig) -> Any:
-    import pycolmap
+VOCAB_MIN_PHOTOS = 64
+"""Fewest photos the vocabulary is trained from (``IndexConfig.vocab_photos = 0``): all of a
+collection this small; 64 photos of 4096 SIFT features give 262 144 descriptors, more than
+the 200 000 the default sample takes."""
 
+VOCAB_MAX_PHOTOS = 512
+"""Most photos the automatic vocabulary subset takes (their descriptors are held in memory
+while the sample is drawn: <= 268 MB at 4096 features)."""
+
+
+def vocabulary_photos(names: Sequence[str], config: IndexConfig) -> list[str]:
+    """The seeded subset of ``names`` whose descriptors train the vocabulary (sorted).
+
+    ``config.vocab_photos`` of them (``0``: a quarter of the collection, at least
+    :data:`VOCAB_MIN_PHOTOS` and at most :data:`VOCAB_MAX_PHOTOS`; all of a small one). They
+    are extracted first so the vocabulary can train while the other photos are extracted;
+    the subset depends only on the names and the seed, so serial and parallel runs agree.
+
+    >>> cfg = IndexConfig(vocab_photos=2, seed=3)
+    >>> vocabulary_photos(["a", "b", "c", "d"], cfg) == vocabulary_photos(["d", "c", "b", "a"], cfg)
+    True
+    >>> vocabulary_photos(["a", "b"], IndexConfig())
+    ['a', 'b']
+    """
+    names = sorted(names)
+    n = len(names)
+    k = config.vocab_photos or int(np.clip(-(-n // 4), VOCAB_MIN_PHOTOS, VOCAB_MAX_PHOTOS))
+    if k >= n:
+        return names
+    rng = np.random.default_rng([config.seed, 17])  # its own stream: not the descriptor sample's
+    return sorted(names[i] for i in rng.choice(n, size=k, replace=False))
+
+
+def vocabulary_sample(
+    blocks: Sequence[NDArray[np.uint8]], n_photos: int, config: IndexConfig
+) -> tuple[NDArray[np.uint8], int]:
+    """The seeded training sample ``(n_train, 128)`` uint8 and the vocabulary size.
+
+    ``blocks`` are the descriptors ``(N_i, 128)`` of the vocabulary photos in name order, out
+    of a collection of ``n_photos``; the automatic size (:func:`_auto_words`) is taken for the
+    descriptor count the whole collection is expected to have (the subset's, scaled). Raises
+    :class:`InputError` when the photos have no features at all.
+    """
     rng = np.random.default_rng(config.seed)
-    blocks = [np.asarray(db.read_descriptors(i).data) for i in image_ids]
     n_total = int(sum(len(b) for b in blocks))
     if n_total == 0:
         raise InputError("no SIFT features in any photo: nothing to index")
-    words = config.num_visual_words or _auto_words(n_total)
+    expected = round(n_total * max(n_photos, len(blocks)) / max(len(blocks), 1))
+    words = config.num_visual_words or _auto_words(expected)
     n_train = min(n_total, config.train_descriptors, max(words * 40, 2000))
     allb = np.concatenate(blocks, axis=0)
     pick = np.sort(rng.choice(n_total, size=n_train, replace=False))
-    train_u8 = np.ascontiguousarray(allb[pick])
+    return np.ascontiguousarray(allb[pick]), int(min(words, n_train))
+
+
+def train_vocabulary(train_u8: NDArray[np.uint8], words: int, config: IndexConfig) -> bytes:
+    """k-means vocabulary of ``words`` visual words on ``train_u8 (n, 128)`` uint8, as the
+    bytes of a pycolmap ``VisualIndex`` file (picklable: a Ray task's result).
+
+    One thread, COLMAP seeded just before k-means: the same sample gives the same bytes
+    (several threads do not: COLMAP's generator is per thread; measured: 4 builds of one
+    sample, 3-4 distinct vocabularies on a busy machine with -1, one with 1)."""
+    import pycolmap
+
     train = pycolmap.FeatureDescriptors(pycolmap.FeatureExtractorType.SIFT, train_u8).to_float()
     vi = pycolmap.VisualIndex.create(128, 64)
     bo = pycolmap.VisualIndex.BuildOptions()
-    bo.num_visual_words = min(words, n_train)
+    bo.num_visual_words = int(words)
     bo.num_iterations = config.kmeans_iterations
     bo.num_rounds = 1
-    # one thread: COLMAP's k-means gives different centres run to run with several threads (the
-    # generator is per thread; measured: 4 builds of one sample, 3-4 distinct vocabularies on a
-    # busy machine with -1, one with 1), and the same photos must give the same index
     bo.num_threads = 1
-    log.info("training %d visual words on %d descriptors", bo.num_visual_words, n_train)
+    log.info("training %d visual words on %d descriptors", words, len(train_u8))
     seed_colmap(config.seed)
     vi.build(bo, train)
-    return vi
+    with tempfile.TemporaryDirectory(prefix="geosense-vocab-") as tmp:
+        path = Path(tmp) / "vocab.bin"
+        vi.write(path)
+        return path.read_bytes()
+
+
+def _visual_index_from_bytes(data: bytes, where: Path) -> Any:
+    import pycolmap
+
+    tmp = where / ".vocabulary.bin.tmp"
+    tmp.write_bytes(data)
+    try:
+        return pycolmap.VisualIndex.read(tmp)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _train_vocabulary(db: Any, image_ids: list[int], config: IndexConfig) -> Any:
+    """The vocabulary of the photos ``image_ids`` of ``db`` (all of them; benchmarks)."""
+    blocks = [np.asarray(db.read_descriptors(i).data) for i in image_ids]
+    sample, words = vocabulary_sample(blocks, len(blocks), config)
+    with tempfile.TemporaryDirectory(prefix="geosense-vocab-") as tmp:
+        return _visual_index_from_bytes(train_vocabulary(sample, words, config), Path(tmp))
 
 
 def _add_to_visual_index(vi: Any, db: Any, image_ids: list[int], config: IndexConfig) -> None:
@@ -568,11 +643,15 @@ def _add_photos(
     idx: PhotoIndex, scan: CollectionScan, *, new_vocabulary: bool, rt: Runtime | None = None
 ) -> None:
     """Extract the scan's photos (chunks of photos: in-process with COLMAP's threads, or Ray
-    tasks of one thread each), write them into the index database in name order (this process
-    is the one writer), and add them to the visual index.
+    tasks of one thread each), write them into the index database (this process is the one
+    writer), and add them to the visual index.
 
-    The features of a photo do not depend on the chunk or the thread it was extracted in, so
-    serial and parallel runs give the same database and the same visual index."""
+    A new vocabulary is trained from the seeded subset :func:`vocabulary_photos`: those
+    photos are extracted first, then the vocabulary trains as one more task while the other
+    photos are extracted (in-process: one after the other). Image ids follow that order (the
+    subset by name, then the rest by name). The features of a photo do not depend on the
+    chunk or the thread it was extracted in, so serial and parallel runs give the same
+    database and the same visual index."""
     import dataclasses
 
     import pycolmap
@@ -587,23 +666,35 @@ def _add_photos(
             old = dst.read_image_with_name(name)
             if old is not None and dst.exists_keypoints(old.image_id):
                 ids[name] = int(old.image_id)
-    todo = [n for n in names if n not in ids]
     cfg = idx.config if rt.in_process else dataclasses.replace(idx.config, num_threads=1)
-    jobs = [ExtractJob(idx.photo_dir, c, cfg) for c in _chunks(todo, rt.parallelism)]
-    for job, feats in zip(
-        jobs,
-        rt.imap_ordered(extract_chunk, jobs, desc="SIFT", unit="photo", size=_job_size),
-        strict=True,
-    ):
-        with index_lock(idx.root), database(idx.db_path) as dst:
-            for name, f in zip(job.names, feats, strict=True):
-                ids[name] = _write_features(dst, name, f)
-    new_ids = [ids[n] for n in names]
-    for r, iid in zip(records, new_ids, strict=True):
-        idx.image_ids[r.name] = iid
-    with database(idx.db_path) as db:
-        if new_vocabulary:
-            vi = _train_vocabulary(db, new_ids, idx.config)
+    first = vocabulary_photos(names, idx.config) if new_vocabulary else []
+    in_first = set(first)
+    rest = [n for n in names if n not in in_first]
+
+    def extract(todo: list[str], what: str) -> None:
+        jobs = [ExtractJob(idx.photo_dir, c, cfg) for c in _chunks(todo, rt.parallelism)]
+        for job, feats in zip(
+            jobs,
+            rt.imap_ordered(extract_chunk, jobs, desc=what, unit="photo", size=_job_size),
+            strict=True,
+        ):
+            with index_lock(idx.root), database(idx.db_path) as dst:
+                for name, f in zip(job.names, feats, strict=True):
+                    ids[name] = _write_features(dst, name, f)
+
+    vocab = None
+    try:
+        if first:
+            extract([n for n in first if n not in ids], "SIFT (vocabulary photos)")
+            with database(idx.db_path) as db:
+                blocks = [np.asarray(db.read_descriptors(ids[n]).data) for n in first]
+            sample, words = vocabulary_sample(blocks, len(names), idx.config)
+            del blocks
+            vocab = rt.submit(train_vocabulary, sample, words, idx.config)
+            del sample
+        extract([n for n in rest if n not in ids], "SIFT")
+        if vocab is not None:
+            vi = _visual_index_from_bytes(vocab.result(), idx.root)
         else:
             try:
                 vi = pycolmap.VisualIndex.read(idx.vocab_path)
@@ -611,6 +702,13 @@ def _add_photos(
                 raise PhotoIndexError(
                     f"corrupt photo index: cannot read {idx.vocab_path}"
                 ) from None
+    finally:
+        if vocab is not None:
+            vocab.cancel()
+    new_ids = [ids[n] for n in names]
+    for r, iid in zip(records, new_ids, strict=True):
+        idx.image_ids[r.name] = iid
+    with database(idx.db_path) as db:
         _add_to_visual_index(vi, db, new_ids, idx.config)
     tmp_vi = idx.vocab_path.with_name(".visual_index.bin.tmp")
     vi.write(tmp_vi)

@@ -52,6 +52,7 @@ __all__ = [
     "default_threads",
     "resolve_address",
     "runtime",
+    "usable_cpus",
 ]
 
 log = logging.getLogger(__name__)
@@ -146,12 +147,25 @@ def check_address(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
 
 def default_threads() -> int:
     """Threads a stage asked for "all cores" should start: ``$GEOSENSE_THREADS`` inside a Ray
-    worker (its task's CPUs), else the machine's cores."""
+    worker (its task's CPUs), else the CPUs this process may run on (``taskset``, a cgroup
+    cpuset: ``os.sched_getaffinity``; the machine's cores where that is not available)."""
     try:
         n = int(os.environ.get(THREADS_ENV, "0"))
     except ValueError:
         n = 0
-    return n if n > 0 else max(1, os.cpu_count() or 1)
+    return n if n > 0 else usable_cpus()
+
+
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity mask), at least 1.
+
+    >>> usable_cpus() >= 1
+    True
+    """
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def _in_worker(threads: float) -> None:

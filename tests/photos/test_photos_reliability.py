@@ -92,6 +92,44 @@ def test_photos_same_seed_same_numbers(fountain, tmp_path):
     assert all(r["status"] == "ok" for r in runs[0])
 
 
+_RANKING = """
+import hashlib, json, sys
+from geosense.photos.config import PhotoConfig
+from geosense.photos.index import PhotoIndex
+from geosense.photos.retrieve import retrieve_and_verify
+from geosense.photos.timing import StageTimer
+idx = PhotoIndex.load(sys.argv[1])
+out = []
+for q in sys.argv[2:]:
+    r = retrieve_and_verify(idx, q, PhotoConfig(), StageTimer())
+    out.append({"names": r.names, "matches": {n: [len(m), hashlib.sha1(m.tobytes()).hexdigest()]
+                                              for n, m in r.matches.items()}})
+print(json.dumps(out))
+"""
+
+
+def test_verified_ranking_is_the_same_in_every_process(fountain):
+    """The retrieved photos and their order after spatial verification, and the matches two
+    queries are registered with, from four processes at once (COLMAP's own verified re-ranking
+    changed the order of near-tied photos between processes: 3 of 8 runs on these photos;
+    it made the same-seed test above flaky)."""
+    qs = [str(fountain.photos / fountain.gt.names[k]) for k in (2, 6)]
+    cmd = [sys.executable, "-c", _RANKING, str(fountain.fresh), *qs]
+    pipes = {"stdout": subprocess.PIPE, "stderr": subprocess.PIPE, "text": True}
+    procs = [subprocess.Popen(cmd, **pipes) for _ in range(4)]
+    outs = [p.communicate(timeout=600) for p in procs]
+    assert all(p.returncode == 0 for p in procs), [e[-1500:] for _, e in outs]
+    runs = [json.loads(o) for o, _ in outs]
+    assert all(r == runs[0] for r in runs[1:])
+    for k, res in zip((2, 6), runs[0], strict=True):
+        names, matches = res["names"], res["matches"]
+        assert len(names) == 10 and fountain.gt.names[k] not in names
+        top = names[: len(matches)]
+        assert list(matches) == top  # the registered photos: the best-verified, in order
+        counts = [matches[n][0] for n in top]
+        assert counts == sorted(counts, reverse=True) and counts[-1] >= 30
+
+
 def test_photos_damaged_cached_scene_is_rebuilt_with_one_warning(fountain, tmp_path):
     index = tmp_path / "index"
     shutil.copytree(fountain.fresh, index)

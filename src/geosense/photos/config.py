@@ -171,7 +171,9 @@ class PhotoConfig:
     top_k:
         Photos retrieved (AMIGO: top 20 after spatial verification).
     verify:
-        Spatially verify (re-rank) the retrieved photos. Default True.
+        Spatially verify every retrieved photo (seeded two-view geometry) and re-rank them by
+        verified matches. Default True; False keeps the visual-word order and verifies only
+        the best ``register_images``.
     cluster_radius_m:
         GPS single-linkage radius (AMIGO: 500 m).
     min_cluster_photos:

@@ -32,6 +32,7 @@ import os
 import shutil
 import sqlite3
 import tempfile
+import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -639,6 +640,10 @@ def _chunks(names: list[str], parallelism: int) -> list[tuple[str, ...]]:
     return [tuple(names[i : i + size]) for i in range(0, len(names), size)]
 
 
+def _since(t0: float) -> float:
+    return time.perf_counter() - t0
+
+
 def _add_photos(
     idx: PhotoIndex, scan: CollectionScan, *, new_vocabulary: bool, rt: Runtime | None = None
 ) -> None:
@@ -683,6 +688,7 @@ def _add_photos(
                     ids[name] = _write_features(dst, name, f)
 
     vocab = None
+    t0 = time.perf_counter()
     try:
         if first:
             extract([n for n in first if n not in ids], "SIFT (vocabulary photos)")
@@ -690,11 +696,14 @@ def _add_photos(
                 blocks = [np.asarray(db.read_descriptors(ids[n]).data) for n in first]
             sample, words = vocabulary_sample(blocks, len(names), idx.config)
             del blocks
+            log.info("%d vocabulary photos extracted: %.1f s", len(first), _since(t0))
             vocab = rt.submit(train_vocabulary, sample, words, idx.config)
             del sample
         extract([n for n in rest if n not in ids], "SIFT")
+        log.info("%d photos extracted: %.1f s", len(names), _since(t0))
         if vocab is not None:
             vi = _visual_index_from_bytes(vocab.result(), idx.root)
+            log.info("vocabulary ready: %.1f s", _since(t0))
         else:
             try:
                 vi = pycolmap.VisualIndex.read(idx.vocab_path)
@@ -710,6 +719,7 @@ def _add_photos(
         idx.image_ids[r.name] = iid
     with database(idx.db_path) as db:
         _add_to_visual_index(vi, db, new_ids, idx.config)
+    log.info("inverted file of %d photos built: %.1f s", len(new_ids), _since(t0))
     tmp_vi = idx.vocab_path.with_name(".visual_index.bin.tmp")
     vi.write(tmp_vi)
     os.replace(tmp_vi, idx.vocab_path)

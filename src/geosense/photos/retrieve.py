@@ -1,9 +1,10 @@
 """Retrieve and verify (AMIGO 3.1): which collection photos show the query's scene.
 
 SIFT on the query (the index's settings, with a cheaper first octave by default), retrieval of
-the top-k photos from the visual index with spatial verification, then two-view geometric
-verification (pycolmap matching + RANSAC) of the best-ranked few. Their inlier matches are what
-the query is later registered with.
+the top-k photos from the visual index (visual words with Hamming embedding), then spatial
+verification of every one by two-view geometry (pycolmap matching + seeded RANSAC), re-ranked
+by verified matches (:func:`_verify_and_rerank`; COLMAP's own re-ranking is not reproducible).
+The inlier matches of the best-ranked few are what the query is later registered with.
 """
 
 from __future__ import annotations
@@ -94,6 +95,28 @@ def match_query(
     return out
 
 
+def _verify_and_rerank(
+    idx: PhotoIndex, query: Features, names: tuple[str, ...], config: PhotoConfig
+) -> tuple[tuple[str, ...], dict[str, NDArray[np.int64]]]:
+    """Spatial verification of every retrieved photo by :func:`match_query` (seeded two-view
+    geometry), re-ranked by verified matches (ties: the visual-word rank); the matches of the
+    best ``register_images``.
+
+    Our replacement for COLMAP's own re-ranking (``VocabTreePairGenerator`` with
+    ``num_images_after_verification``), which is not reproducible: on identical query features
+    its order of near-tied photos changed between processes (3 of 8 runs on the fountain
+    photos, with 1 thread or all; measured while fixing a flaky same-seed test), and with it
+    the photos registered against. It re-ranks the same candidates (the visual-word top-k),
+    so only their order differs; costs about the same (fountain, 10 candidates: 0.26 + 1.37 s
+    instead of 1.39 + 0.66 s, load 10).
+    """
+    found = match_query(idx, query, list(names), seed=config.seed)
+    order = sorted(range(len(names)), key=lambda i: (-len(found[i]), i))
+    ranked = tuple(names[i] for i in order)
+    top = order[: config.register_images]
+    return ranked, {names[i]: found[i] for i in top}
+
+
 def retrieve_and_verify(
     idx: PhotoIndex,
     image: str | os.PathLike[str],
@@ -119,11 +142,14 @@ def retrieve_and_verify(
         excluded = tuple(sorted(p.name for p in idx.photos if p.sha256 == q_sha))
     q_cfg = fast
     while True:
-        ranked = retrieve(idx, q, top_k=config.top_k + len(excluded), verify=config.verify)
+        ranked = retrieve(idx, q, top_k=config.top_k + len(excluded), verify=False)
         names = tuple(n for n in ranked if n not in excluded)[: config.top_k]
         timer.lap("retrieval_s")
-        top = list(names[: config.register_images])
-        matches = dict(zip(top, match_query(idx, q, top, seed=config.seed), strict=True))
+        if config.verify:
+            names, matches = _verify_and_rerank(idx, q, names, config)
+        else:
+            top = list(names[: config.register_images])
+            matches = dict(zip(top, match_query(idx, q, top, seed=config.seed), strict=True))
         timer.lap("verification_s")
         result = Retrieval(q, q_sha, excluded, names, matches, config.min_verified_matches)
         if result.verified or q_cfg == idx.config:

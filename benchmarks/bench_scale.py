@@ -255,6 +255,61 @@ def bench_eval(
     }
 
 
+def bench_eval_cpu(work: Path, m: Any, map_dir: Path, n_poses: int) -> dict[str, Any]:
+    """Where ``eval signs --mode images`` spends its CPU, in-process (ONNX Runtime on every
+    core) and on 2 Ray actors (1 thread each): CPU seconds per pose measured inside the
+    process that ran it (independent of the load, unlike the wall times), the Ray start, and
+    when each actor began its first pose."""
+    import functools
+
+    from geosense.eval import signs_eval as SE
+    from geosense.eval.datasets import load_signs_dataset
+    from geosense.maps import LandmarkMap
+    from geosense.parallel import runtime
+    from geosense.sim.scenarios import simulate_signs
+
+    here = str(Path(__file__).resolve().parent)
+    os.environ["PYTHONPATH"] = os.pathsep.join([here, os.environ.get("PYTHONPATH", "")])
+    import _scale_probe as P
+
+    ds_dir = work / "signs-ds-cpu"
+    simulate_signs(m, ds_dir, poses=n_poses, seed=SEED, progress=False)
+    ds, lmap = load_signs_dataset(ds_dir), LandmarkMap.load(map_dir)
+    cfg = SE.SignsEvalConfig(mode="images")
+    loc = {"images": SE.images_locator(None), "text": SE.text_locator(None)}
+    items = [(r, k) for r in ("images", "text") for k in range(len(ds.poses))]
+    make = functools.partial(P.make_timed, functools.partial(SE._make_state, lmap, ds, loc, cfg))
+    out: dict[str, Any] = {"n_poses": n_poses}
+    for mode in ("in_process", "ray_2"):
+        load0, t0 = _load(), time.time()
+        if mode == "in_process":
+            st = make()
+            recs = [P.item_timed(st, it) for it in items]
+            start = 0.0
+        else:
+            with runtime(2) as rt:
+                start = time.time() - t0
+                recs = rt.actor_map(make, P.item_timed, items, progress=False)
+        wall = time.time() - t0
+        procs = []
+        for pid in sorted({r["pid"] for r in recs}):
+            mine = [r for r in recs if r["pid"] == pid]
+            img = [r for r in mine if r["item"][0] == "images"]
+            procs.append({
+                "image_poses": len(img),
+                "image_pose_cpu_s": round(sum(r["cpu_s"] for r in img), 2),
+                "image_pose_wall_s": round(sum(r["wall_s"] for r in img), 2),
+                "first_pose_cpu_s": round(img[0]["cpu_s"], 2) if img else None,
+                "text_pose_cpu_s": round(sum(r["cpu_s"] for r in mine if r not in img), 2),
+                "cpu_s_before_state": round(mine[0]["made"]["cpu_s_before"], 2),
+                "first_pose_starts_after_s": round(min(r["t0"] for r in mine) - t0, 2),
+            })  # fmt: skip
+        out[mode] = {"wall_s": round(wall, 2), "ray_start_s": round(start, 2),
+                     "processes": procs, "load": [load0, _load()]}  # fmt: skip
+        print(f"  {mode}: {out[mode]}", flush=True)
+    return out
+
+
 def bench_ray_start() -> dict[str, Any]:
     from geosense.parallel import runtime
 
@@ -398,9 +453,12 @@ def main() -> None:
     ap.add_argument("--poses", type=int, default=20)
     ap.add_argument("--quick", action="store_true", help="smoke run: 12 photos, 4 poses")
     ap.add_argument(
-        "--skip", nargs="*", default=[], choices=["index", "eval", "retrieval", "sharded"]
+        "--skip",
+        nargs="*",
+        default=[],
+        choices=["index", "eval", "eval_cpu", "retrieval", "sharded"],
     )
-    ap.add_argument("--only", choices=["index", "eval", "retrieval", "sharded"])
+    ap.add_argument("--only", choices=["index", "eval", "eval_cpu", "retrieval", "sharded"])
     ap.add_argument("--interleave", action="store_true", help="runs 1, 2, 2, 1 workers")
     ap.add_argument("--name", help="results file name (default from --only/--interleave)")
     ap.add_argument("--sharded-photos", type=int, default=120)
@@ -408,7 +466,7 @@ def main() -> None:
     a = ap.parse_args()
     if a.quick:
         a.photos, a.poses = 12, 4
-    parts = ["index", "eval", "retrieval", "sharded"]
+    parts = ["index", "eval", "eval_cpu", "retrieval", "sharded"]
     a.skip = [p for p in parts if p != a.only] if a.only else a.skip
     import pyrosm
 
@@ -432,6 +490,9 @@ def main() -> None:
         if "eval" not in a.skip:
             print(f"eval signs --mode images, {a.poses} poses:", flush=True)
             results["eval_signs_images"] = bench_eval(work, m, map_dir, a.poses, a.interleave)
+        if "eval_cpu" not in a.skip:
+            print(f"eval signs CPU per pose, {a.poses} poses:", flush=True)
+            results["eval_signs_cpu"] = bench_eval_cpu(work, m, map_dir, a.poses)
         if "retrieval" not in a.skip:
             print("retrieval time per query vs index size (synthetic descriptors):", flush=True)
             sizes = (100, 400, 1600) if not a.quick else (20, 40, 80)

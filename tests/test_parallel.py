@@ -209,6 +209,23 @@ def test_vocabulary_on_a_subset_overlapped_same_with_2_workers(ray2, photos, tmp
     assert full.vocab_path.read_bytes() != a.vocab_path.read_bytes()
 
 
+def test_sharded_index_same_with_2_workers(ray2, photos, tmp_path):
+    """The shards' one shared extraction as Ray tasks: the same shards as in-process."""
+    from geosense.photos.index import IndexConfig, PhotoIndex
+    from geosense.photos.shards import build_sharded_index
+
+    cfg = IndexConfig(max_image_size=256, max_num_features=256, num_threads=1)
+    kw = {"shard_m": 100.0, "margin_m": 30.0, "config": cfg}
+    a = build_sharded_index(photos, tmp_path / "serial", workers=1, **kw)
+    b = build_sharded_index(photos, tmp_path / "ray", workers=2, **kw)
+    assert [s.to_dict() for s in a.shards] == [s.to_dict() for s in b.shards]
+    assert sum(s.n_photos for s in a.shards) > 7  # some photos are in two shards
+    for s in a.shards:
+        ia, ib = PhotoIndex.load(a.root / s.folder), PhotoIndex.load(b.root / s.folder)
+        assert _db_rows(ia.db_path) == _db_rows(ib.db_path)
+        assert ia.vocab_path.read_bytes() == ib.vocab_path.read_bytes()
+
+
 def test_eval_signs_same_with_2_workers(ray2, signs_world, tmp_path):
     """The whole pipeline (text spotting on the photos) on 3 poses, plus the text baseline."""
     from geosense.eval.run import eval_signs

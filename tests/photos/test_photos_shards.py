@@ -98,3 +98,48 @@ def test_sharded_build_route_and_incremental_add(tmp_path):
     with pytest.raises(InputError, match="keeps --shard-m"):
         build_sharded_index(photos, tmp_path / "sh", shard_m=400.0, margin_m=40.0)
     assert ShardedIndex.load(tmp_path / "sh").shards == idx2.shards
+
+
+def _rows(db) -> dict[str, list]:
+    import sqlite3
+
+    con = sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True)
+    try:
+        return {
+            t: con.execute(f"SELECT * FROM {t} ORDER BY 1").fetchall()
+            for t in ("cameras", "images", "keypoints", "descriptors")
+        }
+    finally:
+        con.close()
+
+
+def test_shards_share_one_extraction_and_equal_separate_indexes(tmp_path, caplog):
+    """Each photo's SIFT runs once for all the shards it is in (photos near the border are in
+    two); every shard is the index ``build_index`` makes of its photos on its own."""
+    import logging
+
+    from geosense.photos.index import build_index
+
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    row, col = cell_of(60.17, 24.94, SHARD_M)
+    lat0, _, lat1, lon1 = cell_bounds(row, col, SHARD_M)
+    lat = 0.5 * (lat0 + lat1)
+    step = 30.0 / (111_320.0 * math.cos(math.radians(lat)))
+    for k in range(6):
+        noise_photo(photos / f"p{k}.jpg", k, gps=(lat, lon1 - (2.5 - k) * step))
+    cfg = IndexConfig(max_image_size=256, max_num_features=256, num_threads=1)
+    with caplog.at_level(logging.INFO, logger="geosense.photos.shards"):
+        idx = build_sharded_index(photos, tmp_path / "sh", shard_m=SHARD_M, margin_m=40.0,
+                                  config=cfg)  # fmt: skip
+    entries = sum(s.n_photos for s in idx.shards)
+    assert entries > 6 and len(idx.shards) == 2
+    assert f"SIFT of 6 new photos, once, for {entries} shard entries" in caplog.text
+    for s in idx.shards:
+        sub = PhotoIndex.load(idx.root / s.folder)
+        alone = build_index(photos, tmp_path / f"alone-{s.key}", config=cfg,
+                            names=sorted(sub.image_ids))  # fmt: skip
+        assert _rows(sub.db_path) == _rows(alone.db_path)
+        assert sub.vocab_path.read_bytes() == alone.vocab_path.read_bytes()
+        assert sub.image_ids == alone.image_ids
+    assert not list((tmp_path / "sh").glob(".features-*"))

@@ -68,11 +68,13 @@ __all__ = [
     "QUERY_IMAGE_ID",
     "VERSION",
     "ExtractJob",
+    "FeatureSource",
     "Features",
     "IndexConfig",
     "PhotoIndex",
     "build_index",
     "extract_chunk",
+    "extract_once",
     "extract_query_features",
     "keypoints4",
     "photo_sha256",
@@ -482,11 +484,14 @@ def build_index(
     workers: int | None = 1,
     ray_address: str | None = None,
     names: Sequence[str] | None = None,
+    features: FeatureSource | None = None,
 ) -> PhotoIndex:
     """Index a photo folder into ``out`` (created, or extended when it is already an index).
 
     ``names`` restricts the index to those photos of the folder (one shard of a sharded
-    index, :mod:`geosense.photos.shards`); default all.
+    index, :mod:`geosense.photos.shards`); default all. ``features``: photos already
+    extracted with the same SIFT settings (the shards' one extraction) are copied from there;
+    the index is the one extraction gives.
 
     ``workers`` / ``ray_address``: where feature extraction runs (:func:`geosense.parallel.
     runtime`: 1 = in-process, N = a local Ray runtime of N CPUs, an address = a cluster whose
@@ -515,7 +520,7 @@ def build_index(
         idx = PhotoIndex.load(out)
         if isinstance(config, Mapping):
             config = load(IndexConfig, config, base=idx.config)
-        return _extend_index(idx, photo_dir, gps_csv, config, where, names)
+        return _extend_index(idx, photo_dir, gps_csv, config, where, names, features)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"output exists and is not a photo index: {out}")
     if isinstance(config, Mapping):
@@ -529,7 +534,7 @@ def build_index(
     _log_scan(scan)
     with output_dir(out, kind="photo-index") as tmp, runtime(**where) as rt:
         idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0)
-        _add_photos(idx, scan, new_vocabulary=True, rt=rt)
+        _add_photos(idx, scan, new_vocabulary=True, rt=rt, source=features)
         idx.save_manifest()
     idx.root = out
     return idx
@@ -551,6 +556,7 @@ def _extend_index(
     config: IndexConfig | None,
     where: dict[str, Any],
     only: Sequence[str] | None = None,
+    features: FeatureSource | None = None,
 ) -> PhotoIndex:
     if config is not None and config != idx.config:
         changed = [k for k, v in to_dict(config).items() if to_dict(idx.config)[k] != v]
@@ -582,7 +588,7 @@ def _extend_index(
         return idx
     _log_scan(scan)
     with index_lock(idx.root), runtime(**where) as rt:
-        _add_photos(idx, scan, new_vocabulary=False, rt=rt)
+        _add_photos(idx, scan, new_vocabulary=False, rt=rt, source=features)
         idx.save_manifest()
     return idx
 
@@ -617,6 +623,39 @@ def extract_chunk(job: ExtractJob) -> list[Features]:
     return out
 
 
+@dataclass(frozen=True)
+class FeatureSource:
+    """Features extracted earlier into a COLMAP database ``db_path`` (photos by name) with the
+    SIFT settings of ``config``: an index built with the same settings copies a photo's
+    features from there instead of extracting them again (the shards of a sharded index share
+    one extraction; :func:`extract_once`)."""
+
+    db_path: Path
+    config: IndexConfig
+
+    def usable_for(self, config: IndexConfig) -> bool:
+        """Whether features extracted with ``self.config`` are what ``config`` would extract."""
+        keys = ("max_image_size", "max_num_features", "first_octave")
+        return all(getattr(self.config, k) == getattr(config, k) for k in keys)
+
+
+def extract_once(
+    photo_dir: Path, names: Sequence[str], db_path: Path, config: IndexConfig, rt: Runtime
+) -> FeatureSource:
+    """SIFT of ``names`` (sorted) into the scratch database ``db_path``, as Ray tasks when
+    ``rt`` has workers (one writer, this process); the :class:`FeatureSource` of them."""
+    import dataclasses
+
+    cfg = config if rt.in_process else dataclasses.replace(config, num_threads=1)
+    jobs = [ExtractJob(photo_dir, c, cfg) for c in _chunks(sorted(names), rt.parallelism)]
+    results = rt.imap_ordered(extract_chunk, jobs, desc="SIFT", unit="photo", size=_job_size)
+    for job, feats in zip(jobs, results, strict=True):
+        with database(db_path) as dst:
+            for name, f in zip(job.names, feats, strict=True):
+                _write_features(dst, name, f)
+    return FeatureSource(db_path, config)
+
+
 def _write_features(dst: Any, name: str, f: Features) -> int:
     """Append one photo (camera, image row, keypoints, descriptors) to the index database;
     returns its new image id."""
@@ -645,7 +684,12 @@ def _since(t0: float) -> float:
 
 
 def _add_photos(
-    idx: PhotoIndex, scan: CollectionScan, *, new_vocabulary: bool, rt: Runtime | None = None
+    idx: PhotoIndex,
+    scan: CollectionScan,
+    *,
+    new_vocabulary: bool,
+    rt: Runtime | None = None,
+    source: FeatureSource | None = None,
 ) -> None:
     """Extract the scan's photos (chunks of photos: in-process with COLMAP's threads, or Ray
     tasks of one thread each), write them into the index database (this process is the one
@@ -656,7 +700,8 @@ def _add_photos(
     photos are extracted (in-process: one after the other). Image ids follow that order (the
     subset by name, then the rest by name). The features of a photo do not depend on the
     chunk or the thread it was extracted in, so serial and parallel runs give the same
-    database and the same visual index."""
+    database and the same visual index. Photos ``source`` holds (extracted with the same
+    settings) are copied from it, not extracted again; they are written in the same order."""
     import dataclasses
 
     import pycolmap
@@ -676,7 +721,21 @@ def _add_photos(
     in_first = set(first)
     rest = [n for n in names if n not in in_first]
 
+    src = source if source is not None and source.usable_for(idx.config) else None
+    have: set[str] = set()
+    if src is not None:
+        with database(src.db_path) as db:
+            have = {n for n in names if db.read_image_with_name(n) is not None}
+
     def extract(todo: list[str], what: str) -> None:
+        copied = [n for n in todo if n in have]
+        if copied:
+            with database(src.db_path) as db, index_lock(idx.root):  # type: ignore[union-attr]
+                with database(idx.db_path) as dst:
+                    for name in copied:  # a source holding every photo: the extraction order
+                        f = read_features(db, int(db.read_image_with_name(name).image_id))
+                        ids[name] = _write_features(dst, name, f)
+        todo = [n for n in todo if n not in have]
         jobs = [ExtractJob(idx.photo_dir, c, cfg) for c in _chunks(todo, rt.parallelism)]
         for job, feats in zip(
             jobs,

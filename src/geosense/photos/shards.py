@@ -31,9 +31,10 @@ sent to every shard (in parallel, :mod:`geosense.parallel`) keeping the best ans
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -55,6 +56,8 @@ __all__ = [
     "locate_sharded",
     "parse_near",
 ]
+
+log = logging.getLogger(__name__)
 
 SHARDS_FORMAT = "geosense-sharded-photo-index"
 SHARDS_VERSION = 1
@@ -283,19 +286,77 @@ def _build_shards(
     config: Any,
     where: dict[str, Any],
 ) -> list[dict[str, Any]]:
+    import tempfile
+
     from geosense.parallel import runtime
-    from geosense.photos.index import build_index
+    from geosense.photos.index import extract_once
 
     infos = []
     (root / "shards").mkdir(exist_ok=True)
-    with runtime(where["workers"], where["ray_address"]):  # one Ray start for all shards
+    cfg = _shard_config(root, names, config)
+    new = _new_photos(root, names)
+    with (
+        runtime(where["workers"], where["ray_address"]) as rt,
+        tempfile.TemporaryDirectory(prefix=".features-", dir=root) as tmp,
+    ):  # one Ray start for all shards; each new photo's SIFT once for all its shards
+        source = None
+        if cfg is not None and new:
+            source = extract_once(photo_dir, new, Path(tmp) / "features.db", cfg, rt)
+            entries = sum(len(v) for v in names.values())
+            log.info("SIFT of %d new photos, once, for %d shard entries", len(new), entries)
         for key, members in names.items():
-            idx = build_index(photo_dir, root / "shards" / key, gps_csv, config=config,
-                              names=members, **where)  # fmt: skip
+            idx = _build_shard(root / "shards" / key, photo_dir, gps_csv, config, members,
+                               where, source)  # fmt: skip
             row, col = (int(x[1:]) for x in key.split("_"))
             info = ShardInfo(key, f"shards/{key}", len(idx.photos), cell_bounds(row, col, shard_m))
             infos.append(info.to_dict())
     return infos
+
+
+def _build_shard(
+    out: Path,
+    photo_dir: Path,
+    gps_csv: Any,
+    config: Any,
+    members: list[str],
+    where: dict[str, Any],
+    source: Any,
+) -> Any:
+    from geosense.photos.index import build_index
+
+    return build_index(photo_dir, out, gps_csv, config=config, names=members, features=source,
+                       **where)  # fmt: skip
+
+
+def _shard_config(root: Path, names: dict[str, list[str]], config: Any) -> Any:
+    """The :class:`IndexConfig` every shard is (or will be) built with, or ``None`` when the
+    existing shards disagree (then each extracts its own photos, as before)."""
+    from geosense.config import load
+    from geosense.photos.index import IndexConfig, PhotoIndex
+
+    existing = [root / "shards" / k for k in names if (root / "shards" / k / "index.json").exists()]
+    configs = {PhotoIndex.load(d).config for d in existing}
+    if isinstance(config, Mapping):
+        if configs:
+            configs = {load(IndexConfig, config, base=c) for c in configs}
+        else:
+            configs = {load(IndexConfig, config)}
+    elif config is not None:
+        configs |= {config}
+    configs = configs or {IndexConfig()}
+    return configs.pop() if len(configs) == 1 else None
+
+
+def _new_photos(root: Path, names: dict[str, list[str]]) -> list[str]:
+    """Photos some shard does not hold yet (sorted)."""
+    from geosense.photos.index import PhotoIndex
+
+    new: set[str] = set()
+    for key, members in names.items():
+        d = root / "shards" / key
+        have = PhotoIndex.load(d).image_ids if (d / "index.json").exists() else {}
+        new.update(n for n in members if n not in have)
+    return sorted(new)
 
 
 @dataclass(frozen=True)

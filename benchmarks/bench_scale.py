@@ -83,8 +83,11 @@ def _db_digest(db: Path) -> dict[str, Any]:
 
 
 def _manifest(index: Path) -> dict[str, Any]:
+    """The manifest but for what differs by how it was asked for: the photo folder's path and
+    ``config.num_threads`` (the runs compared use 1 thread, 2 workers, all cores)."""
     d = json.loads((index / "index.json").read_text())
     d.pop("photo_dir", None)
+    d.get("config", {}).pop("num_threads", None)
     return d
 
 
@@ -145,6 +148,7 @@ def bench_index(
         "retrieval_top20_visual_words": r1 == r2,
         "verified_retrieval_repeatable_on_one_index": v1a == v1b,
         "n_queries": len(queries),
+        "manifest_default_threads": _manifest(work / "i1") == _manifest(work / "id"),
         "database_rows_default_threads": _db_digest(work / "i1" / "database.db")
         == _db_digest(work / "id" / "database.db"),
         "visual_index_bytes_default_threads": (work / "i1" / "visual_index.bin").read_bytes()

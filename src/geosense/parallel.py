@@ -5,6 +5,8 @@ One small API for every batch command (``photos index``, ``eval signs``, ...)::
     with runtime(workers=2) as rt:                 # local Ray with 2 CPUs
         out = rt.map_ordered(fn, items, desc="SIFT")
         out = rt.actor_map(make_state, fn, items)  # fn(state, item); state made once per actor
+        job = rt.submit(fn, arg)                   # one task running while the caller goes on
+        value = job.result()
 
 * ``workers=1`` (the default) runs everything **in-process**, in order, and never imports Ray
   (for debugging, and for the tests of the serial path).

@@ -5,6 +5,8 @@ One small API for every batch command (``photos index``, ``eval signs``, ...)::
     with runtime(workers=2) as rt:                 # local Ray with 2 CPUs
         out = rt.map_ordered(fn, items, desc="SIFT")
         out = rt.actor_map(make_state, fn, items)  # fn(state, item); state made once per actor
+        job = rt.submit(fn, arg)                   # one task running while the caller goes on
+        value = job.result()
 
 * ``workers=1`` (the default) runs everything **in-process**, in order, and never imports Ray
   (for debugging, and for the tests of the serial path).
@@ -39,18 +41,20 @@ import signal
 import socket
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Generic, TypeVar
 
 from geosense.errors import GeosenseError, InputError
 
 __all__ = [
     "MAX_WORKERS",
+    "Pending",
     "Runtime",
     "check_address",
     "check_workers",
     "default_threads",
     "resolve_address",
     "runtime",
+    "usable_cpus",
 ]
 
 log = logging.getLogger(__name__)
@@ -145,12 +149,25 @@ def check_address(address: str, timeout_s: float = CONNECT_TIMEOUT_S) -> None:
 
 def default_threads() -> int:
     """Threads a stage asked for "all cores" should start: ``$GEOSENSE_THREADS`` inside a Ray
-    worker (its task's CPUs), else the machine's cores."""
+    worker (its task's CPUs), else the CPUs this process may run on (``taskset``, a cgroup
+    cpuset: ``os.sched_getaffinity``; the machine's cores where that is not available)."""
     try:
         n = int(os.environ.get(THREADS_ENV, "0"))
     except ValueError:
         n = 0
-    return n if n > 0 else max(1, os.cpu_count() or 1)
+    return n if n > 0 else usable_cpus()
+
+
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity mask), at least 1.
+
+    >>> usable_cpus() >= 1
+    True
+    """
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def _in_worker(threads: float) -> None:
@@ -199,6 +216,44 @@ class _StatefulCall:
 
 
 # ------------------------------------------------------------------------------ runtime
+@dataclass
+class Pending(Generic[R]):
+    """A task started by :meth:`Runtime.submit`: a Ray object ref, or (in-process) its value."""
+
+    value: Any = None
+    ref: Any = None
+    ray: Any = None
+
+    def result(self) -> R:
+        """Wait for the task (waking every half second, so Ctrl-C / SIGTERM are handled) and
+        return its value; a user error raised in it is re-raised here as itself. The task is
+        cancelled if the wait is interrupted."""
+        if self.ref is None:
+            return _unwrap(self.value)
+        ray, ref = self.ray, self.ref
+        try:
+            while not ray.wait([ref], num_returns=1, timeout=_POLL_S)[0]:
+                pass
+            try:
+                self.value = ray.get(ref)
+            except ray.exceptions.RayTaskError as exc:
+                cause = getattr(exc, "cause", None)
+                if isinstance(cause, BaseException):
+                    raise cause from None
+                raise
+            self.ref = None
+        finally:
+            self.cancel()
+        return _unwrap(self.value)
+
+    def cancel(self) -> None:
+        """Stop the task if it still runs (after an error elsewhere); no-op when done."""
+        if self.ref is not None:
+            with contextlib.suppress(Exception):
+                self.ray.cancel(self.ref, force=True)
+            self.ref = None
+
+
 @dataclass
 class Runtime:
     """A place to run tasks: in-process (``ray is None``) or a Ray runtime.
@@ -284,6 +339,18 @@ class Runtime:
                 window,
                 lambda i: bar.update(weight(items[i])),
             )
+
+    def submit(self, fn: Callable[..., R], *args: Any, num_cpus: float = 1.0) -> Pending[R]:
+        """Start ``fn(*args)`` as one Ray task of ``num_cpus`` while the caller goes on (a
+        vocabulary trained while other tasks extract features); in-process it runs now, to
+        the end. :meth:`Pending.result` returns its value (a user error re-raised as itself)."""
+        if self.ray is None:
+            try:
+                return Pending(value=fn(*args))
+            except GeosenseError as exc:
+                return Pending(value=_UserError(exc))
+        task = self.ray.remote(num_cpus=num_cpus, max_retries=0)(_task)
+        return Pending(ref=task.remote(num_cpus, fn, *args), ray=self.ray)
 
     def actor_map(
         self,

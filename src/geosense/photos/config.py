@@ -81,6 +81,10 @@ class IndexConfig:
         word), so k-means stays cheap for small collections.
     train_descriptors:
         Largest number of descriptors sampled (seeded) to train the vocabulary. Default 200000.
+    vocab_photos:
+        Photos (a seeded subset, extracted first) whose descriptors the vocabulary is trained
+        on, so training overlaps the extraction of the others; ``0`` (default): a quarter of
+        the collection, at least 64 and at most 512 (all of a collection of <= 64 photos).
     kmeans_iterations:
         k-means iterations for the vocabulary. Default 15.
     num_threads:
@@ -98,6 +102,7 @@ class IndexConfig:
     first_octave: int = -1
     num_visual_words: int = 0
     train_descriptors: int = 200_000
+    vocab_photos: int = 0
     kmeans_iterations: int = 15
     num_threads: int = -1
     seed: int = 0
@@ -122,6 +127,8 @@ class IndexConfig:
             raise InputError(
                 f"IndexConfig: train_descriptors must be >= 1, got {self.train_descriptors}"
             )
+        if self.vocab_photos < 0:
+            raise InputError("IndexConfig: vocab_photos must be >= 0 (0 = automatic)")
         if self.kmeans_iterations < 1:
             raise InputError(
                 f"IndexConfig: kmeans_iterations must be >= 1, got {self.kmeans_iterations}"
@@ -164,7 +171,9 @@ class PhotoConfig:
     top_k:
         Photos retrieved (AMIGO: top 20 after spatial verification).
     verify:
-        Spatially verify (re-rank) the retrieved photos. Default True.
+        Spatially verify every retrieved photo (seeded two-view geometry) and re-rank them by
+        verified matches. Default True; False keeps the visual-word order and verifies only
+        the best ``register_images``.
     cluster_radius_m:
         GPS single-linkage radius (AMIGO: 500 m).
     min_cluster_photos:
@@ -196,7 +205,8 @@ class PhotoConfig:
         Best-ranked retrieved photos the query is matched to (pycolmap matching + two-view
         geometric verification); their inliers give the 2D-3D correspondences. Default 3.
     verify_depth:
-        When none of the best ``register_images`` verifies (also after the retry with the
+        With ``verify=False`` (with ``verify`` every retrieved photo is verified and re-ranked
+        already): when none of the best ``register_images`` verifies (also after the retry with the
         index's features), the next ranks are verified, ``register_images`` at a time, down
         to rank ``verify_depth``; 0 (or <= ``register_images``) turns it off. Default 12 (our
         addition: a query 40 m from its scene ranked its own scene's photos 6th-14th).

@@ -232,13 +232,12 @@ class Server:
 def signs_load(
     srv: Server, bodies: list[dict[str, Any]], clients: int, client: str = "httpx"
 ) -> dict[str, Any]:
-    """:func:`_signs_load` (``client="httpx"``) or :func:`_signs_load_aiohttp` plus the CPU
+    """:func:`_signs_load` (with the ``client`` library) plus the CPU
     time per request of the server's processes and of the client (this process), which share
     the machine's cores."""
     pids = srv.pids()
     s0, c0 = {p: _cpu_s(p) for p in pids}, time.process_time()
-    load = _signs_load if client == "httpx" else _signs_load_aiohttp
-    res = asyncio.run(load(srv.url, bodies, clients))
+    res = asyncio.run(_signs_load(srv.url, bodies, clients, client))
     res["client"] = client
     used = {p: _cpu_s(p) - s0[p] for p in pids}
     res["server_cpu_ms_per_request"] = 1000 * sum(used.values()) / len(bodies)
@@ -248,62 +247,59 @@ def signs_load(
     return res
 
 
-async def _signs_load(url: str, bodies: list[dict[str, Any]], clients: int) -> dict[str, Any]:
+class _Tally:
+    """Round trips, statuses and the server's own ``Server-Timing`` of one load run."""
+
+    def __init__(self) -> None:
+        self.rtt: list[float] = []
+        self.solve: list[float] = []
+        self.wait: list[float] = []
+        self.statuses: dict[int, int] = {}
+
+    def add(self, rtt_s: float, status: int, server_timing: str) -> None:
+        self.rtt.append(rtt_s)
+        self.statuses[status] = self.statuses.get(status, 0) + 1
+        parts = dict(p.strip().split(";dur=") for p in server_timing.split(","))
+        self.wait.append(float(parts["queue"]) / 1000)
+        self.solve.append(float(parts["solve"]) / 1000)
+
+    def summary(self, clients: int, total_s: float) -> dict[str, Any]:
+        return {
+            "clients": clients,
+            "requests": len(self.rtt),
+            "statuses": {str(k): v for k, v in self.statuses.items()},
+            "requests_per_s": len(self.rtt) / total_s,
+            **_summary_ms(self.rtt),
+            "server_solve_p50_ms": 1000 * _pct(self.solve, 50),
+            "server_queue_p50_ms": 1000 * _pct(self.wait, 50),
+            "server_queue_p95_ms": 1000 * _pct(self.wait, 95),
+        }
+
+
+async def _signs_load(
+    url: str, bodies: list[dict[str, Any]], clients: int, client: str = "httpx"
+) -> dict[str, Any]:
+    """Every body sent once by ``clients`` concurrent clients, each on its own keep-alive
+    connection: ``httpx.AsyncClient``, or aiohttp's client (``client="aiohttp"``: the same
+    requests for a fifth of httpx's client CPU per request, which on a 2-core machine is CPU
+    the server does not get)."""
     queue: asyncio.Queue[int] = asyncio.Queue()
     for i in range(len(bodies)):
         queue.put_nowait(i)
-    rtt: list[float] = []
-    solve: list[float] = []
-    wait: list[float] = []
-    statuses: dict[int, int] = {}
+    tally = _Tally()
 
-    async def client() -> None:
+    async def with_httpx() -> None:
         async with httpx.AsyncClient(base_url=url, timeout=120.0) as c:
             await c.get("/healthz")  # open the connection outside the timing
             while not queue.empty():
                 body = bodies[queue.get_nowait()]
                 t = time.perf_counter()
                 r = await c.post("/v1/signs/locate", json=body)
-                rtt.append(time.perf_counter() - t)
-                statuses[r.status_code] = statuses.get(r.status_code, 0) + 1
-                parts = dict(
-                    p.strip().split(";dur=") for p in r.headers["server-timing"].split(",")
-                )
-                wait.append(float(parts["queue"]) / 1000)
-                solve.append(float(parts["solve"]) / 1000)
+                tally.add(time.perf_counter() - t, r.status_code, r.headers["server-timing"])
 
-    t0 = time.perf_counter()
-    await asyncio.gather(*(client() for _ in range(clients)))
-    total = time.perf_counter() - t0
-    return {
-        "clients": clients,
-        "requests": len(bodies),
-        "statuses": {str(k): v for k, v in statuses.items()},
-        "requests_per_s": len(bodies) / total,
-        **_summary_ms(rtt),
-        "server_solve_p50_ms": 1000 * _pct(solve, 50),
-        "server_queue_p50_ms": 1000 * _pct(wait, 50),
-        "server_queue_p95_ms": 1000 * _pct(wait, 95),
-    }
+    async def with_aiohttp() -> None:
+        import aiohttp
 
-
-async def _signs_load_aiohttp(
-    url: str, bodies: list[dict[str, Any]], clients: int
-) -> dict[str, Any]:
-    """:func:`_signs_load` with aiohttp's client (a keep-alive connection per client): the
-    same requests for a fifth of httpx's client CPU per request, which on a 2-core machine
-    is CPU the server does not get."""
-    import aiohttp
-
-    queue: asyncio.Queue[int] = asyncio.Queue()
-    for i in range(len(bodies)):
-        queue.put_nowait(i)
-    rtt: list[float] = []
-    solve: list[float] = []
-    wait: list[float] = []
-    statuses: dict[int, int] = {}
-
-    async def client() -> None:
         conn = aiohttp.TCPConnector(limit=1)
         timeout = aiohttp.ClientTimeout(total=120.0)
         async with aiohttp.ClientSession(url, connector=conn, timeout=timeout) as c:
@@ -314,27 +310,12 @@ async def _signs_load_aiohttp(
                 t = time.perf_counter()
                 async with c.post("/v1/signs/locate", json=body) as r:
                     await r.read()
-                    rtt.append(time.perf_counter() - t)
-                    statuses[r.status] = statuses.get(r.status, 0) + 1
-                    parts = dict(
-                        p.strip().split(";dur=") for p in r.headers["server-timing"].split(",")
-                    )
-                wait.append(float(parts["queue"]) / 1000)
-                solve.append(float(parts["solve"]) / 1000)
+                    tally.add(time.perf_counter() - t, r.status, r.headers["server-timing"])
 
+    one = with_httpx if client == "httpx" else with_aiohttp
     t0 = time.perf_counter()
-    await asyncio.gather(*(client() for _ in range(clients)))
-    total = time.perf_counter() - t0
-    return {
-        "clients": clients,
-        "requests": len(bodies),
-        "statuses": {str(k): v for k, v in statuses.items()},
-        "requests_per_s": len(bodies) / total,
-        **_summary_ms(rtt),
-        "server_solve_p50_ms": 1000 * _pct(solve, 50),
-        "server_queue_p50_ms": 1000 * _pct(wait, 50),
-        "server_queue_p95_ms": 1000 * _pct(wait, 95),
-    }
+    await asyncio.gather(*(one() for _ in range(clients)))
+    return tally.summary(clients, time.perf_counter() - t0)
 
 
 async def _photos(url: str, queries: list[Path], concurrent: int) -> dict[str, Any]:

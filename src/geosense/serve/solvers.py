@@ -151,7 +151,9 @@ class ProcessSignLane:
             log.error("a sign solver process died; starting the pool again")
             if self._pool is pool:
                 self._pool = None
-                pool.shutdown(wait=False, cancel_futures=True)
+                # wait: the broken pool's manager thread ends now (its processes are gone), not
+                # at interpreter exit, where Python 3.11 can race it ("Bad file descriptor")
+                pool.shutdown(wait=True, cancel_futures=True)
             raise SolverRestarted() from None
         finally:
             self.pending -= 1
@@ -166,7 +168,9 @@ class ProcessSignLane:
         }
 
     def shutdown(self) -> None:
-        """Stop taking work; solves in flight finish, then the processes exit."""
+        """Stop taking work; solves in flight finish (milliseconds: the server has already
+        waited for its requests), then the processes exit and are joined here, so no pool
+        thread is left for interpreter exit to race with."""
         if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None

@@ -18,7 +18,6 @@ import math
 import os
 import re
 import shutil
-import sys
 import tempfile
 import time
 from collections.abc import AsyncIterator
@@ -50,7 +49,7 @@ from geosense.serve.engines import (
 )
 from geosense.serve.limits import BodyLimit, ServeConfig
 from geosense.serve.runtime import Busy, Runtime, make_lanes
-from geosense.serve.solvers import SolverRestarted
+from geosense.serve.solvers import SolverRestarted, parent_death_signal
 
 log = logging.getLogger(__name__)
 
@@ -601,12 +600,7 @@ def _detach_worker() -> None:
     SIGTERM should the supervisor die (so no orphan keeps serving)."""
     with contextlib.suppress(OSError):
         os.setpgid(0, 0)
-    if sys.platform.startswith("linux"):
-        import ctypes
-        import signal
-
-        with contextlib.suppress(OSError, AttributeError):
-            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    parent_death_signal()
 
 
 def app_from_env() -> FastAPI:

@@ -48,7 +48,9 @@ class SolverRestarted(Exception):
         super().__init__("a sign solver process stopped and is being restarted; retry shortly")
 
 
-def _parent_death_signal() -> None:
+def parent_death_signal() -> None:
+    """Ask Linux to send this process SIGTERM when the thread that started it ends (no
+    orphan keeps running after its server died); a no-op elsewhere."""
     if sys.platform.startswith("linux"):
         import ctypes
 
@@ -61,7 +63,7 @@ def _init(maps: dict[str, str], barrier: Any = None) -> None:
     :func:`_ready` waits on."""
     global _BARRIER
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the server shuts the pool down
-    _parent_death_signal()
+    parent_death_signal()
     for name, path in maps.items():
         _ENGINES[name] = MapEngine.open(name, path)
     _BARRIER = barrier

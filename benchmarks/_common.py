@@ -22,6 +22,27 @@ def shared_data() -> Path:
     return d
 
 
+def answer_summary(error_m: Any, radius_m: Any, status: Any) -> dict[str, Any]:
+    """Accuracy and honesty of a run of sign answers, per pose ``(N,)``: ``error_m`` (NaN:
+    not located), ``radius_m`` and ``status``. Mean / median / largest error over the located,
+    share within 10 m and unknown / ambiguous shares over all, share of truths inside the
+    radius, and the confident far-off answers ("ok", > 50 m off, radius < 50 m)."""
+    import numpy as np
+
+    e, r, st = np.asarray(error_m, float), np.asarray(radius_m, float), np.asarray(status)
+    ok = np.isfinite(e)
+    return {
+        "mean_error_m": float(np.nanmean(e)) if ok.any() else None,
+        "median_error_m": float(np.nanmedian(e)) if ok.any() else None,
+        "within_10m": float(np.mean(np.where(ok, e, np.inf) <= 10.0)),
+        "unknown": float(np.mean(st == "unknown")),
+        "ambiguous": float(np.mean(st == "ambiguous")),
+        "inside_radius": float(np.mean(e[ok] <= r[ok])) if ok.any() else None,
+        "ok_far_confident": int(np.sum((st == "ok") & ok & (e > 50) & (r < 50))),
+        "max_error_m": float(np.nanmax(e)) if ok.any() else None,
+    }
+
+
 def save(name: str, results: dict[str, Any]) -> Path:
     """Write ``benchmarks/results/<name>.json`` with machine info; return its path."""
     from geosense import __version__

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import save, shared_data
+from _common import answer_summary, save, shared_data
 from bench_signs_protocols import NO_HONESTY
 
 from geosense.maps import LandmarkMap
@@ -145,7 +145,6 @@ def run(
     e = np.asarray([p["error_m"] for p in per])
     r = np.asarray([p["radius_m"] for p in per])
     st = np.asarray([p["status"] for p in per])
-    ok = np.isfinite(e)
     gps_err = []
     for c in cases:
         if c["gps"]:
@@ -154,14 +153,7 @@ def run(
             gps_err.append(float(np.hypot(*(g - t))))
     row = {
         "poses": len(cases),
-        "mean_error_m": float(np.nanmean(e)) if ok.any() else None,
-        "median_error_m": float(np.nanmedian(e)) if ok.any() else None,
-        "within_10m": float(np.mean(np.where(ok, e, np.inf) <= 10.0)),
-        "unknown": float(np.mean(st == "unknown")),
-        "ambiguous": float(np.mean(st == "ambiguous")),
-        "inside_radius": float(np.mean(e[ok] <= r[ok])) if ok.any() else None,
-        "ok_far_confident": int(np.sum((st == "ok") & ok & (e > 50) & (r < 50))),
-        "max_error_m": float(np.nanmax(e)) if ok.any() else None,
+        **answer_summary(e, r, st),
         "gps_mean_error_m": float(np.mean(gps_err)) if gps_err else None,
         "cpu_ms_median": float(np.median(cpu) * 1000),
     }

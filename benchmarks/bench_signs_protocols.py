@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import save, shared_data
+from _common import answer_summary, save, shared_data
 
 from geosense.maps import LandmarkMap
 from geosense.osm.build import build_map
@@ -163,15 +163,8 @@ def run(m: LandmarkMap, cases: list[dict[str, Any]], cfg: SignConfig, gps: bool)
     ]
     return {
         "poses": len(cases),
-        "mean_error_m": float(np.nanmean(e)) if ok.any() else None,
-        "median_error_m": float(np.nanmedian(e)) if ok.any() else None,
-        "within_10m": float(np.mean(np.where(ok, e, np.inf) <= 10.0)),
-        "unknown": float(np.mean(st == "unknown")),
-        "ambiguous": float(np.mean(st == "ambiguous")),
-        "inside_radius": float(np.mean(e[ok] <= rad[ok])) if ok.any() else None,
-        "ok_far_confident": int(np.sum((st == "ok") & ok & (e > 50) & (rad < 50))),
+        **answer_summary(e, rad, st),
         "ok_within_20m": int(np.sum((st == "ok") & ok & (e <= 20))),
-        "max_error_m": float(np.nanmax(e)) if ok.any() else None,
         "gps_mean_error_m": float(np.mean(gps_err)),
         "cpu_ms_median": float(np.median(cpu) * 1000),
         "cpu_ms_mean": float(np.mean(cpu) * 1000),

@@ -46,6 +46,7 @@ __all__ = [
     "merge_identical",
     "parse_gps",
     "parse_observations",
+    "read_text_file",
 ]
 
 MAX_OBSERVATIONS = 200
@@ -267,6 +268,27 @@ def parse_observations(doc: Any) -> ObservationSet:
     return ObservationSet(merged, parse_gps(doc.get("gps")), n_images)
 
 
+def read_text_file(path: Path, what: str) -> str:
+    """The UTF-8 text of ``path`` (at most :data:`MAX_FILE_BYTES`); one-line
+    :class:`InputError` naming the ``what`` (``"observation file"``, ``"walk file"``) when it is
+    missing, a folder, too large, unreadable or not UTF-8."""
+    try:
+        size = path.stat().st_size
+        if path.is_dir():
+            raise InputError(f"{what} is a folder: {path}")
+        if size > MAX_FILE_BYTES:
+            raise InputError(f"{what} {path} is {size} bytes; at most {MAX_FILE_BYTES} are read")
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{what} not found: {path}") from None
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    except OSError as exc:
+        raise InputError(f"cannot read {what} {path}: {exc.strerror or exc}") from None
+    except ValueError as exc:  # a path the OS cannot name (an embedded NUL byte)
+        raise InputError(f"cannot read {what} {path!r}: {exc}") from None
+
+
 def load_observations(path: str | Path) -> ObservationSet:
     """Read and validate an ``OBS.json`` file (``-`` is not special; pass a path).
 
@@ -277,23 +299,7 @@ def load_observations(path: str | Path) -> ObservationSet:
         :func:`parse_observations` refuses.
     """
     path = Path(path)
-    try:
-        size = path.stat().st_size
-        if path.is_dir():
-            raise InputError(f"observation file is a folder: {path}")
-        if size > MAX_FILE_BYTES:
-            raise InputError(
-                f"observation file {path} is {size} bytes; at most {MAX_FILE_BYTES} are read"
-            )
-        raw = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"observation file not found: {path}") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
-    except OSError as exc:
-        raise InputError(f"cannot read observation file {path}: {exc.strerror or exc}") from None
-    except ValueError as exc:  # a path the OS cannot name (an embedded NUL byte)
-        raise InputError(f"cannot read observation file {path!r}: {exc}") from None
+    raw = read_text_file(path, "observation file")
     try:
         doc = json.loads(raw)
     except json.JSONDecodeError as exc:

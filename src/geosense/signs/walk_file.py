@@ -30,10 +30,10 @@ from typing import Any
 
 from geosense.errors import InputError
 from geosense.signs.observations import (
-    MAX_FILE_BYTES,
     ObservationSet,
     parse_gps,
     parse_observations,
+    read_text_file,
 )
 
 __all__ = ["MAX_LEG_M", "MAX_STEPS", "Leg", "WalkInput", "WalkStep", "load_walk", "parse_walk"]
@@ -177,21 +177,7 @@ def load_walk(path: str | Path) -> WalkInput:
         document :func:`parse_walk` refuses.
     """
     path = Path(path)
-    try:
-        if path.is_dir():
-            raise InputError(f"walk file is a folder: {path}")
-        size = path.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise InputError(f"walk file {path} is {size} bytes; at most {MAX_FILE_BYTES} are read")
-        raw = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"walk file not found: {path}") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
-    except OSError as exc:
-        raise InputError(f"cannot read walk file {path}: {exc.strerror or exc}") from None
-    except ValueError as exc:
-        raise InputError(f"cannot read walk file {path!r}: {exc}") from None
+    raw = read_text_file(path, "walk file")
     try:
         doc = json.loads(raw)
     except json.JSONDecodeError as exc:

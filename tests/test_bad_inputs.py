@@ -737,6 +737,16 @@ INPUT_CASES = [
         "--ray-address is empty",
     ),
     Case(
+        "eval-photos-workers-zero",
+        ("eval", "photos", "{pds}", "-o", "r", "--workers", "0"),
+        "--workers must be an integer in [1, 1024], got 0",
+    ),
+    Case(
+        "eval-photos-ray-address-malformed",
+        ("eval", "photos", "{pds}", "-o", "r", "--ray-address", "headnode"),
+        "--ray-address must be HOST:PORT",
+    ),
+    Case(
         "signs-locate-workers-on-a-whole-map",
         ("signs", "locate", "--map", "{map}", "obs.json", "--workers", "2"),
         "apply to OBS.json on a tile folder",

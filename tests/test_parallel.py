@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import json
 import operator
+import shutil
 import socket
 import sqlite3
 import subprocess
@@ -242,6 +243,41 @@ def test_eval_signs_same_with_2_workers(ray2, signs_world, tmp_path):
     for name in figs:
         a = (tmp_path / "r1" / "figures" / name).read_bytes()
         assert a == (tmp_path / "r2" / "figures" / name).read_bytes(), name
+
+
+@pytest.mark.slow
+def test_eval_photos_same_with_2_workers(ray2, signs_world, tmp_path):
+    """``eval photos`` on a small simulated crowd collection, anchored on the map: the same
+    records with 2 Ray actors as in-process, on a cold scene cache (every query builds its
+    scene: the pairs stored by one query are matched the way another would match them) and
+    on the warm cache the first runs left (each query finds only the scenes cached before
+    its run began, whichever order the queries finish in)."""
+    from geosense.eval.photos_eval import PhotosEvalConfig
+    from geosense.eval.run import eval_photos
+    from geosense.maps import LandmarkMap
+    from geosense.photos.index import IndexConfig, build_index
+    from geosense.sim.scenarios import simulate_photos
+
+    map_dir, _ = signs_world
+    ds = tmp_path / "pds"
+    simulate_photos(LandmarkMap.load(map_dir), ds, photos=30, queries=3, seed=1, progress=False)
+    cfg = IndexConfig(max_image_size=800, max_num_features=2048, num_threads=1)
+    build_index(ds / "collection", tmp_path / "idx", gps_csv=ds / "collection.csv", config=cfg)
+    for run in ("serial", "ray"):
+        shutil.copytree(tmp_path / "idx", tmp_path / f"idx-{run}")
+    got = {}
+    for cache in ("cold", "warm"):
+        for run, workers in (("serial", 1), ("ray", 2)):
+            res = eval_photos(
+                ds, tmp_path / f"r-{run}-{cache}", PhotosEvalConfig(n_views=0),
+                index_path=tmp_path / f"idx-{run}", map_path=map_dir, progress=False,
+                workers=workers,
+            )  # fmt: skip
+            got[run, cache] = _without(res["per_query"], "seconds")
+        assert got["serial", cache] == got["ray", cache], cache
+    assert sum(r["status"] == "ok" for r in got["serial", "cold"]) >= 1
+    scenes = sorted(p.name for p in (tmp_path / "idx-serial" / "scenes").iterdir())
+    assert scenes == sorted(p.name for p in (tmp_path / "idx-ray" / "scenes").iterdir())
 
 
 def test_tiled_locate_same_with_2_workers(ray2, signs_world, tmp_path):

@@ -38,7 +38,7 @@ def test_cli_eval_photos_text(tmp_path: Path, capsys, monkeypatch) -> None:
     ds = write_photos_dataset(tmp_path / "pds", n_q=4)
     built = []
 
-    def fake_open(d, path, rebuild=False):
+    def fake_open(d, path, rebuild=False, **kw):
         built.append((path, rebuild))
         return object()
 

@@ -94,6 +94,41 @@ def test_photos_cached_scene_follows_the_verified_photos(tmp_path):
     assert find_cached_scene(idx, cluster, verified=["c1", "c2"]) is None
 
 
+def test_photos_frozen_cache_finds_only_the_scenes_cached_before(tmp_path):
+    """An evaluation's view of the index: a scene another query saves during the run is not
+    found through it (so no answer depends on the order the queries ran in), the index
+    itself finds it, and freezing a frozen view keeps its snapshot."""
+    import json
+
+    from geosense.photos.cache import (
+        SCENE_FORMAT,
+        SCENE_VERSION,
+        find_cached_scene,
+        freeze_scene_cache,
+    )
+    from geosense.photos.config import IndexConfig
+    from geosense.photos.index import PhotoIndex
+
+    def cache(key: str, reg: list[str]) -> None:
+        (tmp_path / "scenes" / key).mkdir(parents=True)
+        (tmp_path / "scenes" / key / "scene.json").write_text(json.dumps(
+            {"format": SCENE_FORMAT, "version": SCENE_VERSION, "key": key, "registered": reg,
+             "files": {"model/cameras.bin": "0" * 64}}
+        ))  # fmt: skip
+
+    idx = PhotoIndex(tmp_path, tmp_path, IndexConfig(), [], {}, 0)
+    cache("A", ["a1", "a2", "a3"])
+    (tmp_path / "scenes" / ".B.123.tmp").mkdir()  # a scene being written: not in the view
+    view = freeze_scene_cache(idx)
+    assert view.visible_scenes == frozenset({"A"}) and idx.visible_scenes is None
+    cache("B", ["b1", "b2", "b3"])  # saved by another query meanwhile
+    assert find_cached_scene(idx, ["b1", "b2", "b3"])["key"] == "B"
+    assert find_cached_scene(view, ["b1", "b2", "b3"]) is None
+    assert find_cached_scene(view, ["a1", "a2"])["key"] == "A"
+    assert freeze_scene_cache(view) is view
+    assert freeze_scene_cache(view, frozenset({"B"})).visible_scenes == {"B"}
+
+
 def test_photos_scene_module_is_a_deprecated_alias():
     import geosense.photos.scene as old
     from geosense.photos import cluster

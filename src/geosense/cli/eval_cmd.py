@@ -57,6 +57,8 @@ def photos(
         None, "--map", help="Map: anchors every query on it, and draws the bird's-eye views."
     ),
     views: int = typer.Option(3, min=0, help="Number of sample queries drawn as bird's-eye views."),
+    workers: int | None = workers_option(),
+    ray_address: str | None = ray_address_option(),
     as_json: bool = typer.Option(False, "--json", help="Print the headline results as JSON."),
 ) -> None:
     """Geotag every query of a photo dataset; results.json + figures + report.html in OUT."""
@@ -66,7 +68,7 @@ def photos(
 
     cfg = load(PhotosEvalConfig, {"n_views": views}, what="eval photos")
     res = eval_photos(dataset, out, cfg, index_path=index, rebuild_index=rebuild_index,
-                      map_path=map_path)  # fmt: skip
+                      map_path=map_path, workers=workers, ray_address=ray_address)  # fmt: skip
     summary = {**headline(res, HEADLINE_PHOTOS), "report": str(out / "report.html")}
     if as_json:
         print_json(summary)

@@ -98,8 +98,16 @@ def sharded_geotagger(
     return run
 
 
-def open_index(ds: PhotosDataset, index_path: Path, *, rebuild: bool = False) -> Any:
-    """Load the index at ``index_path`` or build it from the dataset's collection there.
+def open_index(
+    ds: PhotosDataset,
+    index_path: Path,
+    *,
+    rebuild: bool = False,
+    workers: int | None = 1,
+    ray_address: str | None = None,
+) -> Any:
+    """Load the index at ``index_path`` or build it from the dataset's collection there
+    (on ``workers`` / ``ray_address``, :func:`geosense.photos.index.build_index`).
 
     Raises
     ------
@@ -121,7 +129,8 @@ def open_index(ds: PhotosDataset, index_path: Path, *, rebuild: bool = False) ->
     else:
         check_output_dir(index_path, kind="photo-index")
     log.info("indexing %s -> %s", ds.collection_dir, index_path)
-    return build_index(ds.collection_dir, index_path, gps_csv=ds.collection_csv)
+    return build_index(ds.collection_dir, index_path, gps_csv=ds.collection_csv,
+                       workers=workers, ray_address=ray_address)  # fmt: skip
 
 
 def _get(d: Any, *keys: str) -> Any:
@@ -305,6 +314,40 @@ class PhotosEvaluation:
         return doc
 
 
+def freeze_index(index: Any) -> Any:
+    """``index`` with its scene cache frozen as it is now (a :class:`PhotoIndex` or a
+    :class:`ShardedIndex`; anything else, a test's stand-in, as it is): every query of an
+    evaluation then finds only the scenes cached before the run, so its answer does not
+    depend on the order of the queries or on how many workers share them."""
+    from geosense.photos.cache import freeze_scene_cache
+    from geosense.photos.index import PhotoIndex
+    from geosense.photos.shards import ShardedIndex
+
+    if isinstance(index, PhotoIndex):
+        return freeze_scene_cache(index)
+    if isinstance(index, ShardedIndex):
+        return index.frozen()
+    return index
+
+
+@dataclass(frozen=True)
+class _QueryState:
+    """What a worker holds for the whole evaluation (made once per Ray actor)."""
+
+    index: Any
+    ds: PhotosDataset
+    geotagger: Geotagger
+
+
+def _make_state(index: Any, ds: PhotosDataset, geotagger: Geotagger) -> _QueryState:
+    return _QueryState(index, ds, geotagger)
+
+
+def _evaluate_item(state: _QueryState, k: int) -> dict[str, Any]:
+    """The record of query ``k`` of the dataset."""
+    return evaluate_query(state.index, state.ds, state.ds.queries[k], state.geotagger)
+
+
 def evaluate_photos(
     ds: PhotosDataset,
     index: Any,
@@ -315,16 +358,32 @@ def evaluate_photos(
     progress: bool = True,
     index_path: Path | None = None,
     lmap: Any = None,
+    workers: int | None = 1,
+    ray_address: str | None = None,
 ) -> PhotosEvaluation:
     """Geotag every query of ``ds`` against ``index`` with a progress bar on stderr
-    (anchored on ``lmap`` when given)."""
-    from tqdm import tqdm
+    (anchored on ``lmap`` when given).
+
+    The index's scene cache is frozen for the run (:func:`freeze_index`: new scenes are
+    saved, but no query reads one another query of the run wrote), so every record is the
+    same whatever the order. ``workers`` / ``ray_address``
+    (:func:`geosense.parallel.runtime`): 1 geotags the queries in-process, one after the
+    other; otherwise they are spread over Ray actors that each receive the index (its
+    paths: on a cluster, storage every node sees) and the map once. The records are the
+    same either way (except their ``seconds``).
+    """
+    import functools
+
+    from geosense.parallel import runtime
 
     tagger = geotagger or default_geotagger(photo_config, lmap)
-    rows = [
-        evaluate_query(index, ds, q, tagger)
-        for q in tqdm(ds.queries, desc="photos", unit="query", disable=not progress, leave=False)
-    ]
+    frozen = freeze_index(index)
+    with runtime(workers, ray_address) as rt:
+        make = functools.partial(_make_state, frozen, ds, tagger)
+        rows = rt.actor_map(
+            make, _evaluate_item, list(range(len(ds.queries))), desc="photos", unit="query",
+            progress=progress,
+        )  # fmt: skip
     params = {
         "dataset": str(ds.root),
         "dataset_seed": ds.manifest.get("seed"),

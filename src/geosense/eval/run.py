@@ -78,6 +78,8 @@ def eval_photos(
     geotagger: Any = None,
     index: Any = None,
     progress: bool = True,
+    workers: int | None = 1,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Evaluate photo geotagging on ``dataset``; the index is built at ``index_path`` (default
     ``DATASET/index``) or reused when it is already there. ``map_path`` (optional; default
@@ -87,9 +89,13 @@ def eval_photos(
     the collection (:class:`~geosense.errors.MapError`). Writes ``out``; returns
     ``results.json``.
 
-    ``out`` is checked first: a folder that is not a report is refused before any work.
+    ``out`` is checked first: a folder that is not a report is refused before any work (and
+    ``workers`` / ``ray_address``, see :func:`~geosense.eval.photos_eval.evaluate_photos`).
     """
+    from geosense.parallel import check_workers, resolve_address
+
     check_output_dir(out, kind=report.REPORT_KIND)
+    resolve_address(ray_address, check_workers(workers))
     ds = load_photos_dataset(dataset)
     lmap = None
     if map_path is not None:  # checked before an index is built
@@ -99,7 +105,8 @@ def eval_photos(
         check_map_covers_photos(lmap, ds)
     ipath = Path(index_path) if index_path else ds.root / "index"
     if index is None:
-        index = open_index(ds, ipath, rebuild=rebuild_index)
+        index = open_index(ds, ipath, rebuild=rebuild_index, workers=workers,
+                           ray_address=ray_address)  # fmt: skip
     if map_path is None and getattr(index, "map", None):
         # the map the index remembers (`photos index --map`); missing or changed: MapError
         from geosense.maps import LandmarkMap
@@ -116,7 +123,7 @@ def eval_photos(
         geotagger = sharded_geotagger(ds, photo_config, map_dir=map_path)
     ev = evaluate_photos(
         ds, index, cfg, photo_config=photo_config, geotagger=geotagger, progress=progress,
-        index_path=ipath, lmap=lmap,
+        index_path=ipath, lmap=lmap, workers=workers, ray_address=ray_address,
     )  # fmt: skip
     return report.write_photos_report(ev, ds, out, lmap=lmap)
 

@@ -37,10 +37,12 @@ __all__ = [
     "SCENE_VERSION",
     "cached_scenes",
     "find_cached_scene",
+    "freeze_scene_cache",
     "load_cached_scene",
     "load_scene",
     "save_scene",
     "scene_key",
+    "scene_keys",
 ]
 
 log = logging.getLogger(__name__)
@@ -139,8 +141,9 @@ def cached_scenes(idx: PhotoIndex) -> list[dict[str, Any]]:
     out: list[dict[str, Any]] = []
     if not idx.scenes_dir.is_dir():
         return out
+    visible = getattr(idx, "visible_scenes", None)
     for folder in sorted(p for p in idx.scenes_dir.iterdir() if p.is_dir()):
-        if folder.name.startswith("."):
+        if folder.name.startswith(".") or (visible is not None and folder.name not in visible):
             continue
         d = _read_manifest(folder)
         if d is None:
@@ -149,6 +152,29 @@ def cached_scenes(idx: PhotoIndex) -> list[dict[str, Any]]:
             continue
         out.append(d)
     return out
+
+
+def scene_keys(root: Path) -> frozenset[str]:
+    """Keys of the scenes cached in the index at ``root`` now (folder names; temporary
+    folders of scenes being written excluded; nothing is read or checked)."""
+    d = Path(root) / "scenes"
+    if not d.is_dir():
+        return frozenset()
+    return frozenset(p.name for p in d.iterdir() if p.is_dir() and not p.name.startswith("."))
+
+
+def freeze_scene_cache(idx: PhotoIndex, keys: frozenset[str] | None = None) -> PhotoIndex:
+    """A view of ``idx`` that finds only the scenes cached now (or ``keys``): queries answered
+    through it give the same answers in any order and on any number of workers, because none
+    of them reads a scene another one wrote meanwhile (new scenes are still saved, for later
+    runs). Already frozen: kept as it is."""
+    import dataclasses
+
+    if idx.visible_scenes is not None and keys is None:
+        return idx
+    return dataclasses.replace(
+        idx, visible_scenes=scene_keys(idx.root) if keys is None else frozenset(keys)
+    )
 
 
 def _is_other_version(folder: Path) -> bool:

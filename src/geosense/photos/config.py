@@ -143,6 +143,18 @@ class IndexConfig:
     def presets(cls) -> dict[str, IndexConfig]:
         return {"fast": cls(first_octave=0)}
 
+    @property
+    def threads(self) -> int:
+        """Threads pycolmap is given: ``num_threads``, or for -1 ("all cores") the CPUs this
+        process may run on (:func:`geosense.parallel.default_threads`: its task's CPUs inside
+        a Ray worker, the affinity mask under ``taskset``), not COLMAP's count of the
+        machine's cores, so N workers on N cores do not each start N threads."""
+        if self.num_threads > 0:
+            return self.num_threads
+        from geosense.parallel import default_threads
+
+        return default_threads()
+
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> IndexConfig:
         """:func:`geosense.config.load` of ``d`` (unknown keys and bad values are errors)."""
@@ -156,7 +168,7 @@ class IndexConfig:
         eo.max_image_size = self.max_image_size
         eo.sift.max_num_features = self.max_num_features
         eo.sift.first_octave = self.first_octave
-        eo.num_threads = self.num_threads
+        eo.num_threads = self.threads
         eo.use_gpu = False
         return eo
 

@@ -114,6 +114,10 @@ class PhotoIndex:
     visual_index_sha256: str | None = None
     map: dict[str, Any] | None = None
     """The map the index remembers (``photos index --map``; :mod:`geosense.photos.map_record`)."""
+    visible_scenes: frozenset[str] | None = None
+    """When set, the only cached scenes this view of the index finds (their keys): an
+    evaluation's snapshot of the cache (:func:`geosense.photos.cache.freeze_scene_cache`), so a
+    query's answer does not depend on which other queries ran before it. Not stored."""
 
     @property
     def db_path(self) -> Path:
@@ -853,7 +857,7 @@ def retrieve(
     opts.vocab_tree_path = idx.vocab_path
     opts.num_images = top_k + 1
     opts.num_images_after_verification = top_k + 1 if verify else 0
-    opts.num_threads = idx.config.num_threads
+    opts.num_threads = idx.config.threads
     with query_database(features) as (db, qid):
         try:
             gen = pycolmap.VocabTreePairGenerator(opts, db, [qid])

@@ -81,7 +81,7 @@ def match_query(
             write_query(db, query, "__query__")
         match_pairs(
             db_path, [("__query__", scratch_name(i)) for i in ids], Path(tmp),
-            num_threads=idx.config.num_threads, seed=seed,
+            num_threads=idx.config.threads, seed=seed,
         )  # fmt: skip
         out = []
         with database(db_path) as db:

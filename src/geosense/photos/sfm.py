@@ -182,9 +182,18 @@ def query_image_name(query_sha256: str) -> str:
 def _scratch_database(idx: PhotoIndex, names: list[str], db_path: Path) -> list[tuple[int, int]]:
     """Copy the photos ``names`` (named by :func:`~geosense.photos.colmap.scratch_name`) and the
     two-view geometries the index has between them into a new scratch database; returns the
-    image-id pairs still to match."""
+    image-id pairs still to match.
+
+    Each pair is ``(smaller id, larger id)``: matching is not symmetric in its last digits,
+    so a pair is matched the same way whichever query's cluster (in whichever order) asks
+    for it first, and the geometries stored in the index do not depend on the order the
+    queries ran in."""
     ids = [idx.image_ids[n] for n in names]
-    pairs = [(ids[a], ids[b]) for a in range(len(ids)) for b in range(a + 1, len(ids))]
+    pairs = [
+        (min(ids[a], ids[b]), max(ids[a], ids[b]))
+        for a in range(len(ids))
+        for b in range(a + 1, len(ids))
+    ]
     with index_lock(idx.root), database(idx.db_path) as src, database(db_path) as dst:
         for iid in ids:
             copy_image(src, dst, iid, keep_id=True, name=scratch_name(iid))
@@ -275,7 +284,7 @@ def reconstruct(
     """
     quiet_colmap()
     seed_colmap(seed)
-    nt = idx.config.num_threads
+    nt = idx.config.threads
     with tempfile.TemporaryDirectory(prefix="geosense-scene-") as tmp:
         db_path = Path(tmp) / "scene.db"
         missing = _scratch_database(idx, names, db_path)

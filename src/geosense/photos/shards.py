@@ -159,6 +159,21 @@ class ShardedIndex:
     margin_m: float
     shards: tuple[ShardInfo, ...]
     no_gps: tuple[str, ...]
+    visible_scenes: Mapping[str, frozenset[str]] | None = None
+    """When set, per shard folder the only cached scenes a query finds (an evaluation's
+    snapshot: :meth:`frozen`). Not stored."""
+
+    def frozen(self) -> ShardedIndex:
+        """This index with every shard's scene cache frozen as it is now
+        (:func:`geosense.photos.cache.freeze_scene_cache`); already frozen: itself."""
+        import dataclasses
+
+        from geosense.photos.cache import scene_keys
+
+        if self.visible_scenes is not None:
+            return self
+        keys = {s.folder: scene_keys(self.root / s.folder) for s in self.shards}
+        return dataclasses.replace(self, visible_scenes=keys)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> ShardedIndex:
@@ -365,12 +380,19 @@ class _ShardQuery:
     image: str
     config: Any
     map_dir: str | None = None
+    scenes: frozenset[str] | None = None
 
 
 def _locate_in_shard(q: _ShardQuery) -> Any:
     from geosense.photos.locate import geotag_photo
 
-    return geotag_photo(q.shard_dir, q.image, config=q.config, lmap=q.map_dir)
+    index: Any = q.shard_dir
+    if q.scenes is not None:
+        from geosense.photos.cache import freeze_scene_cache
+        from geosense.photos.index import PhotoIndex
+
+        index = freeze_scene_cache(PhotoIndex.load(q.shard_dir), q.scenes)
+    return geotag_photo(index, q.image, config=q.config, lmap=q.map_dir)
 
 
 def _rank(res: Any) -> tuple[float, float, float]:
@@ -416,7 +438,12 @@ def locate_sharded(
     else:
         chosen = list(idx.shards)
     md = None if map_dir is None else str(map_dir)
-    jobs = [_ShardQuery(str(idx.root / s.folder), str(image), config, md) for s in chosen]
+    vis = idx.visible_scenes
+    jobs = [
+        _ShardQuery(str(idx.root / s.folder), str(image), config, md,
+                    None if vis is None else vis.get(s.folder, frozenset()))
+        for s in chosen
+    ]  # fmt: skip
     with runtime(workers, ray_address) as rt:
         results = rt.map_ordered(_locate_in_shard, jobs, desc="shards", unit="shard",
                                  progress=len(jobs) > 1)  # fmt: skip

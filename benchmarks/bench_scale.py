@@ -13,6 +13,8 @@ side by side in one run, plus the per-photo and per-shard costs docs/scale.md pl
    1`` (in-process, ONNX Runtime on every core), ``--workers 2``, and ``--workers 1`` pinned to
    one CPU (``taskset -c 0``: per-CPU scaling): results.json identical (per-pose ``seconds``
    aside) and the figures byte-identical.
+   ``--only eval_photos``: ``geosense eval photos`` of a simulated 60-photo collection with
+   6 queries, the same three ways, each on a copy of one fresh index (cold scene cache).
 3. Per-photo costs of one index (SIFT seconds, vocabulary + inverted-file seconds, bytes per
    photo on disk) and retrieval time per query against synthetic indexes of three sizes
    (random SIFT-like descriptors; the cost curve, not accuracy).
@@ -45,6 +47,7 @@ from _common import REPO, save
 
 GEOSENSE = [sys.executable, "-m", "geosense"]
 SEED = 2026
+PARTS = ["index", "eval", "eval_cpu", "eval_photos", "retrieval", "sharded"]
 
 
 def _load() -> float:
@@ -259,6 +262,56 @@ def bench_eval(
     }
 
 
+def bench_eval_photos(
+    work: Path, m: Any, map_dir: Path, n_photos: int, n_queries: int, interleave: bool = False
+) -> dict[str, Any]:
+    """``geosense eval photos DATASET --map MAP`` of a simulated crowd collection, each run on
+    its own copy of one fresh index (cold scene cache: every query reconstructs its scene):
+    ``--workers 1`` (in-process, COLMAP's matching threads on every core), ``--workers 2``
+    (2 Ray actors, 1 thread each) and ``--workers 1`` pinned to one CPU (per-CPU scaling);
+    results.json identical (``seconds`` and the index path aside)."""
+    import shutil
+
+    from geosense.photos.index import build_index
+    from geosense.sim.scenarios import simulate_photos
+
+    ds = work / "photos-eval-ds"
+    simulate_photos(m, ds, photos=n_photos, queries=n_queries, seed=SEED, progress=False)
+    build_index(ds / "collection", work / "pe-index", gps_csv=ds / "collection.csv")
+    runs: dict[str, Any] = {}
+    order = ("1", "2", "p", "p", "2", "1") if interleave else ("1", "2", "p")
+    for k, w in enumerate(order):
+        idx = work / f"pe-index-{k}"
+        shutil.copytree(work / "pe-index", idx)
+        args = ["eval", "photos", str(ds), "--index", str(idx), "--map", str(map_dir),
+                "--views", "0", "--workers", "2" if w == "2" else "1",
+                "-o", str(work / f"pe-report{w}")]  # fmt: skip
+        r = _run(args, work, pin=w == "p")
+        print(f"  eval photos [{w}]: {r}", flush=True)
+        key = {"1": "workers_1", "2": "workers_2", "p": "workers_1_one_cpu"}[w]
+        runs.setdefault(key, r)
+        runs.setdefault(f"all_{key}", []).append(r)
+
+    def rows(w: str) -> Any:
+        doc = json.loads((work / f"pe-report{w}" / "results.json").read_text())
+        return _strip_seconds(doc["per_query"])
+
+    a, b, c = rows("1"), rows("2"), rows("p")
+    tot = {
+        k: sum(r["wall_s"] for r in runs[f"all_{k}"])
+        for k in ("workers_1", "workers_2", "workers_1_one_cpu")
+    }
+    return {
+        "n_photos": n_photos,
+        "n_queries": n_queries,
+        "located": sum(r["status"] == "ok" for r in a),
+        "runs": runs,
+        "speedup_2_vs_1": round(tot["workers_1"] / tot["workers_2"], 3),
+        "speedup_2_vs_1_one_cpu": round(tot["workers_1_one_cpu"] / tot["workers_2"], 3),
+        "identical": {"per_query_without_seconds": a == b, "one_cpu": a == c},
+    }
+
+
 def bench_eval_cpu(work: Path, m: Any, map_dir: Path, n_poses: int) -> dict[str, Any]:
     """Where ``eval signs --mode images`` spends its CPU, in-process (ONNX Runtime on every
     core) and on 2 Ray actors (1 thread each): CPU seconds per pose measured inside the
@@ -460,18 +513,20 @@ def main() -> None:
         "--skip",
         nargs="*",
         default=[],
-        choices=["index", "eval", "eval_cpu", "retrieval", "sharded"],
+        choices=PARTS,
     )
-    ap.add_argument("--only", choices=["index", "eval", "eval_cpu", "retrieval", "sharded"])
+    ap.add_argument("--only", choices=PARTS)
     ap.add_argument("--interleave", action="store_true", help="runs 1, 2, 2, 1 workers")
     ap.add_argument("--name", help="results file name (default from --only/--interleave)")
     ap.add_argument("--sharded-photos", type=int, default=120)
+    ap.add_argument("--eval-photos", type=int, default=60, help="collection of eval_photos")
+    ap.add_argument("--eval-queries", type=int, default=6)
     ap.add_argument("--sharded-queries", type=int, default=12)
     a = ap.parse_args()
     if a.quick:
         a.photos, a.poses = 12, 4
-    parts = ["index", "eval", "eval_cpu", "retrieval", "sharded"]
-    a.skip = [p for p in parts if p != a.only] if a.only else a.skip
+        a.eval_photos, a.eval_queries = 24, 2
+    a.skip = [p for p in PARTS if p != a.only] if a.only else a.skip
     import pyrosm
 
     from geosense.maps import LandmarkMap
@@ -497,6 +552,11 @@ def main() -> None:
         if "eval_cpu" not in a.skip:
             print(f"eval signs CPU per pose, {a.poses} poses:", flush=True)
             results["eval_signs_cpu"] = bench_eval_cpu(work, m, map_dir, a.poses)
+        if "eval_photos" not in a.skip:
+            print(f"eval photos, {a.eval_photos} photos, {a.eval_queries} queries:", flush=True)
+            results["eval_photos"] = bench_eval_photos(
+                work, m, map_dir, a.eval_photos, a.eval_queries, a.interleave
+            )
         if "retrieval" not in a.skip:
             print("retrieval time per query vs index size (synthetic descriptors):", flush=True)
             sizes = (100, 400, 1600) if not a.quick else (20, 40, 80)
@@ -507,7 +567,7 @@ def main() -> None:
                 work, a.sharded_photos, a.sharded_queries, 1000.0
             )
     results["load_at_end"] = _load()
-    for k in ("photos_index", "eval_signs_images"):
+    for k in ("photos_index", "eval_signs_images", "eval_photos"):
         if k in results:
             r = results[k]
             print(f"{k}: speed-up 2 vs 1 worker {r['speedup_2_vs_1']}x, identical {r['identical']}")

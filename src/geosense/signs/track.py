@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
@@ -70,7 +70,7 @@ from geosense.signs.particles import (
     propose_particles,
     weighted_quantile,
 )
-from geosense.signs.walk_file import Leg, WalkInput, load_walk, parse_walk
+from geosense.signs.walk_file import Leg, WalkInput, WalkStep, load_walk, parse_walk
 from geosense.signs.words import clean_readings
 
 if TYPE_CHECKING:
@@ -130,9 +130,19 @@ class TrackConfig:
         independent).
     min_matched : a pose is located only when the belief rests on at least this many matched
         observations since initialization [2] (``min_observations`` of a single pose).
-    init_texts : the filter starts at the first step where at least this many distinct texts
-        match the map [2], or one with a GPS fix (``use_gps``): one stray word (a house number,
-        "ATM") matches some landmark somewhere, and nothing else would say where.
+    init_texts : with ``init_rule="texts"``, the filter starts at the first step where at
+        least this many distinct texts match the map [2], or one with a GPS fix (``use_gps``).
+    init_rule : when the filter starts [``"confident"``]: at the first step whose single-pose
+        answer (:func:`~geosense.signs.locate.locate_signs` on the step's observations, with
+        ``sign`` and the step's GPS fix when ``use_gps``) is ``"ok"``: the single-pose engine's
+        own doubts (a mode resting on one independent sign, an answer far from the GPS fix, a
+        second hypothesis close) keep a track from starting on two stray words ("EINGANG" and
+        "107" both match something 1 km away) or on one word the GPS fix contradicts.
+        And the answer must rest on ``init_texts`` distinct texts read in full (a candidate
+        within its reading range of the answer with match probability ``p(t | l) >=
+        init_min_match``), a GPS fix counting as one.
+        ``"texts"``: the ``init_texts`` rule above (the first version; it started 280-1040 m
+        off on 2 of 10 Helsinki walks, ``docs/signs.md``).
     mode_window_m : mean-shift window of the estimate [10] m.
     radius_quantile : ``radius_m`` quantile of the particles' distances [0.68].
     max_radius_m : a pose is located (``"ok"``) when its radius is at most this [25] m ...
@@ -171,6 +181,8 @@ class TrackConfig:
     likelihood_power: float = 0.3
     min_matched: int = 2
     init_texts: int = 2
+    init_rule: Literal["confident", "texts"] = "confident"
+    init_min_match: float = 0.9
     mode_window_m: float = 10.0
     radius_quantile: float = 0.68
     max_radius_m: float = 25.0
@@ -203,10 +215,13 @@ class TrackConfig:
             "gps_outlier_prob",
             "gps_outlier_sigma_m",
             "likelihood_power",
+            "init_min_match",
         ):
             v = getattr(self, name)
             if not math.isfinite(v) or v < 0:
                 raise bad(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.init_rule not in ("confident", "texts"):
+            raise bad(f"init_rule must be 'confident' or 'texts', got {self.init_rule!r}")
         if self.sensor_model not in ("walk", "config"):
             raise bad(f"sensor_model must be 'walk' or 'config', got {self.sensor_model!r}")
         if not 10 <= self.n_particles <= 1_000_000:
@@ -222,6 +237,7 @@ class TrackConfig:
             "radius_quantile",
             "gps_outlier_prob",
             "min_probability",
+            "init_min_match",
         ):
             if getattr(self, name) > 1:
                 raise bad(f"{name} must be in [0, 1]")
@@ -612,6 +628,35 @@ def _init(
     return _Particles(x, s, b, w)
 
 
+def _can_start(
+    ctx: _Context, step: WalkStep, live: Sequence[Observation], gps: _RobustGps | None
+) -> bool:
+    """Whether the filter may start at ``step`` (``TrackConfig.init_rule``)."""
+    cfg = ctx.cfg
+    if not live:
+        return False
+    if cfg.init_rule == "texts":
+        need = 1 if gps is not None else cfg.init_texts
+        return len({o.reading.tokens for o in live}) >= need
+    from geosense.signs.locate import locate_signs
+
+    # the single-pose answer is a deterministic check here: its own seed, not the walk's draws
+    sc = replace(cfg.sign, use_gps=cfg.use_gps and gps is not None)
+    est = locate_signs(ctx.m, step.observations, rng=np.random.default_rng(0), config=sc)
+    if not est.ok or est.xy is None:
+        return False
+    full = 0
+    for t in {o.reading.tokens for o in live}:
+        for o in live:
+            if o.reading.tokens != t:
+                continue
+            c = o.candidates[o.probs >= cfg.init_min_match]
+            if len(c) and bool(np.any(np.hypot(*(ctx.m.xy[c] - est.xy).T) <= ctx.ranges[c])):
+                full += 1
+                break
+    return full + int(gps is not None) >= cfg.init_texts
+
+
 def _logsumexp(a: NDArray[np.float64]) -> float:
     m = float(np.max(a)) if len(a) else -math.inf
     if not math.isfinite(m):
@@ -751,9 +796,7 @@ def track_signs(
         if pt is not None and step.odometry is not None:
             pt.x, pt.b = predict(pt.x, pt.s, pt.b, step.odometry, model, gen)
         if pt is None:
-            need = 1 if gps is not None else cfg.init_texts
-            enough = len({o.reading.tokens for o in live}) >= need
-            pt = _init(ctx, live, gps, model, gen) if live and enough else None
+            pt = _init(ctx, live, gps, model, gen) if _can_start(ctx, step, live, gps) else None
             if pt is None:
                 row["update"] = "none"
                 filtered.append(None)

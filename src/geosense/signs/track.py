@@ -783,6 +783,7 @@ def track_signs(
     pt: _Particles | None = None
     n_seen = 0  # matched observations since initialization
     hist: list[NDArray[np.float64]] = []  # per step, positions aligned with pt (ancestry)
+    before: list[tuple[list[Observation], _RobustGps | None]] = []  # steps before the start
     info: list[dict[str, Any]] = []
     filtered: list[TrackedPose | None] = []
     for k, step in enumerate(walk.steps):
@@ -798,11 +799,13 @@ def track_signs(
         if pt is None:
             pt = _init(ctx, live, gps, model, gen) if _can_start(ctx, step, live, gps) else None
             if pt is None:
+                before.append((live, gps))
                 row["update"] = "none"
                 filtered.append(None)
                 continue
             row["update"] = "init"
             hist = _backtrack(pt, walk, k, model, gen)
+            pt.w = _weigh_past(ctx, pt.w, hist, before)
         else:
             pt, rec = _update(ctx, pt, live, gps, gen)
             for h in hist:  # a re-drawn particle has no past (NaN: not in the smoother there)
@@ -847,6 +850,30 @@ def _smoothed(
     if float(w[has].sum()) < 0.5:
         return forward
     return _pose(ctx, k, pose_id, x[has], w[has] / w[has].sum(), row, n_seen)
+
+
+def _weigh_past(
+    ctx: _Context,
+    w: NDArray[np.float64],
+    past: Sequence[NDArray[np.float64]],
+    evidence: Sequence[tuple[Sequence[Observation], _RobustGps | None]],
+) -> NDArray[np.float64]:
+    """The start's weights ``w (P,)`` times what the steps before it saw (their words, too few
+    to start on, tempered like every step, and their GPS fixes), evaluated on each particle's
+    walked-back positions ``past[j] (P, 2)``: the walk is read as a whole, so a start at the
+    last stop still uses the signs read on the way there."""
+    cfg = ctx.cfg
+    logw = np.log(np.maximum(w, 1e-300))
+    for x, (live, gps) in zip(past, evidence, strict=True):
+        if live:
+            ll = observation_log_likelihood(
+                live, ctx.m.xy, ctx.ranges, x, cfg.sign, sight=ctx.sight
+            )
+            logw = logw + cfg.likelihood_power * ll
+        if gps is not None:
+            logw = logw + gps.log_density(x)
+    out = _normalized(logw)
+    return w if out is None else out
 
 
 def _backtrack(

@@ -12,8 +12,11 @@ too. Reported per map and setting, side by side: mean / median error of the loca
 share of poses located, the errors on the poses both located, and the share of located poses
 whose truth lies inside ``radius_m``.
 
-Run: ``.venv/bin/python benchmarks/bench_track.py [--walks N] [--steps K] [--seed S]``; writes
-``benchmarks/results/track.json`` (``--name``).
+Also per method: the confident far-off answers (``ok_far_confident``: "ok", > 50 m from the
+truth, radius < 50 m; target 0) and the share of "ambiguous" poses.
+
+Run: ``.venv/bin/python benchmarks/bench_track.py [--walks N] [--steps K] [--seed S]
+[--set KEY=VALUE ...]``; writes ``benchmarks/results/track.json`` (``--name``).
 """
 
 from __future__ import annotations
@@ -43,9 +46,22 @@ from geosense.sim.walks import WalkConfig
 CITIES = {"munich": "munich_altstadt.osm.pbf", "helsinki": "helsinki.osm.pbf"}
 
 
-def _stats(err: list[float], n: int) -> dict[str, Any]:
+def _stats(
+    err: list[float], n: int, radius: list[float] | None = None, status: list[str] | None = None
+) -> dict[str, Any]:
+    """Errors of the located ("ok") poses (NaN: not located) over ``n`` poses; with
+    ``radius`` and ``status``: the confident far-off answers ("ok", > 50 m off, radius < 50 m)
+    and the share of "ambiguous" poses."""
     e = np.asarray([v for v in err if np.isfinite(v)])
+    extra: dict[str, Any] = {}
+    if radius is not None:
+        ea, ra = np.asarray(err, float), np.asarray(radius, float)
+        ok = np.isfinite(ea)
+        extra["ok_far_confident"] = int(np.sum(ok & (ea > 50) & (ra < 50)))
+    if status is not None:
+        extra["ambiguous_share"] = sum(s == "ambiguous" for s in status) / n if n else 0.0
     return {
+        **extra,
         "n_poses": n,
         "n_located": len(e),
         "located_share": len(e) / n if n else 0.0,
@@ -61,7 +77,15 @@ def _inside(err: list[float], radius: list[float]) -> float | None:
     return sum(e <= r for e, r in pairs) / len(pairs) if pairs else None
 
 
-def run_city(name: str, osm: Path, walks: int, steps: int, seed: int, work: Path) -> dict:
+def run_city(
+    name: str,
+    osm: Path,
+    walks: int,
+    steps: int,
+    seed: int,
+    work: Path,
+    overrides: dict[str, Any] | None = None,
+) -> dict:
     m_dir = work / f"{name}-map"
     build_map(osm).save(m_dir)
     m = LandmarkMap.load(m_dir)
@@ -77,10 +101,11 @@ def run_city(name: str, osm: Path, walks: int, steps: int, seed: int, work: Path
     out: dict[str, Any] = {"walks": walks, "steps": steps, "seed": seed, "simulate_s": sim_s}
     for use_gps in (True, False):
         single_e, single_r, track_e, track_r, fwd_e, fwd_r = [], [], [], [], [], []
+        single_s, track_s, fwd_s = [], [], []
         one_sign = {"single": 0, "track": 0, "n": 0}
         t_single = t_track = 0.0
         scfg = SignConfig(use_gps=use_gps)
-        tcfg = TrackConfig(use_gps=use_gps, sign=scfg)
+        tcfg = TrackConfig(use_gps=use_gps, sign=scfg).replace(**(overrides or {}))
         for wf in sorted((ds / "walks").glob("walk_*.json")):
             walk = load_walk(wf)
             t0 = time.process_time()
@@ -96,13 +121,17 @@ def run_city(name: str, osm: Path, walks: int, steps: int, seed: int, work: Path
                     )  # fmt: skip
                     e1 = float(np.hypot(*(est.xy - xy))) if est.ok else np.nan
                     r1 = float(est.radius_m) if est.ok else np.nan
+                    single_s.append(est.status)
                 else:
                     e1 = r1 = np.nan
+                    single_s.append("unknown")
                 t_single += time.process_time() - t0
                 e2 = float(np.hypot(*(tp.xy - xy))) if tp.ok else np.nan
                 r2 = float(tp.radius_m) if tp.ok else np.nan
                 fwd_e.append(float(np.hypot(*(fp.xy - xy))) if fp.ok else np.nan)
                 fwd_r.append(float(fp.radius_m) if fp.ok else np.nan)
+                track_s.append(tp.status)
+                fwd_s.append(fp.status)
                 single_e.append(e1)
                 single_r.append(r1)
                 track_e.append(e2)
@@ -114,9 +143,9 @@ def run_city(name: str, osm: Path, walks: int, steps: int, seed: int, work: Path
         n = len(single_e)
         both = [i for i in range(n) if np.isfinite(single_e[i]) and np.isfinite(track_e[i])]
         res = {
-            "single": _stats(single_e, n),
-            "track": _stats(track_e, n),
-            "track_forward_only": _stats(fwd_e, n),
+            "single": _stats(single_e, n, single_r, single_s),
+            "track": _stats(track_e, n, track_r, track_s),
+            "track_forward_only": _stats(fwd_e, n, fwd_r, fwd_s),
             "both_located": {
                 "n": len(both),
                 "single_mean_m": float(np.mean([single_e[i] for i in both])) if both else None,
@@ -153,7 +182,9 @@ def _print(name: str, r: dict) -> None:
             f"{f(t['median_m'])} located {t['located_share']:.0%} | both ({b['n']}): "
             f"{f(b['single_mean_m'])} vs {f(b['track_mean_m'])} | forward-only: mean "
             f"{f(x['track_forward_only']['mean_m'])} located "
-            f"{x['track_forward_only']['located_share']:.0%} | inside radius "
+            f"{x['track_forward_only']['located_share']:.0%} | ok > 50 m off: single "
+            f"{s['ok_far_confident']} track {t['ok_far_confident']} | ambiguous: single "
+            f"{s['ambiguous_share']:.0%} track {t['ambiguous_share']:.0%} | inside radius "
             f"{x['truth_inside_radius']}"
         )
 
@@ -166,13 +197,26 @@ def main() -> None:
     ap.add_argument("--cities", default="munich,helsinki")
     ap.add_argument("--no-save", action="store_true")
     ap.add_argument("--name", default="track", help="results/<name>.json [track]")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a TrackConfig setting for the tracker (e.g. init_rule=texts); repeatable",
+    )
     a = ap.parse_args()
+    from geosense import config as cfgload
+
+    overrides = cfgload.settings(a.set)
     osm = shared_data() / "osm"
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in a.cities.split(","):
-            results[name] = run_city(name, osm / CITIES[name], a.walks, a.steps, a.seed, Path(tmp))
+            results[name] = run_city(
+                name, osm / CITIES[name], a.walks, a.steps, a.seed, Path(tmp), overrides
+            )
             _print(name, results[name])
+    results["track_overrides"] = overrides
     if not a.no_save:
         save(a.name, results)
 

@@ -76,6 +76,7 @@ from geosense.signs.words import clean_readings
 if TYPE_CHECKING:
     from geosense.maps import LandmarkMap
     from geosense.signs.particles import SightModel
+    from geosense.signs.results import Estimate
 
 __all__ = [
     "MotionModel",
@@ -85,12 +86,16 @@ __all__ = [
     "effective_sample_size",
     "motion_model_of",
     "predict",
+    "split_belief",
     "systematic_resample",
     "track_signs",
 ]
 
 NO_SIGN_YET = "no sign read yet"
 UNCERTAIN = "uncertain"
+SPLIT = "two places explain the walk"
+NOT_STARTED = "no confident start yet"
+AMBIGUOUS = "ambiguous"
 
 
 # --------------------------------------------------------------------------------- config
@@ -630,21 +635,22 @@ def _init(
 
 def _can_start(
     ctx: _Context, step: WalkStep, live: Sequence[Observation], gps: _RobustGps | None
-) -> bool:
-    """Whether the filter may start at ``step`` (``TrackConfig.init_rule``)."""
+) -> tuple[bool, Estimate | None]:
+    """Whether the filter may start at ``step`` (``TrackConfig.init_rule``), and the step's
+    single-pose answer when it was asked."""
     cfg = ctx.cfg
     if not live:
-        return False
+        return False, None
     if cfg.init_rule == "texts":
         need = 1 if gps is not None else cfg.init_texts
-        return len({o.reading.tokens for o in live}) >= need
+        return len({o.reading.tokens for o in live}) >= need, None
     from geosense.signs.locate import locate_signs
 
     # the single-pose answer is a deterministic check here: its own seed, not the walk's draws
     sc = replace(cfg.sign, use_gps=cfg.use_gps and gps is not None)
     est = locate_signs(ctx.m, step.observations, rng=np.random.default_rng(0), config=sc)
     if not est.ok or est.xy is None:
-        return False
+        return False, est
     full = 0
     for t in {o.reading.tokens for o in live}:
         for o in live:
@@ -654,7 +660,7 @@ def _can_start(
             if len(c) and bool(np.any(np.hypot(*(ctx.m.xy[c] - est.xy).T) <= ctx.ranges[c])):
                 full += 1
                 break
-    return full + int(gps is not None) >= cfg.init_texts
+    return full + int(gps is not None) >= cfg.init_texts, est
 
 
 def _logsumexp(a: NDArray[np.float64]) -> float:
@@ -784,8 +790,9 @@ def track_signs(
     n_seen = 0  # matched observations since initialization
     hist: list[NDArray[np.float64]] = []  # per step, positions aligned with pt (ancestry)
     before: list[tuple[list[Observation], _RobustGps | None]] = []  # steps before the start
+    read_any = False  # a word matched the map before the start
     info: list[dict[str, Any]] = []
-    filtered: list[TrackedPose | None] = []
+    filtered: list[TrackedPose] = []
     for k, step in enumerate(walk.steps):
         gps = _gps(ctx, step.observations)
         live = _evidence(ctx, step.observations, gps)
@@ -797,11 +804,13 @@ def track_signs(
         if pt is not None and step.odometry is not None:
             pt.x, pt.b = predict(pt.x, pt.s, pt.b, step.odometry, model, gen)
         if pt is None:
-            pt = _init(ctx, live, gps, model, gen) if _can_start(ctx, step, live, gps) else None
+            start, est = _can_start(ctx, step, live, gps)
+            pt = _init(ctx, live, gps, model, gen) if start else None
+            read_any = read_any or bool(live)
             if pt is None:
                 before.append((live, gps))
                 row["update"] = "none"
-                filtered.append(None)
+                filtered.append(_not_started(k, step.pose_id, row, est, read_any))
                 continue
             row["update"] = "init"
             hist = _backtrack(pt, walk, k, model, gen)
@@ -820,10 +829,7 @@ def track_signs(
             idx = systematic_resample(pt.w, gen)
             pt = pt.take(idx)
             hist = [h[idx] for h in hist]
-    forward = tuple(
-        f if f is not None else _no_sign(k, walk.steps[k].pose_id, info[k])
-        for k, f in enumerate(filtered)
-    )
+    forward = tuple(filtered)
     if not cfg.smooth or pt is None:
         return Track(walk.walk_id, forward, model, forward)
     smoothed = tuple(
@@ -894,11 +900,50 @@ def _backtrack(
     return out[::-1]
 
 
-def _no_sign(k: int, pose_id: int | None, row: Mapping[str, Any]) -> TrackedPose:
-    return TrackedPose(
-        k, pose_id, "unknown", NO_SIGN_YET, None, None, None, "none",
-        int(row["n_readings"]), int(row["n_matched"]),
-    )  # fmt: skip
+def _not_started(
+    k: int, pose_id: int | None, row: Mapping[str, Any], est: Estimate | None, read_any: bool
+) -> TrackedPose:
+    """A step before the filter started: the single-pose answer when it is ``"ambiguous"``
+    (located, with its radius covering the hypotheses), else ``"unknown"`` (reason ``"no
+    sign read yet"`` or, once a word matched the map, ``"no confident start yet"``)."""
+    n = (int(row["n_readings"]), int(row["n_matched"]))
+    if est is not None and est.status == AMBIGUOUS and est.lat is not None and est.xy is not None:
+        return TrackedPose(
+            k, pose_id, AMBIGUOUS, est.reason, est.lat, est.lon, est.radius_m, "none", *n,
+            probability=est.hypotheses[0].probability if est.hypotheses else None,
+            xy=np.asarray(est.xy, np.float64),
+        )  # fmt: skip
+    why = NOT_STARTED if read_any else NO_SIGN_YET
+    return TrackedPose(k, pose_id, "unknown", why, None, None, None, "none", *n)
+
+
+def split_belief(
+    x: NDArray[np.float64],
+    w: NDArray[np.float64],
+    centre: NDArray[np.float64],
+    share: float,
+    cfg: TrackConfig,
+) -> bool:
+    """Whether the belief ``x (P, 2)`` m, ``w (P,)`` holds a second place: the densest
+    cluster of the particles farther than ``sign.ambiguous_separation_m`` from ``centre``
+    ``(2,)`` holds at least ``sign.ambiguous_ratio`` of the best cluster's mass ``share``
+    (the rule of a single pose's ``"ambiguous"``, :func:`~geosense.signs.locate.ambiguity`).
+
+    >>> x = np.array([[0.0, 0.0], [1.0, 0.0], [300.0, 0.0], [301.0, 0.0]])
+    >>> cfg = TrackConfig()
+    >>> split_belief(x, np.full(4, 0.25), np.array([0.5, 0.0]), 0.5, cfg)
+    True
+    >>> split_belief(x, np.array([0.45, 0.45, 0.05, 0.05]), np.array([0.5, 0.0]), 0.9, cfg)
+    False
+    """
+    sc = cfg.sign
+    if not sc.flag_ambiguous or share <= 0:
+        return False
+    far = np.hypot(*(x - centre).T) > sc.ambiguous_separation_m
+    if float(w[far].sum()) < sc.ambiguous_ratio * share:
+        return False
+    _, other = _mode(x[far], w[far], cfg.mode_window_m)
+    return other >= sc.ambiguous_ratio * share
 
 
 def _pose(
@@ -917,11 +962,14 @@ def _pose(
     radius = math.hypot(spread, cfg.radius_floor_m)
     lat, lon = ctx.m.frame.to_latlon(centre[0], centre[1])
     ok = radius <= cfg.max_radius_m and n_seen >= cfg.min_matched and share >= cfg.min_probability
+    status, reason = ("ok", None) if ok else ("unknown", UNCERTAIN)
+    if n_seen >= cfg.min_matched and split_belief(x, w, centre, share, cfg):
+        status, reason = AMBIGUOUS, SPLIT
     return TrackedPose(
         step=k,
         pose_id=pose_id,
-        status="ok" if ok else "unknown",
-        reason=None if ok else UNCERTAIN,
+        status=status,
+        reason=reason,
         lat=float(lat),
         lon=float(lon),
         radius_m=float(radius),

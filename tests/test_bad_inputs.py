@@ -948,6 +948,18 @@ INPUT_CASES = [
         setup=_ONE_STEP_WALK,
     ),
     Case(
+        "track-bad-init-rule",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json", "--set", "init_rule=first"),
+        "init_rule must be one of 'confident', 'texts'",
+        setup=_ONE_STEP_WALK,
+    ),
+    Case(
+        "track-init-min-match-above-one",
+        ("signs", "track", "--map", "{map}", "{bad}/w.json", "--set", "init_min_match=1.5"),
+        "init_min_match must be in [0, 1]",
+        setup=_ONE_STEP_WALK,
+    ),
+    Case(
         "track-bad-setting",
         ("signs", "track", "--map", "{map}", "{bad}/w.json", "--set", "recovery_share=2"),
         "recovery_share",

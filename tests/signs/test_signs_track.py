@@ -21,6 +21,7 @@ from geosense.signs.track import (
     effective_sample_size,
     motion_model_of,
     predict,
+    split_belief,
     systematic_resample,
     track_signs,
 )
@@ -336,3 +337,145 @@ def test_public_api_is_re_exported():
     assert geosense.signs.TrackConfig is TrackConfig
     assert Path(geosense.signs.__file__).name == "__init__.py"
     assert SignConfig is geosense.signs.TrackConfig().sign.__class__
+
+
+# ------------------------------------------------- wrong starts, two places (issue 14, #2)
+def _map(rows: list[tuple[str, tuple[float, float], float]]):
+    """A synthetic map of shops ``(name, (x, y) m, facing deg)`` along one street y = 0."""
+    from geosense.geo import LocalFrame
+    from geosense.maps import LandmarkMap, Streets
+
+    street = Streets(
+        ids=np.asarray(["way/1"], dtype=object),
+        names=np.asarray(["Marktplatz"], dtype=object),
+        highway=np.asarray(["pedestrian"], dtype=object),
+        width_m=np.array([20.0]),
+        lines=[np.array([[-30.0, 0.0], [330.0, 0.0]])],
+    )
+    return LandmarkMap.from_arrays(
+        frame=LocalFrame(48.0, 7.85),
+        ids=[f"node/{i + 1}" for i in range(len(rows))],
+        names=[r[0] for r in rows],
+        xy=np.array([r[1] for r in rows]),
+        facing_deg=np.array([r[2] for r in rows]),
+        range_m=np.full(len(rows), 50.0),
+        kinds=["shop=x"] * len(rows),
+        streets=street,
+    )
+
+
+_SQUARE = [
+    ("Cafe Java", (0.0, 20.0), 180.0),
+    ("Volksbank Freiburg", (25.0, 0.0), 270.0),
+    ("Baeckerei Mueller", (-25.0, 5.0), 90.0),
+]
+
+
+def _walk_reading(m, read, rng: np.random.Generator) -> tuple[dict, np.ndarray]:
+    """13 stops 3 m apart along y = -5 (x = -18 .. 18); ``read(k)`` -> the landmark indices
+    read at stop ``k`` (compass noise 4 deg) or a list of (text, bearing) strays; the
+    pedometer reads 6 % long, the compass 3 deg off."""
+    xs = np.linspace(-18.0, 18.0, 13)
+    truth = np.stack([xs, np.full(13, -5.0)], axis=1)
+    steps = []
+    for k, xy in enumerate(truth):
+        obs = [
+            {"text": r[0], "bearing_deg": r[1]}
+            if isinstance(r, tuple)
+            else {
+                "text": m.names[r],
+                "bearing_deg": float((bearing_deg(xy, m.xy[r]) + rng.normal(0, 4)) % 360),
+            }
+            for r in read(k)
+        ]
+        leg = None
+        if k:
+            d = float(np.hypot(*(truth[k] - truth[k - 1])))
+            head = float(bearing_deg(truth[k - 1], truth[k]))
+            leg = {"distance_m": d * 1.06, "heading_deg": (head + 3.0) % 360}
+        steps.append({"pose_id": k, "observations": obs, "odometry": leg})
+    return _doc(steps), truth
+
+
+def _err(track, truth) -> np.ndarray:
+    return np.array(
+        [
+            np.hypot(*(p.xy - t)) if p.xy is not None else np.nan
+            for p, t in zip(track, truth, strict=True)
+        ]
+    )
+
+
+def test_stray_words_do_not_start_a_track_far_away():
+    """ "24" and "COFFEE" (a sale poster, a cup) match an ATM and a coffee bar 300 m away, one
+    word of each name. The default start waits for a confident answer on two texts read in
+    full; the stops before it are walked back and weighed by what they read. The first
+    version's rule (two distinct texts) started 300 m off; its recovery share found the walker
+    again two stops later, but the forward answer was "ok" 300 m off meanwhile."""
+    far = [("Geldautomat 24 h", (300.0, 20.0), 180.0), ("Coffee Bar", (310.0, 0.0), 270.0)]
+    m = _map([*_SQUARE, *far])
+    rng = np.random.default_rng(5)
+
+    def read(k: int) -> list:
+        if k < 3:
+            return [("24", float(rng.uniform(0, 360))), ("COFFEE", float(rng.uniform(0, 360)))]
+        return [k % 3] if k % 2 else [k % 3, (k + 1) % 3]
+
+    doc, truth = _walk_reading(m, read, rng)
+    cfg = TrackConfig(n_particles=1500, use_gps=False)
+    tr = track_signs(doc, m, cfg, 2)
+    assert all(p.ok for p in tr.poses)
+    assert np.max(_err(tr.poses, truth)) < 3.0
+    assert [p.reason for p in tr.filtered[:4]] == ["no confident start yet"] * 4
+    assert tr.filtered[4].update == "init"
+    old = track_signs(doc, m, cfg.replace(init_rule="texts", smooth=False), 2)
+    e = _err(old.poses, truth)
+    starts = [k for k, p in enumerate(old.poses) if p.update == "init"]
+    assert starts and starts[0] < 3  # on the strays
+    assert any(p.ok and d > 250 for p, d in zip(old.poses, e, strict=True))  # "ok", 300 m off
+    assert np.max(e[6:]) < 4.0  # found again by the re-drawn share
+
+
+def _twins(unique: bool):
+    rows = [*_SQUARE, *((n, (x + 300.0, y), f) for n, (x, y), f in _SQUARE)]
+    return _map([*rows, ("Apotheke am Markt", (0.0, -25.0), 0.0)] if unique else rows)
+
+
+def test_two_identical_places_are_ambiguous_never_ok():
+    """Two copies of the square 300 m apart and a walker reading only their signs: no pose
+    can be told apart, so none is "ok": before a start each pose is the single-pose answer,
+    "ambiguous"; with the first version's start rule the belief holds both places and every
+    pose says "ambiguous" with a radius reaching the other place."""
+    m = _twins(unique=True)
+    doc, _ = _walk_reading(m, lambda k: [0, 1], np.random.default_rng(3))
+    tr = track_signs(doc, m, TrackConfig(n_particles=1500, use_gps=False), 2)
+    assert not any(p.ok for p in tr.poses)
+    assert {p.status for p in tr.poses} == {"ambiguous"}
+    split = track_signs(doc, m, TrackConfig(n_particles=1500, use_gps=False, init_rule="texts"), 2)
+    assert {p.status for p in split.poses} == {"ambiguous"}
+    assert {p.reason for p in split.poses} == {"two places explain the walk"}
+    assert min(p.radius_m for p in split.poses) > 250
+
+
+def test_one_unique_sign_places_the_whole_walk():
+    """The same walk, but from stop 8 on the walker also reads a shop only one copy has: the
+    track starts there and the smoother places every stop, the eight ambiguous ones too."""
+    m = _twins(unique=True)
+    doc, truth = _walk_reading(
+        m, lambda k: [0, 1, 6] if k >= 8 else [0, 1], np.random.default_rng(3)
+    )
+    tr = track_signs(doc, m, TrackConfig(n_particles=1500, use_gps=False), 2)
+    assert [p.status for p in tr.filtered[:8]] == ["ambiguous"] * 8
+    assert tr.filtered[8].update == "init"
+    assert all(p.ok for p in tr.poses)
+    assert np.max(_err(tr.poses, truth)) < 3.0
+
+
+def test_split_belief():
+    x = np.array([[0.0, 0.0], [2.0, 0.0], [300.0, 0.0], [302.0, 0.0]])
+    cfg = TrackConfig()
+    centre = np.array([1.0, 0.0])
+    assert split_belief(x, np.array([0.3, 0.3, 0.2, 0.2]), centre, 0.6, cfg)
+    assert not split_belief(x, np.array([0.4, 0.4, 0.1, 0.1]), centre, 0.8, cfg)
+    off = cfg.replace(sign=cfg.sign.replace(flag_ambiguous=False))
+    assert not split_belief(x, np.full(4, 0.25), centre, 0.5, off)

@@ -20,12 +20,18 @@ walker's phone also measures how far and where it walked between them (pedometer
   :func:`~geosense.signs.particles.observation_log_likelihood` (eq. 5 with outlier mixing and
   the inside-a-building prior), times the step's GPS fix when ``use_gps``. A step whose words
   match no landmark is predicted only.
-* **Initialization** at the first step with two distinct matched texts (``init_texts``), or
-  one and a GPS fix: every particle drawn from the observations' proposal (eq. 3) and weighed
-  by the other observations, as a single pose. After that, one readable sign per step is
-  useful: the odometry says where to look for it.
-* **Kidnapped-walker recovery**: at each later step with matched words a share
-  ``recovery_share`` of the particles (picked at random) is re-drawn from the step's proposal;
+* **Initialization** (``init_rule="confident"``) at the first step whose single-pose answer
+  (:func:`~geosense.signs.locate.locate_signs` on that step, with its GPS fix) is ``"ok"`` and
+  rests on two texts read in full (``init_min_match``) within reading range of it, a GPS fix
+  counting as one: every particle drawn from the observations' proposal (eq. 3) and weighed
+  by the other observations, as a single pose, then by what the steps before it read (their
+  words and GPS fixes, on each particle's walked-back past). After that, one readable sign
+  per step is useful: the odometry says where to look for it. (The first rule,
+  ``init_rule="texts"``: two distinct matched texts, or one and a GPS fix; it started on
+  stray words, "24" and "COFFEE", 300 m off.)
+* **Kidnapped-walker recovery**: at each later step where the start rule would start (with
+  ``init_rule="texts"``: each step with matched words) a share ``recovery_share`` of the
+  particles (picked at random) is re-drawn from the step's proposal;
   the set is then a mixture of the tracked particles (prior mass ``1 - kidnap_prob``) and the
   re-drawn ones (``kidnap_prob``), and the two masses are updated by their mean (untempered)
   likelihood: when the tracked belief cannot explain what is read and the proposal can (two
@@ -44,8 +50,12 @@ walker's phone also measures how far and where it walked between them (pedometer
   weighted quantile of *all* particles' distances from it (so a split belief has a large
   radius), combined in quadrature with ``radius_floor_m`` (the map's own error).
   ``status "ok"`` when ``radius_m <= max_radius_m`` (and ``min_matched`` observations were
-  matched since initialization), else ``"unknown"`` with reason
-  ``"uncertain"``; before the first readable sign ``"unknown"``, reason ``"no sign read yet"``.
+  matched since initialization), else ``"unknown"`` with reason ``"uncertain"``;
+  ``"ambiguous"`` (reason ``"two places explain the walk"``) when a second place more than
+  ``sign.ambiguous_separation_m`` away holds ``sign.ambiguous_ratio`` of the best cluster's
+  mass (:func:`split_belief`). Before the start: the step's single-pose answer when it is
+  ``"ambiguous"``, else ``"unknown"``, reason ``"no sign read yet"`` or ``"no confident start
+  yet"``.
 """
 
 from __future__ import annotations
@@ -121,9 +131,12 @@ class TrackConfig:
         the model is only approximate); the priors of the scale and the bias are not.
     ess_threshold : resample when the effective sample size is below this share of the
         particles [0.5].
-    recovery_share : share of the particles re-drawn from each step's proposal [0.05].
-    kidnap_prob : prior probability, at each step with matched words, that the walker is not
-        where the tracked belief says (the re-drawn particles' prior mass) [0.001].
+    recovery_share : share of the particles re-drawn from the proposal of each step where the
+        start rule (``init_rule``) would start [0.05]: a jump is a new start ("100" read twice,
+        matched 1.1 km away, moved the forward estimate there on a Munich walk when every step
+        with a matched word could re-draw).
+    kidnap_prob : prior probability, at each such step, that the walker is not where the
+        tracked belief says (the re-drawn particles' prior mass) [0.001].
     use_gps : weigh the particles by each step's GPS fix and gate the candidates by it, as
         ``signs locate`` does with an observation file's ``gps`` [True].
     gps_inflation : the fix's Gaussian has sigma ``accuracy_m`` x this [1.5] ...
@@ -414,8 +427,11 @@ def _normalized(logw: NDArray[np.float64]) -> NDArray[np.float64] | None:
 class TrackedPose:
     """The estimate at one step of a walk.
 
-    ``status`` ``"ok"`` or ``"unknown"`` (``reason``: ``"no sign read yet"`` or
-    ``"uncertain"``, then ``lat``/``lon`` are the belief's centre, or None before any sign);
+    ``status`` ``"ok"``, ``"ambiguous"`` (two places far apart explain the walk, or before the
+    start the step's single-pose answer was ambiguous; ``lat``/``lon`` the best, ``radius_m``
+    covering both) or ``"unknown"`` (``reason``: ``"no sign read yet"``, ``"no confident
+    start yet"`` or ``"uncertain"``, then ``lat``/``lon`` are the belief's centre, or None
+    before the start);
     ``update``: ``"init"``, ``"observed"`` (words matched), ``"predicted"`` (odometry only) or
     ``"none"`` (before initialization); ``n_readings`` words read, ``n_matched`` of them with
     a candidate landmark; ``probability`` the particle mass within the estimate's window;
@@ -676,8 +692,10 @@ def _update(
     live: Sequence[Observation],
     gps: _RobustGps | None,
     rng: np.random.Generator,
+    may_jump: bool = True,
 ) -> tuple[_Particles, NDArray[np.bool_]]:
-    """Recovery draws, then the weights times the step's likelihood (and GPS).
+    """Recovery draws (when ``may_jump``), then the weights times the step's likelihood (and
+    GPS).
 
     With recovery, the set is a two-component mixture: the tracked particles (prior mass
     ``1 - kidnap_prob``) and the re-drawn ones (``kidnap_prob``). The components' posterior
@@ -691,7 +709,7 @@ def _update(
     logp = np.log(np.maximum(pt.w, 1e-300))
     rec = np.zeros(p, dtype=bool)
     if live:
-        n_rec = round(cfg.recovery_share * p)
+        n_rec = round(cfg.recovery_share * p) if may_jump else 0
         if n_rec and cfg.kidnap_prob > 0:
             idx = rng.choice(p, size=n_rec, replace=False)
             x[idx], _ = propose_particles(live, m.xy, ctx.ranges, n_rec, rng, cfg.sign)
@@ -816,7 +834,9 @@ def track_signs(
             hist = _backtrack(pt, walk, k, model, gen)
             pt.w = _weigh_past(ctx, pt.w, hist, before)
         else:
-            pt, rec = _update(ctx, pt, live, gps, gen)
+            # a jump is a new start: only where the start rule would start
+            may_jump = cfg.init_rule == "texts" or _can_start(ctx, step, live, gps)[0]
+            pt, rec = _update(ctx, pt, live, gps, gen, may_jump)
             for h in hist:  # a re-drawn particle has no past (NaN: not in the smoother there)
                 h[rec] = np.nan
             row["update"] = "observed" if live else "predicted"

@@ -427,11 +427,11 @@ def _normalized(logw: NDArray[np.float64]) -> NDArray[np.float64] | None:
 class TrackedPose:
     """The estimate at one step of a walk.
 
-    ``status`` ``"ok"``, ``"ambiguous"`` (two places far apart explain the walk, or before the
-    start the step's single-pose answer was ambiguous; ``lat``/``lon`` the best, ``radius_m``
-    covering both) or ``"unknown"`` (``reason``: ``"no sign read yet"``, ``"no confident
-    start yet"`` or ``"uncertain"``, then ``lat``/``lon`` are the belief's centre, or None
-    before the start);
+    ``status`` ``"ok"``, ``"ambiguous"`` (two places far apart explain the walk: ``lat``/
+    ``lon`` the densest, ``radius_m`` from all particles; or, before the start, the step's
+    single-pose answer was ambiguous: its estimate and radius) or ``"unknown"`` (``reason``:
+    ``"no sign read yet"``, ``"no confident start yet"`` or ``"uncertain"``, then
+    ``lat``/``lon`` are the belief's centre, or None before the start);
     ``update``: ``"init"``, ``"observed"`` (words matched), ``"predicted"`` (odometry only) or
     ``"none"`` (before initialization); ``n_readings`` words read, ``n_matched`` of them with
     a candidate landmark; ``probability`` the particle mass within the estimate's window;

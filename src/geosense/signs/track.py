@@ -20,12 +20,18 @@ walker's phone also measures how far and where it walked between them (pedometer
   :func:`~geosense.signs.particles.observation_log_likelihood` (eq. 5 with outlier mixing and
   the inside-a-building prior), times the step's GPS fix when ``use_gps``. A step whose words
   match no landmark is predicted only.
-* **Initialization** at the first step with two distinct matched texts (``init_texts``), or
-  one and a GPS fix: every particle drawn from the observations' proposal (eq. 3) and weighed
-  by the other observations, as a single pose. After that, one readable sign per step is
-  useful: the odometry says where to look for it.
-* **Kidnapped-walker recovery**: at each later step with matched words a share
-  ``recovery_share`` of the particles (picked at random) is re-drawn from the step's proposal;
+* **Initialization** (``init_rule="confident"``) at the first step whose single-pose answer
+  (:func:`~geosense.signs.locate.locate_signs` on that step, with its GPS fix) is ``"ok"`` and
+  rests on two texts read in full (``init_min_match``) within reading range of it, a GPS fix
+  counting as one: every particle drawn from the observations' proposal (eq. 3) and weighed
+  by the other observations, as a single pose, then by what the steps before it read (their
+  words and GPS fixes, on each particle's walked-back past). After that, one readable sign
+  per step is useful: the odometry says where to look for it. (The first rule,
+  ``init_rule="texts"``: two distinct matched texts, or one and a GPS fix; it started on
+  stray words, "24" and "COFFEE", 300 m off.)
+* **Kidnapped-walker recovery**: at each later step where the start rule would start (with
+  ``init_rule="texts"``: each step with matched words) a share ``recovery_share`` of the
+  particles (picked at random) is re-drawn from the step's proposal;
   the set is then a mixture of the tracked particles (prior mass ``1 - kidnap_prob``) and the
   re-drawn ones (``kidnap_prob``), and the two masses are updated by their mean (untempered)
   likelihood: when the tracked belief cannot explain what is read and the proposal can (two
@@ -44,15 +50,19 @@ walker's phone also measures how far and where it walked between them (pedometer
   weighted quantile of *all* particles' distances from it (so a split belief has a large
   radius), combined in quadrature with ``radius_floor_m`` (the map's own error).
   ``status "ok"`` when ``radius_m <= max_radius_m`` (and ``min_matched`` observations were
-  matched since initialization), else ``"unknown"`` with reason
-  ``"uncertain"``; before the first readable sign ``"unknown"``, reason ``"no sign read yet"``.
+  matched since initialization), else ``"unknown"`` with reason ``"uncertain"``;
+  ``"ambiguous"`` (reason ``"two places explain the walk"``) when a second place more than
+  ``sign.ambiguous_separation_m`` away holds ``sign.ambiguous_ratio`` of the best cluster's
+  mass (:func:`split_belief`). Before the start: the step's single-pose answer when it is
+  ``"ambiguous"``, else ``"unknown"``, reason ``"no sign read yet"`` or ``"no confident start
+  yet"``.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
@@ -70,12 +80,13 @@ from geosense.signs.particles import (
     propose_particles,
     weighted_quantile,
 )
-from geosense.signs.walk_file import Leg, WalkInput, load_walk, parse_walk
+from geosense.signs.walk_file import Leg, WalkInput, WalkStep, load_walk, parse_walk
 from geosense.signs.words import clean_readings
 
 if TYPE_CHECKING:
     from geosense.maps import LandmarkMap
     from geosense.signs.particles import SightModel
+    from geosense.signs.results import Estimate
 
 __all__ = [
     "MotionModel",
@@ -85,12 +96,16 @@ __all__ = [
     "effective_sample_size",
     "motion_model_of",
     "predict",
+    "split_belief",
     "systematic_resample",
     "track_signs",
 ]
 
 NO_SIGN_YET = "no sign read yet"
 UNCERTAIN = "uncertain"
+SPLIT = "two places explain the walk"
+NOT_STARTED = "no confident start yet"
+AMBIGUOUS = "ambiguous"
 
 
 # --------------------------------------------------------------------------------- config
@@ -116,9 +131,12 @@ class TrackConfig:
         the model is only approximate); the priors of the scale and the bias are not.
     ess_threshold : resample when the effective sample size is below this share of the
         particles [0.5].
-    recovery_share : share of the particles re-drawn from each step's proposal [0.05].
-    kidnap_prob : prior probability, at each step with matched words, that the walker is not
-        where the tracked belief says (the re-drawn particles' prior mass) [0.001].
+    recovery_share : share of the particles re-drawn from the proposal of each step where the
+        start rule (``init_rule``) would start [0.05]: a jump is a new start ("100" read twice,
+        matched 1.1 km away, moved the forward estimate there on a Munich walk when every step
+        with a matched word could re-draw).
+    kidnap_prob : prior probability, at each such step, that the walker is not where the
+        tracked belief says (the re-drawn particles' prior mass) [0.001].
     use_gps : weigh the particles by each step's GPS fix and gate the candidates by it, as
         ``signs locate`` does with an observation file's ``gps`` [True].
     gps_inflation : the fix's Gaussian has sigma ``accuracy_m`` x this [1.5] ...
@@ -130,9 +148,19 @@ class TrackConfig:
         independent).
     min_matched : a pose is located only when the belief rests on at least this many matched
         observations since initialization [2] (``min_observations`` of a single pose).
-    init_texts : the filter starts at the first step where at least this many distinct texts
-        match the map [2], or one with a GPS fix (``use_gps``): one stray word (a house number,
-        "ATM") matches some landmark somewhere, and nothing else would say where.
+    init_texts : with ``init_rule="texts"``, the filter starts at the first step where at
+        least this many distinct texts match the map [2], or one with a GPS fix (``use_gps``).
+    init_rule : when the filter starts [``"confident"``]: at the first step whose single-pose
+        answer (:func:`~geosense.signs.locate.locate_signs` on the step's observations, with
+        ``sign`` and the step's GPS fix when ``use_gps``) is ``"ok"``: the single-pose engine's
+        own doubts (a mode resting on one independent sign, an answer far from the GPS fix, a
+        second hypothesis close) keep a track from starting on two stray words ("EINGANG" and
+        "107" both match something 1 km away) or on one word the GPS fix contradicts.
+        And the answer must rest on ``init_texts`` distinct texts read in full (a candidate
+        within its reading range of the answer with match probability ``p(t | l) >=
+        init_min_match``), a GPS fix counting as one.
+        ``"texts"``: the ``init_texts`` rule above (the first version; it started 280-1040 m
+        off on 2 of 10 Helsinki walks, ``docs/signs.md``).
     mode_window_m : mean-shift window of the estimate [10] m.
     radius_quantile : ``radius_m`` quantile of the particles' distances [0.68].
     max_radius_m : a pose is located (``"ok"``) when its radius is at most this [25] m ...
@@ -171,6 +199,8 @@ class TrackConfig:
     likelihood_power: float = 0.3
     min_matched: int = 2
     init_texts: int = 2
+    init_rule: Literal["confident", "texts"] = "confident"
+    init_min_match: float = 0.9
     mode_window_m: float = 10.0
     radius_quantile: float = 0.68
     max_radius_m: float = 25.0
@@ -203,10 +233,13 @@ class TrackConfig:
             "gps_outlier_prob",
             "gps_outlier_sigma_m",
             "likelihood_power",
+            "init_min_match",
         ):
             v = getattr(self, name)
             if not math.isfinite(v) or v < 0:
                 raise bad(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.init_rule not in ("confident", "texts"):
+            raise bad(f"init_rule must be 'confident' or 'texts', got {self.init_rule!r}")
         if self.sensor_model not in ("walk", "config"):
             raise bad(f"sensor_model must be 'walk' or 'config', got {self.sensor_model!r}")
         if not 10 <= self.n_particles <= 1_000_000:
@@ -222,6 +255,7 @@ class TrackConfig:
             "radius_quantile",
             "gps_outlier_prob",
             "min_probability",
+            "init_min_match",
         ):
             if getattr(self, name) > 1:
                 raise bad(f"{name} must be in [0, 1]")
@@ -393,8 +427,11 @@ def _normalized(logw: NDArray[np.float64]) -> NDArray[np.float64] | None:
 class TrackedPose:
     """The estimate at one step of a walk.
 
-    ``status`` ``"ok"`` or ``"unknown"`` (``reason``: ``"no sign read yet"`` or
-    ``"uncertain"``, then ``lat``/``lon`` are the belief's centre, or None before any sign);
+    ``status`` ``"ok"``, ``"ambiguous"`` (two places far apart explain the walk: ``lat``/
+    ``lon`` the densest, ``radius_m`` from all particles; or, before the start, the step's
+    single-pose answer was ambiguous: its estimate and radius) or ``"unknown"`` (``reason``:
+    ``"no sign read yet"``, ``"no confident start yet"`` or ``"uncertain"``, then
+    ``lat``/``lon`` are the belief's centre, or None before the start);
     ``update``: ``"init"``, ``"observed"`` (words matched), ``"predicted"`` (odometry only) or
     ``"none"`` (before initialization); ``n_readings`` words read, ``n_matched`` of them with
     a candidate landmark; ``probability`` the particle mass within the estimate's window;
@@ -612,6 +649,36 @@ def _init(
     return _Particles(x, s, b, w)
 
 
+def _can_start(
+    ctx: _Context, step: WalkStep, live: Sequence[Observation], gps: _RobustGps | None
+) -> tuple[bool, Estimate | None]:
+    """Whether the filter may start at ``step`` (``TrackConfig.init_rule``), and the step's
+    single-pose answer when it was asked."""
+    cfg = ctx.cfg
+    if not live:
+        return False, None
+    if cfg.init_rule == "texts":
+        need = 1 if gps is not None else cfg.init_texts
+        return len({o.reading.tokens for o in live}) >= need, None
+    from geosense.signs.locate import locate_signs
+
+    # the single-pose answer is a deterministic check here: its own seed, not the walk's draws
+    sc = replace(cfg.sign, use_gps=cfg.use_gps and gps is not None)
+    est = locate_signs(ctx.m, step.observations, rng=np.random.default_rng(0), config=sc)
+    if not est.ok or est.xy is None:
+        return False, est
+    full = 0
+    for t in {o.reading.tokens for o in live}:
+        for o in live:
+            if o.reading.tokens != t:
+                continue
+            c = o.candidates[o.probs >= cfg.init_min_match]
+            if len(c) and bool(np.any(np.hypot(*(ctx.m.xy[c] - est.xy).T) <= ctx.ranges[c])):
+                full += 1
+                break
+    return full + int(gps is not None) >= cfg.init_texts, est
+
+
 def _logsumexp(a: NDArray[np.float64]) -> float:
     m = float(np.max(a)) if len(a) else -math.inf
     if not math.isfinite(m):
@@ -625,8 +692,10 @@ def _update(
     live: Sequence[Observation],
     gps: _RobustGps | None,
     rng: np.random.Generator,
+    may_jump: bool = True,
 ) -> tuple[_Particles, NDArray[np.bool_]]:
-    """Recovery draws, then the weights times the step's likelihood (and GPS).
+    """Recovery draws (when ``may_jump``), then the weights times the step's likelihood (and
+    GPS).
 
     With recovery, the set is a two-component mixture: the tracked particles (prior mass
     ``1 - kidnap_prob``) and the re-drawn ones (``kidnap_prob``). The components' posterior
@@ -640,7 +709,7 @@ def _update(
     logp = np.log(np.maximum(pt.w, 1e-300))
     rec = np.zeros(p, dtype=bool)
     if live:
-        n_rec = round(cfg.recovery_share * p)
+        n_rec = round(cfg.recovery_share * p) if may_jump else 0
         if n_rec and cfg.kidnap_prob > 0:
             idx = rng.choice(p, size=n_rec, replace=False)
             x[idx], _ = propose_particles(live, m.xy, ctx.ranges, n_rec, rng, cfg.sign)
@@ -738,8 +807,10 @@ def track_signs(
     pt: _Particles | None = None
     n_seen = 0  # matched observations since initialization
     hist: list[NDArray[np.float64]] = []  # per step, positions aligned with pt (ancestry)
+    before: list[tuple[list[Observation], _RobustGps | None]] = []  # steps before the start
+    read_any = False  # a word matched the map before the start
     info: list[dict[str, Any]] = []
-    filtered: list[TrackedPose | None] = []
+    filtered: list[TrackedPose] = []
     for k, step in enumerate(walk.steps):
         gps = _gps(ctx, step.observations)
         live = _evidence(ctx, step.observations, gps)
@@ -751,17 +822,21 @@ def track_signs(
         if pt is not None and step.odometry is not None:
             pt.x, pt.b = predict(pt.x, pt.s, pt.b, step.odometry, model, gen)
         if pt is None:
-            need = 1 if gps is not None else cfg.init_texts
-            enough = len({o.reading.tokens for o in live}) >= need
-            pt = _init(ctx, live, gps, model, gen) if live and enough else None
+            start, est = _can_start(ctx, step, live, gps)
+            pt = _init(ctx, live, gps, model, gen) if start else None
+            read_any = read_any or bool(live)
             if pt is None:
+                before.append((live, gps))
                 row["update"] = "none"
-                filtered.append(None)
+                filtered.append(_not_started(k, step.pose_id, row, est, read_any))
                 continue
             row["update"] = "init"
             hist = _backtrack(pt, walk, k, model, gen)
+            pt.w = _weigh_past(ctx, pt.w, hist, before)
         else:
-            pt, rec = _update(ctx, pt, live, gps, gen)
+            # a jump is a new start: only where the start rule would start
+            may_jump = cfg.init_rule == "texts" or _can_start(ctx, step, live, gps)[0]
+            pt, rec = _update(ctx, pt, live, gps, gen, may_jump)
             for h in hist:  # a re-drawn particle has no past (NaN: not in the smoother there)
                 h[rec] = np.nan
             row["update"] = "observed" if live else "predicted"
@@ -774,10 +849,7 @@ def track_signs(
             idx = systematic_resample(pt.w, gen)
             pt = pt.take(idx)
             hist = [h[idx] for h in hist]
-    forward = tuple(
-        f if f is not None else _no_sign(k, walk.steps[k].pose_id, info[k])
-        for k, f in enumerate(filtered)
-    )
+    forward = tuple(filtered)
     if not cfg.smooth or pt is None:
         return Track(walk.walk_id, forward, model, forward)
     smoothed = tuple(
@@ -806,6 +878,30 @@ def _smoothed(
     return _pose(ctx, k, pose_id, x[has], w[has] / w[has].sum(), row, n_seen)
 
 
+def _weigh_past(
+    ctx: _Context,
+    w: NDArray[np.float64],
+    past: Sequence[NDArray[np.float64]],
+    evidence: Sequence[tuple[Sequence[Observation], _RobustGps | None]],
+) -> NDArray[np.float64]:
+    """The start's weights ``w (P,)`` times what the steps before it saw (their words, too few
+    to start on, tempered like every step, and their GPS fixes), evaluated on each particle's
+    walked-back positions ``past[j] (P, 2)``: the walk is read as a whole, so a start at the
+    last stop still uses the signs read on the way there."""
+    cfg = ctx.cfg
+    logw = np.log(np.maximum(w, 1e-300))
+    for x, (live, gps) in zip(past, evidence, strict=True):
+        if live:
+            ll = observation_log_likelihood(
+                live, ctx.m.xy, ctx.ranges, x, cfg.sign, sight=ctx.sight
+            )
+            logw = logw + cfg.likelihood_power * ll
+        if gps is not None:
+            logw = logw + gps.log_density(x)
+    out = _normalized(logw)
+    return w if out is None else out
+
+
 def _backtrack(
     pt: _Particles, walk: WalkInput, k0: int, model: MotionModel, rng: np.random.Generator
 ) -> list[NDArray[np.float64]]:
@@ -824,11 +920,50 @@ def _backtrack(
     return out[::-1]
 
 
-def _no_sign(k: int, pose_id: int | None, row: Mapping[str, Any]) -> TrackedPose:
-    return TrackedPose(
-        k, pose_id, "unknown", NO_SIGN_YET, None, None, None, "none",
-        int(row["n_readings"]), int(row["n_matched"]),
-    )  # fmt: skip
+def _not_started(
+    k: int, pose_id: int | None, row: Mapping[str, Any], est: Estimate | None, read_any: bool
+) -> TrackedPose:
+    """A step before the filter started: the single-pose answer when it is ``"ambiguous"``
+    (located, with its radius covering the hypotheses), else ``"unknown"`` (reason ``"no
+    sign read yet"`` or, once a word matched the map, ``"no confident start yet"``)."""
+    n = (int(row["n_readings"]), int(row["n_matched"]))
+    if est is not None and est.status == AMBIGUOUS and est.lat is not None and est.xy is not None:
+        return TrackedPose(
+            k, pose_id, AMBIGUOUS, est.reason, est.lat, est.lon, est.radius_m, "none", *n,
+            probability=est.hypotheses[0].probability if est.hypotheses else None,
+            xy=np.asarray(est.xy, np.float64),
+        )  # fmt: skip
+    why = NOT_STARTED if read_any else NO_SIGN_YET
+    return TrackedPose(k, pose_id, "unknown", why, None, None, None, "none", *n)
+
+
+def split_belief(
+    x: NDArray[np.float64],
+    w: NDArray[np.float64],
+    centre: NDArray[np.float64],
+    share: float,
+    cfg: TrackConfig,
+) -> bool:
+    """Whether the belief ``x (P, 2)`` m, ``w (P,)`` holds a second place: the densest
+    cluster of the particles farther than ``sign.ambiguous_separation_m`` from ``centre``
+    ``(2,)`` holds at least ``sign.ambiguous_ratio`` of the best cluster's mass ``share``
+    (the rule of a single pose's ``"ambiguous"``, :func:`~geosense.signs.locate.ambiguity`).
+
+    >>> x = np.array([[0.0, 0.0], [1.0, 0.0], [300.0, 0.0], [301.0, 0.0]])
+    >>> cfg = TrackConfig()
+    >>> split_belief(x, np.full(4, 0.25), np.array([0.5, 0.0]), 0.5, cfg)
+    True
+    >>> split_belief(x, np.array([0.45, 0.45, 0.05, 0.05]), np.array([0.5, 0.0]), 0.9, cfg)
+    False
+    """
+    sc = cfg.sign
+    if not sc.flag_ambiguous or share <= 0:
+        return False
+    far = np.hypot(*(x - centre).T) > sc.ambiguous_separation_m
+    if float(w[far].sum()) < sc.ambiguous_ratio * share:
+        return False
+    _, other = _mode(x[far], w[far], cfg.mode_window_m)
+    return other >= sc.ambiguous_ratio * share
 
 
 def _pose(
@@ -847,11 +982,14 @@ def _pose(
     radius = math.hypot(spread, cfg.radius_floor_m)
     lat, lon = ctx.m.frame.to_latlon(centre[0], centre[1])
     ok = radius <= cfg.max_radius_m and n_seen >= cfg.min_matched and share >= cfg.min_probability
+    status, reason = ("ok", None) if ok else ("unknown", UNCERTAIN)
+    if n_seen >= cfg.min_matched and split_belief(x, w, centre, share, cfg):
+        status, reason = AMBIGUOUS, SPLIT
     return TrackedPose(
         step=k,
         pose_id=pose_id,
-        status="ok" if ok else "unknown",
-        reason=None if ok else UNCERTAIN,
+        status=status,
+        reason=reason,
         lat=float(lat),
         lon=float(lon),
         radius_m=float(radius),

@@ -77,6 +77,7 @@ def configs() -> dict[str, SignConfig]:
             ambiguous_ratio=0.7,
             ambiguous_separation_m=50.0,
         ),
+        "geometry visibility": SignConfig(visibility="geometry"),
         "default + street spans": SignConfig(street_spans=True),
         "default + ambiguous": SignConfig(flag_ambiguous=True),
         "paper": SignConfig.paper(),

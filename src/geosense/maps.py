@@ -7,6 +7,8 @@ A :class:`LandmarkMap` is columnar (structure of arrays) and lives on disk as a 
       landmarks.parquet    GeoParquet, points (EPSG:4326)
       streets.parquet      GeoParquet, centre lines (EPSG:4326)
       buildings.parquet    GeoParquet, footprints (EPSG:4326)
+      areas.parquet        GeoParquet, outlines of area landmarks that are no building
+                           (optional: maps built before it have none; issue 14)
 
 Landmark columns (N landmarks):
 
@@ -114,6 +116,11 @@ class LandmarkMap:
     streets: Streets
     buildings: Buildings
     meta: dict[str, Any] = field(default_factory=dict)
+    areas: Buildings = field(default_factory=lambda: empty_buildings())
+    """Outlines of the area landmarks (ways, relations) that are not a building of
+    :attr:`buildings` (a park, a square, a campus), keyed by the landmark's OSM id; empty for
+    maps built before the layer existed (then only buildings give landmarks an outline,
+    :mod:`geosense.signs.outlines`)."""
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -154,6 +161,7 @@ class LandmarkMap:
         streets: Streets | None = None,
         buildings: Buildings | None = None,
         meta: dict[str, Any] | None = None,
+        areas: Buildings | None = None,
     ) -> LandmarkMap:
         """Build a map from plain arrays (synthetic maps in tests and benchmarks).
 
@@ -178,6 +186,7 @@ class LandmarkMap:
             streets=streets or empty_streets(),
             buildings=buildings or empty_buildings(),
             meta=dict(meta or {}),
+            areas=areas or empty_buildings(),
         )
 
     # ------------------------------------------------------------------------------- I/O
@@ -325,12 +334,23 @@ def _write_layers(m: LandmarkMap, folder: Path) -> None:
         crs="EPSG:4326",
     )
     bd.to_parquet(folder / "buildings.parquet")
+    ar = gpd.GeoDataFrame(
+        {"osm_id": list(m.areas.ids)},
+        geometry=[shapely.Polygon(r) for r in project_many(f, m.areas.rings, to_local=False)],
+        crs="EPSG:4326",
+    )
+    ar.to_parquet(folder / "areas.parquet")
     meta = dict(m.meta)
     meta.update(
         format=FORMAT,
         version=FORMAT_VERSION,
         origin={"lat": f.lat0, "lon": f.lon0, "max_extent_m": f.max_extent_m},
-        counts={"landmarks": len(m), "streets": len(m.streets), "buildings": len(m.buildings)},
+        counts={
+            "landmarks": len(m),
+            "streets": len(m.streets),
+            "buildings": len(m.buildings),
+            "areas": len(m.areas),
+        },
     )
     if len(m):
         meta["bbox"] = m.info()["bbox"]
@@ -516,6 +536,14 @@ def _read_layers(path: Path, meta: dict[str, Any]) -> LandmarkMap:
         height_m=_numbers(fb, bd, "height_m", finite=False),
         levels=_numbers(fb, bd, "levels", finite=False),
     )
+    areas = empty_buildings()
+    fa = path / "areas.parquet"
+    if fa.is_file():  # optional (issue 14): older maps have none
+        ar = _read_layer(path, "areas", ("osm_id",), ("Polygon",))
+        ar_rings = shapely.get_exterior_ring(ar.geometry.values) if len(ar) else ar.geometry.values
+        ids = _strings(fa, ar, "osm_id")
+        nan = np.full(len(ids), np.nan)
+        areas = Buildings(ids=ids, rings=_coords(fa, frame, ar_rings), height_m=nan, levels=nan)
     pts = shapely.get_coordinates(lm.geometry.values) if len(lm) else np.zeros((0, 2))
     _coords(fl, frame, lm.geometry.values)  # finite and inside the frame
     texts = list(lm["texts"])
@@ -539,6 +567,7 @@ def _read_layers(path: Path, meta: dict[str, Any]) -> LandmarkMap:
         streets=streets,
         buildings=buildings,
         meta=meta,
+        areas=areas,
     )
 
 

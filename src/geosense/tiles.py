@@ -89,6 +89,15 @@ def _subset(
         height_m=m.buildings.height_m[bd],
         levels=m.buildings.levels[bd],
     )
+    kept_ids = {str(i) for i in m.ids[lm]}
+    ar = np.asarray([str(i) in kept_ids for i in m.areas.ids], dtype=bool)
+    ar = np.flatnonzero(ar) if len(ar) else np.zeros(0, np.intp)
+    areas = Buildings(  # the outlines of the kept area landmarks
+        ids=m.areas.ids[ar],
+        rings=reproject([m.areas.rings[k] for k in ar]),
+        height_m=m.areas.height_m[ar],
+        levels=m.areas.levels[ar],
+    )
     x, y = frame.to_xy(m.lat[lm], m.lon[lm])
     return LandmarkMap(
         frame=frame,
@@ -105,6 +114,7 @@ def _subset(
         streets=streets,
         buildings=buildings,
         meta={**m.meta, "tile_of": m.meta.get("source")},
+        areas=areas,
     )
 
 

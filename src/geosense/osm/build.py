@@ -97,6 +97,7 @@ def build_map(
     frame = _frame_for(rec, cfg)
     streets = _streets(rec, frame)
     buildings = _buildings(rec, frame)
+    areas = _areas(rec, frame, buildings)
     places = _place_landmarks(rec, frame, streets, cfg)
     signs = _street_sign_landmarks(streets, cfg)
     cols = {k: places[k] + signs[k] for k in places}
@@ -122,6 +123,7 @@ def build_map(
         streets=streets,
         buildings=buildings,
         meta=meta,
+        areas=areas,
     )
     log.info("map: %d landmarks (%d street signs)", len(m), int(m.is_street.sum()))
     return m
@@ -196,6 +198,20 @@ def _buildings(rec: OsmRecords, frame: LocalFrame) -> Buildings:
 def _range(width_m: NDArray[np.float64], cfg: MapConfig) -> NDArray[np.float64]:
     r = cfg.range_base_m + cfg.range_per_width * width_m
     return np.clip(r, cfg.range_min_m, cfg.range_max_m)
+
+
+def _areas(rec: OsmRecords, frame: LocalFrame, buildings: Buildings) -> Buildings:
+    """The outlines of area places that are not a building (their own id is not among the
+    buildings'): a park, a square, a campus; the first outer ring, like the landmark."""
+    built = {str(i) for i in buildings.ids}
+    keep = [(i, c) for i, _, c in rec.places if len(c) >= 4 and i not in built]
+    nan = np.full(len(keep), np.nan)
+    return Buildings(
+        ids=object_array([i for i, _ in keep]),
+        rings=_to_xy_many(frame, [c for _, c in keep]),
+        height_m=nan,
+        levels=nan,
+    )
 
 
 def _nearest_street(

@@ -469,6 +469,11 @@ def associate(
     p_match = p
     if cfg.visibility == "veto":
         keep = visible(m.facing_deg[lms], float(r.bearing_deg), limit)
+    elif cfg.visibility == "geometry":  # an outline is judged per particle by the filter
+        from geosense.signs.outlines import outlines_for_map
+
+        has = outlines_for_map(m).has_outline[lms]
+        keep = has | visible(m.facing_deg[lms], float(r.bearing_deg), limit)
     else:  # a likelihood: signs facing away keep a share of their probability
         w = np.where(m.is_street[lms], cfg.street_facing_weight, cfg.facing_weight)
         p = p * facing_factor(m.facing_deg[lms], float(r.bearing_deg), limit, w)
@@ -481,7 +486,7 @@ def associate(
     order = np.lexsort((lms, -p))
     limit = cfg.max_candidates if cfg.cooccurrence else cfg.top_n
     order = order[:limit]
-    match = None if cfg.visibility == "veto" else p_match[order]
+    match = None if cfg.visibility != "mixture" else p_match[order]
     return replace(empty, candidates=lms[order], probs=p[order], match=match)
 
 
@@ -496,6 +501,10 @@ def _ranges(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:
     )
     if cfg.visibility == "veto":
         return base
+    if cfg.visibility == "geometry":  # the far side of the outline, plus the soft range
+        from geosense.signs.outlines import outlines_for_map
+
+        return base + outlines_for_map(m).reach_m + 2.0 * cfg.outline_range_tail_m
     if not cfg.street_spans:
         return base + 2.0 * np.where(m.is_street, cfg.street_range_tail_m, cfg.range_tail_m)
     from geosense.signs.spans import spans_for_map

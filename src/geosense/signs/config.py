@@ -32,7 +32,7 @@ MATCH_MODES = ("tokens", "paper")
 MIXTURE_MODES = ("probability", "uniform")
 MODE_SCORES = ("mean", "sum")
 ESTIMATORS = ("mode", "mean")
-VISIBILITY_MODES = ("mixture", "veto")
+VISIBILITY_MODES = ("geometry", "mixture", "veto")
 
 
 @dataclass(frozen=True)
@@ -130,6 +130,29 @@ class SignConfig:
         plates are points (``docs/signs.md``).
     span_off_point_share, span_range_tail_m:
         See ``street_spans``.
+
+        ``"geometry"`` visibility (issue 14, an option): the map is the anchor. Every landmark
+        with an outline (:mod:`geosense.signs.outlines`: the convex hull of its building, the
+        place's own or the one its point lies in or touches; a street name's stretch of
+        centre line) is read under a mixture of its map point (share ``1 - outline_share``)
+        and anywhere on the outline that faces the observer (``outline_share``): the bearing
+        density is flat over the bearings the outline subtends, with the compass noise's
+        shoulders, so the facing test becomes "some part of the outline faces the particle"
+        and is no candidate veto. Landmarks without an outline keep the veto. The reading
+        range applies to the distance to the point and to the outline (soft with
+        ``outline_range_tail_m``). Not the default (``docs/signs.md``, "Geometry").
+    outline_share, host_outline_share, street_outline_share:
+        See ``"geometry"`` above: share of the signs anywhere on the outline rather than at the
+        map point, for a place's own area, for a place in (or touching) a building, and for a
+        street name. Chosen on the held-out cities (Vancouver, Moscow; 80 poses of both
+        protocols, seed 101) among five settings: 0.8, 0.1 and 0.3 (a node's map point is
+        where the independent protocol reads it; an area is read at its outline).
+    outline_range_tail_m:
+        Tail of the soft range with ``"geometry"`` (0: the hard range, as the veto; 20 m and
+        12 m cost 1-3 m of mean error on Moscow's current protocol).
+    outline_point_facing:
+        With ``"geometry"``: the map point's term counts only where the paper's facing test
+        passes (else any direction; the outline term never has a facing test).
     cooccurrence:
         Before cutting to ``top_n``, keep only candidates that have a candidate of another
         observation within reading range of both (the observer stands within range of every
@@ -289,7 +312,7 @@ class SignConfig:
     top_n: int = 20
     view_limit_deg: float = 90.0
     view_noise_sigmas: float = 2.0
-    visibility: Literal["mixture", "veto"] = "veto"
+    visibility: Literal["geometry", "mixture", "veto"] = "veto"
     veto_fallback: bool = False
     facing_weight: float = 0.39
     street_facing_weight: float = 0.0
@@ -299,6 +322,11 @@ class SignConfig:
     street_spans: bool = False
     span_off_point_share: float = 0.0
     span_range_tail_m: float = 12.0
+    outline_share: float = 0.8
+    host_outline_share: float = 0.1
+    street_outline_share: float = 0.3
+    outline_point_facing: bool = False
+    outline_range_tail_m: float = 0.0
     street_off_point_share: float = 0.65
     range_tail_m: float = 20.0
     street_range_tail_m: float = 14.5
@@ -361,6 +389,9 @@ class SignConfig:
             "off_point_share",
             "street_off_point_share",
             "span_off_point_share",
+            "outline_share",
+            "host_outline_share",
+            "street_outline_share",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
@@ -370,6 +401,7 @@ class SignConfig:
             "range_tail_m",
             "street_range_tail_m",
             "span_range_tail_m",
+            "outline_range_tail_m",
         ):
             if getattr(self, name) < 0:
                 raise bad(f"{name} must be >= 0")

@@ -192,7 +192,18 @@ def _filter(
     ranges = (
         np.full(len(m), float(cfg.range_m)) if cfg.range_m is not None else np.asarray(m.range_m)
     )
-    pos_sd = tail = off = spans = None
+    pos_sd = tail = off = spans = outlines = share = None
+    if cfg.visibility == "geometry":
+        from geosense.signs.outlines import HOST, OWN, STREET, outlines_for_map
+
+        ol = outlines_for_map(m)
+        outlines = ol.vertices
+        share = np.select(
+            [ol.source == OWN, ol.source == HOST, ol.source == STREET],
+            [cfg.outline_share, cfg.host_outline_share, cfg.street_outline_share],
+            0.0,
+        )
+        tail = np.full(len(m), float(cfg.outline_range_tail_m))
     if cfg.visibility == "mixture":
         street_off, street_tail = cfg.street_off_point_share, cfg.street_range_tail_m
         if cfg.street_spans:
@@ -216,6 +227,9 @@ def _filter(
         range_tail=tail,
         off_point=off,
         spans=spans,
+        outlines=outlines,
+        outline_share=share,
+        facing_deg=m.facing_deg if outlines is not None and cfg.outline_point_facing else None,
     )
 
 

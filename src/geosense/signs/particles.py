@@ -43,8 +43,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geosense.signs._deprecated import moved
-from geosense.signs.association import Observation
+from geosense.signs.association import Observation, visible
 from geosense.signs.config import SignConfig
+from geosense.signs.outlines import outline_bearing
 from geosense.signs.spans import span_residual
 
 __all__ = [
@@ -233,6 +234,9 @@ class _Problem:
     span_a: NDArray[np.float64] | None = None  # (n, K, 2) span start (None: points only)
     span_b: NDArray[np.float64] | None = None  # (n, K, 2) span end
     expo: NDArray[np.float64] | None = None  # (n,) tempering exponent (None: all 1)
+    outline: NDArray[np.float64] | None = None  # (n, K, V, 2) outline vertices (None: points)
+    outline_q: NDArray[np.float64] | None = None  # (n, K) share of signs on the outline
+    point_ok: NDArray[np.bool_] | None = None  # (n, K) the point's facing test (None: all)
 
     @property
     def soft(self) -> bool:
@@ -254,6 +258,9 @@ def _problem(
     range_tail: NDArray[np.float64] | None = None,
     off_point: NDArray[np.float64] | None = None,
     spans: NDArray[np.float64] | None = None,
+    outlines: NDArray[np.float64] | None = None,
+    outline_share: NDArray[np.float64] | None = None,
+    facing_deg: NDArray[np.float64] | None = None,
 ) -> _Problem:
     n = len(obs)
     k = max(len(o) for o in obs)
@@ -288,11 +295,33 @@ def _problem(
         eps=eps,
         log_u0=-np.log(typical_r * 2.0 * math.pi),
         pos_sd=None if not soft else position_sd[cand],
-        tail=None if not soft else range_tail[cand],
+        tail=range_tail[cand]
+        if soft or (outlines is not None and range_tail is not None)
+        else None,
         off_q=None if not soft else off_point[cand],
         span_a=None if not has_spans else spans[cand, 0],
         span_b=None if not has_spans else spans[cand, 1],
         expo=_tempering(obs, cfg.temper_within_deg) if cfg.temper_same_text else None,
+        outline=None if outlines is None or outline_share is None else outlines[cand],
+        outline_q=None if outlines is None or outline_share is None else outline_share[cand],
+        point_ok=None
+        if facing_deg is None or outlines is None
+        else _facing_ok(obs, cand, facing_deg, cfg),
+    )
+
+
+def _facing_ok(
+    obs: Sequence[Observation],
+    cand: NDArray[np.intp],
+    facing_deg: NDArray[np.float64],
+    cfg: SignConfig,
+) -> NDArray[np.bool_]:
+    """``(n, K)`` whether candidate ``cand[i, k]``'s map point faces observation ``i``'s
+    bearing (the paper's facing test, :func:`~geosense.signs.association.visible`, with the
+    association's limit)."""
+    limit = min(180.0, cfg.view_limit_deg + cfg.view_noise_sigmas * cfg.compass_sigma_deg)
+    return np.stack(
+        [visible(facing_deg[cand[i]], float(o.bearing_deg), limit) for i, o in enumerate(obs)]
     )
 
 
@@ -374,6 +403,8 @@ def _terms(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(P, n, K)`` log of ``w_a U(d; 0, range_a) N(beta; predicted, sigma)`` per candidate,
     and the bearing residuals (radians)."""
+    if pb.outline is not None:
+        return _outline_terms(x, pb, sigma)
     if pb.soft:
         return _soft_terms(x, pb, sigma)
     v = pb.lxy[None, :, :, :] - x[:, None, None, :]
@@ -420,6 +451,101 @@ def _soft_terms(
     t[:, vi, vk] = tc
     db[:, vi, vk] = dbc
     return t, db
+
+
+def _outline_terms(
+    x: NDArray[np.float64], pb: _Problem, sigma: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_terms` of the ``"geometry"`` visibility model (issue 14): ``(P, n, K)`` log of
+    ``w_a [(1 - q_a) D(d_point) N(beta; bearing to the point, sigma) + q_a D(d_outline)
+    F(beta)]``, where ``F`` is the bearing density of a sign anywhere on the outline that
+    faces the observer (:func:`_outline_cells`), ``D`` the soft range; and the bearing
+    residuals (radians, the smaller of the two). Computed on the valid cells only."""
+    assert pb.outline is not None and pb.outline_q is not None and pb.tail is not None
+    vi, vk = np.nonzero(pb.valid)
+    tc, dbc = _outline_cells(
+        x,
+        pb.beta[vi],
+        pb.lxy[vi, vk],
+        pb.outline[vi, vk],
+        pb.outline_q[vi, vk],
+        None if pb.point_ok is None else pb.point_ok[vi, vk],
+        pb.tail[vi, vk],
+        pb.rng_m[vi, vk],
+        pb.logw[vi, vk],
+        sigma,
+    )
+    n, k = pb.shape
+    if len(vi) == n * k:
+        return tc.reshape(len(x), n, k), dbc.reshape(len(x), n, k)
+    t = np.full((len(x), n, k), -np.inf)
+    db = np.zeros((len(x), n, k))
+    t[:, vi, vk] = tc
+    db[:, vi, vk] = dbc
+    return t, db
+
+
+def _log_soft_range(
+    dist: NDArray[np.float64], rng_m: NDArray[np.float64], tail: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """``(P, C)`` log density of reading a sign at ``dist`` (m) with range ``rng_m`` and tail
+    ``tail`` ``(C,)``: flat to the range, then a half-normal (a zero tail is the hard range)."""
+    over = np.maximum(dist - rng_m[None], 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pen = np.where(over > 0, np.where(tail[None] > 0, 0.5 * (over / tail) ** 2, np.inf), 0.0)
+    return -_log_range_norm(rng_m, tail)[None] - pen
+
+
+def _outline_cells(
+    x: NDArray[np.float64],
+    beta: NDArray[np.float64],
+    lxy: NDArray[np.float64],
+    outline: NDArray[np.float64],
+    outline_q: NDArray[np.float64],
+    point_ok: NDArray[np.bool_] | None,
+    tail: NDArray[np.float64],
+    rng_m: NDArray[np.float64],
+    logw: NDArray[np.float64],
+    sigma: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`_outline_terms` on ``C`` flat cells: particles ``x`` ``(P, 2)``; per cell the
+    observed bearing (rad), the landmark point ``(C, 2)``, its outline ``(C, V, 2)``, outline
+    share, whether the point's own facing test passes (None: it does), tail, range and log
+    mixture weight ``(C,)``. Returns ``(P, C)`` log terms and
+    bearing residuals (radians).
+
+    The outline term's bearing density is flat over the bearings the outline subtends from
+    the particle (width ``W``; :func:`~geosense.signs.outlines.outline_bearing`) with
+    Gaussian shoulders of the compass noise, ``exp(-r^2 / 2 sigma^2) / (W + sqrt(2 pi)
+    sigma)`` (``r``: the angle outside that set): a small building constrains the bearing as
+    much as a point does, a block seen from beside it little."""
+    vx = lxy[None, :, 0] - x[:, 0, None]
+    vy = lxy[None, :, 1] - x[:, 1, None]
+    d_pt = np.hypot(vx, vy)
+    db = np.mod(beta[None, :] - np.arctan2(vx, vy) + math.pi, 2.0 * math.pi) - math.pi
+    with np.errstate(divide="ignore"):
+        log_q = np.log(outline_q)[None]
+        log_keep = np.log1p(-outline_q)
+        if point_ok is not None:  # the map's point faces away: only the outline can be read
+            log_keep = np.where(point_ok, log_keep, -np.inf)
+    pt = log_keep[None] - math.log(sigma) - _LOG_SQRT_2PI - 0.5 * (db / sigma) ** 2
+    pt += _log_soft_range(d_pt, rng_m, tail)
+    has = outline_q > 0
+    t = pt
+    resid = np.abs(db)
+    if has.any():
+        cols = np.flatnonzero(has)
+        ol_v = outline[cols]  # (C', V, 2): padded vertices repeat, read only the distinct ones
+        nv = 1 + int((np.abs(np.diff(ol_v, axis=1)).sum(axis=2) > 0).sum(axis=1).max())
+        r, width, d_ol = outline_bearing(x[:, None, :], ol_v[None], beta[cols][None, :], nv)
+        ol = log_q[:, cols] - np.log(width + math.sqrt(2.0 * math.pi) * sigma)
+        ol -= 0.5 * (r / sigma) ** 2
+        ol += _log_soft_range(d_ol, rng_m[cols], tail[cols])
+        t = pt.copy()
+        t[:, cols] = np.logaddexp(pt[:, cols], ol)
+        resid[:, cols] = np.minimum(resid[:, cols], r)
+    t += logw[None]
+    return t, resid
 
 
 def _soft_cells(
@@ -673,7 +799,23 @@ def _propose(pb: _Problem, n_particles: int, sigma: float, rng: np.random.Genera
         lm_xy = a + rng.random(p)[:, None] * (b - a)
     r_m = pb.rng_m[own, k]
     d = rng.random(p) * r_m
-    if pb.soft:  # the soft range: flat to R, then a half-normal tail; wider bearing noise
+    if pb.outline is not None and pb.outline_q is not None and pb.tail is not None:
+        # a sign on the outline (share q): a point of a random edge, else the map's point
+        v = pb.outline[own, k]  # (P, V, 2)
+        nv = v.shape[1]
+        e = rng.integers(0, nv, size=p)
+        s = rng.random(p)[:, None]
+        ar = np.arange(p)
+        on = v[ar, e] + s * (v[ar, (e + 1) % nv] - v[ar, e])
+        use = rng.random(p) < pb.outline_q[own, k]
+        if pb.point_ok is not None:
+            use |= ~pb.point_ok[own, k]
+        lm_xy = np.where(use[:, None], on, lm_xy)
+        tail = pb.tail[own, k]
+        beyond = rng.random(p) * (r_m + tail * math.sqrt(math.pi / 2.0)) > r_m
+        d = np.where(beyond, r_m + np.abs(rng.normal(0.0, 1.0, size=p)) * tail, d)
+        b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
+    elif pb.soft:  # the soft range: flat to R, then a half-normal tail; wider bearing noise
         assert pb.pos_sd is not None and pb.tail is not None
         tail = pb.tail[own, k]
         beyond = rng.random(p) * (r_m + tail * math.sqrt(math.pi / 2.0)) > r_m
@@ -964,6 +1106,9 @@ def estimate_pose(
     range_tail: NDArray[np.float64] | None = None,
     off_point: NDArray[np.float64] | None = None,
     spans: NDArray[np.float64] | None = None,
+    outlines: NDArray[np.float64] | None = None,
+    outline_share: NDArray[np.float64] | None = None,
+    facing_deg: NDArray[np.float64] | None = None,
 ) -> FilterResult:
     """Run the importance-sampling filter on non-empty observations (at least one).
 
@@ -994,6 +1139,12 @@ def estimate_pose(
         Optional ``(N, 2, 2)`` span ``[A, B]`` per landmark (:mod:`geosense.signs.spans`; with
         the three above): a street name is read anywhere along its span, so its bearing
         residual and distance are to the span (:func:`~geosense.signs.spans.span_residual`).
+    outlines, outline_share:
+        Optional ``(N, V, 2)`` convex outline per landmark (:mod:`geosense.signs.outlines`)
+        and ``(N,)`` share of its signs anywhere on it (the ``"geometry"`` visibility model;
+        needs ``range_tail``): the bearing likelihood is a mixture of the map point's and the
+        outline's (:func:`_outline_cells`). ``facing_deg`` ``(N,)`` (degrees): the map point's
+        term counts only where its facing test passes.
 
     Steps: propose (eq. 3), weigh (eq. 4-5, trimmed), group the particles by data
     association and rank the groups, optionally refine the best, then fold the ranked groups
@@ -1012,6 +1163,9 @@ def estimate_pose(
         None if range_tail is None else np.asarray(range_tail, np.float64),
         None if off_point is None else np.asarray(off_point, np.float64),
         None if spans is None else np.asarray(spans, np.float64),
+        None if outlines is None else np.asarray(outlines, np.float64),
+        None if outline_share is None else np.asarray(outline_share, np.float64),
+        None if facing_deg is None else np.asarray(facing_deg, np.float64),
     )
     sigma = math.radians(cfg.compass_sigma_deg)
     p = cfg.n_particles

@@ -1,0 +1,240 @@
+"""The geometry a landmark's sign can hang on: a convex outline per landmark (issue 14).
+
+The map has one point per landmark, but a shop's sign hangs somewhere on its building (a corner
+shop on two streets, a node anywhere in its footprint, an area seen at the nearest point of its
+outline) and a street's name is read off any plate along it. :func:`outlines_for_map` gives
+every landmark a small convex polygon of :data:`N_VERTICES` vertices, from data the map already
+has (no map format change; old maps get the same outlines):
+
+* a place whose own way is a building of the map (``buildings.ids``) or an area outline the
+  map keeps (``areas``, maps built since issue 14), or whose point lies in (or within
+  ``touch_m`` of) a building footprint: the convex hull of that outline;
+* a street name with a span (:func:`~geosense.signs.spans.spans_for_map`): its stretch of
+  centre line ``A -> B`` (a two-vertex outline);
+* anything else: no outline (its point, repeated), and ``has_outline`` False.
+
+Hulls with more vertices are simplified (Douglas-Peucker at growing tolerances, then the
+minimum rotated rectangle); shorter outlines repeat their last vertex, so every outline is
+``(N_VERTICES, 2)`` and the filter vectorizes over particles x candidates x vertices. Vertices
+are counter-clockwise (as seen on a map: east right, north up).
+
+:func:`outline_bearing` is the filter's geometric term: the angle from an observed bearing to
+the set of bearings the outline subtends from an observer, the subtended width, and the
+distance to the outline.
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from geosense.maps import LandmarkMap
+
+__all__ = [
+    "HOST",
+    "NONE",
+    "N_VERTICES",
+    "OWN",
+    "STREET",
+    "Outlines",
+    "outline_bearing",
+    "outlines_for_map",
+    "pad_outline",
+]
+
+N_VERTICES = 8
+"""Vertices per outline (padded by repeating the last one)."""
+
+NONE, OWN, HOST, STREET = 0, 1, 2, 3
+"""Where a landmark's outline comes from (:attr:`Outlines.source`): none, the place's own area
+(its way is a building, or an area outline the map keeps), the building its point lies in or
+touches, a street name's stretch of centre line."""
+
+_CACHE: dict[tuple[int, float], tuple[weakref.ref, Outlines]] = {}
+
+
+@dataclass(frozen=True)
+class Outlines:
+    """Per landmark: ``vertices (N, N_VERTICES, 2)`` local metres (counter-clockwise; the
+    landmark's point repeated when it has none), ``has_outline (N,)`` bool, ``reach_m (N,)``
+    the farthest vertex from the landmark's point (metres, 0 without an outline), ``source
+    (N,)`` int8 (:data:`NONE`, :data:`OWN`, :data:`HOST`, :data:`STREET`)."""
+
+    vertices: NDArray[np.float64]
+    has_outline: NDArray[np.bool_]
+    reach_m: NDArray[np.float64]
+    source: NDArray[np.int8]
+    n_vertices: NDArray[np.intp]
+    """``(N,)`` distinct vertices of each outline (1 without one)."""
+
+
+def pad_outline(xy: NDArray[np.float64], n: int = N_VERTICES) -> NDArray[np.float64]:
+    """``(n, 2)`` counter-clockwise outline from a ring or polyline ``xy`` ``(K, 2)`` (metres)
+    with at most ``n`` distinct vertices: a closing vertex is dropped, a clockwise ring reversed,
+    and the last vertex repeated to ``n``.
+
+    >>> pad_outline(np.array([[0, 0], [0, 1], [1, 1], [1, 0], [0, 0]], float), 5).tolist()
+    [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.0, 1.0]]
+    """
+    v = np.asarray(xy, np.float64).reshape(-1, 2)
+    if len(v) > 1 and np.allclose(v[0], v[-1]):
+        v = v[:-1]
+    if len(v) > n:
+        raise ValueError(f"outline has {len(v)} vertices, at most {n} allowed")
+    if len(v) >= 3:
+        x, y = v[:, 0], v[:, 1]
+        area2 = float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+        if area2 < 0:
+            v = v[::-1]
+        v = np.roll(v, -int(np.argmin(v[:, 0] * 1e6 + v[:, 1])), axis=0)
+    return np.concatenate([v, np.repeat(v[-1:], n - len(v), axis=0)])
+
+
+def _convex(poly: object, n: int) -> NDArray[np.float64]:
+    """The convex hull of a shapely geometry with at most ``n`` vertices, ``(K, 2)`` metres."""
+    import shapely
+
+    hull = shapely.convex_hull(poly)
+    for tol in (0.0, 0.5, 1.0, 2.0, 4.0):
+        h = shapely.simplify(hull, tol) if tol else hull
+        if isinstance(h, shapely.Polygon) and len(h.exterior.coords) - 1 <= n:
+            return np.asarray(h.exterior.coords, np.float64)
+    rect = shapely.minimum_rotated_rectangle(hull)
+    return np.asarray(rect.exterior.coords, np.float64)
+
+
+def outlines_for_map(m: LandmarkMap, touch_m: float = 1.5) -> Outlines:
+    """The (cached) :class:`Outlines` of every landmark of ``m`` (see the module docstring):
+    a building is a place's outline when it is the place's own way, contains its point, or
+    lies within ``touch_m`` metres of it (a node on a facade, an area's facade point)."""
+    import shapely
+
+    key = (id(m), float(touch_m))
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0]() is m:
+        return hit[1]
+    from geosense.signs.spans import spans_for_map
+
+    n = len(m)
+    xy = np.asarray(m.xy, np.float64).reshape(n, 2)
+    verts = np.repeat(xy[:, None, :], N_VERTICES, axis=1)
+    has = np.zeros(n, dtype=bool)
+    source = np.zeros(n, dtype=np.int8)
+    is_street = np.asarray(m.is_street, bool)
+    b = m.buildings
+    if len(m.areas):
+        area_of = {str(i): j for j, i in enumerate(m.areas.ids)}
+        for i in np.flatnonzero(~is_street).tolist():
+            j = area_of.get(str(m.ids[i]))
+            if j is not None:
+                verts[i] = pad_outline(_convex(m.areas.polygons[j], N_VERTICES))
+                has[i] = True
+                source[i] = OWN
+    if len(b) and n:
+        own = {str(i): j for j, i in enumerate(b.ids)}
+        places = np.flatnonzero(~is_street & ~has)
+        pts = shapely.points(xy[places])
+        qi, bi = b.tree.query(pts, predicate="dwithin", distance=touch_m)
+        first: dict[int, int] = {}
+        dist = shapely.distance(pts[qi], b.polygons[bi]) if len(qi) else np.zeros(0)
+        best_d: dict[int, float] = {}
+        for q, j, d in zip(qi.tolist(), bi.tolist(), np.asarray(dist).tolist(), strict=True):
+            if q not in best_d or d < best_d[q]:
+                best_d[q], first[q] = d, j
+        for k, i in enumerate(places.tolist()):
+            j = own.get(str(m.ids[i]))
+            source[i] = OWN
+            if j is None:
+                j = first.get(k)
+                source[i] = HOST
+            if j is None:
+                source[i] = NONE
+                continue
+            verts[i] = pad_outline(_convex(b.polygons[j], N_VERTICES))
+            has[i] = True
+    if is_street.any():
+        sp = spans_for_map(m)
+        for i in np.flatnonzero(is_street).tolist():
+            if np.hypot(*(sp[i, 1] - sp[i, 0])) > 0.5:
+                verts[i] = pad_outline(sp[i])
+                has[i] = True
+                source[i] = STREET
+    reach = np.where(has, np.hypot(*(verts - xy[:, None, :]).transpose(2, 0, 1)).max(axis=1), 0.0)
+    distinct = 1 + (np.abs(np.diff(verts, axis=1)).sum(axis=2) > 0).sum(axis=1)
+    out = Outlines(verts, has, reach, source, distinct.astype(np.intp))
+    _CACHE[key] = (weakref.ref(m, lambda _r, k=key: _CACHE.pop(k, None)), out)
+    return out
+
+
+def outline_bearing(
+    x: NDArray[np.float64],
+    verts: NDArray[np.float64],
+    beta: NDArray[np.float64],
+    n_vertices: int | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The angle from bearing ``beta`` to an outline, its subtended width and its distance.
+
+    Observers ``x`` ``(..., 2)``, outlines ``verts`` ``(..., V, 2)`` (counter-clockwise convex,
+    local metres; a two-point outline is a segment; only the first ``n_vertices`` are read,
+    default all: :func:`pad_outline` repeats the last vertex) and compass bearings ``beta``
+    ``(...)`` (radians) broadcast to one shape ``(...)``. Returns ``(resid, width, dist)``: the
+    angle (radians, >= 0) from ``beta`` to the nearest bearing under which some part of the
+    outline is seen (0 when the sight line along ``beta`` meets it), the width (radians) of the
+    set of bearings it subtends (``2 pi`` from inside it), and the distance (m) from the
+    observer to the outline (0 inside). An outline seen from outside subtends less than
+    ``pi``; every part of it that faces the observer lies within that set, so this is "some
+    visible part of the geometry faces the observer along ``beta``". Loops over the vertices
+    (each step elementwise on ``(...)``: the filter calls it on particles x candidates).
+
+    >>> sq = np.array([[0, 10], [10, 10], [10, 20], [0, 20]], float)  # a block to the north
+    >>> r, w, d = outline_bearing(np.zeros(2), sq, np.radians(np.array([10.0, 90.0])))
+    >>> np.round(np.degrees(r), 1).tolist(), round(float(np.degrees(w)), 1), round(float(d), 1)
+    ([0.0, 45.0], 45.0, 10.0)
+    >>> r, w, d = outline_bearing(np.array([5.0, 15.0]), sq, np.radians(np.array([200.0])))
+    >>> float(r[0]), round(float(np.degrees(w)), 1), float(d)
+    (0.0, 360.0, 0.0)
+    """
+    nv = verts.shape[-2] if n_vertices is None else max(1, min(int(n_vertices), verts.shape[-2]))
+    x0, x1 = x[..., 0], x[..., 1]
+    c = verts[..., :nv, :].mean(axis=-2)  # a point inside the outline: its direction is inside
+    ref = np.arctan2(c[..., 0] - x0, c[..., 1] - x1)
+    lo = hi = None
+    d2 = inside = None
+    flat = None
+    for k in range(nv):
+        vk, vn = verts[..., k, :], verts[..., (k + 1) % nv, :]
+        rx, ry = vk[..., 0] - x0, vk[..., 1] - x1
+        a = _wrap(np.arctan2(rx, ry) - ref)
+        ex, ey = vn[..., 0] - vk[..., 0], vn[..., 1] - vk[..., 1]
+        L2 = np.maximum(ex * ex + ey * ey, 1e-12)
+        t = np.clip(-(rx * ex + ry * ey) / L2, 0.0, 1.0)
+        fx, fy = rx + t * ex, ry + t * ey
+        dk = fx * fx + fy * fy
+        cross = rx * ey - ry * ex
+        left = cross >= -1e-9
+        big = np.abs(cross) > 1e-9
+        if lo is None:
+            lo, hi, d2, inside, flat = a, a, dk, left, ~big
+        else:
+            lo = np.minimum(lo, a)
+            hi = np.maximum(hi, a)
+            d2 = np.minimum(d2, dk)
+            inside = inside & left
+            flat = flat & ~big
+    assert lo is not None and hi is not None and d2 is not None and inside is not None
+    inside = inside & ~flat  # the observer is left of every edge (ccw) of a true polygon
+    r = _wrap(beta - ref)
+    resid = np.maximum(np.maximum(lo - r, r - hi), 0.0)
+    width = np.where(inside, 2.0 * math.pi, hi - lo)
+    return np.where(inside, 0.0, resid), width, np.where(inside, 0.0, np.sqrt(d2))
+
+
+def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``a`` (radians) wrapped to ``(-pi, pi]``."""
+    return a - 2.0 * math.pi * np.floor((a + math.pi) / (2.0 * math.pi))

@@ -68,6 +68,7 @@ def configs() -> dict[str, SignConfig]:
         "default + veto fallback": SignConfig(veto_fallback=True),
         "mixture (previous)": SignConfig(visibility="mixture").replace(**PREVIOUS),
         "mixture": SignConfig(visibility="mixture"),
+        "geometry": SignConfig(visibility="geometry"),
     }
 
 

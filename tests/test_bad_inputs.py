@@ -447,6 +447,18 @@ INPUT_CASES = [
         "landmarks.parquet is not a readable",
         setup=_map_copy(lambda f: (f / "landmarks.parquet").write_bytes(b"PAR1 no")),
     ),
+    Case(  # issue 14: the optional areas layer is checked like the others when present
+        "areas-layer-not-parquet",
+        GARBAGE_MAP,
+        "areas.parquet is not a readable",
+        setup=_map_copy(lambda f: (f / "areas.parquet").write_bytes(b"PAR1 no")),
+    ),
+    Case(
+        "areas-layer-missing-column",
+        GARBAGE_MAP,
+        "missing column(s) osm_id",
+        setup=_map_copy(_layer("areas", lambda df: df.drop(columns=["osm_id"]))),
+    ),
     Case(
         "layer-missing-column",
         GARBAGE_MAP,
@@ -766,6 +778,47 @@ INPUT_CASES = [
         "signs-locate-radius-floor-negative",
         ("signs", "locate", "--map", "{map}", "obs.json", "--set", "radius_floor_m=-1"),
         "radius_floor_m must be >= 0",
+    ),
+    # ---- the map's geometry in the likelihood (issue 14, visibility=geometry)
+    Case(
+        "signs-locate-visibility-unknown",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "visibility=outline"),
+        "visibility must be one of",
+    ),
+    Case(
+        "signs-locate-outline-share-above-one",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "outline_share=1.5"),
+        "outline_share must be in [0, 1]",
+    ),
+    Case(
+        "signs-locate-host-outline-share-negative",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "host_outline_share=-0.1"),
+        "host_outline_share must be in [0, 1]",
+    ),
+    Case(
+        "signs-locate-street-outline-share-nan",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "street_outline_share=NaN"),
+        "finite",
+    ),
+    Case(
+        "signs-locate-outline-min-range-negative",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "outline_min_range_m=-1"),
+        "outline_min_range_m must be >= 0",
+    ),
+    Case(
+        "signs-locate-outline-range-tail-negative",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "outline_range_tail_m=-5"),
+        "outline_range_tail_m must be >= 0",
+    ),
+    Case(
+        "signs-locate-outline-free-points-not-a-bool",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "outline_free_points=perhaps"),
+        "outline_free_points",
+    ),
+    Case(
+        "signs-locate-outline-point-facing-not-a-bool",
+        ("signs", "locate", "--map", "{map}", "obs.json", "--set", "outline_point_facing=2"),
+        "outline_point_facing",
     ),
     # ---- sharded photo index (--shard-m, --near)
     Case(

@@ -473,7 +473,10 @@ def associate(
         from geosense.signs.outlines import outlines_for_map
 
         has = outlines_for_map(m).has_outline[lms]
-        keep = has | visible(m.facing_deg[lms], float(r.bearing_deg), limit)
+        if cfg.outline_free_points:  # a point on no building has no facade to face away
+            keep = np.ones(len(lms), dtype=bool)
+        else:
+            keep = has | visible(m.facing_deg[lms], float(r.bearing_deg), limit)
     else:  # a likelihood: signs facing away keep a share of their probability
         w = np.where(m.is_street[lms], cfg.street_facing_weight, cfg.facing_weight)
         p = p * facing_factor(m.facing_deg[lms], float(r.bearing_deg), limit, w)
@@ -504,6 +507,7 @@ def _ranges(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:
     if cfg.visibility == "geometry":  # the far side of the outline, plus the soft range
         from geosense.signs.outlines import outlines_for_map
 
+        base = np.maximum(base, cfg.outline_min_range_m)
         return base + outlines_for_map(m).reach_m + 2.0 * cfg.outline_range_tail_m
     if not cfg.street_spans:
         return base + 2.0 * np.where(m.is_street, cfg.street_range_tail_m, cfg.range_tail_m)

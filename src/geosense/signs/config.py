@@ -150,6 +150,12 @@ class SignConfig:
     outline_range_tail_m:
         Tail of the soft range with ``"geometry"`` (0: the hard range, as the veto; 20 m and
         12 m cost 1-3 m of mean error on Moscow's current protocol).
+    outline_min_range_m:
+        With ``"geometry"``: the reading range is at least this (metres; the map's range is
+        ``15 + 3 x`` the nearest street's width, at least 25 m).
+    outline_free_points:
+        With ``"geometry"``: a landmark without an outline (a node on no building: an
+        artwork, a fountain, a kiosk) is read from any direction (no facing veto).
     outline_point_facing:
         With ``"geometry"``: the map point's term counts only where the paper's facing test
         passes (else any direction; the outline term never has a facing test).
@@ -326,7 +332,9 @@ class SignConfig:
     host_outline_share: float = 0.1
     street_outline_share: float = 0.3
     outline_point_facing: bool = False
+    outline_free_points: bool = True
     outline_range_tail_m: float = 0.0
+    outline_min_range_m: float = 35.0
     street_off_point_share: float = 0.65
     range_tail_m: float = 20.0
     street_range_tail_m: float = 14.5
@@ -402,6 +410,7 @@ class SignConfig:
             "street_range_tail_m",
             "span_range_tail_m",
             "outline_range_tail_m",
+            "outline_min_range_m",
         ):
             if getattr(self, name) < 0:
                 raise bad(f"{name} must be >= 0")

@@ -192,6 +192,8 @@ def _filter(
     ranges = (
         np.full(len(m), float(cfg.range_m)) if cfg.range_m is not None else np.asarray(m.range_m)
     )
+    if cfg.visibility == "geometry":
+        ranges = np.maximum(ranges, cfg.outline_min_range_m)
     pos_sd = tail = off = spans = outlines = share = None
     if cfg.visibility == "geometry":
         from geosense.signs.outlines import HOST, OWN, STREET, outlines_for_map

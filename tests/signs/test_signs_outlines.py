@@ -1,0 +1,204 @@
+"""The map's geometry as the anchor (issue 14, ``visibility="geometry"``): landmark outlines,
+the bearing set they subtend, and the cases the facing veto gets wrong."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from geosense.geo import LocalFrame, bearing_deg
+from geosense.maps import Buildings, LandmarkMap, Streets, object_array
+from geosense.signs.association import MatchIndex, associate
+from geosense.signs.config import SignConfig
+from geosense.signs.locate import locate_signs
+from geosense.signs.outlines import HOST, NONE, OWN, STREET, outline_bearing, outlines_for_map
+from geosense.signs.words import clean_readings
+
+FRAME = LocalFrame(48.137, 11.575)
+GEOM = SignConfig(visibility="geometry")
+
+
+def _box(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]], float)
+
+
+def _map(places, boxes, streets=(), areas=()) -> LandmarkMap:
+    """``places``: (id, name, x, y, facing_deg); ``boxes``: (id, ring); ``streets``: (way id,
+    name, polyline, plate xy, plate facing); ``areas``: (id, ring)."""
+    ids = [p[0] for p in places] + [s[0] for s in streets]
+    names = [p[1] for p in places] + [s[1] for s in streets]
+    xy = [p[2:4] for p in places] + [s[3] for s in streets]
+    facing = [p[4] for p in places] + [s[4] for s in streets]
+    is_street = [False] * len(places) + [True] * len(streets)
+    st = Streets(
+        ids=object_array([s[0] for s in streets]),
+        names=object_array([s[1] for s in streets]),
+        highway=object_array(["residential"] * len(streets)),
+        width_m=np.full(len(streets), 8.0),
+        lines=[np.asarray(s[2], float) for s in streets],
+    )
+    nan = np.full(len(boxes), np.nan)
+    bd = Buildings(object_array([b[0] for b in boxes]), [b[1] for b in boxes], nan, nan)
+    anan = np.full(len(areas), np.nan)
+    ar = Buildings(object_array([a[0] for a in areas]), [a[1] for a in areas], anan, anan)
+    return LandmarkMap.from_arrays(
+        frame=FRAME,
+        ids=ids,
+        names=names,
+        xy=np.asarray(xy, float),
+        facing_deg=np.asarray(facing, float),
+        range_m=np.full(len(ids), 30.0),
+        kinds=["shop=yes"] * len(places) + ["highway=residential"] * len(streets),
+        is_street=np.asarray(is_street),
+        streets=st,
+        buildings=bd,
+        areas=ar,
+    )
+
+
+def _readings(m: LandmarkMap, observer, targets):
+    """Exact names read at the true bearing from ``observer`` to each target point."""
+    return [
+        {"text": name, "bearing_deg": float(bearing_deg(observer, np.asarray(xy, float)))}
+        for name, xy in targets
+    ]
+
+
+# ------------------------------------------------------------------------- outline_bearing
+def test_outline_bearing_is_zero_inside_the_subtended_set_and_the_angle_outside():
+    sq = _box(-5.0, 20.0, 5.0, 30.0)[:-1]  # a 10 m building 20 m north, counter-clockwise
+    x = np.zeros(2)
+    half = math.degrees(math.atan2(5.0, 20.0))  # the nearer corners subtend +-14 deg
+    beta = np.radians(np.array([0.0, half - 1.0, 40.0, -40.0 % 360.0, 180.0]))
+    r, w, d = outline_bearing(x, sq, beta)
+    r = np.degrees(r)
+    assert r[0] == 0.0 and r[1] == 0.0
+    assert r[2] == pytest.approx(40.0 - half, abs=1e-6)
+    assert r[3] == pytest.approx(40.0 - half, abs=1e-6)
+    assert r[4] == pytest.approx(180.0 - half, abs=1e-6)
+    assert float(np.degrees(w)) == pytest.approx(2 * half, abs=1e-6)
+    assert float(d) == pytest.approx(20.0)
+
+
+def test_outline_bearing_of_a_segment_and_from_inside():
+    seg = np.array([[-50.0, 0.0], [50.0, 0.0], [50.0, 0.0]])  # a padded two-point outline
+    r, w, d = outline_bearing(np.array([0.0, 10.0]), seg, np.radians(np.array([180.0, 90.0])))
+    assert float(r[0]) == 0.0 and float(d) == pytest.approx(10.0)
+    assert math.degrees(float(r[1])) == pytest.approx(90.0 - math.degrees(math.atan2(50, 10)))
+    sq = _box(0.0, 0.0, 10.0, 10.0)[:-1]
+    r, w, d = outline_bearing(np.array([5.0, 5.0]), sq, np.radians(np.array([123.0])))
+    assert float(r[0]) == 0.0 and float(w) == pytest.approx(2 * math.pi) and float(d) == 0.0
+
+
+# ---------------------------------------------------------------------------- outlines
+def test_outlines_come_from_own_areas_host_buildings_and_street_spans():
+    m = _map(
+        places=[
+            ("node/1", "Corner Shop", 10.0, 2.0, 180.0),  # inside way/100
+            ("way/100", "Big House", 10.0, 0.0, 180.0),  # the building itself
+            ("way/200", "Green Park", 60.0, -20.0, 0.0),  # an area that is no building
+            ("node/3", "Kiosk", 60.0, 60.0, 0.0),  # on no building
+        ],
+        boxes=[("way/100", _box(0, 0, 20, 20))],
+        streets=[("way/10", "Long Street", [[-100, -6], [100, -6]], [-100, -10], 0.0)],
+        areas=[("way/200", _box(40, -60, 80, -20))],
+    )
+    ol = outlines_for_map(m)
+    assert ol is outlines_for_map(m)  # cached per map
+    assert ol.source.tolist() == [HOST, OWN, OWN, NONE, STREET]
+    assert ol.has_outline.tolist() == [True, True, True, False, True]
+    assert ol.n_vertices.tolist() == [4, 4, 4, 1, 2]
+    np.testing.assert_allclose(ol.vertices[0, :4], _box(0, 0, 20, 20)[:4])  # ccw from (0, 0)
+    np.testing.assert_allclose(ol.vertices[2, :4].min(axis=0), [40, -60])
+    assert ol.reach_m[3] == 0.0 and ol.reach_m[4] == pytest.approx(200.0, abs=1.0)
+
+
+def test_an_old_map_without_the_areas_layer_loads_and_gives_areas_no_outline(tmp_path):
+    m = _map(
+        places=[("way/200", "Green Park", 60.0, -20.0, 0.0)],
+        boxes=[],
+        areas=[("way/200", _box(40, -60, 80, -20))],
+    )
+    m.save(tmp_path / "map")
+    back = LandmarkMap.load(tmp_path / "map")
+    assert list(back.areas.ids) == ["way/200"]
+    assert outlines_for_map(back).source.tolist() == [OWN]
+    (tmp_path / "map" / "areas.parquet").unlink()  # a map built before the layer existed
+    old = LandmarkMap.load(tmp_path / "map")
+    assert len(old.areas) == 0
+    assert outlines_for_map(old).source.tolist() == [NONE]
+
+
+# --------------------------------------------------------------- the cases the veto misses
+def _corner_map() -> LandmarkMap:
+    """A corner building (way/1) on Main Street (south, y = -6) and Side Street (east,
+    x = 26); its shop's node faces Main Street. Two shops across Side Street face it."""
+    return _map(
+        places=[
+            ("node/1", "Corner Bakery", 10.0, 2.0, 180.0),
+            ("node/2", "Blue Tailor", 34.0, 20.0, 270.0),
+            ("node/3", "Red Florist", 34.0, 44.0, 270.0),
+        ],
+        boxes=[
+            ("way/1", _box(0, 0, 20, 20)),
+            ("way/2", _box(32, 10, 52, 30)),
+            ("way/3", _box(32, 36, 52, 56)),
+        ],
+    )
+
+
+def test_a_corner_building_seen_from_its_side_street_is_no_veto_with_geometry():
+    m = _corner_map()
+    observer = np.array([26.0, 32.0])  # on Side Street, north-east of the corner building
+    # the bakery's sign hangs on the building's east facade, seen from the side street
+    reads = _readings(
+        m, observer, [("Corner Bakery", (20.0, 14.0)), ("Blue Tailor", (34.0, 20.0)),
+                      ("Red Florist", (34.0, 44.0))],
+    )  # fmt: skip
+    index = MatchIndex.for_map(m)
+    from geosense.signs.words import Reading
+
+    clean = clean_readings([Reading(reads[0]["text"], reads[0]["bearing_deg"])], index.vocab, GEOM)
+    veto = associate(clean[0], m, SignConfig())
+    geom = associate(clean[0], m, GEOM)
+    assert len(veto) == 0  # the node faces Main Street: the paper's facing test drops it
+    assert [str(m.ids[i]) for i in geom.candidates] == ["node/1"]
+
+    errs = []
+    for seed in range(4):
+        g = locate_signs(m, reads, rng=seed, config=GEOM)
+        v = locate_signs(m, reads, rng=seed, config=SignConfig())
+        assert g.located and g.associations[0].landmark_id == "node/1"
+        assert v.associations[0].status == "no candidate"
+        errs.append(float(np.hypot(*(g.xy - observer))))
+        # with the bakery and one more sign only, the veto has one observation left
+        g2 = locate_signs(m, reads[:2], rng=seed, config=GEOM)
+        v2 = locate_signs(m, reads[:2], rng=seed, config=SignConfig())
+        assert v2.status == "unknown" and g2.located
+        errs.append(float(np.hypot(*(g2.xy - observer))))
+    assert max(errs) < 8.0, errs
+
+
+def test_a_street_read_beside_a_long_straight_stretch_is_explained_by_its_span():
+    m = _map(
+        places=[
+            ("node/4", "Green Grocer", 120.0, 26.0, 180.0),
+            ("node/5", "Old Books", 80.0, 26.0, 180.0),
+        ],
+        boxes=[("way/4", _box(110, 22, 130, 42)), ("way/5", _box(70, 22, 90, 42))],
+        # one plate, at the street's west end: 100 m from the observer, out of its range
+        streets=[("way/10", "Long Street", [[0, 0], [200, 0]], [0.0, -5.0], 0.0)],
+    )
+    observer = np.array([100.0, 9.0])
+    reads = _readings(
+        m, observer, [("Long Street", (100.0, 0.0)), ("Green Grocer", (120.0, 22.0)),
+                      ("Old Books", (80.0, 22.0))],
+    )  # fmt: skip
+    for seed in range(3):
+        g = locate_signs(m, reads, rng=seed, config=GEOM)
+        v = locate_signs(m, reads, rng=seed, config=SignConfig())
+        assert g.associations[0].landmark_id == "way/10", g.associations[0]
+        assert v.associations[0].landmark_id is None  # the plate is 100 m away: unexplained
+        assert float(np.hypot(*(g.xy - observer))) < 5.0

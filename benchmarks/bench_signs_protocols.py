@@ -19,7 +19,9 @@ located poses whose truth lies inside ``radius_m``, and the count of ``"ok"`` an
 50 m off with a radius under 50 m (confident far-off answers).
 
 Run: ``.venv/bin/python benchmarks/bench_signs_protocols.py [--poses N] [--seed S]
-[--cities munich,helsinki]``; writes ``benchmarks/results/signs_protocols.json``.
+[--cities munich,helsinki] [--configs A,B] [--name NAME]``; writes
+``benchmarks/results/signs_protocols.json`` (or ``NAME.json``). The ``"geometry
+visibility"`` row is issue 14's map-as-anchor option (:mod:`geosense.signs.outlines`).
 """
 
 from __future__ import annotations
@@ -197,6 +199,7 @@ def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, 
         "default": SignConfig(),
         "previous default": SignConfig().replace(**NO_HONESTY),
         "old default": SignConfig().replace(**OLD_DEFAULT),
+        "geometry": SignConfig(visibility="geometry"),
     }
     out: dict[str, list[float]] = {k: [] for k in cfgs}
     for _ in range(reps):
@@ -207,10 +210,12 @@ def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, 
             out[name].append((time.process_time() - c0) / len(cases) * 1000)
     ratio = [a / b for a, b in zip(out["default"], out["old default"], strict=True)]
     prev = [a / b for a, b in zip(out["default"], out["previous default"], strict=True)]
+    geo = [a / b for a, b in zip(out["geometry"], out["default"], strict=True)]
     return {
         "cpu_ms_per_solve": out,
         "ratio_default_over_old": ratio,
         "ratio_default_over_previous": prev,
+        "ratio_geometry_over_default": geo,
     }
 
 
@@ -275,7 +280,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 f"{[round(v, 2) for v in t['cpu_ms_per_solve']['old default']]}, ratio "
                 f"{[round(v, 2) for v in t['ratio_default_over_old']]}; previous default "
                 f"{[round(v, 2) for v in t['cpu_ms_per_solve']['previous default']]}, ratio "
-                f"{[round(v, 2) for v in t['ratio_default_over_previous']]}"
+                f"{[round(v, 2) for v in t['ratio_default_over_previous']]}; geometry "
+                f"{[round(v, 2) for v in t['cpu_ms_per_solve']['geometry']]}, over the default "
+                f"{[round(v, 2) for v in t['ratio_geometry_over_default']]}"
             )
     save(args.name, results)
     return results

@@ -202,33 +202,35 @@ def outline_bearing(
     """
     nv = verts.shape[-2] if n_vertices is None else max(1, min(int(n_vertices), verts.shape[-2]))
     x0, x1 = x[..., 0], x[..., 1]
-    c = verts[..., :nv, :].mean(axis=-2)  # a point inside the outline: its direction is inside
-    ref = np.arctan2(c[..., 0] - x0, c[..., 1] - x1)
-    lo = hi = None
-    d2 = inside = None
-    flat = None
+    v = verts[..., :nv, :]
+    c = v.mean(axis=-2)  # a point inside the outline: its direction is inside the set
+    ux, uy = c[..., 0] - x0, c[..., 1] - x1
+    ref = np.arctan2(ux, uy)
+    # a true polygon (not a segment or a point) can have the observer inside
+    e_all = np.roll(v, -1, axis=-2) - v
+    area2 = (v[..., 0] * e_all[..., 1] - v[..., 1] * e_all[..., 0]).sum(axis=-1)
+    polygon = np.abs(area2) > 1e-6
+    lo = hi = d2 = inside = None
     for k in range(nv):
-        vk, vn = verts[..., k, :], verts[..., (k + 1) % nv, :]
+        vk = v[..., k, :]
+        ex, ey = e_all[..., k, 0], e_all[..., k, 1]
         rx, ry = vk[..., 0] - x0, vk[..., 1] - x1
-        a = _wrap(np.arctan2(rx, ry) - ref)
-        ex, ey = vn[..., 0] - vk[..., 0], vn[..., 1] - vk[..., 1]
-        L2 = np.maximum(ex * ex + ey * ey, 1e-12)
-        t = np.clip(-(rx * ex + ry * ey) / L2, 0.0, 1.0)
+        # clockwise angle of the vertex from the reference direction, in (-pi, pi]
+        a = np.arctan2(rx * uy - ry * ux, rx * ux + ry * uy)
+        inv_L2 = 1.0 / np.maximum(ex * ex + ey * ey, 1e-12)
+        t = np.minimum(np.maximum(-(rx * ex + ry * ey) * inv_L2, 0.0), 1.0)
         fx, fy = rx + t * ex, ry + t * ey
         dk = fx * fx + fy * fy
-        cross = rx * ey - ry * ex
-        left = cross >= -1e-9
-        big = np.abs(cross) > 1e-9
+        left = rx * ey - ry * ex >= -1e-9
         if lo is None:
-            lo, hi, d2, inside, flat = a, a, dk, left, ~big
+            lo, hi, d2, inside = a, a, dk, left
         else:
             lo = np.minimum(lo, a)
             hi = np.maximum(hi, a)
             d2 = np.minimum(d2, dk)
             inside = inside & left
-            flat = flat & ~big
     assert lo is not None and hi is not None and d2 is not None and inside is not None
-    inside = inside & ~flat  # the observer is left of every edge (ccw) of a true polygon
+    inside = inside & polygon  # the observer is left of every edge (ccw) of a true polygon
     r = _wrap(beta - ref)
     resid = np.maximum(np.maximum(lo - r, r - hi), 0.0)
     width = np.where(inside, 2.0 * math.pi, hi - lo)

@@ -490,6 +490,8 @@ def _log_soft_range(
 ) -> NDArray[np.float64]:
     """``(P, C)`` log density of reading a sign at ``dist`` (m) with range ``rng_m`` and tail
     ``tail`` ``(C,)``: flat to the range, then a half-normal (a zero tail is the hard range)."""
+    if not np.any(tail > 0):  # the hard range: -log R inside, -inf beyond
+        return np.where(dist <= rng_m[None], -np.log(rng_m)[None], -np.inf)
     over = np.maximum(dist - rng_m[None], 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         pen = np.where(over > 0, np.where(tail[None] > 0, 0.5 * (over / tail) ** 2, np.inf), 0.0)

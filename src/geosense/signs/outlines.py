@@ -160,11 +160,12 @@ def outlines_for_map(m: LandmarkMap, touch_m: float = 1.5) -> Outlines:
             has[i] = True
     if is_street.any():
         sp = spans_for_map(m)
-        for i in np.flatnonzero(is_street).tolist():
-            if np.hypot(*(sp[i, 1] - sp[i, 0])) > 0.5:
-                verts[i] = pad_outline(sp[i])
-                has[i] = True
-                source[i] = STREET
+        st = np.flatnonzero(is_street)
+        st = st[np.hypot(*(sp[st, 1] - sp[st, 0]).T) > 0.5]  # a span, not a point
+        verts[st, 0] = sp[st, 0]  # the segment A -> B, B repeated (as pad_outline does)
+        verts[st, 1:] = sp[st, 1][:, None, :]
+        has[st] = True
+        source[st] = STREET
     reach = np.where(has, np.hypot(*(verts - xy[:, None, :]).transpose(2, 0, 1)).max(axis=1), 0.0)
     distinct = 1 + (np.abs(np.diff(verts, axis=1)).sum(axis=2) > 0).sum(axis=1)
     out = Outlines(verts, has, reach, source, distinct.astype(np.intp))

@@ -130,29 +130,35 @@ class SignConfig:
         plates are points (``docs/signs.md``).
     span_off_point_share, span_range_tail_m:
         See ``street_spans``.
-
-        ``"geometry"`` visibility (issue 14, an option): the map is the anchor. Every landmark
-        with an outline (:mod:`geosense.signs.outlines`: the convex hull of its building, the
-        place's own or the one its point lies in or touches; a street name's stretch of
-        centre line) is read under a mixture of its map point (share ``1 - outline_share``)
+    visibility = "geometry":
+        Issue 14, an option: the map is the anchor. Every landmark with an outline
+        (:mod:`geosense.signs.outlines`: the convex hull of its building, the place's own
+        outline (a building or an area of the map's ``areas`` layer) or the building its
+        point lies in or touches; a street name's stretch of centre line) is read under a
+        mixture of its map point (share ``1 - outline_share``)
         and anywhere on the outline that faces the observer (``outline_share``): the bearing
         density is flat over the bearings the outline subtends, with the compass noise's
         shoulders, so the facing test becomes "some part of the outline faces the particle"
-        and is no candidate veto. Landmarks without an outline keep the veto. The reading
-        range applies to the distance to the point and to the outline (soft with
-        ``outline_range_tail_m``). Not the default (``docs/signs.md``, "Geometry").
+        and is no candidate veto (nor, with ``outline_free_points``, for points on no
+        building). The reading range applies to the distance to the point and to the
+        outline. Not the default: best on the independent protocol in all four cities
+        (Munich mean 18.4 -> 9.0 m, unknown 20 -> 0 %), 0.2-1.2 m worse on the current one
+        and one confident far-off answer on Helsinki's image walks (``docs/signs.md``, "The
+        map as the anchor").
     outline_share, host_outline_share, street_outline_share:
         See ``"geometry"`` above: share of the signs anywhere on the outline rather than at the
         map point, for a place's own area, for a place in (or touching) a building, and for a
         street name. Chosen on the held-out cities (Vancouver, Moscow; 80 poses of both
-        protocols, seed 101) among five settings: 0.8, 0.1 and 0.3 (a node's map point is
+        protocols, seed 101) after ten settings: 0.8, 0.1 and 0.3 (a node's map point is
         where the independent protocol reads it; an area is read at its outline).
     outline_range_tail_m:
-        Tail of the soft range with ``"geometry"`` (0: the hard range, as the veto; 20 m and
-        12 m cost 1-3 m of mean error on Moscow's current protocol).
+        Tail of the soft range with ``"geometry"`` (0: the hard range, as the veto; with
+        shares 0.8 / 0.5 / 0.5, tails of 20 m and 12 m gave Moscow's current protocol 6.5 m
+        mean error against 4.5 m with the hard range).
     outline_min_range_m:
         With ``"geometry"``: the reading range is at least this (metres; the map's range is
-        ``15 + 3 x`` the nearest street's width, at least 25 m).
+        ``15 + 3 x`` the nearest street's width, at least 25 m). 35 m chosen on the held-out
+        cities among 25 (none), 35, 40 and 50 m.
     outline_free_points:
         With ``"geometry"``: a landmark without an outline (a node on no building: an
         artwork, a fountain, a kiosk) is read from any direction (no facing veto).

@@ -6,8 +6,9 @@
     DIR/signs-dataset/    a short simulated walk (as ``geosense simulate signs``)
     DIR/signs-report/     as ``geosense eval signs`` (whole pipeline on the photos)
     DIR/photos-dataset/   a small simulated photo collection + queries (as ``simulate photos``)
-    DIR/photos-index/     the collection's photo index
-    DIR/photos-report/    ``geosense eval photos``
+    DIR/photos-index/     the collection's photo index, recording the map (``photos index
+                          --map``)
+    DIR/photos-report/    ``geosense eval photos`` (anchored on the index's recorded map)
     DIR/report.html       one self-contained page with both reports beside the papers' numbers
     DIR/summary.json      the headline numbers, step timings and any failed step
 
@@ -127,12 +128,14 @@ def run_demo(out: Path, cfg: DemoConfig = DemoConfig()) -> dict[str, Any]:
 
 def _run_steps(out: Path, cfg: DemoConfig) -> dict[str, Any]:
     from geosense.atomic import write_json
+    from geosense.eval.datasets import load_photos_dataset
     from geosense.eval.photos_eval import PhotosEvalConfig
     from geosense.eval.report import write_combined_report
     from geosense.eval.run import HEADLINE_PHOTOS, HEADLINE_SIGNS, eval_photos, eval_signs, headline
     from geosense.eval.signs_eval import SignsEvalConfig
     from geosense.maps import LandmarkMap
     from geosense.osm.build import write_map
+    from geosense.photos.index import build_index
     from geosense.sim.scenarios import (
         PhotoCollectionConfig,
         SignWalkConfig,
@@ -172,12 +175,16 @@ def _run_steps(out: Path, cfg: DemoConfig) -> dict[str, Any]:
         ),
         needs=("map",),
     )
-    photos = steps.run(
+
+    def index_photos() -> Any:  # as `photos index ... --map MAP`: the index records its map
+        ds = load_photos_dataset(pds)
+        return build_index(ds.collection_dir, pidx, gps_csv=ds.collection_csv, map_dir=map_dir)
+
+    steps.run("index photos", index_photos, needs=("simulate photos",))
+    photos = steps.run(  # no map given: the one the index recorded (as `eval photos` does)
         "eval photos",
-        lambda: eval_photos(
-            pds, pho_rep, PhotosEvalConfig(), index_path=pidx, rebuild_index=True, map_path=map_dir
-        ),
-        needs=("simulate photos",),
+        lambda: eval_photos(pds, pho_rep, PhotosEvalConfig(), index_path=pidx),
+        needs=("index photos",),
     )
     reports = [d for d, r in ((sig_rep, signs), (pho_rep, photos)) if r is not None]
     summary: dict[str, Any] = {

@@ -33,8 +33,13 @@ def test_demo_small_end_to_end(tmp_path: Path, capsys) -> None:
     gps = summary["signs"]["gps"]["mean_error_m"]
     assert f"{gps:.1f} m" in page
     assert set(summary["timings_s"]) == {
-        "map", "simulate signs", "eval signs", "simulate photos", "eval photos"
+        "map", "simulate signs", "eval signs", "simulate photos", "index photos", "eval photos"
     }  # fmt: skip
+    # the index records the demo's map and the report is anchored on it without --map
+    manifest = json.loads((out / "photos-index" / "index.json").read_text())
+    assert Path(manifest["map"]["path"]) == (out / "map").resolve()
+    if summary["photos"]["located_fraction"] > 0:  # anchored: AMIGO's own answer beside it
+        assert summary["photos"]["amigo"] is not None
 
 
 def test_summary_shows_the_anchored_figures_beside_amigos() -> None:

@@ -353,3 +353,59 @@ def test_behind_a_reverse_proxy_prefix(runtime):
         assert c.get("/healthz").status_code == 200
         assert c.get("/geo/static/app.js").status_code == 200
         assert c.get("/geo/openapi.json").json()["servers"] == [{"url": "/geo"}]
+
+
+@pytest.mark.slow
+@pytest.mark.shared_data
+def test_photos_are_anchored_on_the_indexs_recorded_map(fountain, tmp_path):
+    """An index that recorded its map (``photos index --map``) is anchored on it by the server
+    as by ``photos locate`` without ``--map``; a recorded map that went missing stops the
+    server before it listens (one line, exit 2), never a silent AMIGO-only answer."""
+    import shutil
+
+    import numpy as np
+    from cli_harness import assert_user_error, run_inprocess
+    from fastapi.testclient import TestClient
+
+    from geosense.errors import MapError
+    from geosense.geo import LocalFrame
+    from geosense.maps import Buildings, LandmarkMap, object_array
+    from geosense.photos.index import PhotoIndex, build_index
+    from geosense.serve.app import create_app
+    from geosense.serve.runtime import Runtime
+
+    idx = tmp_path / "index"
+    shutil.copytree(fountain["index"], idx)
+    photos = [p for p in PhotoIndex.load(idx).photos if p.has_gps]
+    lat = float(np.median([p.lat for p in photos]))
+    lon = float(np.median([p.lon for p in photos]))
+    ring = np.array([[-10.0, 5.0], [10, 5], [10, 20], [-10, 20], [-10, 5]])
+    LandmarkMap.from_arrays(
+        frame=LocalFrame(lat, lon), ids=["node/1"], names=["Fontaine"],
+        xy=np.array([[0.0, -10.0]]), facing_deg=np.array([0.0]), range_m=np.array([30.0]),
+        buildings=Buildings(object_array(["way/1"]), [ring], np.array([np.nan]),
+                            np.array([np.nan])),
+    ).save(tmp_path / "map")  # fmt: skip
+    build_index(fountain["photos"], idx, map_dir=tmp_path / "map")  # records it, adds nothing
+
+    q = fountain["queries"][2]
+    rt = Runtime.load({}, {"f": idx})
+    assert rt.indexes["f"].lmap is not None
+    with TestClient(create_app(rt)) as c:
+        r = c.post("/v1/photos/locate", files={"photo": (q.name, q.read_bytes(), "image/jpeg")})
+        info = c.get("/v1/indexes/f").json()
+    assert r.status_code == 200, r.text
+    api = r.json()
+    cli = cli_json(["photos", "locate", "--index", idx, q, "--json"])
+    plain = cli_json(["photos", "locate", "--index", fountain["index"], q, "--json"])
+    for d in (api, cli, plain):
+        d["details"].pop("timing")
+    assert api == cli  # the same answer as the command line's, which anchors on the record
+    assert "anchor" in api["details"] and "anchor" not in plain["details"]
+    assert info["map"]["sha256"] and "path" not in info["map"]  # no server path
+
+    shutil.rmtree(tmp_path / "map")
+    with pytest.raises(MapError, match="which is missing"):
+        Runtime.load({}, {"f": idx})
+    res = run_inprocess(["serve", "--index", f"f={idx}", "--port", "1"])
+    assert_user_error(res, contains="which is missing")

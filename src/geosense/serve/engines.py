@@ -444,16 +444,25 @@ class PhotoEngine:
 
     name: str
     index: Any = field(repr=False)
+    lmap: Any = field(default=None, repr=False)
+    """The map the index recorded (``photos index --map``), loaded once: queries are anchored
+    on it as ``photos locate`` anchors without ``--map``; ``None``: AMIGO's fit."""
 
     @classmethod
     def open(cls, name: str, path: str | os.PathLike[str]) -> PhotoEngine:
-        """Open the index (manifest, database and vocabulary checked); :class:`PhotoIndexError`
-        when it is missing or corrupt."""
+        """Open the index (manifest, database and vocabulary checked) and the map it recorded;
+        :class:`PhotoIndexError` when the index is missing or corrupt, :class:`MapError` when
+        its recorded map is missing or changed (:func:`geosense.photos.map_record.
+        recorded_map_path`), both before the server takes its port."""
+        from geosense.maps import LandmarkMap
         from geosense.photos.index import PhotoIndex
+        from geosense.photos.map_record import recorded_map_path
 
         index = PhotoIndex.load(Path(path))
+        map_path = recorded_map_path(index.map, index.root)
+        lmap = None if map_path is None else LandmarkMap.load(map_path)
         _import_pycolmap()
-        return cls(name, index)
+        return cls(name, index, lmap)
 
     @property
     def lock_key(self) -> str:
@@ -466,17 +475,20 @@ class PhotoEngine:
         d = dict(self.index.info())
         for key in ("index", "photo_dir"):
             d.pop(key, None)
+        if d.get("map"):  # the recorded map without its server path
+            d["map"] = {k: v for k, v in d["map"].items() if k != "path"}
         photos = [
             {"name": p.name, "lat": p.lat, "lon": p.lon} for p in self.index.photos if p.has_gps
         ]
         return {"name": self.name, **d, "photos": photos}
 
     def locate(self, image: Path) -> Any:
-        """Geotag one query photo with the default settings (``photos locate``)."""
+        """Geotag one query photo with the default settings (``photos locate``), anchored on
+        the index's recorded map when it has one."""
         from geosense.photos.config import PhotoConfig
         from geosense.photos.locate import geotag_photo
 
-        return geotag_photo(self.index, image, config=PhotoConfig())
+        return geotag_photo(self.index, image, config=PhotoConfig(), lmap=self.lmap)
 
     def photo_file(self, photo: str) -> Path | None:
         """The collection file of the photo named ``photo`` (a name from the index's own list,

@@ -426,8 +426,14 @@ ANCHOR_ABLATION = {
     "facades": {"anchor_compass": False},
     "signs": {"anchor_facades": False, "anchor_compass": False, "anchor_signs": True},
     "compass": {"anchor_facades": False},
-    "fac+comp": {"anchor_signs": False},  # the previous session's "all"
+    # the default before issue #15's third session: the camera height's scale +-1.3, 7 steps
+    "old-default": {"anchor_height_scale_range": 1.3, "anchor_scale_steps": 7},
+    "fac+comp": {"anchor_signs": False},  # the --map default (facades + compass)
     "all": {"anchor_signs": True},
+    # issue #15, third session: default-off candidates, each on top of the default
+    "+phone": {"anchor_query_gps": True},  # the query's own fix as one more tag
+    "+clear": {"anchor_free_clear_m": 1.0},  # wall feet out of the free-space term
+    "+hscale": {"anchor_height_scale_sigma": 0.1},  # camera-height prior on the scale
 }
 
 
@@ -477,6 +483,8 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
         for q in ds.queries:
             path = ds.root / q["name"]
             truth = ds.truth[q["name"]]
+            # the phone's own fix (what its EXIF would carry); used by anchor_query_gps only
+            fix = (q["gps"]["lat"], q["gps"]["lon"], q["gps"].get("accuracy_m"))
             geotag_photo(idx, path)  # builds / finds the cached scene
             # reads the scene's words once (cached in INDEX/words/): the timed calls below
             # are on a cached scene with cached words
@@ -490,7 +498,8 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
             for label, opts in ANCHOR_ABLATION.items():
                 cfg = PhotoConfig(**(opts or {}))
                 t = time.perf_counter()
-                r = geotag_photo(idx, path, config=cfg, lmap=None if opts is None else m)
+                r = geotag_photo(idx, path, config=cfg, lmap=None if opts is None else m,
+                                 query_gps=fix)  # fmt: skip
                 s_ = time.perf_counter() - t
                 rec: dict[str, Any] = {"status": r.status, "s": s_}
                 if r.ok:

@@ -434,6 +434,22 @@ def test_cli_locate_with_map_end_to_end(tmp_path):
             assert (remembered["lat"], remembered["lon"]) == (given["lat"], given["lon"])
             break
 
+    # the query's own phone fix as one more tag (anchor_query_gps; its EXIF has none here)
+    from geosense.photos.locate import PhotoConfig, geotag_photo
+
+    qfix = json.loads((tmp_path / "ds" / "queries.jsonl").read_text().splitlines()[0])["gps"]
+    q0 = tmp_path / "ds" / "queries" / "q00000.jpg"
+    fix = (qfix["lat"], qfix["lon"], 7.0)
+    with_fix = geotag_photo(tmp_path / "idx", q0, config=PhotoConfig(anchor_query_gps=True),
+                            lmap=tmp_path / "map", query_gps=fix)  # fmt: skip
+    without = geotag_photo(tmp_path / "idx", q0, lmap=tmp_path / "map", query_gps=fix)
+    no_exif = geotag_photo(tmp_path / "idx", q0, config=PhotoConfig(anchor_query_gps=True),
+                           lmap=tmp_path / "map")  # fmt: skip
+    if with_fix.ok:
+        assert with_fix.details["query_gps"] == {"accuracy_m": 7.0}
+        assert "query_gps" not in without.details and "query_gps" not in no_exif.details
+        assert (no_exif.lat, no_exif.lon) == (without.lat, without.lon)
+
     from geosense.geo import LocalFrame
     from geosense.maps import Buildings, LandmarkMap, object_array
 
@@ -455,3 +471,32 @@ def test_cli_locate_with_map_end_to_end(tmp_path):
     res = run_cli(["photos", "locate", "--index", tmp_path / "idx", ok_q, "--map",
                    tmp_path / "farmap"])  # fmt: skip
     assert_user_error(res, contains="does not cover the scene")
+
+
+def test_height_scale_prior_holds_the_scale_of_a_straight_street():
+    """One straight frontage fits any scale along it: without a prior the tags (40 m) pick the
+    scale; the camera height's prior (here exact) holds it within a few per cent, and the
+    cost reports its own term."""
+    from dataclasses import replace
+
+    wall = [rect(-40, 6, 40, 20)]
+    cams = np.array([[-15.0, 0], [-8, 1], [-2, -1], [4, 0.5], [10, -0.5], [16, 1]])
+    off, on = [], []
+    for trial in range(4):
+        r = np.random.default_rng(40 + trial)
+        geom, tags, rings, _ = scene(wall, cams, r, tag_sigma_m=40.0)
+        geom = replace(geom, height_scale=TRUE.scale)
+        cams_m = to_model(cams)
+        a = guess(8.0, 1.6, (15.0, -10.0))
+        kw = dict(tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=np.full(len(cams), 40.0),
+                  amigo=a, rings=rings)  # fmt: skip
+        base = anchor_scene(geom, settings=AnchorSettings(compass=False), **kw)
+        prior = anchor_scene(
+            geom, settings=AnchorSettings(compass=False, height_scale_sigma=0.03), **kw
+        )
+        assert prior.best is not None and "scale" in prior.best.terms
+        assert base.best is not None and "scale" not in base.best.terms
+        off.append(abs(base.best.scale / TRUE.scale - 1.0))
+        on.append(abs(prior.best.scale / TRUE.scale - 1.0))
+    assert np.median(on) < 0.05, on
+    assert np.median(on) <= np.median(off), (on, off)

@@ -447,6 +447,26 @@ LOCATE_CASES: dict[str, tuple[Case, str]] = {
     "expand_top_k -1": (_locate_in(None, "--set", "expand_top_k=-1"), "expand_top_k"),
     "verify_depth -1": (_locate_in(None, "--set", "verify_depth=-1"), "verify_depth"),
     "sign_sigma_m 0.1": (_locate_in(None, "--set", "sign_sigma_m=0.1"), "sign_sigma_m"),
+    "anchor_height_scale_range 0.5": (
+        _locate_in(None, "--set", "anchor_height_scale_range=0.5"),
+        "anchor_height_scale_range must be >= 1",
+    ),
+    "anchor_scale_steps 0": (
+        _locate_in(None, "--set", "anchor_scale_steps=0"),
+        "anchor_scale_steps must be in [1, 41]",
+    ),
+    "anchor_free_clear_m -1": (
+        _locate_in(None, "--set", "anchor_free_clear_m=-1"),
+        "anchor_free_clear_m must be in [0, 20]",
+    ),
+    "anchor_height_scale_sigma 5": (
+        _locate_in(None, "--set", "anchor_height_scale_sigma=5"),
+        "anchor_height_scale_sigma must be in [0, 2]",
+    ),
+    "anchor_query_gps a number": (
+        _locate_in(None, "--set", "anchor_query_gps=2"),
+        "anchor_query_gps",
+    ),
     "anchor_signs a string": (
         _locate_in(None, "--set", 'anchor_signs="yes"'),
         "anchor_signs",

@@ -74,6 +74,7 @@ __all__ = [
     "anchor_on_map",
     "anchor_scene",
     "check_map_covers",
+    "clear_of_facades",
     "height_scale",
     "outline_raster",
     "outlines_near",
@@ -90,7 +91,8 @@ class AnchorSettings:
     robust cost's truncation. ``w_facade`` (40) and ``w_free`` (20): the weights of the
     facade and free-space terms (their means are in [0, 1]; the weights act as numbers of
     independent observations). ``compass_sigma_deg`` (15): a phone compass's error.
-    ``rotation_step_deg`` (6), ``scale_range`` (2), ``scale_steps`` (7): the coarse grid.
+    ``rotation_step_deg`` (6), ``scale_range`` (2), ``scale_steps`` (9; was 7): the coarse
+    grid.
     ``search_m`` (None: ``max(25, 3 * median accuracy / sqrt(n tags))``): how far from
     AMIGO's placement the translation is searched. ``coarse_res_m`` (2) / ``fine_res_m``
     (0.5): raster cells (the coarse raster truncates at ``max(facade_trunc_m, 2 *
@@ -102,12 +104,18 @@ class AnchorSettings:
     ``allow_reflection``: search mirrored models too. ``max_points`` (2000): facade points
     kept (a seeded sample). ``height_scale`` (True): centre the scale search on the scale
     the camera height gives (:func:`height_scale`) when the model shows the ground, with
-    ``height_scale_range`` (1.3) instead of ``scale_range``. ``max_radius_m`` (60): model
+    ``height_scale_range`` (2; was 1.3, which cut the true scale out of the search in 4 of 6
+    Munich scenes whose camera-height scale was 17-96 % off) instead of ``scale_range``.
+    ``max_radius_m`` (60): model
     points farther than this from the cameras' centroid (at the search's centre scale) are
     left out (they would only widen the rasters). ``rotation_only`` (True): when every
     placement within ``ambiguity_nll`` shares the best one's rotation and mirror (a straight
     street), keep its rotation and scale and let the tags place it (status
     ``"rotation_only"``) instead of falling back to AMIGO.
+    ``free_clear_m`` (0: off): ground points closer than this (metres, horizontally) to a
+    facade point are left out of the free-space term (they are the foot of a wall).
+    ``height_scale_sigma`` (0: off): a log-normal prior ``0.5 (ln(s / s_h) / sigma)^2`` on
+    the scale around the camera height's ``s_h`` (:func:`height_scale`), when there is one.
     ``fall_back_without_facades`` (True): when the facades do not meet the map
     (``no_support``) but compass readings or sign pins exist, solve without the facades
     (their report kept with ``"used": false``) instead of keeping AMIGO's fit.
@@ -129,7 +137,7 @@ class AnchorSettings:
     compass_sigma_deg: float = 15.0
     rotation_step_deg: float = 6.0
     scale_range: float = 2.0
-    scale_steps: int = 7
+    scale_steps: int = 9
     search_m: float | None = None
     coarse_res_m: float = 2.0
     fine_res_m: float = 0.5
@@ -141,10 +149,12 @@ class AnchorSettings:
     allow_reflection: bool = True
     max_points: int = 2000
     height_scale: bool = True
-    height_scale_range: float = 1.3
+    height_scale_range: float = 2.0
     rotation_only: bool = True
     max_radius_m: float = 60.0
     fall_back_without_facades: bool = True
+    free_clear_m: float = 0.0
+    height_scale_sigma: float = 0.0
     signs: bool = True
     sign_sigma_m: float = 4.0
     sign_tail_sigma_m: float = 12.0
@@ -200,6 +210,27 @@ def height_scale(
     return camera_height_m / h if h > 0 else None
 
 
+def clear_of_facades(
+    ground_xy: NDArray[np.float64], facade_xy: NDArray[np.float64], clear: float
+) -> NDArray[np.float64]:
+    """The ground points ``(G, 2)`` farther than ``clear`` (same units) from every facade
+    point ``(F, 2)``: a low point under a facade point is the foot of that wall, not free
+    space (the map's 1-3 m outline offset would put it inside the building). ``clear <= 0``
+    keeps them all.
+
+    >>> fac = np.array([[0.0, 0.0], [0.0, 1.0]])
+    >>> clear_of_facades(np.array([[0.1, 0.4], [2.0, 0.5]]), fac, 0.5).tolist()
+    [[2.0, 0.5]]
+    """
+    g = np.asarray(ground_xy, dtype=np.float64).reshape(-1, 2)
+    if clear <= 0 or not len(g) or not len(facade_xy):
+        return g
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(np.asarray(facade_xy, dtype=np.float64)).query(g, k=1)
+    return g[d > clear]
+
+
 def scene_geometry(
     scene: SceneModel,
     *,
@@ -234,6 +265,7 @@ def scene_geometry(
     height_m = (pts[:, 2] - zc) * scale + settings.camera_height_m
     facade = pts[height_m > settings.facade_min_height_m, :2]
     ground = pts[(height_m < 0.5) & (height_m > -1.5), :2]
+    ground = clear_of_facades(ground, facade, settings.free_clear_m / scale)
     if len(facade) > settings.max_points:
         facade = facade[np.sort(rng.choice(len(facade), settings.max_points, replace=False))]
     if len(ground) > settings.max_points // 2:
@@ -471,6 +503,7 @@ class _Problem:
         self.kappa = kappa_of_sigma(s.compass_sigma_deg)
         self.use_facades = s.facades and len(self.fac) > 0
         self.use_compass = s.compass and len(geom.compass_deg) > 0
+        self.hs = geom.height_scale if s.height_scale and s.height_scale_sigma > 0 else None
         pins = geom.signs
         self.use_signs = bool(s.signs and pins is not None and len(pins) > 0)
         if self.use_signs:
@@ -483,6 +516,12 @@ class _Problem:
             self.cand_xy = np.vstack(pins.cand_xy)  # (N, 2)
             self.cand_nll = np.concatenate(pins.cand_nll)
             self.cand_facing = np.concatenate(pins.cand_facing)
+
+    def scale_nll(self, scale: float) -> float:
+        """The camera height's prior on the scale (0 without one)."""
+        if self.hs is None:
+            return 0.0
+        return 0.5 * (math.log(scale / self.hs) / self.s.height_scale_sigma) ** 2
 
     # compass: heading of A v = 90 - (phi_m + theta) in degrees (F flips phi_m)
     def compass_nll(self, theta_deg: float, reflect: bool) -> float:
@@ -543,6 +582,8 @@ class _Problem:
             "tags": float(self.tags_nll(A, c)),
             "compass": self.compass_nll(theta_deg, reflect),
         }
+        if self.hs is not None:
+            terms["scale"] = self.scale_nll(scale)
         if self.use_signs:
             terms["signs"] = float(self.signs_nll(A, c))
         if self.use_facades and fine is not None:
@@ -695,10 +736,11 @@ def _coarse_search(
                     tg = pb.tags_nll(A, grid)
                     sg = pb.signs_nll(A, grid)
                     i = int(np.argmin(tg + sg))
+                    sn = pb.scale_nll(float(sc))
                     out.append(Hypothesis(float(th), float(sc), f, grid[i].copy(),
-                                          float(tg[i] + sg[i]) + comp,
+                                          float(tg[i] + sg[i]) + comp + sn,
                                           {"tags": float(tg[i]), "compass": comp,
-                                           "signs": float(sg[i])}))  # fmt: skip
+                                           "signs": float(sg[i]), "scale": sn}))  # fmt: skip
         return out
     if raster is None:
         for f in mirrors:
@@ -710,8 +752,9 @@ def _coarse_search(
                     if np.linalg.norm(c - c0) > search:  # keep the search window's promise
                         c = c0 + (c - c0) * search / np.linalg.norm(c - c0)
                     tg = float(pb.tags_nll(A, c))
-                    out.append(Hypothesis(float(th), float(sc), f, c, tg + comp,
-                                          {"tags": tg, "compass": comp}))  # fmt: skip
+                    sn = pb.scale_nll(float(sc))
+                    out.append(Hypothesis(float(th), float(sc), f, c, tg + comp + sn,
+                                          {"tags": tg, "compass": comp, "scale": sn}))  # fmt: skip
         return out
     from scipy import fft
 
@@ -758,12 +801,13 @@ def _coarse_search(
                 total = np.where(disc, corr[k] + pb.tags_nll(A, centres) + sg, np.inf)
                 i, j = np.unravel_index(int(np.argmin(total)), total.shape)
                 tg = float(pb.tags_nll(A, centres[i, j]))
-                terms = {"tags": tg, "compass": comp, "map": float(corr[k, i, j])}
+                sn = pb.scale_nll(float(scales[k]))
+                terms = {"tags": tg, "compass": comp, "map": float(corr[k, i, j]), "scale": sn}
                 if pb.use_signs:
                     terms["signs"] = float(np.asarray(sg)[i, j])
                 out.append(Hypothesis(
                     float(th), float(scales[k]), f, centres[i, j].copy(),
-                    float(total[i, j]) + comp, terms,
+                    float(total[i, j]) + comp + sn, terms,
                 ))  # fmt: skip
     return out
 

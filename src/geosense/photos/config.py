@@ -252,6 +252,23 @@ class PhotoConfig:
         scene "ambiguous" and AMIGO's fit is kept. Default 3 (a likelihood ratio of ~20).
     anchor_scale_range:
         Scales searched around the AMIGO fit's: ``[s / r, s * r]``. Default 2.
+    anchor_height_scale_range:
+        Scales searched around the camera height's (when the model shows the ground):
+        ``[s_h / r, s_h * r]``. Default 2 (was 1.3: the camera height's scale was 17-96 %
+        off in 4 of 6 Munich scenes measured, and 1.3 cut the true scale out of the search).
+    anchor_scale_steps:
+        Log-spaced scales of the coarse search. Default 9 (was 7).
+    anchor_query_gps:
+        The query's own GPS fix (its EXIF tag, or ``geotag_photo(..., query_gps=...)``) as
+        one more tag in the anchored fit, weighed by its stated accuracy (a phone has one).
+        Default False.
+    anchor_free_clear_m:
+        Ground points this close (m, horizontally) to a facade point are the foot of a wall
+        and left out of the free-space term (``AnchorSettings.free_clear_m``). Default 0
+        (off).
+    anchor_height_scale_sigma:
+        A log-normal prior on the scale around the camera height's (``AnchorSettings.
+        height_scale_sigma``). Default 0 (off).
     query_first_octave:
         SIFT first octave for the query photo; ``None`` extracts it exactly like the
         collection. Default 0: no upsampling, about 4x less SIFT time on a 1024-px query,
@@ -298,6 +315,11 @@ class PhotoConfig:
     compass_sigma_deg: float = 15.0
     anchor_ambiguity_nll: float = 3.0
     anchor_scale_range: float = 2.0
+    anchor_height_scale_range: float = 2.0
+    anchor_scale_steps: int = 9
+    anchor_query_gps: bool = False
+    anchor_free_clear_m: float = 0.0
+    anchor_height_scale_sigma: float = 0.0
     query_first_octave: int | None = 0
     mapper_threads: int = 1
     seed: int = 0
@@ -341,6 +363,14 @@ class PhotoConfig:
             raise InputError(f"{name}: anchor_ambiguity_nll must be >= 0")
         if self.anchor_scale_range < 1.0:
             raise InputError(f"{name}: anchor_scale_range must be >= 1")
+        if self.anchor_height_scale_range < 1.0:
+            raise InputError(f"{name}: anchor_height_scale_range must be >= 1")
+        if not 1 <= self.anchor_scale_steps <= 41:
+            raise InputError(f"{name}: anchor_scale_steps must be in [1, 41]")
+        if not 0.0 <= self.anchor_free_clear_m <= 20.0:
+            raise InputError(f"{name}: anchor_free_clear_m must be in [0, 20]")
+        if not 0.0 <= self.anchor_height_scale_sigma <= 2.0:
+            raise InputError(f"{name}: anchor_height_scale_sigma must be in [0, 2]")
         if self.query_first_octave not in (None, -1, 0, 1):
             raise InputError(
                 f"{name}: query_first_octave must be -1, 0, 1 or None, "

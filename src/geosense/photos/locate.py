@@ -34,7 +34,7 @@ import numpy as np
 from geosense.config import to_dict
 from geosense.photos.anchor import Anchoring, AnchorSettings, anchor_on_map
 from geosense.photos.cluster import Cluster, cluster_retrieved
-from geosense.photos.collection import DEFAULT_ACCURACY_M
+from geosense.photos.collection import DEFAULT_ACCURACY_M, read_exif_gps
 from geosense.photos.compass import read_exif_direction
 from geosense.photos.config import PhotoConfig
 from geosense.photos.georegister import (
@@ -72,12 +72,14 @@ def geotag_photo(
     *,
     config: PhotoConfig | None = None,
     lmap: Any = None,
+    query_gps: tuple[float, float, float | None] | None = None,
 ) -> GeoContext:
     """Locate a query photo with a photo index (see the module docstring for the stages).
 
     ``lmap`` (a :class:`~geosense.maps.LandmarkMap` or a map folder) anchors the fit on the
     map (stage 6); ``None`` is AMIGO's fit exactly. A map that does not cover the scene is a
-    :class:`~geosense.errors.MapError`.
+    :class:`~geosense.errors.MapError`. ``query_gps``: the query's own fix ``(lat, lon,
+    accuracy_m | None)``, used with ``config.anchor_query_gps`` (default: its EXIF tag).
 
     Returns a :class:`GeoContext` with ``status "ok"`` or ``"unknown"`` plus the reason
     (nothing retrieved or verified, no tags, cluster too small, SfM failed, query not
@@ -183,7 +185,8 @@ def geotag_photo(
     timer.lap("georegister_s")
     if lmap is not None and config.anchor:
         cpu0 = time.process_time()
-        anch = _anchor(idx, image, pose, tags, fit, cluster, lmap, config, rng, out.details)
+        anch = _anchor(idx, image, pose, tags, fit, cluster, lmap, config, rng, out.details,
+                       query_gps)  # fmt: skip
         timer.lap("anchor_s")
         out.details["anchor_cpu_s"] = round(time.process_time() - cpu0, 4)
         anchored = out.anchoring(anch, place, cluster)
@@ -213,15 +216,21 @@ def _anchor(
     config: PhotoConfig,
     rng: np.random.Generator,
     details: dict[str, Any],
+    query_gps: tuple[float, float, float | None] | None = None,
 ) -> Anchoring:
     """Stage 6's inputs gathered from the stages before it (the collection's compass
-    readings as stored in the index, the query's from its EXIF)."""
+    readings as stored in the index, the query's from its EXIF; with
+    ``config.anchor_query_gps`` the query's own fix as one more tag)."""
     assert pose.scene is not None and pose.registration is not None
     settings = AnchorSettings(
         facades=config.anchor_facades, compass=config.anchor_compass,
         compass_sigma_deg=config.compass_sigma_deg, ambiguity_nll=config.anchor_ambiguity_nll,
         scale_range=config.anchor_scale_range, allow_reflection=config.allow_reflection,
         signs=config.anchor_signs, sign_sigma_m=config.sign_sigma_m,
+        free_clear_m=config.anchor_free_clear_m,
+        height_scale_range=config.anchor_height_scale_range,
+        scale_steps=config.anchor_scale_steps,
+        height_scale_sigma=config.anchor_height_scale_sigma,
     )  # fmt: skip
     compass: dict[str, float] = {}
     if config.anchor_compass:
@@ -244,10 +253,18 @@ def _anchor(
             "lifted": len(words), "s": round(time.perf_counter() - t0, 4),
         }  # fmt: skip
     inl = fit.inliers
+    tm, txy, tsig = tags.model_xy[inl], tags.tags_xy[inl], tags.accuracy_m[inl]
+    if config.anchor_query_gps:
+        fix = query_gps if query_gps is not None else read_exif_gps(image)
+        if fix is not None:  # the phone's own fix: one more tag, at the query's camera
+            acc = float(fix[2]) if fix[2] is not None else DEFAULT_ACCURACY_M
+            qxy = np.ravel(cluster.frame.xy(float(fix[0]), float(fix[1])))
+            tm = np.vstack([tm, pose.scene.level(pose.registration.centre)[:2]])
+            txy, tsig = np.vstack([txy, qxy]), np.append(tsig, acc)
+            details["query_gps"] = {"accuracy_m": acc}
     return anchor_on_map(
         pose.scene, query_view_dir=pose.registration.view_dir, query_compass_deg=q_deg,
-        photo_compass_deg=compass, tag_model_xy=tags.model_xy[inl], tag_xy=tags.tags_xy[inl],
-        tag_sigma_m=tags.accuracy_m[inl], amigo=fit.sim,
+        photo_compass_deg=compass, tag_model_xy=tm, tag_xy=txy, tag_sigma_m=tsig, amigo=fit.sim,
         lmap=lmap if (config.anchor_facades or config.anchor_signs) else None,
         frame=cluster.frame, settings=settings, rng=rng, words=words,
     )  # fmt: skip

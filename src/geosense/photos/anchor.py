@@ -104,8 +104,9 @@ class AnchorSettings:
     ``allow_reflection``: search mirrored models too. ``max_points`` (2000): facade points
     kept (a seeded sample). ``height_scale`` (True): centre the scale search on the scale
     the camera height gives (:func:`height_scale`) when the model shows the ground, with
-    ``height_scale_range`` (2; was 1.3, which cut the true scale out of the search in 4 of 6
-    Munich scenes whose camera-height scale was 17-96 % off) instead of ``scale_range``.
+    ``height_scale_range`` (2; was 1.3, which cut the true scale out of the search: the
+    camera height's scale was off by a factor 1.2-3.2 in 7 of the 9 located Munich scenes)
+    instead of ``scale_range``.
     ``max_radius_m`` (60): model
     points farther than this from the cameras' centroid (at the search's centre scale) are
     left out (they would only widen the rasters). ``rotation_only`` (True): when every

@@ -254,8 +254,9 @@ class PhotoConfig:
         Scales searched around the AMIGO fit's: ``[s / r, s * r]``. Default 2.
     anchor_height_scale_range:
         Scales searched around the camera height's (when the model shows the ground):
-        ``[s_h / r, s_h * r]``. Default 2 (was 1.3: the camera height's scale was 17-96 %
-        off in 4 of 6 Munich scenes measured, and 1.3 cut the true scale out of the search).
+        ``[s_h / r, s_h * r]``. Default 2 (was 1.3: the camera height's scale was off by a factor
+        1.2-3.2 in 7 of the 9 located Munich scenes measured, and 1.3 cut the true scale out
+        of the search).
     anchor_scale_steps:
         Log-spaced scales of the coarse search. Default 9 (was 7).
     anchor_query_gps:

@@ -69,6 +69,25 @@ def _run(args: list[str], cwd: Path, *, pin: bool = False) -> dict[str, Any]:
     return {"wall_s": round(wall, 2), "load_before": before, "load_after": _load()}
 
 
+def _keep(runs: dict[str, Any], key: str, r: dict[str, Any]) -> None:
+    """Record run ``r`` under ``key`` (its first run) and ``all_<key>`` (every run)."""
+    runs.setdefault(key, r)
+    runs.setdefault(f"all_{key}", []).append(r)
+
+
+def _speedups(runs: dict[str, Any]) -> dict[str, float]:
+    """2 workers against 1 (in-process) and against 1 pinned to one CPU, on the summed wall
+    times of every run of each (interleaved runs: a load drift hits all three)."""
+    tot = {
+        k: sum(r["wall_s"] for r in runs[f"all_{k}"])
+        for k in ("workers_1", "workers_2", "workers_1_one_cpu")
+    }
+    return {
+        "speedup_2_vs_1": round(tot["workers_1"] / tot["workers_2"], 3),
+        "speedup_2_vs_1_one_cpu": round(tot["workers_1_one_cpu"] / tot["workers_2"], 3),
+    }
+
+
 def _db_digest(db: Path) -> dict[str, Any]:
     con = sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True)
     try:
@@ -133,8 +152,7 @@ def bench_index(
         r = _run([*base, str(out), *extra], work)
         print(f"  photos index [{w}]: {r}", flush=True)
         key = {"1": "workers_1", "2": "workers_2", "d": "in_process_default_threads"}[w]
-        runs.setdefault(key, r)
-        runs.setdefault(f"all_{key}", []).append(r)
+        _keep(runs, key, r)
     queries = sorted((ds / "queries").glob("*.jpg"))
     r1 = _retrievals(work / "i1", queries, verify=False)
     r2 = _retrievals(work / "i2", queries, verify=False)
@@ -234,8 +252,7 @@ def bench_eval(
         r = _run(args, work, pin=w == "p")
         print(f"  eval signs --mode images [{w}]: {r}", flush=True)
         key = {"1": "workers_1", "2": "workers_2", "p": "workers_1_one_cpu"}[w]
-        runs.setdefault(key, r)
-        runs.setdefault(f"all_{key}", []).append(r)
+        _keep(runs, key, r)
     a, b, c = (
         _strip_seconds(json.loads((work / f"report{w}" / "results.json").read_text()))
         for w in ("1", "2", "p")
@@ -244,15 +261,10 @@ def bench_eval(
     same_figs = all(
         f.read_bytes() == (work / "report2" / "figures" / f.name).read_bytes() for f in figs1
     )
-    tot = {
-        k: sum(r["wall_s"] for r in runs[f"all_{k}"])
-        for k in ("workers_1", "workers_2", "workers_1_one_cpu")
-    }
     return {
         "n_poses": n_poses,
         "runs": runs,
-        "speedup_2_vs_1": round(tot["workers_1"] / tot["workers_2"], 3),
-        "speedup_2_vs_1_one_cpu": round(tot["workers_1_one_cpu"] / tot["workers_2"], 3),
+        **_speedups(runs),
         "identical": {
             "results_json_without_seconds": a == b,
             "results_json_one_cpu_without_seconds": a == c,
@@ -289,25 +301,19 @@ def bench_eval_photos(
         r = _run(args, work, pin=w == "p")
         print(f"  eval photos [{w}]: {r}", flush=True)
         key = {"1": "workers_1", "2": "workers_2", "p": "workers_1_one_cpu"}[w]
-        runs.setdefault(key, r)
-        runs.setdefault(f"all_{key}", []).append(r)
+        _keep(runs, key, r)
 
     def rows(w: str) -> Any:
         doc = json.loads((work / f"pe-report{w}" / "results.json").read_text())
         return _strip_seconds(doc["per_query"])
 
     a, b, c = rows("1"), rows("2"), rows("p")
-    tot = {
-        k: sum(r["wall_s"] for r in runs[f"all_{k}"])
-        for k in ("workers_1", "workers_2", "workers_1_one_cpu")
-    }
     return {
         "n_photos": n_photos,
         "n_queries": n_queries,
         "located": sum(r["status"] == "ok" for r in a),
         "runs": runs,
-        "speedup_2_vs_1": round(tot["workers_1"] / tot["workers_2"], 3),
-        "speedup_2_vs_1_one_cpu": round(tot["workers_1_one_cpu"] / tot["workers_2"], 3),
+        **_speedups(runs),
         "identical": {"per_query_without_seconds": a == b, "one_cpu": a == c},
     }
 

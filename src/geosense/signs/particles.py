@@ -443,11 +443,24 @@ def _soft_terms(
         sigma,
         spans,
     )
-    n, k = pb.shape
+    return _to_grid(tc, dbc, vi, vk, pb.shape)
+
+
+def _to_grid(
+    tc: NDArray[np.float64],
+    dbc: NDArray[np.float64],
+    vi: NDArray[np.intp],
+    vk: NDArray[np.intp],
+    shape: tuple[int, int],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Terms ``tc`` and residuals ``dbc`` ``(P, C)`` of the valid cells ``(vi, vk)`` put back
+    on the ``(P, n, K)`` grid: ``-inf`` / 0 in the padding cells."""
+    n, k = shape
+    p = tc.shape[0]
     if len(vi) == n * k:  # no padding: the cells are the (n, K) grid in order
-        return tc.reshape(len(x), n, k), dbc.reshape(len(x), n, k)
-    t = np.full((len(x), n, k), -np.inf)
-    db = np.zeros((len(x), n, k))
+        return tc.reshape(p, n, k), dbc.reshape(p, n, k)
+    t = np.full((p, n, k), -np.inf)
+    db = np.zeros((p, n, k))
     t[:, vi, vk] = tc
     db[:, vi, vk] = dbc
     return t, db
@@ -475,14 +488,7 @@ def _outline_terms(
         pb.logw[vi, vk],
         sigma,
     )
-    n, k = pb.shape
-    if len(vi) == n * k:
-        return tc.reshape(len(x), n, k), dbc.reshape(len(x), n, k)
-    t = np.full((len(x), n, k), -np.inf)
-    db = np.zeros((len(x), n, k))
-    t[:, vi, vk] = tc
-    db[:, vi, vk] = dbc
-    return t, db
+    return _to_grid(tc, dbc, vi, vk, pb.shape)
 
 
 def _log_soft_range(

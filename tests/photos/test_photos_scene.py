@@ -137,3 +137,20 @@ def test_photos_scene_module_is_a_deprecated_alias():
         assert old.gps_clusters is cluster.gps_clusters
     with pytest.raises(AttributeError):
         old.no_such_name  # noqa: B018
+
+
+def test_photos_register_query_without_3d_points_is_none_not_a_crash():
+    """Verified matches that all land on keypoints without a 3-D point (a scene that placed
+    the photo but triangulated none of the matched features): no pose (``None``), so the
+    caller reconstructs. It raised IndexError from the one-point-per-keypoint step (seen on a
+    simulated Helsinki query in the anchoring bench)."""
+    from types import SimpleNamespace
+
+    from geosense.photos.register import register_query
+
+    no_point = SimpleNamespace(has_point3D=lambda: False, point3D_id=-1)
+    image = SimpleNamespace(has_pose=True, points2D=[no_point] * 5)
+    rec = SimpleNamespace(find_image_with_name=lambda name: image if name == "a.jpg" else None)
+    scene = SimpleNamespace(rec=rec)
+    matches = {"a.jpg": np.array([[0, 1], [2, 3], [4, 4]]), "b.jpg": np.array([[1, 1]])}
+    assert register_query(scene, None, matches, min_inliers=1) is None

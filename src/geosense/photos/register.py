@@ -133,6 +133,8 @@ def register_query(
         return None
     qi = np.concatenate(q_idx)
     pi = np.concatenate(p_ids)
+    if len(qi) < max(min_inliers, 4):  # (none at all: matches only to points without 3-D)
+        return None
     # one 3-D point per query keypoint: the one most photos agree on
     pairs, counts = np.unique(np.stack([qi, pi], axis=1), axis=0, return_counts=True)
     order = np.lexsort((-counts, pairs[:, 0]))

@@ -14,13 +14,13 @@ import json
 import operator
 import shutil
 import socket
-import sqlite3
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from index_rows import db_rows
 
 from geosense.errors import InputError
 from geosense.parallel import check_address, check_workers, resolve_address, runtime
@@ -75,15 +75,19 @@ def ray2():
     ray.shutdown()
 
 
-def _db_rows(db: Path) -> dict[str, list]:
-    con = sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True)
-    try:
-        return {
-            t: con.execute(f"SELECT * FROM {t} ORDER BY 1").fetchall()
-            for t in ("cameras", "images", "keypoints", "descriptors")
-        }
-    finally:
-        con.close()
+def _built_both_ways(photos: Path, tmp_path: Path, cfg):
+    """``build_index`` of ``photos`` in-process and on 2 Ray workers: the same manifest,
+    database rows and vocabulary bytes; returns both indexes."""
+    from geosense.photos.index import build_index
+
+    a = build_index(photos, tmp_path / "serial", config=cfg, workers=1)
+    b = build_index(photos, tmp_path / "ray", config=cfg, workers=2)
+    ma = json.loads((a.root / "index.json").read_text())
+    mb = json.loads((b.root / "index.json").read_text())
+    assert ma == mb and len(ma["photos"]) == 7
+    assert db_rows(a.db_path) == db_rows(b.db_path)
+    assert a.vocab_path.read_bytes() == b.vocab_path.read_bytes()
+    return a, b
 
 
 def _without(o, key: str):
@@ -165,13 +169,7 @@ def test_photos_index_same_with_2_workers(ray2, photos, tmp_path):
     from geosense.photos.index import IndexConfig, build_index
 
     cfg = IndexConfig(max_image_size=256, max_num_features=256, num_threads=1)
-    a = build_index(photos, tmp_path / "serial", config=cfg, workers=1)
-    b = build_index(photos, tmp_path / "ray", config=cfg, workers=2)
-    ma = json.loads((a.root / "index.json").read_text())
-    mb = json.loads((b.root / "index.json").read_text())
-    assert ma == mb and len(ma["photos"]) == 7
-    assert _db_rows(a.db_path) == _db_rows(b.db_path)
-    assert a.vocab_path.read_bytes() == b.vocab_path.read_bytes()
+    _built_both_ways(photos, tmp_path, cfg)
     # incremental add through Ray: the same as adding serially
     for k in (7, 8):
         _photo(photos / f"p{k}.jpg", k, (60.17 + 1e-4 * k, 24.94))
@@ -179,7 +177,7 @@ def test_photos_index_same_with_2_workers(ray2, photos, tmp_path):
         a2 = build_index(photos, tmp_path / "serial", config=None, workers=1)
         b2 = build_index(photos, tmp_path / "ray", config=None, workers=2)
         assert len(a2.photos) == len(b2.photos) == 9
-        assert _db_rows(a2.db_path) == _db_rows(b2.db_path)
+        assert db_rows(a2.db_path) == db_rows(b2.db_path)
         assert a2.vocab_path.read_bytes() == b2.vocab_path.read_bytes()
     finally:
         for k in (7, 8):
@@ -195,13 +193,7 @@ def test_vocabulary_on_a_subset_overlapped_same_with_2_workers(ray2, photos, tmp
     cfg = IndexConfig(max_image_size=256, max_num_features=256, num_threads=1, vocab_photos=3)
     first = vocabulary_photos(sorted(p.name for p in photos.glob("*.jpg")), cfg)
     assert len(first) == 3
-    a = build_index(photos, tmp_path / "serial", config=cfg, workers=1)
-    b = build_index(photos, tmp_path / "ray", config=cfg, workers=2)
-    ma = json.loads((a.root / "index.json").read_text())
-    mb = json.loads((b.root / "index.json").read_text())
-    assert ma == mb and len(ma["photos"]) == 7
-    assert _db_rows(a.db_path) == _db_rows(b.db_path)
-    assert a.vocab_path.read_bytes() == b.vocab_path.read_bytes()
+    a, _ = _built_both_ways(photos, tmp_path, cfg)
     # image ids: the vocabulary photos first (by name), then the others
     by_id = [n for _, n in sorted((i, n) for n, i in a.image_ids.items())]
     assert by_id[:3] == first and by_id[3:] == sorted(set(by_id) - set(first))
@@ -223,7 +215,7 @@ def test_sharded_index_same_with_2_workers(ray2, photos, tmp_path):
     assert sum(s.n_photos for s in a.shards) > 7  # some photos are in two shards
     for s in a.shards:
         ia, ib = PhotoIndex.load(a.root / s.folder), PhotoIndex.load(b.root / s.folder)
-        assert _db_rows(ia.db_path) == _db_rows(ib.db_path)
+        assert db_rows(ia.db_path) == db_rows(ib.db_path)
         assert ia.vocab_path.read_bytes() == ib.vocab_path.read_bytes()
 
 

@@ -7,6 +7,7 @@ import json
 import math
 
 import pytest
+from index_rows import db_rows
 from photo_images import noise_photo
 
 from geosense.errors import InputError
@@ -100,19 +101,6 @@ def test_sharded_build_route_and_incremental_add(tmp_path):
     assert ShardedIndex.load(tmp_path / "sh").shards == idx2.shards
 
 
-def _rows(db) -> dict[str, list]:
-    import sqlite3
-
-    con = sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True)
-    try:
-        return {
-            t: con.execute(f"SELECT * FROM {t} ORDER BY 1").fetchall()
-            for t in ("cameras", "images", "keypoints", "descriptors")
-        }
-    finally:
-        con.close()
-
-
 def test_shards_share_one_extraction_and_equal_separate_indexes(tmp_path, caplog):
     """Each photo's SIFT runs once for all the shards it is in (photos near the border are in
     two); every shard is the index ``build_index`` makes of its photos on its own."""
@@ -139,7 +127,7 @@ def test_shards_share_one_extraction_and_equal_separate_indexes(tmp_path, caplog
         sub = PhotoIndex.load(idx.root / s.folder)
         alone = build_index(photos, tmp_path / f"alone-{s.key}", config=cfg,
                             names=sorted(sub.image_ids))  # fmt: skip
-        assert _rows(sub.db_path) == _rows(alone.db_path)
+        assert db_rows(sub.db_path) == db_rows(alone.db_path)
         assert sub.vocab_path.read_bytes() == alone.vocab_path.read_bytes()
         assert sub.image_ids == alone.image_ids
     assert not list((tmp_path / "sh").glob(".features-*"))

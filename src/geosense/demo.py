@@ -263,6 +263,13 @@ def format_summary(s: dict[str, Any]) -> str:
             ("signs: phone GPS mean error", _m(sg["gps"]["mean_error_m"]), "27.0 m"),
             ("signs: within 25 m", _pct(sg["within_25m"]), "80% / 60%"),
             ("signs: failures (unknown)", _pct(sg["failure_rate"]), "-"),
+            ("signs: ambiguous", _pct(sg.get("ambiguous_rate")), "-"),
+            (
+                'signs: confident far-off "ok"',
+                "-" if sg.get("confident_far") is None else str(sg["confident_far"]),
+                "-",
+            ),
+            ("signs: truth inside radius_m, located", _pct(sg.get("inside_radius_rate")), "-"),
             ("signs: poses", str(sg["n_poses"]), "60 (Freiburg)"),
         ]
     if ph:

@@ -88,6 +88,9 @@ def test_combined_report_has_both_sections(tmp_path: Path) -> None:
     table = demo.format_summary(summary)
     assert f"{s['mean_error_m']:.1f} m" in table and "10.536 m" in table
     assert "FAILED x: boom" in table and "report: r.html" in table
+    honesty = {ln.split("  ")[0]: ln.split()[-2] for ln in table.splitlines() if "signs:" in ln}
+    assert honesty["signs: ambiguous"] == f"{100 * s['ambiguous_rate']:.1f}%"
+    assert honesty['signs: confident far-off "ok"'] == str(s["confident_far"])
 
 
 def test_demo_steps_record_failures_and_skip_dependents() -> None:

@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import json
 import math
+from hashlib import sha256
 
 import pytest
 from index_rows import db_rows
 from photo_images import noise_photo
 
-from geosense.errors import InputError
+from geosense.errors import InputError, PhotoIndexError
 from geosense.geo import haversine_m
 from geosense.photos.index import IndexConfig, PhotoIndex
 from geosense.photos.shards import (
@@ -103,7 +104,9 @@ def test_sharded_build_route_and_incremental_add(tmp_path):
 
 def test_shards_share_one_extraction_and_equal_separate_indexes(tmp_path, caplog):
     """Each photo's SIFT runs once for all the shards it is in (photos near the border are in
-    two); every shard is the index ``build_index`` makes of its photos on its own."""
+    two); one vocabulary, the one a single index of the collection trains, is shared (stored
+    beside the router, with its sha256); every shard is the index ``build_index`` makes of its
+    photos on its own with that vocabulary; a shard added later takes it too."""
     import logging
 
     from geosense.photos.index import build_index
@@ -123,11 +126,33 @@ def test_shards_share_one_extraction_and_equal_separate_indexes(tmp_path, caplog
     entries = sum(s.n_photos for s in idx.shards)
     assert entries > 6 and len(idx.shards) == 2
     assert f"SIFT of 6 new photos, once, for {entries} shard entries" in caplog.text
-    for s in idx.shards:
-        sub = PhotoIndex.load(idx.root / s.folder)
-        alone = build_index(photos, tmp_path / f"alone-{s.key}", config=cfg,
-                            names=sorted(sub.image_ids))  # fmt: skip
+    vocab = (tmp_path / "sh" / "vocabulary.bin").read_bytes()
+    doc = json.loads((tmp_path / "sh" / "shards.json").read_text())
+    assert doc["vocabulary"] == {"file": "vocabulary.bin", "sha256": sha256(vocab).hexdigest()}
+    single = build_index(photos, tmp_path / "single", config=cfg)
+    words = {PhotoIndex.load(idx.root / s.folder).num_visual_words for s in idx.shards}
+    assert words == {single.num_visual_words}
+
+    def same_as_alone(sub: PhotoIndex, tag: str) -> None:
+        alone = build_index(photos, tmp_path / f"alone-{tag}", config=cfg,
+                            names=sorted(sub.image_ids), vocabulary=vocab)  # fmt: skip
         assert db_rows(sub.db_path) == db_rows(alone.db_path)
         assert sub.vocab_path.read_bytes() == alone.vocab_path.read_bytes()
         assert sub.image_ids == alone.image_ids
+
+    for s in idx.shards:
+        same_as_alone(PhotoIndex.load(idx.root / s.folder), s.key)
     assert not list((tmp_path / "sh").glob(".features-*"))
+    # a photo 1 km east: a new cell, a new shard, the stored vocabulary
+    noise_photo(photos / "far.jpg", 7, gps=(lat, lon1 + 1000.0 * step / 30))
+    idx2 = build_sharded_index(photos, tmp_path / "sh", shard_m=SHARD_M, margin_m=40.0)
+    new = [s for s in idx2.shards if s.key not in {t.key for t in idx.shards}]
+    assert new  # (two when it falls within the margin of a cell border)
+    for s in new:
+        same_as_alone(PhotoIndex.load(idx2.root / s.folder), f"far-{s.key}")
+    assert (tmp_path / "sh" / "vocabulary.bin").read_bytes() == vocab
+    # a damaged shared vocabulary is named, not used for the next new shard
+    (tmp_path / "sh" / "vocabulary.bin").write_bytes(vocab[:-10])
+    noise_photo(photos / "farther.jpg", 8, gps=(lat, lon1 + 2000.0 * step / 30))
+    with pytest.raises(PhotoIndexError, match=r"vocabulary\.bin does not match its sha256"):
+        build_sharded_index(photos, tmp_path / "sh", shard_m=SHARD_M, margin_m=40.0)

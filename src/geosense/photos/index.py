@@ -496,6 +496,7 @@ def build_index(
     names: Sequence[str] | None = None,
     map_dir: str | os.PathLike[str] | None = None,
     features: FeatureSource | None = None,
+    vocabulary: bytes | None = None,
 ) -> PhotoIndex:
     """Index a photo folder into ``out`` (created, or extended when it is already an index).
 
@@ -505,7 +506,9 @@ def build_index(
     ``photos locate`` / ``eval photos`` anchor on when no map is given; on an existing index
     it replaces the recorded one. ``features``: photos already extracted with the same SIFT
     settings (the shards' one extraction) are copied from there; the index is the one
-    extraction gives.
+    extraction gives. ``vocabulary``: a trained vocabulary (:func:`train_vocabulary`'s bytes)
+    a new index takes instead of training its own (the shards of a sharded index share the
+    one trained on the whole collection); an existing index keeps its own.
 
     ``workers`` / ``ray_address``: where feature extraction runs (:func:`geosense.parallel.
     runtime`: 1 = in-process, N = a local Ray runtime of N CPUs, an address = a cluster whose
@@ -558,7 +561,7 @@ def build_index(
     _log_scan(scan)
     with output_dir(out, kind="photo-index") as tmp, runtime(**where) as rt:
         idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0, map=rec)
-        _add_photos(idx, scan, new_vocabulary=True, rt=rt, source=features)
+        _add_photos(idx, scan, new_vocabulary=True, rt=rt, source=features, vocabulary=vocabulary)
         idx.save_manifest()
     idx.root = out
     return idx
@@ -724,6 +727,7 @@ def _add_photos(
     new_vocabulary: bool,
     rt: Runtime | None = None,
     source: FeatureSource | None = None,
+    vocabulary: bytes | None = None,
 ) -> None:
     """Extract the scan's photos (chunks of photos: in-process with COLMAP's threads, or Ray
     tasks of one thread each), write them into the index database (this process is the one
@@ -735,7 +739,8 @@ def _add_photos(
     subset by name, then the rest by name). The features of a photo do not depend on the
     chunk or the thread it was extracted in, so serial and parallel runs give the same
     database and the same visual index. Photos ``source`` holds (extracted with the same
-    settings) are copied from it, not extracted again; they are written in the same order."""
+    settings) are copied from it, not extracted again; they are written in the same order.
+    A new index given a trained ``vocabulary`` uses it (no training; photos by name)."""
     import dataclasses
 
     import pycolmap
@@ -751,7 +756,8 @@ def _add_photos(
             if old is not None and dst.exists_keypoints(old.image_id):
                 ids[name] = int(old.image_id)
     cfg = idx.config if rt.in_process else dataclasses.replace(idx.config, num_threads=1)
-    first = vocabulary_photos(names, idx.config) if new_vocabulary else []
+    trains = new_vocabulary and vocabulary is None
+    first = vocabulary_photos(names, idx.config) if trains else []
     in_first = set(first)
     rest = [n for n in names if n not in in_first]
 
@@ -797,6 +803,8 @@ def _add_photos(
         if vocab is not None:
             vi = _visual_index_from_bytes(vocab.result(), idx.root)
             log.info("vocabulary ready: %.1f s", _since(t0))
+        elif new_vocabulary and vocabulary is not None:
+            vi = _visual_index_from_bytes(vocabulary, idx.root)
         else:
             try:
                 vi = pycolmap.VisualIndex.read(idx.vocab_path)

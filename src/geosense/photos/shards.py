@@ -5,15 +5,22 @@ city- or planet-scale collection is cut into square GPS cells of ``shard_m``; ev
 into the shard of its own cell **and** into every neighbouring cell it is within ``margin_m``
 of (default: the cluster radius), so a query in a cell finds every photo its cluster can hold
 in that cell's shard alone. Each shard is an ordinary :class:`~geosense.photos.index.
-PhotoIndex` (its own vocabulary, database and scene cache) built by
+PhotoIndex` (its own database, visual index and scene cache) built by
 :func:`~geosense.photos.index.build_index`; shards are independent, so they can be built and
-queried on different machines.
+queried on different machines. They share one vocabulary: the visual words trained once on
+the seeded subset of the whole collection that a single index of it would train on (a shard
+of a few photos would otherwise train a few dozen words on them, and a planet of shards one
+k-means per cell); each shard's visual index is that vocabulary plus its own photos.
 
 Layout of a sharded ``INDEX`` folder::
 
     shards.json         manifest + router: format, version, shard_m, margin_m, photo folder,
                         per shard its cell key, folder, photo count and bounds (lat/lon);
-                        the photos without GPS (see below)
+                        the photos without GPS (see below); the shared vocabulary's file
+                        and sha256
+    vocabulary.bin      the shared vocabulary (a pycolmap ``VisualIndex`` without photos);
+                        shards added later take it too. Sharded indexes built before it
+                        have none: their new shards train their own, as they did
     shards/<key>/       one photo index per cell (``r<row>_c<col>``)
 
 Cells: rows of ``shard_m`` metres of latitude from the south pole, each row cut into columns
@@ -36,6 +43,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from hashlib import sha256
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +69,7 @@ log = logging.getLogger(__name__)
 
 SHARDS_FORMAT = "geosense-sharded-photo-index"
 SHARDS_VERSION = 1
+VOCABULARY_FILE = "vocabulary.bin"
 M_PER_DEG_LAT = 111_320.0
 """Metres per degree of latitude (spherical Earth; cells need no better)."""
 
@@ -284,12 +293,60 @@ def build_sharded_index(
     where = {"workers": workers, "ray_address": ray_address}
     if is_sharded(out):  # each shard is extended under its own lock; the router is rewritten
         doc["shards"] = _build_shards(out, photo_dir, gps_csv, names, shard_m, config, where)
+        _record_vocabulary(out, doc)
         write_json(out / "shards.json", doc)
     else:
         with output_dir(out, kind="sharded-photo-index") as tmp:
-            doc["shards"] = _build_shards(tmp, photo_dir, gps_csv, names, shard_m, config, where)
+            doc["shards"] = _build_shards(tmp, photo_dir, gps_csv, names, shard_m, config, where,
+                                          fresh=True)  # fmt: skip
+            _record_vocabulary(tmp, doc)
             write_json(tmp / "shards.json", doc)
     return ShardedIndex.load(out)
+
+
+def _record_vocabulary(root: Path, doc: dict[str, Any]) -> None:
+    """The shared vocabulary's entry in the router (when the index has one)."""
+    from geosense.atomic import sha256_file
+
+    path = root / VOCABULARY_FILE
+    if path.is_file():
+        doc["vocabulary"] = {"file": VOCABULARY_FILE, "sha256": sha256_file(path)}
+
+
+def shared_vocabulary(
+    root: Path, names: dict[str, list[str]], source: Any, config: Any, *, fresh: bool
+) -> bytes | None:
+    """The vocabulary every shard of ``root`` is built with: the stored one, or for a new
+    sharded index the one trained on the seeded subset
+    (:func:`~geosense.photos.index.vocabulary_photos`) of all the shards' photos, read from
+    the one extraction ``source`` (stored as :data:`VOCABULARY_FILE`); ``None`` for an older
+    sharded index without one (its new shards train their own, as before)."""
+    from geosense.atomic import write_bytes
+    from geosense.photos.colmap import database
+    from geosense.photos.index import train_vocabulary, vocabulary_photos, vocabulary_sample
+
+    path = root / VOCABULARY_FILE
+    if path.is_file():
+        data = path.read_bytes()
+        try:
+            want = json.loads((root / "shards.json").read_text(encoding="utf-8"))["vocabulary"]
+        except (OSError, ValueError, KeyError, TypeError):
+            want = None
+        if not isinstance(want, dict) or want.get("sha256") != sha256(data).hexdigest():
+            raise PhotoIndexError(f"corrupt sharded photo index: {path} does not match its sha256")
+        return data
+    if not fresh or source is None:
+        return None
+    every = sorted(set().union(*names.values()))
+    first = vocabulary_photos(every, config)
+    with database(source.db_path) as db:
+        blocks = [np.asarray(db.read_descriptors(db.read_image_with_name(n).image_id).data)
+                  for n in first]  # fmt: skip
+    sample, words = vocabulary_sample(blocks, len(every), config)
+    del blocks
+    data = train_vocabulary(sample, words, config)
+    write_bytes(path, data)
+    return data
 
 
 def _build_shards(
@@ -300,6 +357,8 @@ def _build_shards(
     shard_m: float,
     config: Any,
     where: dict[str, Any],
+    *,
+    fresh: bool = False,
 ) -> list[dict[str, Any]]:
     import tempfile
 
@@ -314,14 +373,16 @@ def _build_shards(
         runtime(where["workers"], where["ray_address"]) as rt,
         tempfile.TemporaryDirectory(prefix=".features-", dir=root) as tmp,
     ):  # one Ray start for all shards; each new photo's SIFT once for all its shards
-        source = None
+        source = vocabulary = None
         if cfg is not None and new:
             source = extract_once(photo_dir, new, Path(tmp) / "features.db", cfg, rt)
             entries = sum(len(v) for v in names.values())
             log.info("SIFT of %d new photos, once, for %d shard entries", len(new), entries)
+            vocabulary = shared_vocabulary(root, names, source, cfg, fresh=fresh)
+        shard_cfg = cfg if cfg is not None else config  # a new cell: its neighbours' settings
         for key, members in names.items():
-            idx = _build_shard(root / "shards" / key, photo_dir, gps_csv, config, members,
-                               where, source)  # fmt: skip
+            idx = _build_shard(root / "shards" / key, photo_dir, gps_csv, shard_cfg, members,
+                               where, source, vocabulary)  # fmt: skip
             row, col = (int(x[1:]) for x in key.split("_"))
             info = ShardInfo(key, f"shards/{key}", len(idx.photos), cell_bounds(row, col, shard_m))
             infos.append(info.to_dict())
@@ -336,11 +397,12 @@ def _build_shard(
     members: list[str],
     where: dict[str, Any],
     source: Any,
+    vocabulary: bytes | None = None,
 ) -> Any:
     from geosense.photos.index import build_index
 
     return build_index(photo_dir, out, gps_csv, config=config, names=members, features=source,
-                       **where)  # fmt: skip
+                       vocabulary=vocabulary, **where)  # fmt: skip
 
 
 def _shard_config(root: Path, names: dict[str, list[str]], config: Any) -> Any:

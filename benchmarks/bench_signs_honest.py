@@ -16,7 +16,8 @@ ambiguous shares, truth inside ``radius_m`` (located poses), confident far-off a
 into "ambiguous" compared with the first configuration (demoted), the phone GPS's mean error,
 and the CPU ms per solve. ``--diagnose`` prints, for every located pose > 50 m off, its words,
 associations, distinct landmarks and texts of the best mode, and the hypotheses' mass and
-distance.
+distance; for every other pose not answered "ok", each reading's fate (dropped by a filter, no
+candidate, unexplained, matched) beside the texts its photos showed.
 
 Run: ``.venv/bin/python benchmarks/bench_signs_honest.py [--cities munich,helsinki]
 [--poses 30] [--seed 5] [--work DIR] [--diagnose]``; writes
@@ -65,6 +66,7 @@ def configs() -> dict[str, SignConfig]:
         "previous default": SignConfig().replace(**PREVIOUS),
         "default": SignConfig(),
         "default without the radius floor": SignConfig(radius_floor_m=0.0),
+        "misfit radius": SignConfig(radius_model="misfit", radius_floor_m=0.0),
         "default + veto fallback": SignConfig(veto_fallback=True),
         "mixture (previous)": SignConfig(visibility="mixture").replace(**PREVIOUS),
         "mixture": SignConfig(visibility="mixture"),
@@ -184,6 +186,29 @@ def diagnose(m: LandmarkMap, case: dict[str, Any], est: Estimate, err: float) ->
         )
 
 
+def diagnose_unlocated(est: Estimate, case: dict[str, Any], visible: list[str]) -> None:
+    """Why a pose is not located (or only "ambiguous"): each reading's fate (dropped by a
+    filter, no candidate, unexplained, matched) beside the texts the photos showed."""
+    print(f"    pose {case['pose_id']}: {est.status} ({est.reason}: {est.detail})")
+    print(f"      visible: {visible}")
+    for a in est.associations:
+        extra = f" -> {a.name!r}" if a.name else ""
+        print(f"      {a.text!r} [{a.cleaned!r}] {a.status} ({a.n_candidates} cand){extra}")
+    if not est.associations:
+        print(f"      words: {[w['text'] for w in case['words']]}")
+
+
+def _visible(ds_root: Path) -> dict[int, list[str]]:
+    """Per pose id: the texts its photos showed (the dataset's truth)."""
+    from geosense.eval.datasets import load_signs_dataset
+
+    ds = load_signs_dataset(ds_root)
+    return {
+        int(p["pose_id"]): sorted({v["text"] for ph in p["photos"] for v in ph.get("visible", [])})
+        for p in ds.poses
+    }
+
+
 def _print(label: str, r: dict[str, Any]) -> None:
     def f(v: float | None, spec: str) -> str:
         return "-" if v is None else format(v, spec)
@@ -246,9 +271,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 results["cities"][city][label] = row
                 _print(label, row)
                 if args.diagnose:
+                    vis = _visible(ds)
                     for c, p in zip(cases, per, strict=True):
                         if np.isfinite(p["error_m"]) and p["error_m"] > 50:
                             diagnose(m, c, p["est"], p["error_m"])
+                        elif p["status"] != "ok":
+                            diagnose_unlocated(p["est"], c, vis[c["pose_id"]])
     save(args.name, results)
     return results
 

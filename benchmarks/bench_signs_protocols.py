@@ -82,6 +82,8 @@ def configs() -> dict[str, SignConfig]:
         "geometry visibility": SignConfig(visibility="geometry"),
         "default + street spans": SignConfig(street_spans=True),
         "default + ambiguous": SignConfig(flag_ambiguous=True),
+        "misfit radius": SignConfig(radius_model="misfit", radius_floor_m=0.0),
+        "floor radius": SignConfig(radius_model="floor", radius_floor_m=8.0),
         "paper": SignConfig.paper(),
         "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
     }

@@ -91,7 +91,8 @@ class Observation:
     confidence: float = 1.0
     match: NDArray[np.float64] | None = None
     """``(K,)`` the text match ``p(t | l)`` alone, before the ``"mixture"`` model's facing
-    factor (None: ``probs`` is the text match)."""
+    factor, and for a spell-corrected reading (``SignConfig.support_as_read``) of the words
+    as read; what counts towards a mode's support (None: ``probs`` is that match)."""
 
     def __len__(self) -> int:
         return len(self.candidates)
@@ -450,6 +451,7 @@ def associate(
     if reading.dropped or not reading.tokens:
         return empty
     text_ids, p_text = match_text(reading.tokens, index, cfg)
+    raw_ids = p_raw = None
     if reading.corrections and reading.raw_tokens:
         # the correction may have picked the wrong dictionary word (a tie, or the right word one
         # edit further): the words as read are matched too, each text keeps its better score
@@ -485,12 +487,34 @@ def associate(
         sd = max(gps_accuracy_m, cfg.gps_outlier_sigma_m) if cfg.gps_outlier_prob > 0 else None
         reach = _ranges(m, cfg)[lms] + cfg.gps_gate_sigmas * (sd or gps_accuracy_m)
         keep &= np.hypot(*(m.xy[lms] - gps_xy).T) <= reach
+    if raw_ids is not None and cfg.support_as_read:
+        p_match = _as_read(lms, index, raw_ids, p_raw)
     lms, p, p_match = lms[keep], p[keep], p_match[keep]
     order = np.lexsort((lms, -p))
     limit = cfg.max_candidates if cfg.cooccurrence else cfg.top_n
     order = order[:limit]
-    match = None if cfg.visibility != "mixture" else p_match[order]
+    as_read = raw_ids is not None and cfg.support_as_read
+    match = p_match[order] if cfg.visibility == "mixture" or as_read else None
     return replace(empty, candidates=lms[order], probs=p[order], match=match)
+
+
+def _as_read(
+    lms: NDArray[np.intp],
+    index: MatchIndex,
+    raw_ids: NDArray[np.intp],
+    p_raw: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """``(K,)`` the text match of landmarks ``lms`` on the words as read (before spell
+    correction; 0 where those match nothing): what a spell-corrected reading counts as towards
+    a mode's support (``SignConfig.support_as_read``)."""
+    out = np.zeros(len(lms))
+    if not len(raw_ids) or not len(lms):
+        return out
+    lr, sr = index.landmarks_of(raw_ids, p_raw)  # sorted by landmark
+    pos = np.minimum(np.searchsorted(lr, lms), max(len(lr) - 1, 0))
+    hit = (lr[pos] == lms) if len(lr) else np.zeros(len(lms), dtype=bool)
+    out[hit] = sr[pos[hit]]
+    return out
 
 
 def _ranges(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:

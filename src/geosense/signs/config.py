@@ -24,6 +24,7 @@ __all__ = [
     "MATCH_MODES",
     "MIXTURE_MODES",
     "MODE_SCORES",
+    "RADIUS_MODELS",
     "VISIBILITY_MODES",
     "SignConfig",
 ]
@@ -33,6 +34,7 @@ MIXTURE_MODES = ("probability", "uniform")
 MODE_SCORES = ("mean", "sum")
 ESTIMATORS = ("mode", "mean")
 VISIBILITY_MODES = ("geometry", "mixture", "veto")
+RADIUS_MODELS = ("floor", "misfit")
 
 
 @dataclass(frozen=True)
@@ -261,6 +263,19 @@ class SignConfig:
         particles alone, 52-86 % with 8 m; Moscow's independent poses 30-38 % -> 64-74 %;
         ``docs/signs.md``, "Calibration"). ``0``: the particles alone (the paper).
         Hypotheses keep their particles' radius.
+    radius_model:
+        ``"floor"``: ``radius_m`` is the particles' radius in quadrature with
+        ``radius_floor_m``. ``"misfit"``: the particles' radius times the *a posteriori*
+        variance factor of the answer's bearing residuals (:mod:`geosense.signs.misfit`):
+        ``F^2 = (nu0 k^2 + sum (r_i / compass_sigma)^2) / (nu0 + n - 2)`` over the ``n``
+        observations the best mode explains, ``k = radius_prior_factor`` for a fix with no
+        redundancy (two signs), ``nu0 = radius_prior_dof`` its weight; then in quadrature with
+        ``radius_floor_m`` (0 for this model). An uncertainty that grows with how badly the
+        mode explains its observations instead of a fixed floor: signs on their map points
+        (the current protocol) keep the particles' radius, signs metres off widen it.
+    radius_prior_factor, radius_prior_dof:
+        See ``radius_model``: 2.0 and 0.1, chosen on the held-out cities (``docs/signs.md``,
+        "Calibration").
     max_hypotheses:
         Ranked hypotheses reported.
     flag_ambiguous:
@@ -293,6 +308,14 @@ class SignConfig:
         An association counts towards ``min_mode_support`` only when its match probability
         ``p(t | l)`` is at least this (a word read that shares only a generic token with the
         name, "Ross Street" matched to "Ash Street", says little about which landmark it is).
+    support_as_read:
+        For a spell-corrected reading, that match is the one of the words *as read*: a
+        correction may choose candidates, but not vouch for them ("NEU" corrected to "new"
+        matched "New Face" 1.4 km away at 0.88, a partial match of an exact word, and with
+        "EINGANG" corrected to "finland" made a two-sign "ok" answer there; as read, "neu" and
+        "eingang" match no Helsinki name above ``min_match_prob``, while "Kaisaniemen
+        puist0" keeps 0.95 for "Kaisaniemen puisto"). ``False``: the corrected words' match
+        (before issue 14's calibration pass).
     gps_consistency_sigmas, gps_consistency_margin_m:
         With a GPS fix: an answer farther than ``gps_consistency_sigmas * accuracy_m +
         gps_consistency_margin_m`` from the fix is at most ``status "ambiguous"`` (reason
@@ -371,6 +394,9 @@ class SignConfig:
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
     radius_floor_m: float = 8.0
+    radius_model: Literal["floor", "misfit"] = "floor"
+    radius_prior_factor: float = 2.0
+    radius_prior_dof: float = 0.1
     max_hypotheses: int = 5
     flag_ambiguous: bool = True
     ambiguous_below: float = 0.0
@@ -378,6 +404,7 @@ class SignConfig:
     ambiguous_separation_m: float = 50.0
     min_mode_support: int = 2
     support_min_match: float = 0.5
+    support_as_read: bool = True
     gps_consistency_sigmas: float = 3.0
     gps_consistency_margin_m: float = 50.0
     min_observations: int = 2
@@ -475,6 +502,12 @@ class SignConfig:
             raise bad("ambiguous_separation_m must be >= 0")
         if self.radius_floor_m < 0:
             raise bad("radius_floor_m must be >= 0")
+        if self.radius_model not in RADIUS_MODELS:
+            raise bad(f"radius_model must be one of {RADIUS_MODELS}, got {self.radius_model!r}")
+        if self.radius_prior_factor <= 0:
+            raise bad("radius_prior_factor must be > 0")
+        if self.radius_prior_dof < 0:
+            raise bad("radius_prior_dof must be >= 0")
         if self.min_mode_support < 0:
             raise bad("min_mode_support must be >= 0")
         for name in ("gps_consistency_sigmas", "gps_consistency_margin_m"):

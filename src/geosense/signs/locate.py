@@ -29,6 +29,7 @@ from geosense.errors import InputError
 from geosense.signs._deprecated import moved
 from geosense.signs.association import MatchIndex, Observation, associate, prune_cooccurrence
 from geosense.signs.config import SignConfig
+from geosense.signs.misfit import bearing_residuals_deg, variance_factor
 from geosense.signs.observations import (
     GpsFix,
     ObservationSet,
@@ -374,6 +375,27 @@ def doubt(
     return None
 
 
+def radius_factor(
+    m: LandmarkMap, live: Sequence[Observation], res: FilterResult, cfg: SignConfig
+) -> float:
+    """What the answer's radius is multiplied by: 1 with ``radius_model = "floor"``; with
+    ``"misfit"`` the a posteriori variance factor (:func:`~geosense.signs.misfit.
+    variance_factor`) of the best mode's bearing residuals at the estimate, to the map points
+    of the landmarks it associates (``live``: the observations the filter saw, in order)."""
+    if cfg.radius_model != "misfit" or not res.modes:
+        return 1.0
+    best = res.modes[0].landmarks
+    pairs = [(o.bearing_deg, li) for o, li in zip(live, best, strict=True) if li >= 0]
+    if not pairs:
+        return float(cfg.radius_prior_factor)
+    bearings = np.asarray([b for b, _ in pairs], np.float64)
+    lm_xy = np.asarray(m.xy, np.float64)[[li for _, li in pairs]]
+    resid = bearing_residuals_deg(res.xy, lm_xy, bearings)
+    return variance_factor(
+        resid, cfg.compass_sigma_deg, cfg.radius_prior_factor, cfg.radius_prior_dof
+    )
+
+
 def _covering_radius(res: FilterResult, q: float) -> float:
     """The ``q`` weighted quantile of the distances of every reported hypothesis' particles
     from the estimate (metres): a radius that covers the hypotheses, for ambiguous answers."""
@@ -434,13 +456,16 @@ def _estimate(
         else:
             assocs.append(_unmatched(c, o))
     why = doubt(res, cfg, gps_xy, gps_acc)
+    base = (res.radius_m if why is None else why.radius_m) * radius_factor(
+        m, [ev.observations[i] for i in live], res, cfg
+    )
     return Estimate(
         status="ok" if why is None else AMBIGUOUS,
         reason=None if why is None else why.reason,
         detail=None if why is None else why.detail,
         lat=float(lats[0]),
         lon=float(lons[0]),
-        radius_m=float(np.hypot(res.radius_m if why is None else why.radius_m, cfg.radius_floor_m)),
+        radius_m=float(np.hypot(base, cfg.radius_floor_m)),
         xy=res.xy,
         hypotheses=hyps,
         associations=tuple(assocs),

@@ -1,0 +1,126 @@
+"""The misfit radius (issue 14, calibration): the answer's radius grows with how badly its mode
+explains its observations, and only then."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from geosense.geo import bearing_deg
+from geosense.signs.config import SignConfig
+from geosense.signs.locate import locate_signs, radius_factor
+from geosense.signs.misfit import bearing_residuals_deg, variance_factor
+from geosense.signs.words import Reading
+from geosense.sim.sign_observations import three_sign_map
+
+TRUE_XY = np.array([2.0, -4.0])
+MISFIT = SignConfig(radius_model="misfit", radius_floor_m=0.0)
+
+
+def test_residuals_are_signed_and_wrap():
+    r = bearing_residuals_deg([0.0, 0.0], [[0.0, 10.0], [0.0, 10.0]], [359.0, 2.0])
+    assert r.tolist() == [-1.0, 2.0]
+
+
+def test_variance_factor_matches_the_chi_square_per_degree_of_freedom():
+    rng = np.random.default_rng(3)
+    # many residuals at the compass noise: the factor is ~1 whatever the prior
+    r = rng.normal(0.0, 10.0, 4000)
+    assert variance_factor(r, 10.0, 2.0, 0.1) == pytest.approx(1.0, abs=0.05)
+    assert variance_factor(3.0 * r, 10.0, 2.0, 0.1) == pytest.approx(3.0, abs=0.15)
+    # no redundancy (two bearings for two unknowns): the prior factor, whatever the residuals
+    assert variance_factor([30.0, -30.0], 10.0, 2.0, 0.1) == 2.0
+    assert variance_factor([0.0], 10.0, 1.5, 0.0) == 1.5
+    # the prior's weight: more prior dof pulls a small chi-square towards the prior factor
+    assert variance_factor([0.0, 0.0, 0.0], 10.0, 2.0, 1.0) > variance_factor(
+        [0.0, 0.0, 0.0], 10.0, 2.0, 0.1
+    )
+
+
+def _readings(m, xy, offsets_deg=(0.0, 0.0, 0.0)):
+    b = bearing_deg(xy, m.xy)
+    texts = ("Cafe Java", "VOLKSBANK", "Bäckerei Müller")
+    return [Reading(t, float(bb + o) % 360) for t, bb, o in zip(texts, b, offsets_deg, strict=True)]
+
+
+def test_consistent_signs_keep_a_tight_radius_and_inconsistent_ones_widen_it():
+    m = three_sign_map()
+    good = [locate_signs(m, _readings(m, TRUE_XY), rng=s, config=MISFIT) for s in range(3)]
+    # one sign 25 deg off where the other two put the observer (a sign off its map point)
+    bad = [
+        locate_signs(m, _readings(m, TRUE_XY, (0.0, 0.0, 25.0)), rng=s, config=MISFIT)
+        for s in range(3)
+    ]
+    for g, b in zip(good, bad, strict=True):
+        assert g.status == "ok" and b.located
+        fg = radius_factor(m, [o for o in g.observations if len(o)], g.result, MISFIT)
+        fb = radius_factor(m, [o for o in b.observations if len(o)], b.result, MISFIT)
+        assert fg < 1.0 < fb
+        assert g.radius_m == pytest.approx(g.result.radius_m * fg)
+        assert b.radius_m > 1.5 * g.radius_m
+    # the floor model keeps the particles' radius in quadrature with its floor
+    floor = locate_signs(m, _readings(m, TRUE_XY), rng=0, config=SignConfig(radius_model="floor"))
+    assert floor.radius_m == pytest.approx(np.hypot(floor.result.radius_m, 8.0))
+
+
+def test_a_two_sign_fix_has_no_redundancy_and_takes_the_prior_factor():
+    m = three_sign_map()
+    obs = _readings(m, TRUE_XY)[:2]
+    est = locate_signs(m, obs, rng=0, config=MISFIT)
+    assert est.status == "ok"
+    assert est.radius_m == pytest.approx(MISFIT.radius_prior_factor * est.result.radius_m)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("radius_model", "wide"), ("radius_prior_factor", 0.0), ("radius_prior_dof", -1.0)],
+)
+def test_bad_radius_settings_are_errors(key, value):
+    from geosense.errors import InputError
+
+    with pytest.raises(InputError, match=key):
+        SignConfig().replace(**{key: value})
+
+
+def _stray_word_map():
+    """Two places whose names share one generic word each with what a German sign says
+    ("NEU", "EINGANG" spell-correct to "new", "finland"), 30 m apart, readable from anywhere."""
+    from geosense.maps import LandmarkMap
+
+    return LandmarkMap.from_arrays(
+        frame=three_sign_map().frame,
+        ids=["node/1", "node/2"],
+        names=["New Face", "Finland Amber Shop"],
+        xy=np.array([[0.0, 20.0], [20.0, 0.0]]),
+        facing_deg=np.full(2, np.nan),
+        range_m=np.full(2, 50.0),
+        kinds=["shop=beauty", "shop=gift"],
+    )
+
+
+def test_spell_corrected_words_do_not_vouch_for_the_names_they_were_corrected_to():
+    # issue 14 (third target): "NEU" -> "new" matched "New Face" at 0.88 (a partial match of
+    # an exact word) and counted as one of the two signs an "ok" answer needs
+    from geosense.signs.association import MatchIndex, associate
+    from geosense.signs.locate import WEAK_SUPPORT
+    from geosense.signs.words import clean_readings
+
+    m = _stray_word_map()
+    cfg = SignConfig()
+    vocab = MatchIndex.for_map(m).vocab
+    c = clean_readings([Reading("NEU", 0.0)], vocab, cfg)[0]
+    assert c.corrections == (("neu", "new"),)
+    o = associate(c, m, cfg)
+    assert len(o) == 1 and o.probs[0] > 0.8  # still a candidate ...
+    assert o.match is not None and o.match[0] < cfg.support_min_match  # ... but no support
+    old = associate(c, m, cfg.replace(support_as_read=False))
+    assert old.match is None and old.probs[0] > cfg.support_min_match
+    obs = [Reading("NEU", 0.0), Reading("EINGANG", 90.0)]
+    for seed in range(3):
+        est = locate_signs(m, obs, rng=seed)
+        assert est.status == "ambiguous" and est.reason == WEAK_SUPPORT, est.detail
+    prev = locate_signs(m, obs, rng=0, config=cfg.replace(support_as_read=False))
+    assert prev.status == "ok"
+    # words read exactly still vouch: the same two places from their names
+    exact = [Reading("New Face", 0.0), Reading("Finland Amber Shop", 90.0)]
+    assert locate_signs(m, exact, rng=0).status == "ok"

@@ -43,6 +43,7 @@ from bench_signs_protocols import NO_HONESTY
 from geosense.maps import LandmarkMap
 from geosense.osm.build import build_map
 from geosense.signs.config import SignConfig
+from geosense.signs.from_photos import too_little_text
 from geosense.signs.locate import locate_signs
 from geosense.signs.results import Estimate
 
@@ -60,13 +61,27 @@ PREVIOUS = NO_HONESTY
 """Settings that turn the default back into the previous one (no honesty rules)."""
 
 
+BEFORE_CALIBRATION: dict[str, Any] = {
+    "support_as_read": False,
+    "min_text_image_fraction": 0.51,
+    "radius_model": "floor",
+    "radius_floor_m": 8.0,
+}
+"""Settings that turn the default back into the one before issue 14's calibration pass: a
+spell-corrected word vouches for the name it was corrected to, the photo bridge refuses a
+pose with text in exactly half of its photos, and the radius has a fixed 8 m floor."""
+
+
 def configs() -> dict[str, SignConfig]:
     """The configurations compared: the previous default (no honesty rules) first."""
     return {
         "previous default": SignConfig().replace(**PREVIOUS),
         "default": SignConfig(),
-        "default without the radius floor": SignConfig(radius_floor_m=0.0),
-        "misfit radius": SignConfig(radius_model="misfit", radius_floor_m=0.0),
+        "before the calibration pass": SignConfig().replace(**BEFORE_CALIBRATION),
+        "support as corrected": SignConfig(support_as_read=False),
+        "refuse half the photos": SignConfig(min_text_image_fraction=0.51),
+        "floor radius (before)": SignConfig(radius_model="floor", radius_floor_m=8.0),
+        "particles' radius": SignConfig(radius_model="floor", radius_floor_m=0.0),
         "default + veto fallback": SignConfig(veto_fallback=True),
         "mixture (previous)": SignConfig(visibility="mixture").replace(**PREVIOUS),
         "mixture": SignConfig(visibility="mixture"),
@@ -112,7 +127,8 @@ def solve(m: LandmarkMap, case: dict[str, Any], cfg: SignConfig, gps: bool) -> E
     """The images pipeline's engine call on cached words (``locate_images``' last lines)."""
     rng = np.random.default_rng([0, case["pose_id"]])
     words = case["words"]
-    if 2 * case["empty_images"] >= case["n_images"] or not words:
+    n = case["n_images"]
+    if not words or too_little_text(n - case["empty_images"], n, cfg):
         return Estimate(status="unknown", reason="not enough data")
     fix = case["gps"] if gps else None
     return locate_signs(m, words, rng=rng, config=cfg, gps=fix, n_images=case["n_images"])

@@ -82,8 +82,7 @@ def configs() -> dict[str, SignConfig]:
         "geometry visibility": SignConfig(visibility="geometry"),
         "default + street spans": SignConfig(street_spans=True),
         "default + ambiguous": SignConfig(flag_ambiguous=True),
-        "misfit radius": SignConfig(radius_model="misfit", radius_floor_m=0.0),
-        "floor radius": SignConfig(radius_model="floor", radius_floor_m=8.0),
+        "floor radius (before)": SignConfig(radius_model="floor", radius_floor_m=8.0),
         "paper": SignConfig.paper(),
         "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
     }
@@ -94,6 +93,7 @@ NO_HONESTY: dict[str, Any] = {
     "gps_consistency_sigmas": 0.0,
     "flag_ambiguous": False,
     "radius_floor_m": 0.0,
+    "radius_model": "floor",
     "veto_fallback": False,
 }
 """Settings that turn the honesty rules of issue 14 off (the default before them): a mode

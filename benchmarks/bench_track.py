@@ -16,7 +16,8 @@ Also per method: the confident far-off answers (``ok_far_confident``: "ok", > 50
 truth, radius < 50 m; target 0) and the share of "ambiguous" poses.
 
 Run: ``.venv/bin/python benchmarks/bench_track.py [--walks N] [--steps K] [--seed S]
-[--set KEY=VALUE ...]``; writes ``benchmarks/results/track.json`` (``--name``).
+[--set KEY=VALUE ...] [--sign-set KEY=VALUE ...]``; writes
+``benchmarks/results/track.json`` (``--name``).
 """
 
 from __future__ import annotations
@@ -85,6 +86,7 @@ def run_city(
     seed: int,
     work: Path,
     overrides: dict[str, Any] | None = None,
+    sign_overrides: dict[str, Any] | None = None,
 ) -> dict:
     m_dir = work / f"{name}-map"
     build_map(osm).save(m_dir)
@@ -104,7 +106,7 @@ def run_city(
         single_s, track_s, fwd_s = [], [], []
         one_sign = {"single": 0, "track": 0, "n": 0}
         t_single = t_track = 0.0
-        scfg = SignConfig(use_gps=use_gps)
+        scfg = SignConfig(use_gps=use_gps).replace(**(sign_overrides or {}))
         tcfg = TrackConfig(use_gps=use_gps, sign=scfg).replace(**(overrides or {}))
         for wf in sorted((ds / "walks").glob("walk_*.json")):
             walk = load_walk(wf)
@@ -204,19 +206,29 @@ def main() -> None:
         metavar="KEY=VALUE",
         help="a TrackConfig setting for the tracker (e.g. init_rule=texts); repeatable",
     )
+    ap.add_argument(
+        "--sign-set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a SignConfig setting for both the single-pose engine and the tracker; repeatable",
+    )
     a = ap.parse_args()
     from geosense import config as cfgload
 
     overrides = cfgload.settings(a.set)
+    sign_overrides = cfgload.settings(a.sign_set)
     osm = shared_data() / "osm"
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for name in a.cities.split(","):
             results[name] = run_city(
-                name, osm / CITIES[name], a.walks, a.steps, a.seed, Path(tmp), overrides
-            )
+                name, osm / CITIES[name], a.walks, a.steps, a.seed, Path(tmp), overrides,
+                sign_overrides,
+            )  # fmt: skip
             _print(name, results[name])
     results["track_overrides"] = overrides
+    results["sign_overrides"] = sign_overrides
     if not a.no_save:
         save(a.name, results)
 

@@ -9,6 +9,7 @@ from PIL import Image, ImageDraw, ImageFont
 from geosense.errors import InputError
 from geosense.geo import LocalFrame, bearing_deg
 from geosense.maps import LandmarkMap
+from geosense.signs.config import SignConfig
 from geosense.signs.from_photos import locate_images, readings_from_spots
 from geosense.spotting.camera import column_angle_deg
 
@@ -100,10 +101,17 @@ def test_photo_bearing_mode_uses_the_heading(shop_map, tmp_path):
 def test_text_in_less_than_half_the_photos_is_not_enough_data(shop_map, tmp_path):
     p1 = photo(tmp_path / "a.jpg", "Konditorei Hofbauer", _aim("Konditorei Hofbauer", 0))
     p2 = photo(tmp_path / "b.jpg", None, 100.0)
-    res = locate_images(shop_map, [p1, p2], [10.0, 100.0], rng=0)
+    res = locate_images(shop_map, [p1, p2, p2], [10.0, 100.0, 100.0], rng=0)
     d = res.to_dict()
     assert d["status"] == "unknown" and d["reason"] == "not enough data"
-    assert d["words_per_image"][1] == 0 and "1 of 2" in d["detail"]
+    assert d["words_per_image"][1:] == [0, 0] and "2 of 3" in d["detail"]
+    # exactly half is not "less than half" (the engine's own rule): the words go to the engine,
+    # which finds one observation too few here; the rule until issue 14 refused it outright
+    half = locate_images(shop_map, [p1, p2], [10.0, 100.0], rng=0).to_dict()
+    assert half["status"] == "unknown" and "1 observation(s) matched" in half["detail"]
+    old = SignConfig(min_text_image_fraction=0.51)
+    half = locate_images(shop_map, [p1, p2], [10.0, 100.0], rng=0, config=old).to_dict()
+    assert half["status"] == "unknown" and "no text found in 1 of 2" in half["detail"]
 
 
 def test_headings_from_exif_and_bad_headings(shop_map, tmp_path):

@@ -68,12 +68,21 @@ def test_a_two_sign_fix_has_no_redundancy_and_takes_the_prior_factor():
     obs = _readings(m, TRUE_XY)[:2]
     est = locate_signs(m, obs, rng=0, config=MISFIT)
     assert est.status == "ok"
-    assert est.radius_m == pytest.approx(MISFIT.radius_prior_factor * est.result.radius_m)
+    k, r = MISFIT.radius_prior_factor, est.result.radius_m
+    assert est.radius_m == pytest.approx(
+        np.sqrt((k * r) ** 2 + MISFIT.radius_misfit_m**2 * (k**2 - 1))
+    )
+    assert est.radius_m > MISFIT.radius_misfit_m * np.sqrt(k**2 - 1)  # the map-error term
 
 
 @pytest.mark.parametrize(
     ("key", "value"),
-    [("radius_model", "wide"), ("radius_prior_factor", 0.0), ("radius_prior_dof", -1.0)],
+    [
+        ("radius_model", "wide"),
+        ("radius_prior_factor", 0.0),
+        ("radius_prior_dof", -1.0),
+        ("radius_misfit_m", -1.0),
+    ],
 )
 def test_bad_radius_settings_are_errors(key, value):
     from geosense.errors import InputError

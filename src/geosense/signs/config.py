@@ -255,27 +255,31 @@ class SignConfig:
         ``radius_m`` is this weighted quantile of the distances of the mode's particles from
         the estimate (0.68, like a phone's GPS accuracy circle).
     radius_floor_m:
-        ``radius_m`` is the particles' quantile above in quadrature with this floor,
-        ``sqrt(r^2 + floor^2)``: the map's own error (a sign metres from its map point, an
-        outline offset), which particles weighed against the map cannot see. 8 m was chosen
-        on the held-out cities (Vancouver, Moscow: image walks and the independent protocol;
-        the truth inside ``radius_m`` for 23-43 % of located image-walk poses with the
-        particles alone, 52-86 % with 8 m; Moscow's independent poses 30-38 % -> 64-74 %;
-        ``docs/signs.md``, "Calibration"). ``0``: the particles alone (the paper).
-        Hypotheses keep their particles' radius.
+        ``radius_m`` in quadrature with this floor, ``sqrt(r^2 + floor^2)``: the map's own
+        error (a sign metres from its map point, an outline offset), which particles weighed
+        against the map cannot see. 0 by default since issue 14's calibration pass, whose
+        ``radius_model = "misfit"`` measures that error per answer; with ``radius_model =
+        "floor"``, 8 m was the previous default (chosen on the held-out cities: the truth
+        inside ``radius_m`` for 52-86 % of located image-walk poses, 64-74 % of Moscow's
+        independent ones, but 99-100 % on the current protocol, whose signs sit on their map
+        points; ``docs/signs.md``, "Calibration"). ``0`` with ``"floor"``: the particles
+        alone (the paper). Hypotheses keep their particles' radius.
     radius_model:
         ``"floor"``: ``radius_m`` is the particles' radius in quadrature with
-        ``radius_floor_m``. ``"misfit"``: the particles' radius times the *a posteriori*
-        variance factor of the answer's bearing residuals (:mod:`geosense.signs.misfit`):
-        ``F^2 = (nu0 k^2 + sum (r_i / compass_sigma)^2) / (nu0 + n - 2)`` over the ``n``
-        observations the best mode explains, ``k = radius_prior_factor`` for a fix with no
-        redundancy (two signs), ``nu0 = radius_prior_dof`` its weight; then in quadrature with
-        ``radius_floor_m`` (0 for this model). An uncertainty that grows with how badly the
-        mode explains its observations instead of a fixed floor: signs on their map points
-        (the current protocol) keep the particles' radius, signs metres off widen it.
-    radius_prior_factor, radius_prior_dof:
-        See ``radius_model``: 2.0 and 0.1, chosen on the held-out cities (``docs/signs.md``,
-        "Calibration").
+        ``radius_floor_m`` (the default until issue 14's calibration pass, with 8 m).
+        ``"misfit"`` (default): it grows with how badly the answer's mode explains
+        its observations (:mod:`geosense.signs.misfit`), instead of a fixed floor: the *a
+        posteriori* variance factor of the bearing residuals at the estimate, ``F^2 = (nu0
+        k^2 + sum (r_i / compass_sigma)^2) / (nu0 + n - 2)`` over the ``n`` observations the
+        best mode explains (``k = radius_prior_factor`` for a fix with no redundancy, two
+        signs; ``nu0 = radius_prior_dof`` its weight), scales the particles' radius ``r``,
+        and the excess over compass noise counts as map error: ``sqrt((F r)^2 +
+        radius_misfit_m^2 max(F^2 - 1, 0))``, then in quadrature with ``radius_floor_m``.
+        Signs that agree as compass noise predicts (the current protocol's, on their map
+        points) keep about the particles' radius; signs metres off their points widen it.
+    radius_prior_factor, radius_prior_dof, radius_misfit_m:
+        See ``radius_model``: 1.25, 0.1 and 16 m, chosen on the held-out cities
+        (``docs/signs.md``, "Calibration").
     max_hypotheses:
         Ranked hypotheses reported.
     flag_ambiguous:
@@ -327,7 +331,10 @@ class SignConfig:
         Fewer surviving observations than this -> ``"unknown"``, reason ``"not enough data"``.
     min_text_image_fraction:
         With ``n_images`` known: text found (a word surviving clean-up) in fewer than this
-        fraction of the images -> ``"unknown"``, reason ``"not enough data"``.
+        fraction of the images -> ``"unknown"``, reason ``"not enough data"``; the photo
+        bridge (:func:`~geosense.signs.from_photos.too_little_text`) applies it to the photos
+        with any text read. Until issue 14 the bridge refused exactly half as well (one photo
+        of two: ``0.51`` restores that).
     """
 
     CONFIG_NAME: ClassVar[str] = "sign config"
@@ -393,10 +400,11 @@ class SignConfig:
     mode_bandwidth_m: float = 3.0
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
-    radius_floor_m: float = 8.0
-    radius_model: Literal["floor", "misfit"] = "floor"
-    radius_prior_factor: float = 2.0
+    radius_floor_m: float = 0.0
+    radius_model: Literal["floor", "misfit"] = "misfit"
+    radius_prior_factor: float = 1.25
     radius_prior_dof: float = 0.1
+    radius_misfit_m: float = 16.0
     max_hypotheses: int = 5
     flag_ambiguous: bool = True
     ambiguous_below: float = 0.0
@@ -508,6 +516,8 @@ class SignConfig:
             raise bad("radius_prior_factor must be > 0")
         if self.radius_prior_dof < 0:
             raise bad("radius_prior_dof must be >= 0")
+        if self.radius_misfit_m < 0:
+            raise bad("radius_misfit_m must be >= 0")
         if self.min_mode_support < 0:
             raise bad("min_mode_support must be >= 0")
         for name in ("gps_consistency_sigmas", "gps_consistency_margin_m"):
@@ -607,6 +617,7 @@ _PAPER: dict[str, Any] = {
     "flag_ambiguous": False,
     "gps_consistency_sigmas": 0.0,
     "radius_floor_m": 0.0,
+    "radius_model": "floor",
 }
 
 

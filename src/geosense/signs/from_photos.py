@@ -7,8 +7,10 @@ axis (``bearing="word"``, the default) or, as in the paper, the photo heading it
 (``bearing="photo"``). The readings then go to :func:`~geosense.signs.locate.locate_signs`.
 
 Everything a user gives (photos, headings, field of view, options, GPS fix, seed) is checked
-before the OCR engine loads. "unknown" / "not enough data" when text spotting finds nothing in
-half or more of the photos (paper, section V), decided here so the reason names the photos.
+before the OCR engine loads. "unknown" / "not enough data" when text spotting finds text in
+fewer than ``SignConfig.min_text_image_fraction`` (half) of the photos (paper, section V),
+decided here so the reason names the photos (:func:`too_little_text`; until issue 14 this
+bridge also refused exactly half, which the engine's rule accepts: one photo of two).
 When the photos yield more distinct lines than one request may hold
 (:data:`~geosense.signs.observations.MAX_OBSERVATIONS`), the most confident are kept.
 
@@ -50,6 +52,7 @@ __all__ = [
     "locate_images",
     "map_script_langs",
     "readings_from_spots",
+    "too_little_text",
 ]
 
 log = logging.getLogger(__name__)
@@ -159,6 +162,20 @@ def readings_from_spots(
     return out
 
 
+def too_little_text(with_text: int, n_images: int, cfg: SignConfig) -> bool:
+    """Whether text found in ``with_text`` of ``n_images`` photos is too little to locate:
+    fewer than ``cfg.min_text_image_fraction`` of them (the engine's own rule,
+    :func:`~geosense.signs.locate.locate_signs` with ``n_images``, applied before it to the
+    photos with any text read).
+
+    >>> too_little_text(1, 2, SignConfig()), too_little_text(1, 3, SignConfig())
+    (False, True)
+    >>> too_little_text(1, 2, SignConfig(min_text_image_fraction=0.51))  # the rule until issue 14
+    True
+    """
+    return with_text < cfg.min_text_image_fraction * n_images
+
+
 def _most_confident(words: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """At most :data:`MAX_OBSERVATIONS` distinct readings: the most confident, in order."""
     distinct = {(w["text"], w["bearing_deg"], w["image"]) for w in words}
@@ -249,7 +266,7 @@ def locate_images(
     )
     words = readings_from_spots(spots, unit=unit, bearing=bearing)
     empty = [s.image for s in spots if not s.words]
-    if 2 * len(empty) >= len(spots) or not words:
+    if not words or too_little_text(len(spots) - len(empty), len(spots), config or SignConfig()):
         detail = f"no text found in {len(empty)} of {len(spots)} photo(s)"
         est = Estimate(status="unknown", reason="not enough data", detail=detail)
         return ImagesEstimate(est, spots, tuple(words))

@@ -29,7 +29,7 @@ from geosense.errors import InputError
 from geosense.signs._deprecated import moved
 from geosense.signs.association import MatchIndex, Observation, associate, prune_cooccurrence
 from geosense.signs.config import SignConfig
-from geosense.signs.misfit import bearing_residuals_deg, variance_factor
+from geosense.signs.misfit import bearing_residuals_deg, misfit_radius_m, variance_factor
 from geosense.signs.observations import (
     GpsFix,
     ObservationSet,
@@ -378,8 +378,8 @@ def doubt(
 def radius_factor(
     m: LandmarkMap, live: Sequence[Observation], res: FilterResult, cfg: SignConfig
 ) -> float:
-    """What the answer's radius is multiplied by: 1 with ``radius_model = "floor"``; with
-    ``"misfit"`` the a posteriori variance factor (:func:`~geosense.signs.misfit.
+    """The answer's *a posteriori* variance factor ``F`` with ``radius_model = "misfit"`` (1
+    with ``"floor"``): the factor (:func:`~geosense.signs.misfit.
     variance_factor`) of the best mode's bearing residuals at the estimate, to the map points
     of the landmarks it associates (``live``: the observations the filter saw, in order)."""
     if cfg.radius_model != "misfit" or not res.modes:
@@ -456,9 +456,10 @@ def _estimate(
         else:
             assocs.append(_unmatched(c, o))
     why = doubt(res, cfg, gps_xy, gps_acc)
-    base = (res.radius_m if why is None else why.radius_m) * radius_factor(
-        m, [ev.observations[i] for i in live], res, cfg
-    )
+    base = res.radius_m if why is None else why.radius_m
+    if cfg.radius_model == "misfit":
+        f = radius_factor(m, [ev.observations[i] for i in live], res, cfg)
+        base = misfit_radius_m(base, f, cfg.radius_misfit_m)
     return Estimate(
         status="ok" if why is None else AMBIGUOUS,
         reason=None if why is None else why.reason,

@@ -16,7 +16,14 @@ prior ``k^2`` worth ``nu0`` degrees of freedom,
 
     F^2 = (nu0 k^2 + sum_i (r_i / sigma)^2) / (nu0 + max(n - 2, 0)),
 
-and ``radius_m = F x`` the particles' radius (``SignConfig.radius_model = "misfit"``).
+Residuals beyond the compass noise (``F^2 > 1``) are the map's own error, which particles
+weighed against the map cannot see; it adds a term in quadrature that grows with that excess:
+
+    radius_m = sqrt((F r)^2 + m^2 max(F^2 - 1, 0))
+
+(``r`` the particles' radius, ``m`` = ``SignConfig.radius_misfit_m``; our addition, with
+``SignConfig.radius_model = "misfit"``). A fix whose signs agree as compass noise predicts
+keeps (about) the particles' radius; a two-sign fix gets ``sqrt(k^2 r^2 + m^2 (k^2 - 1))``.
 """
 
 from __future__ import annotations
@@ -28,7 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from geosense.geo import angle_diff_deg, bearing_deg
 
-__all__ = ["bearing_residuals_deg", "variance_factor"]
+__all__ = ["bearing_residuals_deg", "misfit_radius_m", "variance_factor"]
 
 
 def bearing_residuals_deg(
@@ -68,3 +75,16 @@ def variance_factor(
         return float(prior_factor)
     chi2 = float(np.sum((r / sigma_deg) ** 2)) if dof else 0.0
     return math.sqrt((prior_dof * prior_factor**2 + chi2) / (prior_dof + dof))
+
+
+def misfit_radius_m(radius_m: float, factor: float, misfit_m: float) -> float:
+    """``sqrt((F r)^2 + m^2 max(F^2 - 1, 0))`` (metres): the particles' radius ``r`` =
+    ``radius_m`` scaled by the variance factor ``F`` = ``factor``, and the excess over compass
+    noise as map error of scale ``m`` = ``misfit_m``.
+
+    >>> misfit_radius_m(4.0, 1.0, 16.0), misfit_radius_m(4.0, 0.5, 16.0)
+    (4.0, 2.0)
+    >>> round(misfit_radius_m(4.0, 1.25, 16.0), 2)
+    13.0
+    """
+    return math.sqrt((factor * radius_m) ** 2 + misfit_m**2 * max(factor**2 - 1.0, 0.0))

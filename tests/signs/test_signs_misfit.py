@@ -59,7 +59,8 @@ def test_consistent_signs_keep_a_tight_radius_and_inconsistent_ones_widen_it():
         assert g.radius_m == pytest.approx(g.result.radius_m * fg)
         assert b.radius_m > 1.5 * g.radius_m
     # the floor model keeps the particles' radius in quadrature with its floor
-    floor = locate_signs(m, _readings(m, TRUE_XY), rng=0, config=SignConfig(radius_model="floor"))
+    before = SignConfig(radius_model="floor", radius_floor_m=8.0)
+    floor = locate_signs(m, _readings(m, TRUE_XY), rng=0, config=before)
     assert floor.radius_m == pytest.approx(np.hypot(floor.result.radius_m, 8.0))
 
 

@@ -277,6 +277,8 @@ class SignConfig:
         radius_misfit_m^2 max(F^2 - 1, 0))``, then in quadrature with ``radius_floor_m``.
         Signs that agree as compass noise predicts (the current protocol's, on their map
         points) keep about the particles' radius; signs metres off their points widen it.
+        An ``"ambiguous"`` answer's radius (covering its hypotheses, or reaching the GPS fix)
+        is the larger of that and this.
     radius_prior_factor, radius_prior_dof, radius_misfit_m:
         See ``radius_model``: 1.25, 0.1 and 16 m, chosen on the held-out cities
         (``docs/signs.md``, "Calibration").

@@ -456,10 +456,12 @@ def _estimate(
         else:
             assocs.append(_unmatched(c, o))
     why = doubt(res, cfg, gps_xy, gps_acc)
-    base = res.radius_m if why is None else why.radius_m
-    if cfg.radius_model == "misfit":
+    base = res.radius_m
+    if cfg.radius_model == "misfit":  # the mode's own radius, widened by its misfit
         f = radius_factor(m, [ev.observations[i] for i in live], res, cfg)
         base = misfit_radius_m(base, f, cfg.radius_misfit_m)
+    if why is not None:  # a doubt's radius (covering the hypotheses, reaching the fix) stays
+        base = max(base, why.radius_m)
     return Estimate(
         status="ok" if why is None else AMBIGUOUS,
         reason=None if why is None else why.reason,

@@ -24,6 +24,7 @@ __all__ = [
     "MATCH_MODES",
     "MIXTURE_MODES",
     "MODE_SCORES",
+    "RADIUS_MODELS",
     "VISIBILITY_MODES",
     "SignConfig",
 ]
@@ -33,6 +34,7 @@ MIXTURE_MODES = ("probability", "uniform")
 MODE_SCORES = ("mean", "sum")
 ESTIMATORS = ("mode", "mean")
 VISIBILITY_MODES = ("geometry", "mixture", "veto")
+RADIUS_MODELS = ("floor", "misfit")
 
 
 @dataclass(frozen=True)
@@ -253,14 +255,33 @@ class SignConfig:
         ``radius_m`` is this weighted quantile of the distances of the mode's particles from
         the estimate (0.68, like a phone's GPS accuracy circle).
     radius_floor_m:
-        ``radius_m`` is the particles' quantile above in quadrature with this floor,
-        ``sqrt(r^2 + floor^2)``: the map's own error (a sign metres from its map point, an
-        outline offset), which particles weighed against the map cannot see. 8 m was chosen
-        on the held-out cities (Vancouver, Moscow: image walks and the independent protocol;
-        the truth inside ``radius_m`` for 23-43 % of located image-walk poses with the
-        particles alone, 52-86 % with 8 m; Moscow's independent poses 30-38 % -> 64-74 %;
-        ``docs/signs.md``, "Calibration"). ``0``: the particles alone (the paper).
-        Hypotheses keep their particles' radius.
+        ``radius_m`` in quadrature with this floor, ``sqrt(r^2 + floor^2)``: the map's own
+        error (a sign metres from its map point, an outline offset), which particles weighed
+        against the map cannot see. 0 by default since issue 14's calibration pass, whose
+        ``radius_model = "misfit"`` measures that error per answer; with ``radius_model =
+        "floor"``, 8 m was the previous default (chosen on the held-out cities: the truth
+        inside ``radius_m`` for 52-86 % of located image-walk poses, 64-74 % of Moscow's
+        independent ones, but 99-100 % on the current protocol, whose signs sit on their map
+        points; ``docs/signs.md``, "Calibration"). ``0`` with ``"floor"``: the particles
+        alone (the paper). Hypotheses keep their particles' radius.
+    radius_model:
+        ``"floor"``: ``radius_m`` is the particles' radius in quadrature with
+        ``radius_floor_m`` (the default until issue 14's calibration pass, with 8 m).
+        ``"misfit"`` (default): it grows with how badly the answer's mode explains
+        its observations (:mod:`geosense.signs.misfit`), instead of a fixed floor: the *a
+        posteriori* variance factor of the bearing residuals at the estimate, ``F^2 = (nu0
+        k^2 + sum (r_i / compass_sigma)^2) / (nu0 + n - 2)`` over the ``n`` observations the
+        best mode explains (``k = radius_prior_factor`` for a fix with no redundancy, two
+        signs; ``nu0 = radius_prior_dof`` its weight), scales the particles' radius ``r``,
+        and the excess over compass noise counts as map error: ``sqrt((F r)^2 +
+        radius_misfit_m^2 max(F^2 - 1, 0))``, then in quadrature with ``radius_floor_m``.
+        Signs that agree as compass noise predicts (the current protocol's, on their map
+        points) keep about the particles' radius; signs metres off their points widen it.
+        An ``"ambiguous"`` answer's radius (covering its hypotheses, or reaching the GPS fix)
+        is the larger of that and this.
+    radius_prior_factor, radius_prior_dof, radius_misfit_m:
+        See ``radius_model``: 1.25, 0.1 and 16 m, chosen on the held-out cities
+        (``docs/signs.md``, "Calibration").
     max_hypotheses:
         Ranked hypotheses reported.
     flag_ambiguous:
@@ -293,6 +314,14 @@ class SignConfig:
         An association counts towards ``min_mode_support`` only when its match probability
         ``p(t | l)`` is at least this (a word read that shares only a generic token with the
         name, "Ross Street" matched to "Ash Street", says little about which landmark it is).
+    support_as_read:
+        For a spell-corrected reading, that match is the one of the words *as read*: a
+        correction may choose candidates, but not vouch for them ("NEU" corrected to "new"
+        matched "New Face" 1.4 km away at 0.88, a partial match of an exact word, and with
+        "EINGANG" corrected to "finland" made a two-sign "ok" answer there; as read, "neu" and
+        "eingang" match no Helsinki name above ``min_match_prob``, while "Kaisaniemen
+        puist0" keeps 0.95 for "Kaisaniemen puisto"). ``False``: the corrected words' match
+        (before issue 14's calibration pass).
     gps_consistency_sigmas, gps_consistency_margin_m:
         With a GPS fix: an answer farther than ``gps_consistency_sigmas * accuracy_m +
         gps_consistency_margin_m`` from the fix is at most ``status "ambiguous"`` (reason
@@ -304,7 +333,10 @@ class SignConfig:
         Fewer surviving observations than this -> ``"unknown"``, reason ``"not enough data"``.
     min_text_image_fraction:
         With ``n_images`` known: text found (a word surviving clean-up) in fewer than this
-        fraction of the images -> ``"unknown"``, reason ``"not enough data"``.
+        fraction of the images -> ``"unknown"``, reason ``"not enough data"``; the photo
+        bridge (:func:`~geosense.signs.from_photos.too_little_text`) applies it to the photos
+        with any text read. Until issue 14 the bridge refused exactly half as well (one photo
+        of two: ``0.51`` restores that).
     """
 
     CONFIG_NAME: ClassVar[str] = "sign config"
@@ -370,7 +402,11 @@ class SignConfig:
     mode_bandwidth_m: float = 3.0
     min_mode_fraction: float = 0.01
     radius_quantile: float = 0.68
-    radius_floor_m: float = 8.0
+    radius_floor_m: float = 0.0
+    radius_model: Literal["floor", "misfit"] = "misfit"
+    radius_prior_factor: float = 1.25
+    radius_prior_dof: float = 0.1
+    radius_misfit_m: float = 16.0
     max_hypotheses: int = 5
     flag_ambiguous: bool = True
     ambiguous_below: float = 0.0
@@ -378,6 +414,7 @@ class SignConfig:
     ambiguous_separation_m: float = 50.0
     min_mode_support: int = 2
     support_min_match: float = 0.5
+    support_as_read: bool = True
     gps_consistency_sigmas: float = 3.0
     gps_consistency_margin_m: float = 50.0
     min_observations: int = 2
@@ -475,6 +512,14 @@ class SignConfig:
             raise bad("ambiguous_separation_m must be >= 0")
         if self.radius_floor_m < 0:
             raise bad("radius_floor_m must be >= 0")
+        if self.radius_model not in RADIUS_MODELS:
+            raise bad(f"radius_model must be one of {RADIUS_MODELS}, got {self.radius_model!r}")
+        if self.radius_prior_factor <= 0:
+            raise bad("radius_prior_factor must be > 0")
+        if self.radius_prior_dof < 0:
+            raise bad("radius_prior_dof must be >= 0")
+        if self.radius_misfit_m < 0:
+            raise bad("radius_misfit_m must be >= 0")
         if self.min_mode_support < 0:
             raise bad("min_mode_support must be >= 0")
         for name in ("gps_consistency_sigmas", "gps_consistency_margin_m"):
@@ -574,6 +619,7 @@ _PAPER: dict[str, Any] = {
     "flag_ambiguous": False,
     "gps_consistency_sigmas": 0.0,
     "radius_floor_m": 0.0,
+    "radius_model": "floor",
 }
 
 

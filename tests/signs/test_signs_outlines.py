@@ -13,7 +13,15 @@ from geosense.maps import Buildings, LandmarkMap, Streets, object_array
 from geosense.signs.association import MatchIndex, associate
 from geosense.signs.config import SignConfig
 from geosense.signs.locate import locate_signs
-from geosense.signs.outlines import HOST, NONE, OWN, STREET, outline_bearing, outlines_for_map
+from geosense.signs.outlines import (
+    HOST,
+    NONE,
+    OWN,
+    STREET,
+    facade_bearing,
+    outline_bearing,
+    outlines_for_map,
+)
 from geosense.signs.words import clean_readings
 
 FRAME = LocalFrame(48.137, 11.575)
@@ -202,3 +210,53 @@ def test_a_street_read_beside_a_long_straight_stretch_is_explained_by_its_span()
         assert g.associations[0].landmark_id == "way/10", g.associations[0]
         assert v.associations[0].landmark_id is None  # the plate is 100 m away: unexplained
         assert float(np.hypot(*(g.xy - observer))) < 5.0
+
+
+# ------------------------------------------------------- legibility-weighted facades
+def test_facade_bearing_is_a_normalized_density_and_power_zero_is_the_flat_term():
+    rng = np.random.default_rng(3)
+    b = np.linspace(-math.pi, math.pi, 40001)
+    sigma = math.radians(10.0)
+    shapes = [_box(0, 10, 30, 25), _box(-40, 5, 40, 12)]
+    shapes.append(np.array([[0, 10], [30, 12], [30, 12], [30, 12]], float))  # a street span
+    for verts in shapes:
+        for _ in range(3):
+            x = rng.normal(0.0, 4.0, 2)
+            for power in (0, 1, 2):
+                lp, _, _ = facade_bearing(x, verts, b, sigma, power)
+                assert abs(float(np.trapezoid(np.exp(lp), b)) - 1.0) < 2e-3, (power, x)
+            flat, r0, d0 = facade_bearing(x, verts, b, sigma, 0)
+            r1, width, d1 = outline_bearing(x, verts, b)
+            want = -np.log(width + math.sqrt(2 * math.pi) * sigma) - 0.5 * (r1 / sigma) ** 2
+            assert np.allclose(flat, want) and np.allclose(r0, r1) and np.allclose(d0, d1)
+    with pytest.raises(ValueError):
+        facade_bearing(np.zeros(2), shapes[0], b[:3], sigma, 3)
+
+
+def test_facade_bearing_peaks_where_the_near_facade_faces_the_observer():
+    # a block 60 m long, 8 m north of the observer, who stands 20 m west of its middle
+    verts = _box(-10, 8, 50, 30)
+    x = np.array([0.0, 0.0])
+    b = np.radians(np.linspace(-80.0, 80.0, 1601))
+    for power in (1, 2):
+        lp, _, _ = facade_bearing(x, verts, b, math.radians(5.0), power)
+        peak = float(np.degrees(b[np.argmax(lp)]))
+        assert abs(peak) < 1.0, peak  # straight ahead: the foot of the perpendicular
+        # a sign far along the facade (60 deg off) is less likely than straight ahead, more
+        # so with the higher power
+        at60 = lp[np.argmin(np.abs(np.degrees(b) - 60.0))]
+        assert float(lp.max() - at60) > {1: 1.0, 2: 2.5}[power]
+    flat, _, _ = facade_bearing(x, verts, b, math.radians(5.0), 0)
+    inner = np.abs(np.degrees(b)) < 40.0  # inside the subtended set the flat term is flat
+    assert float(np.ptp(flat[inner])) < 1e-9
+
+
+def test_facade_bearing_of_a_segment_reads_from_both_sides_and_from_inside_is_flat():
+    seg = np.array([[-20.0, 0.0], [20.0, 0.0], [20.0, 0.0], [20.0, 0.0]])
+    for y, toward in ((-10.0, 0.0), (10.0, 180.0)):
+        b = np.radians(np.array([toward, toward + 90.0]))
+        lp, r, d = facade_bearing(np.array([0.0, y]), seg, b, math.radians(8.0), 2)
+        assert lp[0] > lp[1] + 5.0 and float(d[0]) == pytest.approx(10.0)
+    sq = _box(0, 0, 10, 10)
+    lp, r, d = facade_bearing(np.array([5.0, 5.0]), sq, np.radians(np.array([0.0, 200.0])), 0.1, 2)
+    assert np.allclose(lp, -math.log(2 * math.pi)) and np.all(r == 0) and np.all(d == 0)

@@ -241,3 +241,136 @@ def outline_bearing(
 def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:
     """``a`` (radians) wrapped to ``(-pi, pi]``."""
     return a - 2.0 * math.pi * np.floor((a + math.pi) / (2.0 * math.pi))
+
+
+def _cos_power_integral(theta: NDArray[np.float64], k: int) -> NDArray[np.float64]:
+    """``int_0^theta cos^(2k)(t) dt`` (radians) for ``k`` in 0, 1, 2."""
+    if k == 0:
+        return theta
+    if k == 1:
+        return 0.5 * theta + 0.25 * np.sin(2.0 * theta)
+    return 0.375 * theta + 0.25 * np.sin(2.0 * theta) + np.sin(4.0 * theta) / 32.0
+
+
+def _facade_density(
+    theta: NDArray[np.float64], scale: NDArray[np.float64] | float, power: int
+) -> NDArray[np.float64]:
+    """Unnormalized bearing density ``cos^(2 power)(theta) * scale`` at incidence ``theta``
+    (radians) on a facade whose ``scale`` is ``h^-power``."""
+    if not power:
+        return np.ones_like(theta)
+    return np.cos(theta) ** (2 * power) * scale
+
+
+def facade_bearing(
+    x: NDArray[np.float64],
+    verts: NDArray[np.float64],
+    beta: NDArray[np.float64],
+    sigma: float,
+    power: int,
+    n_vertices: int | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Log bearing density of a sign on the part of an outline an observer sees, weighted by
+    how large it looks; with the residual and the distance of :func:`outline_bearing`.
+
+    Observers ``x`` ``(..., 2)``, outlines ``verts`` ``(..., V, 2)`` (as
+    :func:`outline_bearing`), bearings ``beta`` ``(...)`` (radians), compass noise ``sigma``
+    (radians). The sign is on a facade the observer sees (an edge whose outer side faces it;
+    both sides of a segment). A sign on a facade at incidence ``theta`` (the angle between
+    the sight line and the facade's normal) and distance ``d`` looks ``cos(theta) / d`` large
+    (its angular width); the bearing density is proportional to that size to the ``power``
+    (0, 1 or 2): with the facade's line at distance ``h`` (``d = h / cos(theta)``), ``(cos^2
+    theta / h) ^ power``. ``power = 0`` is flat over the subtended bearings (the
+    ``outline_bearing`` term), 1 and 2 favour the facade parts that face the observer and are
+    near it (a sign read beside a park is on the park's near side, roughly opposite the
+    observer). Beyond the subtended set the density at its nearer end falls off with the
+    compass noise (Gaussian shoulders); the density is normalized over bearings (the
+    shoulders included). Returns ``(log_density, resid, dist)`` ``(...)``: from inside a
+    polygon the density is ``1 / (2 pi)``, the residual and distance 0.
+
+    >>> sq = np.array([[-50, 10], [50, 10], [50, 20], [-50, 20]], float)  # a long block north
+    >>> b = np.radians(np.array([0.0, 60.0]))
+    >>> flat, _, _ = facade_bearing(np.zeros(2), sq, b, 0.1, 0)
+    >>> bool(abs(flat[0] - flat[1]) < 1e-9)  # flat: straight ahead is as likely as 60 deg off
+    True
+    >>> near, _, d = facade_bearing(np.zeros(2), sq, b, 0.1, 1)
+    >>> bool(near[0] > near[1] + 1.0), float(d[0])  # weighted: straight ahead, where it looks large
+    (True, 10.0)
+    >>> lp, r, _ = facade_bearing(np.zeros(2), sq, np.radians(np.array([180.0])), 0.1, 1)
+    >>> bool(lp[0] < near[1] - 10.0), bool(r[0] > 1.0)  # behind the observer
+    (True, True)
+    """
+    if power not in (0, 1, 2):
+        raise ValueError(f"power must be 0, 1 or 2, got {power}")
+    nv = verts.shape[-2] if n_vertices is None else max(1, min(int(n_vertices), verts.shape[-2]))
+    x0, x1 = x[..., 0], x[..., 1]
+    v = verts[..., :nv, :]
+    c = v.mean(axis=-2)
+    ux, uy = c[..., 0] - x0, c[..., 1] - x1
+    ref = np.arctan2(ux, uy)
+    rx_all, ry_all = v[..., 0] - x0[..., None], v[..., 1] - x1[..., None]
+    # clockwise angle of each vertex from the reference direction, in (-pi, pi]
+    a_all = np.arctan2(
+        rx_all * uy[..., None] - ry_all * ux[..., None],
+        rx_all * ux[..., None] + ry_all * uy[..., None],
+    )
+    e_all = np.roll(v, -1, axis=-2) - v
+    area2 = (v[..., 0] * e_all[..., 1] - v[..., 1] * e_all[..., 0]).sum(axis=-1)
+    polygon = np.abs(area2) > 1e-6
+    lo = a_all.min(axis=-1)
+    hi = a_all.max(axis=-1)
+    r = _wrap(beta - ref)
+    clamp = np.minimum(np.maximum(r, lo), hi)
+    resid = np.maximum(np.maximum(lo - r, r - hi), 0.0)
+    shape = np.broadcast_shapes(lo.shape, np.shape(beta))
+    mass = np.zeros(shape)
+    g_c = np.zeros(shape)
+    n_c = np.zeros(shape)
+    g_lo = np.zeros(shape)
+    g_hi = np.zeros(shape)
+    d2 = np.full(shape, np.inf)
+    inside = np.ones(shape, dtype=bool)
+    for k in range(nv):
+        k1 = (k + 1) % nv
+        ex, ey = e_all[..., k, 0], e_all[..., k, 1]
+        rx, ry = rx_all[..., k], ry_all[..., k]
+        L2 = ex * ex + ey * ey
+        inv_L2 = 1.0 / np.maximum(L2, 1e-12)
+        cross = rx * ey - ry * ex  # < 0: the observer is on the edge's outer (right) side
+        inside = inside & (cross >= -1e-9)
+        t_raw = -(rx * ex + ry * ey) * inv_L2
+        t = np.minimum(np.maximum(t_raw, 0.0), 1.0)
+        fx, fy = rx + t * ex, ry + t * ey
+        d2 = np.minimum(d2, fx * fx + fy * fy)
+        seen = (cross < -1e-9) & (L2 > 1e-12)
+        if not np.any(seen):
+            continue
+        h = np.maximum(np.abs(cross) * np.sqrt(inv_L2), 1e-6)  # distance to the edge's line
+        px, py = rx + t_raw * ex, ry + t_raw * ey  # the foot of the perpendicular
+        a0 = np.arctan2(px * uy - py * ux, px * ux + py * uy)
+        ea, eb = a_all[..., k], a_all[..., k1]
+        elo, ehi = np.minimum(ea, eb), np.maximum(ea, eb)
+        th_lo, th_hi = _wrap(elo - a0), _wrap(ehi - a0)
+        scale = h ** (-power) if power else 1.0
+        mass = mass + np.where(
+            seen,
+            (_cos_power_integral(th_hi, power) - _cos_power_integral(th_lo, power)) * scale,
+            0.0,
+        )
+
+        on = seen & (elo <= clamp) & (clamp <= ehi)
+        g_c = g_c + np.where(on, _facade_density(clamp - a0, scale, power), 0.0)
+        n_c = n_c + on
+        g_lo = np.where(seen & (elo == lo), _facade_density(lo - a0, scale, power), g_lo)
+        g_hi = np.where(seen & (ehi == hi), _facade_density(hi - a0, scale, power), g_hi)
+    inside = inside & polygon
+    z = mass + 0.5 * math.sqrt(2.0 * math.pi) * sigma * (g_lo + g_hi)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        logp = np.log(np.maximum(g_c / np.maximum(n_c, 1.0), 1e-300)) - np.log(z)
+    logp = logp - 0.5 * (resid / sigma) ** 2
+    logp = np.where(np.isfinite(logp), logp, -700.0)
+    return (
+        np.where(inside, -math.log(2.0 * math.pi), logp),
+        np.where(inside, 0.0, resid),
+        np.where(inside, 0.0, np.sqrt(d2)),
+    )

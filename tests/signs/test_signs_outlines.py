@@ -22,6 +22,7 @@ from geosense.signs.outlines import (
     outline_bearing,
     outlines_for_map,
 )
+from geosense.signs.standing import Walkways, log_standing_prior
 from geosense.signs.words import clean_readings
 
 FRAME = LocalFrame(48.137, 11.575)
@@ -260,3 +261,40 @@ def test_facade_bearing_of_a_segment_reads_from_both_sides_and_from_inside_is_fl
     sq = _box(0, 0, 10, 10)
     lp, r, d = facade_bearing(np.array([5.0, 5.0]), sq, np.radians(np.array([0.0, 200.0])), 0.1, 2)
     assert np.allclose(lp, -math.log(2 * math.pi)) and np.all(r == 0) and np.all(d == 0)
+
+
+# ------------------------------------------------------------ where the observer stands
+def test_walkways_measure_the_distance_beyond_the_carriageway():
+    w = Walkways([np.array([[0.0, 0.0], [100.0, 0.0]]), np.array([[0.0, 50.0], [0.0, 90.0]])],
+                 np.array([10.0, 4.0]))  # fmt: skip
+    d = w.beyond_m(np.array([[50.0, 4.0], [50.0, -12.0], [3.0, 70.0], [-20.0, 130.0]]))
+    # whole metres, rounded up; beyond the raster's reach (12 m) is infinitely far
+    assert d[0] == 0.0 and 7.0 <= d[1] <= 8.0 and 1.0 <= d[2] <= 2.0 and d[3] == np.inf
+    far = w.beyond_m(np.array([[50.0, 5.0 + k] for k in np.arange(0.0, 12.0, 0.5)]))
+    assert np.all(np.diff(far) >= 0) and np.all(np.abs(far - np.arange(0.0, 12.0, 0.5)) <= 1.5)
+    lp = log_standing_prior(np.array([0.0, 1.0, 3.0, 1e4]), 1.0, 2.0, 0.1)
+    assert lp.tolist() == pytest.approx([0.0, 0.0, -0.5, math.log(0.1)])
+
+
+def test_the_street_prior_pins_an_observer_whose_signs_line_up_to_the_street():
+    """Two signs almost in one direction leave the distance along them loose; the observer
+    stands on the one street there, and the prior puts the estimate on it (the error must
+    shrink, seeded runs)."""
+    m = _map(
+        places=[("node/1", "Alpha Bakery", -3.0, 24.0, 180.0),
+                ("node/2", "Beta Books", 3.0, 27.0, 180.0)],
+        boxes=[],
+        streets=[("way/9", "Cross Street", [[-200, 0], [200, 0]], [60.0, -5.0], 0.0)],
+    )  # fmt: skip
+    observer = np.array([0.0, 0.0])
+    reads = _readings(m, observer, [("Alpha Bakery", (-3.0, 24.0)), ("Beta Books", (3.0, 27.0))])
+    cfg = SignConfig(avoid_buildings=False, min_mode_support=0)
+    errs: dict[bool, list[float]] = {}
+    for prior in (False, True):
+        c = cfg.replace(street_prior=prior)
+        errs[prior] = [
+            float(abs(locate_signs(m, reads, rng=s, config=c).xy[1] - observer[1]))
+            for s in range(5)
+        ]
+    assert np.mean(errs[True]) < 0.5 * np.mean(errs[False]), errs
+    assert max(errs[True]) < 6.0, errs

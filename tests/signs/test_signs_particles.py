@@ -322,3 +322,52 @@ def test_soft_terms_on_padded_problems_equal_the_unpadded_cells():
         k = len(o)
         np.testing.assert_allclose(t[:, j, :k], tj[:, 0, :k], rtol=1e-12)
         np.testing.assert_allclose(db[:, j, :k], dbj[:, 0, :k], rtol=1e-12)
+
+
+# ----------------------------------------------------- how the proposing observation weighs
+@pytest.mark.parametrize("weighting", ["leave_out", "all", "balance"])
+def test_every_weighting_converges_on_the_three_sign_map(weighting):
+    m, obs = _three_sign_obs(noise=np.array([3.0, -4.0, 2.0]))
+    cfg = SignConfig(weighting=weighting)
+    errs = [
+        float(np.hypot(*(estimate_pose(obs, m.xy, m.range_m, np.random.default_rng(s), cfg).xy
+                         - TRUE_XY)))
+        for s in range(4)
+    ]  # fmt: skip
+    assert max(errs) < 3.0, errs
+
+
+def test_the_weightings_differ_by_the_proposing_observations_factor():
+    """The same particles: "leave_out" (the paper) sums the other observations' log factors,
+    "all" every observation's, "balance" every observation's minus the log of their
+    proposal-share-weighted mean (multiple importance sampling, the balance heuristic)."""
+    from geosense.signs import particles as pt
+
+    m, obs = _three_sign_obs()
+    rng = np.random.default_rng(1)
+    cfg = SignConfig(outlier_prob=0.05)
+    pb = pt._problem(obs, m.xy, m.range_m, cfg)
+    sigma = math.radians(cfg.compass_sigma_deg)
+    prop = pt._propose(pb, 300, sigma, rng)
+    red = pt._reduce(prop.x, pb, sigma)
+    floor = pt._floors(red.raw, prop.own, cfg.trim_percentile, pb.log_u0)
+    fac, _ = pt._factors(red, pb, floor)
+    out = {}
+    for w in ("leave_out", "all", "balance"):
+        lik = pt._Likelihood(pb, sigma, floor, None, None, weighting=w)
+        out[w], _ = pt._log_weights(red, prop.x, prop.own, lik)
+    rows = np.arange(len(prop.x))
+    assert np.allclose(out["all"], fac.sum(axis=1))
+    assert np.allclose(out["leave_out"], fac.sum(axis=1) - fac[rows, prop.own])
+    mean = np.log(np.exp(fac).mean(axis=1))
+    assert np.allclose(out["balance"], fac.sum(axis=1) - mean)
+    assert not np.allclose(out["all"], out["leave_out"])
+
+
+def test_an_unknown_weighting_is_a_config_error():
+    from geosense.errors import InputError
+
+    with pytest.raises(InputError, match="weighting"):
+        SignConfig(weighting="others")
+    with pytest.raises(InputError, match="outline_legibility"):
+        SignConfig(outline_legibility=3)

@@ -25,6 +25,7 @@ __all__ = [
     "MIXTURE_MODES",
     "MODE_SCORES",
     "VISIBILITY_MODES",
+    "WEIGHTINGS",
     "SignConfig",
 ]
 
@@ -33,6 +34,7 @@ MIXTURE_MODES = ("probability", "uniform")
 MODE_SCORES = ("mean", "sum")
 ESTIMATORS = ("mode", "mean")
 VISIBILITY_MODES = ("geometry", "mixture", "veto")
+WEIGHTINGS = ("leave_out", "all", "balance")
 
 
 @dataclass(frozen=True)
@@ -159,6 +161,16 @@ class SignConfig:
         With ``"geometry"``: the reading range is at least this (metres; the map's range is
         ``15 + 3 x`` the nearest street's width, at least 25 m). 35 m chosen on the held-out
         cities among 25 (none), 35, 40 and 50 m.
+    outline_legibility:
+        With ``"geometry"``: how the outline term spreads a sign over the facades the
+        observer sees (:func:`~geosense.signs.outlines.facade_bearing`): ``0`` flat over the
+        subtended bearings (the term above), ``1`` or ``2`` in proportion to how large a sign
+        on each part looks, ``(cos(incidence) / distance) ^ k`` (the near facade, seen
+        head-on). Off (0): on the held-out cities within noise of the flat term on the
+        independent protocol (80 poses with ``weighting="all"``: Moscow 5.85 vs 5.78 m,
+        Vancouver 36.0 vs 36.6 m), worse on Moscow's current protocol (3.5 -> 4.2 m), for
+        twice the CPU (``docs/signs.md``, "The map as the anchor, continued"). Not in the
+        paper.
     outline_free_points:
         With ``"geometry"``: a landmark without an outline (a node on no building: an
         artwork, a fountain, a kiosk) is read from any direction (no facing veto).
@@ -218,6 +230,34 @@ class SignConfig:
         m off claiming 10-35 m): with ``p = 0`` such a fix pulls the answer to it and gates the
         true landmarks away. 0.1 and 100 m are that stated outlier share and range, not tuned
         on the benchmark poses.
+    weighting:
+        How the observation a particle was proposed from enters its weight. ``"leave_out"``
+        (the paper, default): not at all (the proposal is taken to be its likelihood).
+        ``"all"``: every observation, the proposing one included, which corrects a proposal
+        wider than its likelihood (the ``"geometry"`` model draws from a whole outline, a
+        soft range's tail) at the price of counting that observation twice where they agree.
+        ``"balance"``: every observation, divided by the mean of their likelihoods (multiple
+        importance sampling with the balance heuristic; each observation's likelihood stands
+        for its proposal's density). With ``visibility="geometry"``, ``"all"`` was the best on
+        the held-out cities (Vancouver independent 80 poses 78.3 -> 36.6 m, 200 poses 308 ->
+        198 m; Moscow 6.1 -> 5.8 m; current protocols no worse: ``docs/signs.md``). The
+        default keeps the paper's rule: with the veto, ``"all"`` gave Vancouver's current
+        protocol a km-off answer, and ``"balance"``, better or equal on the held-out cities
+        (200 poses: Moscow independent 11.2 -> 9.9 m, Vancouver's current 6.2 m both), was
+        0.06 m worse on Munich's current protocol (2.87 -> 2.93 m; Helsinki independent
+        26.0 -> 20.3 m). Not in the paper.
+    street_prior:
+        Weigh particles by where a pedestrian stands (:mod:`geosense.signs.standing`): on or
+        near a street, footway or square of the map: flat up to ``street_prior_margin_m``
+        beyond the carriageway (the centre line minus half the street's width), then a
+        half-normal of ``street_prior_scale_m``, never below ``street_prior_floor`` (a
+        courtyard or an unmapped path stays possible). A prior on the observer, one raster
+        lookup per particle (the raster is built once per map). Off by default (see
+        ``docs/signs.md`` for the held-out and reported figures); 0 m / 3 m / 0.05 chosen on
+        Vancouver and Moscow among (4 m, 5 m), (0 m, 3 m), (0 m, 2 m, floor 0.01). Not in
+        the paper.
+    street_prior_margin_m, street_prior_scale_m, street_prior_floor:
+        See ``street_prior``.
     avoid_buildings:
         Down-weight particles that stand inside a building footprint (``map.buildings``,
         rasterised at ``sight_cell_m``; one raster lookup per particle). Not in the paper.
@@ -340,6 +380,12 @@ class SignConfig:
     outline_point_facing: bool = False
     outline_free_points: bool = True
     outline_range_tail_m: float = 0.0
+    outline_legibility: int = 0
+    weighting: Literal["leave_out", "all", "balance"] = "leave_out"
+    street_prior: bool = False
+    street_prior_margin_m: float = 0.0
+    street_prior_scale_m: float = 3.0
+    street_prior_floor: float = 0.05
     outline_min_range_m: float = 35.0
     street_off_point_share: float = 0.65
     range_tail_m: float = 20.0
@@ -480,6 +526,16 @@ class SignConfig:
         for name in ("gps_consistency_sigmas", "gps_consistency_margin_m"):
             if getattr(self, name) < 0:
                 raise bad(f"{name} must be >= 0")
+        if self.street_prior_margin_m < 0:
+            raise bad("street_prior_margin_m must be >= 0")
+        if self.street_prior_scale_m <= 0:
+            raise bad("street_prior_scale_m must be > 0")
+        if not 0.0 < self.street_prior_floor <= 1.0:
+            raise bad("street_prior_floor must be in (0, 1]")
+        if self.weighting not in WEIGHTINGS:
+            raise bad(f"weighting must be one of {WEIGHTINGS}, got {self.weighting!r}")
+        if self.outline_legibility not in (0, 1, 2):
+            raise bad("outline_legibility must be 0, 1 or 2")
         if self.partial_penalty < 0:
             raise bad("partial_penalty must be >= 0")
 

@@ -216,6 +216,21 @@ def _filter(
         off = np.where(m.is_street, street_off, cfg.off_point_share)
         pos_sd = np.where(m.is_street, cfg.street_position_sigma_m, cfg.position_sigma_m)
         tail = np.where(m.is_street, street_tail, cfg.range_tail_m)
+    standing = None
+    if cfg.street_prior:
+        from geosense.signs.standing import Walkways, log_standing_prior
+
+        walk = Walkways.for_map(m)
+        if walk is not None:
+
+            def standing(x: NDArray[np.float64]) -> NDArray[np.float64]:
+                return log_standing_prior(
+                    walk.beyond_m(x),
+                    cfg.street_prior_margin_m,
+                    cfg.street_prior_scale_m,
+                    cfg.street_prior_floor,
+                )
+
     return estimate_pose(
         live,
         m.xy,
@@ -232,6 +247,7 @@ def _filter(
         outlines=outlines,
         outline_share=share,
         facing_deg=m.facing_deg if outlines is not None and cfg.outline_point_facing else None,
+        standing=standing,
     )
 
 

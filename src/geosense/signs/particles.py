@@ -35,7 +35,7 @@ The result types a user sees (:class:`~geosense.signs.results.Estimate` and its 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from geosense.signs._deprecated import moved
 from geosense.signs.association import Observation, visible
 from geosense.signs.config import SignConfig
-from geosense.signs.outlines import outline_bearing
+from geosense.signs.outlines import facade_bearing, outline_bearing
 from geosense.signs.spans import span_residual
 
 __all__ = [
@@ -237,6 +237,7 @@ class _Problem:
     outline: NDArray[np.float64] | None = None  # (n, K, V, 2) outline vertices (None: points)
     outline_q: NDArray[np.float64] | None = None  # (n, K) share of signs on the outline
     point_ok: NDArray[np.bool_] | None = None  # (n, K) the point's facing test (None: all)
+    outline_power: int = 0  # the outline term's legibility weighting (0: flat)
 
     @property
     def soft(self) -> bool:
@@ -307,6 +308,7 @@ def _problem(
         point_ok=None
         if facing_deg is None or outlines is None
         else _facing_ok(obs, cand, facing_deg, cfg),
+        outline_power=cfg.outline_legibility,
     )
 
 
@@ -372,6 +374,10 @@ class _Likelihood:
     """``(n,)`` trim floor of each observation's log likelihood (:func:`_floors`)."""
     sight: SightModel | None
     gps: GpsPrior | None
+    weighting: str = "leave_out"
+    """How the proposing observation enters a particle's weight (``SignConfig.weighting``)."""
+    standing: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
+    """Log prior ``(P,)`` of where the observer stands (``SignConfig.street_prior``), or None."""
 
 
 @dataclass(frozen=True)
@@ -487,6 +493,7 @@ def _outline_terms(
         pb.rng_m[vi, vk],
         pb.logw[vi, vk],
         sigma,
+        pb.outline_power,
     )
     return _to_grid(tc, dbc, vi, vk, pb.shape)
 
@@ -515,6 +522,7 @@ def _outline_cells(
     rng_m: NDArray[np.float64],
     logw: NDArray[np.float64],
     sigma: float,
+    power: int = 0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:func:`_outline_terms` on ``C`` flat cells: particles ``x`` ``(P, 2)``; per cell the
     observed bearing (rad), the landmark point ``(C, 2)``, its outline ``(C, V, 2)``, outline
@@ -526,7 +534,9 @@ def _outline_cells(
     the particle (width ``W``; :func:`~geosense.signs.outlines.outline_bearing`) with
     Gaussian shoulders of the compass noise, ``exp(-r^2 / 2 sigma^2) / (W + sqrt(2 pi)
     sigma)`` (``r``: the angle outside that set): a small building constrains the bearing as
-    much as a point does, a block seen from beside it little."""
+    much as a point does, a block seen from beside it little. With ``power`` > 0 (the
+    ``outline_legibility`` setting) the density over that set follows how large a sign on
+    each visible facade looks (:func:`~geosense.signs.outlines.facade_bearing`)."""
     vx = lxy[None, :, 0] - x[:, 0, None]
     vy = lxy[None, :, 1] - x[:, 1, None]
     d_pt = np.hypot(vx, vy)
@@ -545,9 +555,15 @@ def _outline_cells(
         cols = np.flatnonzero(has)
         ol_v = outline[cols]  # (C', V, 2): padded vertices repeat, read only the distinct ones
         nv = 1 + int((np.abs(np.diff(ol_v, axis=1)).sum(axis=2) > 0).sum(axis=1).max())
-        r, width, d_ol = outline_bearing(x[:, None, :], ol_v[None], beta[cols][None, :], nv)
-        ol = log_q[:, cols] - np.log(width + math.sqrt(2.0 * math.pi) * sigma)
-        ol -= 0.5 * (r / sigma) ** 2
+        if power:
+            lp, r, d_ol = facade_bearing(
+                x[:, None, :], ol_v[None], beta[cols][None, :], sigma, power, nv
+            )
+            ol = log_q[:, cols] + lp
+        else:
+            r, width, d_ol = outline_bearing(x[:, None, :], ol_v[None], beta[cols][None, :], nv)
+            ol = log_q[:, cols] - np.log(width + math.sqrt(2.0 * math.pi) * sigma)
+            ol -= 0.5 * (r / sigma) ** 2
         ol += _log_soft_range(d_ol, rng_m[cols], tail[cols])
         t = pt.copy()
         t[:, cols] = np.logaddexp(pt[:, cols], ol)
@@ -700,6 +716,17 @@ def _factors(
     return fac, slot
 
 
+def _balance(fac: NDArray[np.float64], pb: _Problem) -> NDArray[np.float64]:
+    """``(P,)`` log of the mixture proposal's density at each particle, up to a constant: the
+    balance heuristic of multiple importance sampling, ``log sum_i c_i p(z_i | x)``, with
+    ``c_i`` each observation's share of the proposals and its likelihood factors ``fac``
+    ``(P, n)`` standing for the density of the particles drawn from it (the premise of
+    eq. 3's proposal)."""
+    n = fac.shape[1]
+    c = np.full(n, 1.0 / n) if pb.expo is None else pb.expo / pb.expo.sum()
+    return _logsumexp(fac + np.log(c)[None, :], axis=1)
+
+
 def _floors(
     raw: NDArray[np.float64],
     own: NDArray[np.intp] | None,
@@ -724,12 +751,15 @@ def _floors(
 
 
 def _prior(x: NDArray[np.float64], lik: _Likelihood) -> NDArray[np.float64]:
-    """``(P,)`` log prior of particles ``x``: the GPS fix, and standing inside a building."""
+    """``(P,)`` log prior of particles ``x``: the GPS fix, standing inside a building, and
+    where an observer stands (:mod:`geosense.signs.standing`)."""
     out = np.zeros(len(x))
     if lik.gps is not None:
         out += lik.gps.log_density(x)
     if lik.sight is not None:
         out += np.where(lik.sight.inside(x), math.log(_INSIDE_FACTOR), 0.0)
+    if lik.standing is not None:
+        out += lik.standing(x)
     return out
 
 
@@ -742,11 +772,16 @@ def _log_weights(
     """Log weights ``(P,)`` (likelihood factors and prior) and best-candidate slots
     ``(P, n)``; ``own`` is each particle's proposing observation, left out of its weight."""
     fac, slot = _factors(red, lik.problem, lik.floor)
-    if own is not None:
-        fac[np.arange(len(x)), own] = 0.0  # the proposing observation is not in its own weight
     pb = lik.problem
+    balance = None
+    if own is not None and lik.weighting == "balance":
+        balance = _balance(fac, pb)
+    elif own is not None and lik.weighting == "leave_out":
+        fac[np.arange(len(x)), own] = 0.0  # the proposing observation is not in its own weight
     logw = fac.sum(axis=1) if pb.expo is None else fac @ pb.expo
-    if lik.gps is not None or lik.sight is not None:
+    if balance is not None:
+        logw = logw - balance
+    if lik.gps is not None or lik.sight is not None or lik.standing is not None:
         logw = logw + _prior(x, lik)
     return logw, slot
 
@@ -1117,6 +1152,7 @@ def estimate_pose(
     outlines: NDArray[np.float64] | None = None,
     outline_share: NDArray[np.float64] | None = None,
     facing_deg: NDArray[np.float64] | None = None,
+    standing: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
 ) -> FilterResult:
     """Run the importance-sampling filter on non-empty observations (at least one).
 
@@ -1153,6 +1189,9 @@ def estimate_pose(
         needs ``range_tail``): the bearing likelihood is a mixture of the map point's and the
         outline's (:func:`_outline_cells`). ``facing_deg`` ``(N,)`` (degrees): the map point's
         term counts only where its facing test passes.
+    standing:
+        Optional log prior ``(P,)`` of where the observer stands, of particle positions
+        ``(P, 2)`` (``street_prior``: :mod:`geosense.signs.standing`).
 
     Steps: propose (eq. 3), weigh (eq. 4-5, trimmed), group the particles by data
     association and rank the groups, optionally refine the best, then fold the ranked groups
@@ -1194,6 +1233,8 @@ def estimate_pose(
         )
         if use_gps
         else None,
+        weighting=cfg.weighting,
+        standing=standing,
     )
     logw, slot = _weigh(prop.x, prop.own, lik, red)
     w = _normalize(logw)

@@ -69,6 +69,16 @@ def configs() -> dict[str, SignConfig]:
         "mixture (previous)": SignConfig(visibility="mixture").replace(**PREVIOUS),
         "mixture": SignConfig(visibility="mixture"),
         "geometry": SignConfig(visibility="geometry"),
+        "geometry + all": SignConfig(visibility="geometry", weighting="all"),
+        "geometry + balance": SignConfig(visibility="geometry", weighting="balance"),
+        "geometry legible + all": SignConfig(
+            visibility="geometry", weighting="all", outline_legibility=2
+        ),
+        "geometry + all + street prior": SignConfig(
+            visibility="geometry", weighting="all", street_prior=True
+        ),
+        "default + street prior": SignConfig(street_prior=True),
+        "default + balance": SignConfig(weighting="balance"),
     }
 
 

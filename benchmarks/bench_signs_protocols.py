@@ -80,6 +80,16 @@ def configs() -> dict[str, SignConfig]:
             ambiguous_separation_m=50.0,
         ),
         "geometry visibility": SignConfig(visibility="geometry"),
+        "geometry + all weighting": SignConfig(visibility="geometry", weighting="all"),
+        "geometry + balance weighting": SignConfig(visibility="geometry", weighting="balance"),
+        "geometry legible + all": SignConfig(
+            visibility="geometry", weighting="all", outline_legibility=2
+        ),
+        "geometry + all + street prior": SignConfig(
+            visibility="geometry", weighting="all", street_prior=True
+        ),
+        "default + street prior": SignConfig(street_prior=True),
+        "default + balance weighting": SignConfig(weighting="balance"),
         "default + street spans": SignConfig(street_spans=True),
         "default + ambiguous": SignConfig(flag_ambiguous=True),
         "paper": SignConfig.paper(),
@@ -200,6 +210,7 @@ def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, 
         "previous default": SignConfig().replace(**NO_HONESTY),
         "old default": SignConfig().replace(**OLD_DEFAULT),
         "geometry": SignConfig(visibility="geometry"),
+        "geometry + all": SignConfig(visibility="geometry", weighting="all"),
     }
     out: dict[str, list[float]] = {k: [] for k in cfgs}
     for _ in range(reps):
@@ -211,11 +222,13 @@ def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, 
     ratio = [a / b for a, b in zip(out["default"], out["old default"], strict=True)]
     prev = [a / b for a, b in zip(out["default"], out["previous default"], strict=True)]
     geo = [a / b for a, b in zip(out["geometry"], out["default"], strict=True)]
+    geo_all = [a / b for a, b in zip(out["geometry + all"], out["default"], strict=True)]
     return {
         "cpu_ms_per_solve": out,
         "ratio_default_over_old": ratio,
         "ratio_default_over_previous": prev,
         "ratio_geometry_over_default": geo,
+        "ratio_geometry_all_over_default": geo_all,
     }
 
 
@@ -282,7 +295,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 f"{[round(v, 2) for v in t['cpu_ms_per_solve']['previous default']]}, ratio "
                 f"{[round(v, 2) for v in t['ratio_default_over_previous']]}; geometry "
                 f"{[round(v, 2) for v in t['cpu_ms_per_solve']['geometry']]}, over the default "
-                f"{[round(v, 2) for v in t['ratio_geometry_over_default']]}"
+                f"{[round(v, 2) for v in t['ratio_geometry_over_default']]}; geometry + all "
+                f"over the default {[round(v, 2) for v in t['ratio_geometry_all_over_default']]}"
             )
     save(args.name, results)
     return results

@@ -33,22 +33,20 @@ def _box(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
     return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]], float)
 
 
-def _map(places, boxes, streets=(), areas=(), ways=()) -> LandmarkMap:
+def _map(places, boxes, streets=(), areas=()) -> LandmarkMap:
     """``places``: (id, name, x, y, facing_deg); ``boxes``: (id, ring); ``streets``: (way id,
-    name, polyline, plate xy, plate facing); ``areas``: (id, ring); ``ways``: (way id, name,
-    polyline) street ways with no plate."""
+    name, polyline, plate xy, plate facing); ``areas``: (id, ring)."""
     ids = [p[0] for p in places] + [s[0] for s in streets]
     names = [p[1] for p in places] + [s[1] for s in streets]
     xy = [p[2:4] for p in places] + [s[3] for s in streets]
     facing = [p[4] for p in places] + [s[4] for s in streets]
     is_street = [False] * len(places) + [True] * len(streets)
-    all_ways = [s[:3] for s in streets] + list(ways)
     st = Streets(
-        ids=object_array([s[0] for s in all_ways]),
-        names=object_array([s[1] for s in all_ways]),
-        highway=object_array(["residential"] * len(all_ways)),
-        width_m=np.full(len(all_ways), 8.0),
-        lines=[np.asarray(s[2], float) for s in all_ways],
+        ids=object_array([s[0] for s in streets]),
+        names=object_array([s[1] for s in streets]),
+        highway=object_array(["residential"] * len(streets)),
+        width_m=np.full(len(streets), 8.0),
+        lines=[np.asarray(s[2], float) for s in streets],
     )
     nan = np.full(len(boxes), np.nan)
     bd = Buildings(object_array([b[0] for b in boxes]), [b[1] for b in boxes], nan, nan)
@@ -300,30 +298,3 @@ def test_the_street_prior_pins_an_observer_whose_signs_line_up_to_the_street():
         ]
     assert np.mean(errs[True]) < 0.5 * np.mean(errs[False]), errs
     assert max(errs[True]) < 6.0, errs
-
-
-def test_a_plate_span_extends_over_the_ways_of_its_street_that_have_no_plate():
-    """A street split into ways: the plate's way, two short ways continuing it (straight,
-    then a 20 deg bend) and a side way of the same name at a right angle. The span covers the
-    continuation, not the side way; another street's span is untouched."""
-    from geosense.signs.spans import spans_for_map
-
-    m = _map(
-        places=[],
-        boxes=[],
-        streets=[("way/1", "Long Street", [[0, 0], [50, 0]], [25.0, -5.0], 0.0),
-                 ("way/5", "Other Street", [[50, 0], [90, 0]], [70.0, -5.0], 0.0)],
-        ways=[("way/2", "Long Street", [[50, 0], [80, 0]]),
-              ("way/3", "Long Street", [[80, 0], [80 + 30 * math.cos(math.radians(20)),
-                                                 30 * math.sin(math.radians(20))]]),
-              ("way/4", "Long Street", [[0, 0], [0, 40]])],
-    )  # fmt: skip
-    sp = spans_for_map(m)
-    long_i = [str(n) for n in m.names].index("Long Street")
-    other_i = [str(n) for n in m.names].index("Other Street")
-    a, b = sp[long_i]
-    assert a.tolist() == [0.0, 0.0]
-    assert b == pytest.approx(
-        [80 + 30 * math.cos(math.radians(20)), 30 * math.sin(math.radians(20))]
-    )
-    assert sp[other_i].tolist() == [[50.0, 0.0], [90.0, 0.0]]

@@ -32,8 +32,7 @@ def spans_for_map(m: LandmarkMap) -> NDArray[np.float64]:
     """``(N, 2, 2)`` span ``[A, B]`` of every landmark of ``m`` (local metres): its point twice
     for places (and for street landmarks whose way is not in ``m.streets``), the stretch of its
     way's centre line between the midpoints to the neighbouring street-sign landmarks of the
-    same way for street names, extended over the named ways with no plate of their own that
-    continue it (:func:`_join_orphans`)."""
+    same way for street names."""
     key = id(m)
     hit = _CACHE.get(key)
     if hit is not None and hit[0]() is m:
@@ -59,61 +58,8 @@ def spans_for_map(m: LandmarkMap) -> NDArray[np.float64]:
         for k, i in enumerate(np.asarray(members)[order].tolist()):
             spans[i, 0] = _at(line, cum, lo[k])
             spans[i, 1] = _at(line, cum, hi[k])
-    _join_orphans(m, spans, set(by_way))
     _CACHE[key] = (weakref.ref(m, lambda _r, k=key: _CACHE.pop(k, None)), spans)
     return spans
-
-
-ORPHAN_TURN_DEG = 30.0
-"""A named way with no plate of its own joins a plate's span only if it continues it within
-this turn (degrees): the span stays one straight stretch of the same street."""
-
-
-def _join_orphans(m: LandmarkMap, spans: NDArray[np.float64], with_plates: set[int]) -> None:
-    """Extend, in place, the spans ``(N, 2, 2)`` over the named ways that have no plate of
-    their own (the map builder skips a plate within its merge distance of another plate of
-    the same name, so a street split into short ways keeps plates on some of them only): a
-    way whose end is the end of a span of the same name, and which continues it within
-    :data:`ORPHAN_TURN_DEG`, moves that span's end to its other end (repeatedly, so a chain
-    of short ways joins one span). The name is readable along the whole street, not only along
-    the ways that got a plate."""
-    st = m.streets
-    ends: dict[str, list[int]] = defaultdict(list)
-    for i in np.flatnonzero(np.asarray(m.is_street, bool)).tolist():
-        if np.any(spans[i, 0] != spans[i, 1]):
-            ends[str(m.names[i]).strip()].append(i)
-    todo = [
-        j
-        for j in range(len(st))
-        if j not in with_plates and str(st.names[j]).strip() in ends and len(st.lines[j]) >= 2
-    ]
-    cos_max = math.cos(math.radians(ORPHAN_TURN_DEG))
-    for _ in range(8):  # chains of short ways: each pass joins one more link
-        left = []
-        for j in todo:
-            line = np.asarray(st.lines[j], np.float64)
-            joined = False
-            for i in ends[str(st.names[j]).strip()]:
-                for e, far in ((0, -1), (-1, 0)):  # the way's end that touches, its far end
-                    for k in (0, 1):  # the span's end it touches
-                        if np.hypot(*(line[e] - spans[i, k])) > 0.5:
-                            continue
-                        out = spans[i, k] - spans[i, 1 - k]  # the span's direction at that end
-                        ext = line[far] - line[e]
-                        n1, n2 = np.hypot(*out), np.hypot(*ext)
-                        if n1 > 0 and n2 > 0 and float(out @ ext) >= cos_max * n1 * n2:
-                            spans[i, k] = line[far]
-                            joined = True
-                            break
-                    if joined:
-                        break
-                if joined:
-                    break
-            if not joined:
-                left.append(j)
-        if len(left) == len(todo):
-            break
-        todo = left
 
 
 def _project(line: NDArray[np.float64], cum: NDArray[np.float64], p: NDArray[np.float64]) -> float:

@@ -728,6 +728,19 @@ INPUT_CASES = [
         "anchor_height_scale_sigma must be in [0, 2]",
     ),
     Case(
+        "photos-locate-anchor-sight-samples",
+        (
+            "photos",
+            "locate",
+            "--index",
+            "{sandbox}/noidx",
+            "{pds}/collection/x.jpg",
+            "--set",
+            "anchor_sight_samples=11",
+        ),
+        "anchor_sight_samples must be in [0, 10]",
+    ),
+    Case(
         "photos-index-vocab-photos-negative",
         ("photos", "index", "{pds}/collection", "-o", "i", "--set", "vocab_photos=-1"),
         "vocab_photos must be >= 0",

@@ -500,3 +500,96 @@ def test_height_scale_prior_holds_the_scale_of_a_straight_street():
         on.append(abs(prior.best.scale / TRUE.scale - 1.0))
     assert np.median(on) < 0.05, on
     assert np.median(on) <= np.median(off), (on, off)
+
+
+def _street_reconstruction():
+    """A real pycolmap model: four cameras on a street (y = 0, looking north, +z) and points
+    on a wall 8 units north of them, each seen by every camera (model frame: x east, y down,
+    z north, so the levelled frame has the wall at +8 along one horizontal axis)."""
+    import pycolmap
+
+    rec = pycolmap.Reconstruction()
+    cam = pycolmap.Camera.create_from_model_id(1, pycolmap.CameraModelId.SIMPLE_PINHOLE,
+                                               500.0, 640, 480)  # fmt: skip
+    rec.add_camera_with_trivial_rig(cam)
+    wall = np.array([[x, -h, 8.0] for x in np.linspace(-4, 4, 9) for h in (0.5, 1.5, 2.5)])
+    cams = [np.array([x, 0.0, 0.0]) for x in (-3.0, -1.0, 1.0, 3.0)]
+    for i, c in enumerate(cams):
+        im = pycolmap.Image(name=f"c{i}.jpg", camera_id=1, image_id=i + 1)
+        im.points2D = pycolmap.Point2DList([pycolmap.Point2D(np.array([320.0, 240.0]))
+                                            for _ in wall])  # fmt: skip
+        rec.add_image_with_trivial_frame(im, pycolmap.Rigid3d(pycolmap.Rotation3d(np.eye(3)), -c))
+    for k, p in enumerate(wall):
+        track = pycolmap.Track()
+        for i in range(len(cams)):
+            track.add_element(i + 1, k)
+        rec.add_point3D(p, track)
+    return rec, wall, cams
+
+
+def test_sight_samples_lie_between_each_camera_and_what_it_sees():
+    """``sight_samples`` adds free-space points on every camera -> observed point segment of
+    a real pycolmap model, strictly between the two, and nothing when off."""
+    from geosense.photos.anchor import scene_geometry, sight_lines
+    from geosense.photos.sfm import SceneModel
+
+    rec, wall, cams = _street_reconstruction()
+    sc = SceneModel.from_reconstruction(rec, [f"c{i}.jpg" for i in range(len(cams))])
+    pts = list(rec.points3D.values())
+    lines = sight_lines(sc, pts, sc.level(np.array([p.xyz for p in pts])))
+    assert lines.shape == (len(wall) * len(cams), 2, 2)
+    rng = np.random.default_rng(0)
+    st = AnchorSettings(height_scale=False, max_points=10_000)
+    off = scene_geometry(sc, scale=1.0, rng=rng, settings=st)
+    from dataclasses import replace
+
+    on = scene_geometry(sc, scale=1.0, rng=rng, settings=replace(st, sight_samples=3))
+    assert len(on.free_xy) - len(off.free_xy) == 3 * len(lines)
+    # levelled: the cameras on one line, the wall 8 units away along the other axis
+    cam_xy = sc.level(np.array(cams))[:, :2]
+    wall_xy = sc.level(wall)[:, :2]
+    axis = (wall_xy.mean(0) - cam_xy.mean(0)) / np.linalg.norm(wall_xy.mean(0) - cam_xy.mean(0))
+    depth = (on.free_xy[len(off.free_xy) :] - cam_xy.mean(0)) @ axis
+    assert depth.min() > 0.5 and depth.max() < 7.5
+    assert sorted(np.unique(depth.round(6)).tolist()) == [2.0, 4.0, 6.0]
+
+
+def test_lines_of_sight_reject_a_zoomed_model_seen_through_a_building():
+    """A small building (B1) in front of a long one (B2): the model sees B1's face. Zoomed
+    2.5x, its points land on B2's face with the cameras still in the street, which facades
+    and camera positions cannot tell apart; the lines of sight then cross B1."""
+    from dataclasses import replace
+
+    b1, b2 = rect(-10, 8, 10, 14), rect(-60, 20, 60, 40)
+    rng = np.random.default_rng(7)
+    cams = np.c_[np.linspace(-9, 9, 8), rng.uniform(-1, 1, 8)]
+    fac = np.c_[rng.uniform(-9.5, 9.5, 300), np.full(300, 8.0) + rng.normal(0, 0.2, 300)]
+    t = np.array([0.25, 0.5, 0.75])
+    pick = rng.choice(len(fac), 150)
+    a, b = cams[rng.integers(0, len(cams), 150)], fac[pick]
+    sight = (a[:, None] + t[None, :, None] * (b - a)[:, None]).reshape(-1, 2)
+    base = SceneGeometry(ref_xy=to_model(cams).mean(axis=0), facade_xy=to_model(fac),
+                         free_xy=to_model(cams))  # fmt: skip
+    tags = cams + rng.normal(0, 30.0, cams.shape)
+    kw = dict(tag_model_xy=to_model(cams), tag_xy=tags, tag_sigma_m=np.full(len(cams), 30.0),
+              amigo=guess(0.0, 1.6, (0.0, 0.0)), rings=[b1, b2],
+              settings=AnchorSettings(compass=False, allow_reflection=False))  # fmt: skip
+    with_sight = replace(base, free_xy=np.vstack([to_model(cams), to_model(sight)]))
+    res = anchor_scene(with_sight, **kw)
+    assert res.best is not None
+    # B1's face alone leaves the scale free within its width, not up to B2's face (2.5x)
+    assert res.best.scale < 1.5 * TRUE.scale, res.best
+    # the zoomed placement: facades on B2, cameras in the street, costs more only with sight
+    from geosense.photos.anchor import _Problem, outline_raster
+
+    zoom = 2.5
+    c = TRUE.apply(base.ref_xy)
+    fine = outline_raster([b1, b2], c, 120.0, 0.5, 3.0)
+    for geom, more in ((base, False), (with_sight, True)):
+        pb = _Problem(geom, kw["tag_model_xy"], tags, kw["tag_sigma_m"], kw["settings"])
+        h_true = pb.exact(TRUE.rotation_deg, TRUE.scale, False, c, fine)
+        h_zoom = pb.exact(TRUE.rotation_deg, TRUE.scale * zoom, False, c, fine)
+        assert h_true.terms["free"] < 0.05, h_true.terms
+        # both fit a facade (the zoomed one B2's); only lines of sight see B1 in the way
+        assert h_zoom.terms["facade"] < 0.1 * kw["settings"].w_facade, h_zoom.terms
+        assert (h_zoom.terms["free"] > 1.0) == more, h_zoom.terms

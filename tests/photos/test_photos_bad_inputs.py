@@ -463,6 +463,10 @@ LOCATE_CASES: dict[str, tuple[Case, str]] = {
         _locate_in(None, "--set", "anchor_height_scale_sigma=5"),
         "anchor_height_scale_sigma must be in [0, 2]",
     ),
+    "anchor_sight_samples 11": (
+        _locate_in(None, "--set", "anchor_sight_samples=11"),
+        "anchor_sight_samples must be in [0, 10]",
+    ),
     "anchor_query_gps a number": (
         _locate_in(None, "--set", "anchor_query_gps=2"),
         "anchor_query_gps",

@@ -79,6 +79,7 @@ __all__ = [
     "outline_raster",
     "outlines_near",
     "scene_geometry",
+    "sight_lines",
 ]
 
 
@@ -117,6 +118,11 @@ class AnchorSettings:
     facade point are left out of the free-space term (they are the foot of a wall).
     ``height_scale_sigma`` (0: off): a log-normal prior ``0.5 (ln(s / s_h) / sigma)^2`` on
     the scale around the camera height's ``s_h`` (:func:`height_scale`), when there is one.
+    ``sight_samples`` (0: off): free space along the lines of sight: for every camera and
+    3-D point it observes, this many points evenly spaced strictly between the two join the
+    free-space term (a wall between a camera and what it sees is impossible). The simulated
+    scenes' models hold almost no ground points (the paving repeats), so without them the
+    free-space term sees only the cameras.
     ``fall_back_without_facades`` (True): when the facades do not meet the map
     (``no_support``) but compass readings or sign pins exist, solve without the facades
     (their report kept with ``"used": false``) instead of keeping AMIGO's fit.
@@ -156,6 +162,7 @@ class AnchorSettings:
     fall_back_without_facades: bool = True
     free_clear_m: float = 0.0
     height_scale_sigma: float = 0.0
+    sight_samples: int = 0
     signs: bool = True
     sign_sigma_m: float = 4.0
     sign_tail_sigma_m: float = 12.0
@@ -211,6 +218,26 @@ def height_scale(
     return camera_height_m / h if h > 0 else None
 
 
+def sight_lines(
+    scene: SceneModel, points: Sequence[Any], levelled_xy: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Lines of sight ``(L, 2, 2)`` (levelled model units, horizontal): for each pycolmap
+    point of ``points`` (its levelled position ``levelled_xy[k, :2]``), one line from every
+    registered camera that observes it (its track) to the point: ``[:, 0]`` the camera,
+    ``[:, 1]`` the point."""
+    centre: dict[int, NDArray[np.float64]] = {}
+    for iid, im in scene.rec.images.items():
+        if im.has_pose:
+            centre[int(iid)] = scene.level(np.asarray(im.projection_center()))[:2]
+    out = []
+    for p, xy in zip(points, np.asarray(levelled_xy)[:, :2], strict=True):
+        for el in p.track.elements:
+            c = centre.get(int(el.image_id))
+            if c is not None:
+                out.append((c, xy))
+    return np.array(out, dtype=np.float64).reshape(-1, 2, 2)
+
+
 def clear_of_facades(
     ground_xy: NDArray[np.float64], facade_xy: NDArray[np.float64], clear: float
 ) -> NDArray[np.float64]:
@@ -251,12 +278,18 @@ def scene_geometry(
     cams = scene.camera_centres(names)
     cams = cams[np.isfinite(cams).all(axis=1)]
     ref = cams[:, :2].mean(axis=0)
-    pts = np.array([p.xyz for p in scene.rec.points3D.values()], dtype=np.float64).reshape(-1, 3)
-    pts = scene.level(pts)
-    pts = pts[np.isfinite(pts).all(axis=1)]
-    if len(pts):
+    p3d = list(scene.rec.points3D.values())
+    pts = scene.level(np.array([p.xyz for p in p3d], dtype=np.float64).reshape(-1, 3))
+    keep = np.isfinite(pts).all(axis=1)
+    if keep.any():
         r = np.linalg.norm(pts[:, :2] - ref, axis=1)
-        pts = pts[r <= np.percentile(r, 95)]
+        keep &= r <= np.percentile(r[keep], 95)
+    sight = (
+        sight_lines(scene, [p for p, k in zip(p3d, keep, strict=True) if k], pts[keep])
+        if settings.sight_samples > 0
+        else np.zeros((0, 2, 2))
+    )
+    pts = pts[keep]
     zc = float(np.median(cams[:, 2]))
     hs = height_scale(zc - pts[:, 2], settings.camera_height_m) if settings.height_scale else None
     scale = hs or scale
@@ -271,6 +304,17 @@ def scene_geometry(
         facade = facade[np.sort(rng.choice(len(facade), settings.max_points, replace=False))]
     if len(ground) > settings.max_points // 2:
         ground = ground[np.sort(rng.choice(len(ground), settings.max_points // 2, replace=False))]
+    if len(sight):
+        r = np.linalg.norm(sight[:, 1] - ref, axis=1)
+        sight = sight[r * scale <= settings.max_radius_m]
+    n_sight = settings.sight_samples
+    if n_sight > 0 and len(sight):
+        if len(sight) * n_sight > settings.max_points // 2:
+            k = max(1, settings.max_points // 2 // n_sight)
+            sight = sight[np.sort(rng.choice(len(sight), k, replace=False))]
+        t = (np.arange(n_sight) + 1.0) / (n_sight + 1.0)
+        a, b = sight[:, None, 0], sight[:, None, 1]
+        ground = np.vstack([ground, (a + t[None, :, None] * (b - a)).reshape(-1, 2)])
     vx, vc = [], []
     for d, c in views or []:
         v = scene.level(np.asarray(d, dtype=np.float64))[:2]

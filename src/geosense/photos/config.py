@@ -282,6 +282,10 @@ class PhotoConfig:
     anchor_height_scale_sigma:
         A log-normal prior on the scale around the camera height's (``AnchorSettings.
         height_scale_sigma``). Default 0 (off).
+    anchor_sight_samples:
+        Free space along the lines of sight: this many points between every camera and each
+        3-D point it observes must lie outside buildings (``AnchorSettings.sight_samples``).
+        Default 0 (off).
     query_first_octave:
         SIFT first octave for the query photo; ``None`` extracts it exactly like the
         collection. Default 0: no upsampling, about 4x less SIFT time on a 1024-px query,
@@ -333,6 +337,7 @@ class PhotoConfig:
     anchor_query_gps: bool = False
     anchor_free_clear_m: float = 0.0
     anchor_height_scale_sigma: float = 0.0
+    anchor_sight_samples: int = 0
     query_first_octave: int | None = 0
     mapper_threads: int = 1
     seed: int = 0
@@ -384,6 +389,8 @@ class PhotoConfig:
             raise InputError(f"{name}: anchor_free_clear_m must be in [0, 20]")
         if not 0.0 <= self.anchor_height_scale_sigma <= 2.0:
             raise InputError(f"{name}: anchor_height_scale_sigma must be in [0, 2]")
+        if not 0 <= self.anchor_sight_samples <= 10:
+            raise InputError(f"{name}: anchor_sight_samples must be in [0, 10]")
         if self.query_first_octave not in (None, -1, 0, 1):
             raise InputError(
                 f"{name}: query_first_octave must be -1, 0, 1 or None, "

@@ -231,6 +231,7 @@ def _anchor(
         height_scale_range=config.anchor_height_scale_range,
         scale_steps=config.anchor_scale_steps,
         height_scale_sigma=config.anchor_height_scale_sigma,
+        sight_samples=config.anchor_sight_samples,
     )  # fmt: skip
     compass: dict[str, float] = {}
     if config.anchor_compass:

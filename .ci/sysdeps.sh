@@ -5,7 +5,7 @@
 # and Chromium for the map page's browser tests (tests/serve, driven by Playwright).
 # Idempotent; only acts when something is missing.
 set -euo pipefail
-pkgs=(fonts-dejavu-core fonts-liberation2 fonts-freefont-ttf fonts-noto-core tesseract-ocr tesseract-ocr-eng tesseract-ocr-deu tesseract-ocr-rus tesseract-ocr-kor tesseract-ocr-tha tesseract-ocr-hin e2fsprogs chromium)
+pkgs=(fonts-dejavu-core fonts-dejavu-extra fonts-liberation2 fonts-freefont-ttf fonts-noto-core tesseract-ocr tesseract-ocr-eng tesseract-ocr-deu tesseract-ocr-rus tesseract-ocr-kor tesseract-ocr-tha tesseract-ocr-hin e2fsprogs chromium)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -11,6 +11,7 @@ from sim_synthetic import street_map
 from geosense.errors import InputError
 from geosense.geo import haversine_m
 from geosense.sim import exif
+from geosense.sim.fonts import font_set
 from geosense.sim.gps_error import CROWD, PHONE
 from geosense.sim.map_error import OFF
 from geosense.sim.scenarios import (
@@ -54,6 +55,7 @@ def test_signs_dataset_format(signs_ds, smap):
     assert man["format"] == "geosense-signs-dataset" and man["version"] == 1
     assert man["map_sha256"] == smap.meta["source_sha256"] and man["seed"] == 7
     assert man["n_poses"] == 40 and man["params"]["compass_sigma_deg"] == 8.0
+    assert man["fonts"] == font_set() and man["fonts"]["n_faces"] >= 1  # which faces drew it
     poses = _poses(out)
     assert [p["pose_id"] for p in poses] == list(range(40))
     p = poses[0]

@@ -1,19 +1,23 @@
 """Real TrueType fonts for sign boards, found on the system (Debian font packages).
 
-The project installs ``fonts-dejavu-core fonts-liberation2 fonts-freefont-ttf fonts-noto-core``
-(see ``.ci/sysdeps.sh``). We use the Latin/Cyrillic text faces of those families; the many Noto
-faces for other scripts are skipped. :func:`sign_fonts` raises a clear
-:class:`~geosense.errors.InputError` when none is installed.
+The project installs ``fonts-dejavu-core fonts-dejavu-extra fonts-liberation2
+fonts-freefont-ttf fonts-noto-core`` (see ``.ci/sysdeps.sh``). We use the Latin/Cyrillic text
+faces of those families; the many Noto faces for other scripts are skipped.
+:func:`sign_fonts` raises a clear :class:`~geosense.errors.InputError` when none is installed.
 """
 
 from __future__ import annotations
 
+import hashlib
+import logging
 import os
 import re
 from functools import lru_cache
 from pathlib import Path
 
 from geosense.errors import InputError
+
+log = logging.getLogger(__name__)
 
 FONT_DIRS = ("/usr/share/fonts", "/usr/local/share/fonts")
 """Folders searched (recursively) for ``.ttf``/``.otf`` files; ``GEOSENSE_FONT_DIR`` overrides."""
@@ -24,6 +28,21 @@ _FAMILIES = re.compile(
 )
 FALLBACK = "DejaVuSans.ttf"
 """Face with the widest coverage; used when a chosen face lacks a glyph of the text."""
+PACKAGES = (
+    "fonts-dejavu-core fonts-dejavu-extra fonts-liberation2 fonts-freefont-ttf fonts-noto-core"
+)
+EXPECTED_FACES = frozenset(
+    [f"DejaVu{s}{c}{b}.ttf" for s in ("Sans", "Serif") for c in ("", "Condensed")
+     for b in ("", "-Bold")]
+    + [f"Free{s}{b}.ttf" for s in ("Mono", "Sans", "Serif") for b in ("", "Bold")]
+    + [f"Liberation{s}-{v}.ttf" for s in ("Mono", "Sans", "Serif")
+       for v in ("Bold", "Italic", "Regular")]
+    + [f"Noto{s}-{v}.ttf" for s in ("Sans", "Serif") for v in ("Bold", "Italic", "Regular")]
+)  # fmt: skip
+"""The 29 faces the Debian packages give. The simulator draws a sign's face from the faces
+found, so with fewer (a machine with only DejaVu: 8) the same seed gives another world (other
+faces, and every later draw shifted): :func:`font_set` goes into each dataset's manifest and
+:func:`warn_missing_fonts` says so."""
 
 
 @lru_cache(maxsize=1)
@@ -45,11 +64,7 @@ def sign_fonts() -> tuple[Path, ...]:
             if _FAMILIES.match(p.name) and p.name not in found:
                 found[p.name] = p
     if not found:
-        raise InputError(
-            "no sign fonts found under "
-            + ", ".join(dirs)
-            + ": install fonts-dejavu-core fonts-liberation2 fonts-freefont-ttf fonts-noto-core"
-        )
+        raise InputError("no sign fonts found under " + ", ".join(dirs) + ": install " + PACKAGES)
     return tuple(found[k] for k in sorted(found))
 
 
@@ -83,3 +98,26 @@ def pick_font(index: int, text: str) -> Path:
         if p.name == FALLBACK:
             return p
     return fonts[0]
+
+
+def font_set() -> dict[str, object]:
+    """The sign faces in use, for a dataset's manifest: how many, an id (the first 12 hex digits
+    of the sha256 of their sorted file names) and the expected faces missing here."""
+    names = sorted(p.name for p in sign_fonts())
+    return {
+        "n_faces": len(names),
+        "id": hashlib.sha256("\n".join(names).encode()).hexdigest()[:12],
+        "missing": sorted(EXPECTED_FACES - set(names)),
+    }
+
+
+def warn_missing_fonts() -> None:
+    """Log one warning when some of :data:`EXPECTED_FACES` are not installed (the datasets
+    made here then differ from those made with all of them for the same seed)."""
+    missing = font_set()["missing"]
+    if missing:
+        log.warning(
+            "%d of the %d sign fonts are missing (%s...): this dataset differs from one made "
+            "with all of them for the same seed; install %s",
+            len(missing), len(EXPECTED_FACES), ", ".join(missing[:3]), PACKAGES,
+        )  # fmt: skip

@@ -35,6 +35,7 @@ from geosense.geo import angle_diff_deg, bearing_deg, wrap_deg
 from geosense.imagefile import check_size
 from geosense.maps import LandmarkMap
 from geosense.sim import exif, photometric
+from geosense.sim.fonts import font_set
 from geosense.sim.gps_error import CROWD, PHONE, GpsErrorModel
 from geosense.sim.render import Camera, Frame, RenderConfig, render
 from geosense.sim.sensors import CompassErrorModel
@@ -395,6 +396,7 @@ def simulate_signs(
             "n_poses": int(poses),
             "n_photos": sum(len(r["photos"]) for r in records),
             "world": w.info(),
+            "fonts": font_set(),
         }
         if stops is not None:
             manifest["n_walks"] = poses // steps
@@ -894,6 +896,7 @@ def _photos_manifest(
         "n_photos": len(coll),
         "n_queries": len(qs),
         "n_scenes": len(scenes),
+        "fonts": font_set(),
         "scene_sizes": [sum(s.scene == k for s in coll) for k in range(len(scenes))],
         "scenes": [latlon(sc.point) for sc in scenes],
         "world": w.info(),

@@ -46,7 +46,7 @@ from geosense.errors import InputError
 from geosense.geo import angle_diff_deg, bearing_deg
 from geosense.maps import LandmarkMap
 from geosense.sim import map_error, textures
-from geosense.sim.fonts import pick_font, sign_fonts
+from geosense.sim.fonts import pick_font, sign_fonts, warn_missing_fonts
 from geosense.sim.map_error import MapErrorConfig
 from geosense.sim.settings import load_config
 
@@ -401,6 +401,7 @@ def build_world(
 
     cfg = config or WorldConfig()
     sign_fonts()  # fail early and clearly when no font is installed
+    warn_missing_fonts()
     bar = tqdm(total=4, desc="build world", unit="stage", file=sys.stderr, disable=not progress)
     rng = np.random.default_rng([seed, 4242])
     err_rng = np.random.default_rng([seed, 4545])  # map errors draw apart: "off" stays as it was

@@ -83,7 +83,10 @@ def test_combined_report_has_both_sections(tmp_path: Path) -> None:
     n_png = sum(len(list((tmp_path / d / "figures").glob("*.png"))) for d in "sp")
     assert page.count("data:image/png;base64,") == n_png >= 4
     assert f"{s['mean_error_m']:.1f} m" in page and f"{p['user']['mean_error_m']:.2f} m" in page
-    summary = {"signs": {**s, "mode": "text"}, "photos": p, "failed": {"x": "boom"},
+    from geosense.eval.run import HEADLINE_SIGNS, headline
+
+    sg = headline(s, (*HEADLINE_SIGNS, "ground_truth_text"))  # what the demo keeps
+    summary = {"signs": {**sg, "mode": "text"}, "photos": p, "failed": {"x": "boom"},
                "timings_s": {"map": 1.0}, "total_s": 2.0, "report": "r.html"}  # fmt: skip
     table = demo.format_summary(summary)
     assert f"{s['mean_error_m']:.1f} m" in table and "10.536 m" in table

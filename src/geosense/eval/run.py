@@ -24,7 +24,8 @@ log = logging.getLogger(__name__)
 
 HEADLINE_SIGNS = (
     "n_poses", "mean_error_m", "median_error_m", "within_10m", "within_25m", "failure_rate",
-    "text_spotting_failure_rate", "association_failure_rate", "gps",
+    "text_spotting_failure_rate", "association_failure_rate", "ambiguous_rate",
+    "inside_radius_rate", "confident_far", "gps",
 )  # fmt: skip
 HEADLINE_PHOTOS = ("n_queries", "located_fraction", "user", "scene", "distance", "heading",
                    "gps_sensor", "amigo", "n_anchored", "n_rotation_only",

@@ -63,3 +63,30 @@ def save(name: str, results: dict[str, Any]) -> Path:
     out.write_text(json.dumps(doc, indent=2) + "\n")
     print(f"wrote {out.relative_to(REPO)}")
     return out
+
+
+def cached_photo_case(
+    osm: Path, work: Path, city: str, photos: int, queries: int, seed: int
+) -> tuple[Any, Any, Any]:
+    """The map of the extract ``osm``, a simulated collection of it (``photos``, ``queries``,
+    ``seed``) and its photo index, under ``work`` as ``CITY_map`` and ``CITY_sim`` (index in
+    ``CITY_sim/index``), each built only when missing; returns ``(map, dataset, index)``."""
+    from geosense.eval.datasets import load_photos_dataset
+    from geosense.maps import LandmarkMap
+    from geosense.osm.build import build_map
+    from geosense.photos.index import PhotoIndex, build_index
+    from geosense.sim.scenarios import simulate_photos
+
+    mdir, ddir = work / f"{city}_map", work / f"{city}_sim"
+    if not mdir.exists():
+        build_map(osm).save(mdir)
+    m = LandmarkMap.load(mdir)
+    if not ddir.exists():
+        simulate_photos(m, ddir, photos=photos, queries=queries, seed=seed, progress=False)
+    ds = load_photos_dataset(ddir)
+    ipath = ddir / "index"
+    if (ipath / "index.json").exists():
+        idx = PhotoIndex.load(ipath)
+    else:
+        idx = build_index(ds.collection_dir, ipath, gps_csv=ds.collection_csv)
+    return m, ds, idx

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import save, shared_data
+from _common import cached_photo_case, save, shared_data
 
 SEED = 2026
 SIGMA_M = 1.0
@@ -456,29 +456,12 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
     there)."""
     import json
 
-    from geosense.eval.datasets import load_photos_dataset
     from geosense.geo import haversine_m
-    from geosense.maps import LandmarkMap
-    from geosense.osm.build import build_map
-    from geosense.photos.index import PhotoIndex, build_index
     from geosense.photos.locate import PhotoConfig, geotag_photo
-    from geosense.sim.scenarios import simulate_photos
 
     out: dict[str, Any] = {}
     for city, osm in ANCHOR_CITIES.items():
-        mdir, ddir = work / f"{city}_map", work / f"{city}_sim"
-        if not mdir.exists():
-            build_map(data / "osm" / osm).save(mdir)
-        m = LandmarkMap.load(mdir)
-        if not ddir.exists():
-            simulate_photos(m, ddir, photos=n_photos, queries=n_queries, seed=seed,
-                            progress=False)  # fmt: skip
-        ds = load_photos_dataset(ddir)
-        ipath = ddir / "index"
-        if (ipath / "index.json").exists():
-            idx = PhotoIndex.load(ipath)
-        else:
-            idx = build_index(ds.collection_dir, ipath, gps_csv=ds.collection_csv)
+        m, ds, idx = cached_photo_case(data / "osm" / osm, work, city, n_photos, n_queries, seed)
         rows = []
         for q in ds.queries:
             path = ds.root / q["name"]

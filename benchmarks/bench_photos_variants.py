@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import save, shared_data
+from _common import cached_photo_case, save, shared_data
 
 CITIES = {
     "munich": "munich_altstadt.osm.pbf",
@@ -66,25 +66,7 @@ def _ang(a: float) -> float:
 
 def prepare(data: Path, work: Path, city: str, photos: int, queries: int, seed: int) -> Any:
     """The map, dataset and index of ``city`` under ``work`` (built when missing)."""
-    from geosense.eval.datasets import load_photos_dataset
-    from geosense.maps import LandmarkMap
-    from geosense.osm.build import build_map
-    from geosense.photos.index import PhotoIndex, build_index
-    from geosense.sim.scenarios import simulate_photos
-
-    mdir, ddir = work / f"{city}_map", work / f"{city}_sim"
-    if not mdir.exists():
-        build_map(data / "osm" / CITIES[city]).save(mdir)
-    m = LandmarkMap.load(mdir)
-    if not ddir.exists():
-        simulate_photos(m, ddir, photos=photos, queries=queries, seed=seed, progress=False)
-    ds = load_photos_dataset(ddir)
-    ipath = ddir / "index"
-    if (ipath / "index.json").exists():
-        idx = PhotoIndex.load(ipath)
-    else:
-        idx = build_index(ds.collection_dir, ipath, gps_csv=ds.collection_csv)
-    return m, ds, idx
+    return cached_photo_case(data / "osm" / CITIES[city], work, city, photos, queries, seed)
 
 
 def capture(m: Any, ds: Any, idx: Any) -> list[dict[str, Any]]:

@@ -56,13 +56,43 @@ def save(name: str, results: dict[str, Any]) -> Path:
             "cpus": os.cpu_count(),
             "python": platform.python_version(),
             "platform": platform.platform(),
+            "packages": _versions(),
+            "sign_fonts": _fonts(),
         },
         "results": results,
     }
-    out = RESULTS / f"{name}.json"
+    out = RESULTS / f"{name}.json"  # an absolute NAME is written where it says
     out.write_text(json.dumps(doc, indent=2) + "\n")
-    print(f"wrote {out.relative_to(REPO)}")
+    print(f"wrote {out.relative_to(REPO) if out.is_relative_to(REPO) else out}")
     return out
+
+
+PACKAGES = ("numpy", "onnxruntime", "opencv-python-headless", "pycolmap", "rapidocr", "shapely")
+"""Packages whose versions move the figures (OCR words, COLMAP models, geometry)."""
+
+
+def _versions() -> dict[str, str | None]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out: dict[str, str | None] = {}
+    for p in PACKAGES:
+        try:
+            out[p] = version(p)
+        except PackageNotFoundError:
+            out[p] = None
+    return out
+
+
+def _fonts() -> dict[str, Any] | None:
+    """The simulator's sign fonts (their count changes every simulated world for a seed)."""
+    from geosense.errors import InputError
+    from geosense.sim.fonts import font_set
+
+    try:
+        f = font_set()
+    except InputError:
+        return None
+    return {"n_faces": f["n_faces"], "id": f["id"]}
 
 
 def cached_photo_case(

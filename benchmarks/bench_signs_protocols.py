@@ -154,6 +154,20 @@ def current_cases(m: LandmarkMap, n: int, seed: int) -> list[dict[str, Any]]:
     return out
 
 
+def city_protocols(
+    city: str, poses: int, seed: int
+) -> tuple[LandmarkMap, dict[str, list[dict[str, Any]]]]:
+    """The map of ``city`` (its indexes built) and both protocols' ``poses`` cases of ``seed``."""
+    osm = shared_data() / "osm" / {**CITIES, **HELD_OUT}[city]
+    m = build_map(osm)
+    MatchIndex.for_map(m)
+    Sight.for_map(m, SignConfig().sight_cell_m)
+    return m, {
+        "independent": independent_cases(m, osm, poses, seed),
+        "current": current_cases(m, poses, seed),
+    }
+
+
 def run(m: LandmarkMap, cases: list[dict[str, Any]], cfg: SignConfig, gps: bool) -> dict[str, Any]:
     """Solve every case; accuracy, calibration and in-process time per solve."""
     errs, radii, status, wall, cpu = [], [], [], [], []
@@ -262,14 +276,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         cfgs = {k: cfgs[k] for k in args.configs.split(",")}
     results: dict[str, Any] = {"poses": args.poses, "seed": args.seed, "cities": {}}
     for city in args.cities.split(","):
-        osm = shared_data() / "osm" / {**CITIES, **HELD_OUT}[city]
-        m = build_map(osm)
-        MatchIndex.for_map(m)
-        Sight.for_map(m, SignConfig().sight_cell_m)
-        protocols = {
-            "independent": independent_cases(m, osm, args.poses, args.seed),
-            "current": current_cases(m, args.poses, args.seed),
-        }
+        m, protocols = city_protocols(city, args.poses, args.seed)
         print(f"{city}: {len(m)} landmarks, {args.poses} poses per protocol")
         for cfg in cfgs.values():  # warm each configuration's cached indexes
             locate_signs(m, protocols["current"][0]["readings"], rng=0, config=cfg)

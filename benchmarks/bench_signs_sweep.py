@@ -15,19 +15,16 @@ writes ``benchmarks/results/NAME.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import save, shared_data
-from bench_signs_protocols import CITIES, HELD_OUT, current_cases, independent_cases, run
+from _common import save
+from bench_signs_protocols import CITIES, HELD_OUT, city_protocols, run
 
-from geosense.osm.build import build_map
-from geosense.signs.association import MatchIndex
+from geosense.config import settings as set_strings
 from geosense.signs.config import SignConfig
-from geosense.signs.sight import Sight
 
 
 def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
@@ -37,11 +34,7 @@ def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
     ('geo all', {'visibility': 'geometry', 'weighting': 'all'})
     """
     name, _, kv = spec.partition(":")
-    out: dict[str, Any] = {}
-    for item in filter(None, kv.split(",")):
-        k, v = item.split("=", 1)
-        out[k] = json.loads(v)
-    return name, out
+    return name, set_strings(list(filter(None, kv.split(","))))
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -54,14 +47,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--name", default="signs_sweep")
     args = ap.parse_args(argv)
     specs = [parse_spec(s) for s in args.specs]
-    osm = shared_data() / "osm" / {**CITIES, **HELD_OUT}[args.city]
-    m = build_map(osm)
-    MatchIndex.for_map(m)
-    Sight.for_map(m, SignConfig().sight_cell_m)
-    protocols = {
-        "independent": independent_cases(m, osm, args.poses, args.seed),
-        "current": current_cases(m, args.poses, args.seed),
-    }
+    m, protocols = city_protocols(args.city, args.poses, args.seed)
     rows: dict[str, Any] = {}
     for name, settings in specs:
         cfg = SignConfig().replace(**settings)

@@ -35,7 +35,6 @@ hundreds of branches then keep the branch that is near the other signs.
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
@@ -45,6 +44,7 @@ from numpy.typing import NDArray
 
 from geosense.geo import angle_diff_deg
 from geosense.signs.config import SignConfig
+from geosense.signs.mapcache import PerMap
 from geosense.signs.words import CleanReading, Vocabulary, max_correction_edits
 
 if TYPE_CHECKING:
@@ -238,13 +238,7 @@ class MatchIndex:
     @classmethod
     def for_map(cls, m: LandmarkMap) -> MatchIndex:
         """The index of ``m``, built on first use and cached for the map's lifetime."""
-        key = id(m)
-        hit = _INDEX_CACHE.get(key)
-        if hit is not None and hit[0]() is m:
-            return hit[1]
-        idx = cls.build(m.texts, normalized=False)
-        _INDEX_CACHE[key] = (weakref.ref(m, lambda _r, k=key: _INDEX_CACHE.pop(k, None)), idx)
-        return idx
+        return _INDEX_CACHE.get(m, None, lambda: cls.build(m.texts, normalized=False))
 
     def landmarks_of(self, text_ids: NDArray[np.intp], scores: NDArray[np.float64]):
         """Spread text scores to landmarks: ``(landmark indices, best score per landmark)``."""
@@ -259,7 +253,7 @@ class MatchIndex:
         return lms[first], sc[first]
 
 
-_INDEX_CACHE: dict[int, tuple[Any, MatchIndex]] = {}
+_INDEX_CACHE: PerMap[MatchIndex] = PerMap()
 
 
 # ---------------------------------------------------------------------------- text scores

@@ -26,12 +26,13 @@ distance to the outline.
 from __future__ import annotations
 
 import math
-import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+from geosense.signs.mapcache import PerMap
 
 if TYPE_CHECKING:
     from geosense.maps import LandmarkMap
@@ -56,7 +57,7 @@ NONE, OWN, HOST, STREET = 0, 1, 2, 3
 (its way is a building, or an area outline the map keeps), the building its point lies in or
 touches, a street name's stretch of centre line."""
 
-_CACHE: dict[tuple[int, float], tuple[weakref.ref, Outlines]] = {}
+_CACHE: PerMap[Outlines] = PerMap()
 
 
 @dataclass(frozen=True)
@@ -113,12 +114,12 @@ def outlines_for_map(m: LandmarkMap, touch_m: float = 1.5) -> Outlines:
     """The (cached) :class:`Outlines` of every landmark of ``m`` (see the module docstring):
     a building is a place's outline when it is the place's own way, contains its point, or
     lies within ``touch_m`` metres of it (a node on a facade, an area's facade point)."""
+    return _CACHE.get(m, float(touch_m), lambda: _outlines(m, float(touch_m)))
+
+
+def _outlines(m: LandmarkMap, touch_m: float) -> Outlines:
     import shapely
 
-    key = (id(m), float(touch_m))
-    hit = _CACHE.get(key)
-    if hit is not None and hit[0]() is m:
-        return hit[1]
     from geosense.signs.spans import spans_for_map
 
     n = len(m)
@@ -169,7 +170,6 @@ def outlines_for_map(m: LandmarkMap, touch_m: float = 1.5) -> Outlines:
     reach = np.where(has, np.hypot(*(verts - xy[:, None, :]).transpose(2, 0, 1)).max(axis=1), 0.0)
     distinct = 1 + (np.abs(np.diff(verts, axis=1)).sum(axis=2) > 0).sum(axis=1)
     out = Outlines(verts, has, reach, source, distinct.astype(np.intp))
-    _CACHE[key] = (weakref.ref(m, lambda _r, k=key: _CACHE.pop(k, None)), out)
     return out
 
 

@@ -25,11 +25,12 @@ landmark never block its line of sight, and neither does anything within ``end_m
 from __future__ import annotations
 
 import math
-import weakref
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
+
+from geosense.signs.mapcache import PerMap
 
 if TYPE_CHECKING:
     from geosense.maps import Buildings, LandmarkMap
@@ -112,13 +113,7 @@ class Sight:
         """The (cached) sight model of a map; None when it has no buildings."""
         if not len(m.buildings):
             return None
-        key = (id(m), float(cell_m))
-        hit = _CACHE.get(key)
-        if hit is not None and hit[0]() is m:
-            return hit[1]
-        s = cls(m.buildings, m.xy, cell_m=cell_m)
-        _CACHE[key] = (weakref.ref(m, lambda _r, k=key: _CACHE.pop(k, None)), s)
-        return s
+        return _CACHE.get(m, float(cell_m), lambda: cls(m.buildings, m.xy, cell_m=cell_m))
 
     def labels(self, xy: NDArray[np.float64]) -> NDArray[np.int32]:
         """``(M,)`` building label at each point (0 = open air, else building index + 1)."""
@@ -264,4 +259,4 @@ class SightView:
         return self.sight.blocked(a, b, landmarks)
 
 
-_CACHE: dict[Any, tuple[Any, Sight]] = {}
+_CACHE: PerMap[Sight] = PerMap()

@@ -13,19 +13,20 @@ end; the distance is the one to where the sight line crosses it (or to that end)
 from __future__ import annotations
 
 import math
-import weakref
 from collections import defaultdict
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from geosense.signs.mapcache import PerMap
+
 if TYPE_CHECKING:
     from geosense.maps import LandmarkMap
 
 __all__ = ["span_residual", "spans_for_map"]
 
-_CACHE: dict[int, tuple[weakref.ref, NDArray[np.float64]]] = {}
+_CACHE: PerMap[NDArray[np.float64]] = PerMap()
 
 
 def spans_for_map(m: LandmarkMap) -> NDArray[np.float64]:
@@ -33,10 +34,10 @@ def spans_for_map(m: LandmarkMap) -> NDArray[np.float64]:
     for places (and for street landmarks whose way is not in ``m.streets``), the stretch of its
     way's centre line between the midpoints to the neighbouring street-sign landmarks of the
     same way for street names."""
-    key = id(m)
-    hit = _CACHE.get(key)
-    if hit is not None and hit[0]() is m:
-        return hit[1]
+    return _CACHE.get(m, None, lambda: _spans(m))
+
+
+def _spans(m: LandmarkMap) -> NDArray[np.float64]:
     spans = np.repeat(np.asarray(m.xy, np.float64)[:, None, :], 2, axis=1)
     line_of = {str(w): j for j, w in enumerate(m.streets.ids)}
     by_way: dict[int, list[int]] = defaultdict(list)
@@ -58,7 +59,6 @@ def spans_for_map(m: LandmarkMap) -> NDArray[np.float64]:
         for k, i in enumerate(np.asarray(members)[order].tolist()):
             spans[i, 0] = _at(line, cum, lo[k])
             spans[i, 1] = _at(line, cum, hi[k])
-    _CACHE[key] = (weakref.ref(m, lambda _r, k=key: _CACHE.pop(k, None)), spans)
     return spans
 
 

@@ -21,19 +21,20 @@ nothing of where a sign hangs or which way it faces.
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from geosense.signs.mapcache import PerMap
+
 if TYPE_CHECKING:
     from geosense.maps import LandmarkMap
 
 __all__ = ["Walkways", "log_standing_prior"]
 
-_CACHE: dict[int, tuple[weakref.ref, Walkways | None]] = {}
+_CACHE: PerMap[Walkways | None] = PerMap()
 
 
 class Walkways:
@@ -83,15 +84,9 @@ class Walkways:
     @classmethod
     def for_map(cls, m: LandmarkMap) -> Walkways | None:
         """The (cached) walkways of a map; None when it has no street."""
-        key = id(m)
-        hit = _CACHE.get(key)
-        if hit is not None and hit[0]() is m:
-            return hit[1]
         st = m.streets
         ok = len(st) and any(len(ln) >= 2 for ln in st.lines)
-        w = cls(st.lines, st.width_m) if ok else None
-        _CACHE[key] = (weakref.ref(m, lambda _r, k=key: _CACHE.pop(k, None)), w)
-        return w
+        return _CACHE.get(m, None, lambda: cls(st.lines, st.width_m) if ok else None)
 
     def beyond_m(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """``(P,)`` distance (m, rounded up to whole metres, ``inf`` beyond ``max_m``) of

@@ -3,6 +3,7 @@ the bearing set they subtend, and the cases the facing veto gets wrong."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -19,6 +20,7 @@ from geosense.signs.outlines import (
     OWN,
     STREET,
     facade_bearing,
+    nearest_bearing,
     outline_bearing,
     outlines_for_map,
 )
@@ -298,3 +300,59 @@ def test_the_street_prior_pins_an_observer_whose_signs_line_up_to_the_street():
         ]
     assert np.mean(errs[True]) < 0.5 * np.mean(errs[False]), errs
     assert max(errs[True]) < 6.0, errs
+
+
+# ------------------------------------------------------------- the outline's nearest point
+def _brute_nearest(x: np.ndarray, verts: np.ndarray) -> np.ndarray:
+    """The point of the closed outline ``verts`` nearest to ``x``, by dense sampling."""
+    ring = np.concatenate([verts, verts[:1]])
+    t = np.linspace(0.0, 1.0, 4001)[:, None]
+    pts = np.concatenate([a + t * (b - a) for a, b in itertools.pairwise(ring)])
+    return pts[np.argmin(np.hypot(*(pts - x).T))]
+
+
+def test_nearest_bearing_points_at_the_outlines_nearest_point_and_keeps_the_rest():
+    rng = np.random.default_rng(11)
+    shapes = [_box(0, 10, 30, 25)[:-1], np.array([[-20.0, 10.0], [20.0, 10.0]])]
+    for verts in shapes:
+        for _ in range(20):
+            x = rng.uniform(-60.0, 60.0, 2)
+            if verts.shape[0] == 4 and 0 < x[0] < 30 and 10 < x[1] < 25:
+                continue  # inside the block: tested below
+            b = rng.uniform(0.0, 2.0 * math.pi, 3)
+            r, w, d, near = nearest_bearing(x, verts, b)
+            r0, w0, d0 = outline_bearing(x, verts, b)
+            assert np.allclose(r, r0) and np.allclose(w, w0) and np.allclose(d, d0)
+            p = _brute_nearest(x, verts)
+            want = np.radians(bearing_deg(x, p))
+            got = (b - near, b + near)  # near is the unsigned angle to that bearing
+            err = np.minimum(*(np.abs((g - want + math.pi) % (2 * math.pi) - math.pi) for g in got))
+            assert np.all(err < 0.02), (x, verts, err)
+            assert abs(float(np.hypot(*(p - x))) - float(d)) < 0.05
+    _, _, d, near = nearest_bearing(np.array([5.0, 15.0]), shapes[0], np.array([1.0, 4.0]))
+    assert float(d) == 0.0 and np.all(near == 0.0)  # from inside: no nearest point to face
+
+
+def test_the_nearest_point_term_pins_an_observer_beside_a_park_corner():
+    """A park is read at its near corner and a shop along another bearing. The flat outline
+    term lets the park's bearing fall anywhere on its (wide) subtended set, so the position
+    along the shop's bearing stays loose; with the share at the nearest point the corner's
+    bearing pins it (seeded runs)."""
+    m = _map(
+        places=[("way/1", "City Park", 0.0, 45.0, 180.0),
+                ("node/2", "Gamma Shoes", 95.0, 25.0, 180.0)],
+        boxes=[],
+        areas=[("way/1", _box(-60, 10, 60, 80))],
+    )  # fmt: skip
+    observer = np.array([80.0, 0.0])
+    reads = _readings(m, observer, [("City Park", (60.0, 10.0)), ("Gamma Shoes", (95.0, 25.0))])
+    base = GEOM.replace(weighting="all", min_mode_support=0, avoid_buildings=False)
+    errs: dict[float, list[float]] = {}
+    for share in (0.0, 1.0):
+        c = base.replace(outline_nearest_share=share)
+        errs[share] = [
+            float(np.hypot(*(locate_signs(m, reads, rng=s, config=c).xy - observer)))
+            for s in range(5)
+        ]
+    assert np.mean(errs[1.0]) < 0.5 * np.mean(errs[0.0]), errs
+    assert max(errs[1.0]) < 5.0, errs

@@ -173,6 +173,14 @@ class SignConfig:
         Vancouver 36.0 vs 36.6 m), worse on Moscow's current protocol (3.5 -> 4.2 m), for
         twice the CPU (``docs/signs.md``, "The map as the anchor, continued"). Not in the
         paper.
+    outline_nearest_share, street_nearest_share:
+        With ``"geometry"`` (issue 14, options, 0 = off): the share of a place's own outline's
+        signs (an area, a building that is the place itself) and of a street span's that is
+        read at the outline's point **nearest to the observer** (the park's near edge, the
+        near end of a cross street), a compass-noise Gaussian around the bearing to that
+        point (:func:`~geosense.signs.outlines.nearest_bearing`); the rest of the outline
+        term stays flat over the bearings the outline subtends. Host buildings keep the flat
+        term (a node is read at its point). Not in the paper.
     outline_free_points:
         With ``"geometry"``: a landmark without an outline (a node on no building: an
         artwork, a fountain, a kiosk) is read from any direction (no facing veto).
@@ -411,6 +419,8 @@ class SignConfig:
     street_outline_share: float = 0.3
     outline_point_facing: bool = False
     outline_free_points: bool = True
+    outline_nearest_share: float = 0.0
+    street_nearest_share: float = 0.0
     outline_range_tail_m: float = 0.0
     outline_legibility: int = 0
     weighting: Literal["leave_out", "all", "balance"] = "leave_out"
@@ -489,6 +499,8 @@ class SignConfig:
             "outline_share",
             "host_outline_share",
             "street_outline_share",
+            "outline_nearest_share",
+            "street_nearest_share",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")

@@ -195,7 +195,7 @@ def _filter(
     )
     if cfg.visibility == "geometry":
         ranges = np.maximum(ranges, cfg.outline_min_range_m)
-    pos_sd = tail = off = spans = outlines = share = None
+    pos_sd = tail = off = spans = outlines = share = nearest = None
     if cfg.visibility == "geometry":
         from geosense.signs.outlines import HOST, OWN, STREET, outlines_for_map
 
@@ -207,6 +207,11 @@ def _filter(
             0.0,
         )
         tail = np.full(len(m), float(cfg.outline_range_tail_m))
+        nearest = np.select(
+            [ol.source == OWN, ol.source == STREET],
+            [cfg.outline_nearest_share, cfg.street_nearest_share],
+            0.0,
+        )
     if cfg.visibility == "mixture":
         street_off, street_tail = cfg.street_off_point_share, cfg.street_range_tail_m
         if cfg.street_spans:
@@ -249,6 +254,7 @@ def _filter(
         outline_share=share,
         facing_deg=m.facing_deg if outlines is not None and cfg.outline_point_facing else None,
         standing=standing,
+        outline_nearest=nearest,
     )
 
 

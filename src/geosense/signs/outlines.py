@@ -43,6 +43,7 @@ __all__ = [
     "OWN",
     "STREET",
     "Outlines",
+    "nearest_bearing",
     "outline_bearing",
     "outlines_for_map",
     "pad_outline",
@@ -201,6 +202,47 @@ def outline_bearing(
     >>> float(r[0]), round(float(np.degrees(w)), 1), float(d)
     (0.0, 360.0, 0.0)
     """
+    r, w, d, _ = _outline_geometry(x, verts, beta, n_vertices, False)
+    return r, w, d
+
+
+def nearest_bearing(
+    x: NDArray[np.float64],
+    verts: NDArray[np.float64],
+    beta: NDArray[np.float64],
+    n_vertices: int | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`outline_bearing` plus the angle (radians, in ``[0, pi]``) from ``beta`` to the
+    bearing of the outline's **nearest point** (0 from inside a polygon): where an observer
+    reads an area or a street it does not stand on, at the part of it nearest to them (the
+    park's near edge, the plate at the near end of a cross street). Same arguments; returns
+    ``(resid, width, dist, near_resid)`` ``(...)``.
+
+    >>> sq = np.array([[0, 10], [10, 10], [10, 20], [0, 20]], float)  # a block to the north
+    >>> _, _, d, n = nearest_bearing(np.array([5.0, 0.0]), sq, np.radians(np.array([0.0, 20.0])))
+    >>> float(d), np.round(np.degrees(n), 1).tolist()  # nearest point straight north, 10 m
+    (10.0, [0.0, 20.0])
+    >>> seg = np.array([[-20.0, 10.0], [20.0, 10.0]])  # a cross street: its nearest point
+    >>> _, _, d, n = nearest_bearing(np.array([30.0, 0.0]), seg, np.radians(np.array([315.0])))
+    >>> round(float(d), 2), round(float(np.degrees(n[0])), 1)  # is its end at (20, 10)
+    (14.14, 0.0)
+    """
+    r, w, d, near = _outline_geometry(x, verts, beta, n_vertices, True)
+    assert near is not None
+    return r, w, d, near
+
+
+def _outline_geometry(
+    x: NDArray[np.float64],
+    verts: NDArray[np.float64],
+    beta: NDArray[np.float64],
+    n_vertices: int | None,
+    nearest: bool,
+) -> tuple[
+    NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None
+]:
+    """:func:`outline_bearing`'s ``(resid, width, dist)`` and, with ``nearest``, the angle
+    from ``beta`` to the outline's nearest point (:func:`nearest_bearing`; else None)."""
     nv = verts.shape[-2] if n_vertices is None else max(1, min(int(n_vertices), verts.shape[-2]))
     x0, x1 = x[..., 0], x[..., 1]
     v = verts[..., :nv, :]
@@ -212,6 +254,7 @@ def outline_bearing(
     area2 = (v[..., 0] * e_all[..., 1] - v[..., 1] * e_all[..., 0]).sum(axis=-1)
     polygon = np.abs(area2) > 1e-6
     lo = hi = d2 = inside = None
+    nx = ny = None  # the nearest point, relative to the observer (with ``nearest``)
     for k in range(nv):
         vk = v[..., k, :]
         ex, ey = e_all[..., k, 0], e_all[..., k, 1]
@@ -225,9 +268,14 @@ def outline_bearing(
         left = rx * ey - ry * ex >= -1e-9
         if lo is None:
             lo, hi, d2, inside = a, a, dk, left
+            if nearest:
+                nx, ny = fx, fy
         else:
             lo = np.minimum(lo, a)
             hi = np.maximum(hi, a)
+            if nearest:
+                closer = dk < d2
+                nx, ny = np.where(closer, fx, nx), np.where(closer, fy, ny)
             d2 = np.minimum(d2, dk)
             inside = inside & left
     assert lo is not None and hi is not None and d2 is not None and inside is not None
@@ -235,7 +283,11 @@ def outline_bearing(
     r = _wrap(beta - ref)
     resid = np.maximum(np.maximum(lo - r, r - hi), 0.0)
     width = np.where(inside, 2.0 * math.pi, hi - lo)
-    return np.where(inside, 0.0, resid), width, np.where(inside, 0.0, np.sqrt(d2))
+    near = None
+    if nearest:
+        assert nx is not None and ny is not None
+        near = np.where(inside, 0.0, np.abs(_wrap(beta - np.arctan2(nx, ny))))
+    return np.where(inside, 0.0, resid), width, np.where(inside, 0.0, np.sqrt(d2)), near
 
 
 def _wrap(a: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 from geosense.signs._deprecated import moved
 from geosense.signs.association import Observation, visible
 from geosense.signs.config import SignConfig
-from geosense.signs.outlines import facade_bearing, outline_bearing
+from geosense.signs.outlines import facade_bearing, nearest_bearing, outline_bearing
 from geosense.signs.spans import span_residual
 
 __all__ = [
@@ -237,6 +237,7 @@ class _Problem:
     outline: NDArray[np.float64] | None = None  # (n, K, V, 2) outline vertices (None: points)
     outline_q: NDArray[np.float64] | None = None  # (n, K) share of signs on the outline
     point_ok: NDArray[np.bool_] | None = None  # (n, K) the point's facing test (None: all)
+    nearest_q: NDArray[np.float64] | None = None  # (n, K) outline signs at its nearest point
     outline_power: int = 0  # the outline term's legibility weighting (0: flat)
 
     @property
@@ -262,6 +263,7 @@ def _problem(
     outlines: NDArray[np.float64] | None = None,
     outline_share: NDArray[np.float64] | None = None,
     facing_deg: NDArray[np.float64] | None = None,
+    outline_nearest: NDArray[np.float64] | None = None,
 ) -> _Problem:
     n = len(obs)
     k = max(len(o) for o in obs)
@@ -309,6 +311,9 @@ def _problem(
         if facing_deg is None or outlines is None
         else _facing_ok(obs, cand, facing_deg, cfg),
         outline_power=cfg.outline_legibility,
+        nearest_q=None
+        if outlines is None or outline_nearest is None or not np.any(outline_nearest > 0)
+        else outline_nearest[cand],
     )
 
 
@@ -494,6 +499,7 @@ def _outline_terms(
         pb.logw[vi, vk],
         sigma,
         pb.outline_power,
+        None if pb.nearest_q is None else pb.nearest_q[vi, vk],
     )
     return _to_grid(tc, dbc, vi, vk, pb.shape)
 
@@ -523,6 +529,7 @@ def _outline_cells(
     logw: NDArray[np.float64],
     sigma: float,
     power: int = 0,
+    nearest_q: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """:func:`_outline_terms` on ``C`` flat cells: particles ``x`` ``(P, 2)``; per cell the
     observed bearing (rad), the landmark point ``(C, 2)``, its outline ``(C, V, 2)``, outline
@@ -536,7 +543,13 @@ def _outline_cells(
     sigma)`` (``r``: the angle outside that set): a small building constrains the bearing as
     much as a point does, a block seen from beside it little. With ``power`` > 0 (the
     ``outline_legibility`` setting) the density over that set follows how large a sign on
-    each visible facade looks (:func:`~geosense.signs.outlines.facade_bearing`)."""
+    each visible facade looks (:func:`~geosense.signs.outlines.facade_bearing`).
+
+    ``nearest_q`` ``(C,)`` (the ``outline_nearest_share`` setting; None: 0): that share of
+    the outline's signs is read at the outline's point nearest to the particle (an area's near
+    edge, a cross street's near end; :func:`~geosense.signs.outlines.nearest_bearing`), a
+    Gaussian of the compass noise around the bearing to it, the rest as above (flat term
+    only: with ``power`` > 0 it is ignored)."""
     vx = lxy[None, :, 0] - x[:, 0, None]
     vy = lxy[None, :, 1] - x[:, 1, None]
     d_pt = np.hypot(vx, vy)
@@ -560,6 +573,16 @@ def _outline_cells(
                 x[:, None, :], ol_v[None], beta[cols][None, :], sigma, power, nv
             )
             ol = log_q[:, cols] + lp
+        elif nearest_q is not None and np.any(nearest_q[cols] > 0):
+            r, width, d_ol, near = nearest_bearing(
+                x[:, None, :], ol_v[None], beta[cols][None, :], nv
+            )
+            nq = nearest_q[cols][None, :]
+            with np.errstate(divide="ignore"):
+                flat = np.log1p(-nq) - np.log(width + math.sqrt(2.0 * math.pi) * sigma)
+                flat -= 0.5 * (r / sigma) ** 2
+                at = np.log(nq) - math.log(sigma) - _LOG_SQRT_2PI - 0.5 * (near / sigma) ** 2
+            ol = log_q[:, cols] + np.logaddexp(flat, at)
         else:
             r, width, d_ol = outline_bearing(x[:, None, :], ol_v[None], beta[cols][None, :], nv)
             ol = log_q[:, cols] - np.log(width + math.sqrt(2.0 * math.pi) * sigma)
@@ -1153,6 +1176,7 @@ def estimate_pose(
     outline_share: NDArray[np.float64] | None = None,
     facing_deg: NDArray[np.float64] | None = None,
     standing: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
+    outline_nearest: NDArray[np.float64] | None = None,
 ) -> FilterResult:
     """Run the importance-sampling filter on non-empty observations (at least one).
 
@@ -1188,7 +1212,9 @@ def estimate_pose(
         and ``(N,)`` share of its signs anywhere on it (the ``"geometry"`` visibility model;
         needs ``range_tail``): the bearing likelihood is a mixture of the map point's and the
         outline's (:func:`_outline_cells`). ``facing_deg`` ``(N,)`` (degrees): the map point's
-        term counts only where its facing test passes.
+        term counts only where its facing test passes. ``outline_nearest`` ``(N,)``: the
+        share of a landmark's outline signs read at the outline's point nearest to the
+        particle (:func:`_outline_cells`; None: none).
     standing:
         Optional log prior ``(P,)`` of where the observer stands, of particle positions
         ``(P, 2)`` (``street_prior``: :mod:`geosense.signs.standing`).
@@ -1213,6 +1239,7 @@ def estimate_pose(
         None if outlines is None else np.asarray(outlines, np.float64),
         None if outline_share is None else np.asarray(outline_share, np.float64),
         None if facing_deg is None else np.asarray(facing_deg, np.float64),
+        None if outline_nearest is None else np.asarray(outline_nearest, np.float64),
     )
     sigma = math.radians(cfg.compass_sigma_deg)
     p = cfg.n_particles

@@ -199,8 +199,17 @@ def test_association_is_fast_on_a_large_dictionary():
     assert per_query_ms < 100, per_query_ms
 
 
+CO_OPTIONS = [
+    {},
+    {"cooccurrence_pairwise": True},
+    {"cooccurrence_weighted": True},
+    {"cooccurrence_pairwise": True, "cooccurrence_weighted": True},
+]
+
+
+@pytest.mark.parametrize("opts", CO_OPTIONS, ids=["count", "pairwise", "weighted", "both"])
 @pytest.mark.parametrize("seed", range(6))
-def test_dense_pair_pass_gives_the_grid_and_kdtree_answer(seed, monkeypatch):
+def test_dense_pair_pass_gives_the_grid_and_kdtree_answer(seed, opts, monkeypatch):
     """Few candidates are compared pair by pair (one array), many through the grid and the
     KD-tree: both must give the same candidates, order and support. Random chains of shops
     with mixed ranges, repeated texts, and a far cluster, so both passes have work."""
@@ -220,7 +229,7 @@ def test_dense_pair_pass_gives_the_grid_and_kdtree_answer(seed, monkeypatch):
         facing_deg=np.full(300, np.nan),
         range_m=ranges,
     )
-    cfg = SignConfig(top_n=8)
+    cfg = SignConfig(top_n=8, **opts)
     texts = [chains[i] for i in rng.integers(0, len(chains), int(rng.integers(2, 6)))]
     obs = [_obs(m, t, float(rng.uniform(0, 360)), cfg) for t in texts]
     assert sum(len(o) for o in obs) <= assoc.DENSE_SUPPORT_MAX
@@ -232,3 +241,55 @@ def test_dense_pair_pass_gives_the_grid_and_kdtree_answer(seed, monkeypatch):
         assert a.candidates.tolist() == b.candidates.tolist()
         assert a.support.tolist() == b.support.tolist()
         assert a.probs.tolist() == b.probs.tolist()
+
+
+def _ordinal(n: int) -> str:
+    return f"{n}{'th' if 10 <= n % 100 <= 20 else {1: 'st', 2: 'nd', 3: 'rd'}.get(n % 10, 'th')}"
+
+
+def test_weighted_cooccurrence_keeps_the_corner_of_the_exact_cross_street():
+    """A street grid: Ontario Street crosses East 1st ... 30th Avenue, a plate of each at
+    every corner. Read "Ontario Street" and "East 21st Avenue": every Ontario plate has a
+    (partial) match of the avenue at its corner, so counting partners supports all 30
+    equally and ``top_n`` keeps the first by index; weighting by the partner's match keeps
+    the corner of the exact one."""
+    avenues = [f"East {_ordinal(k)} Avenue" for k in range(1, 31)]
+    names = ["Ontario Street"] * 30 + avenues
+    xy = [[0.0, 100.0 * k] for k in range(1, 31)] + [[10.0, 100.0 * k] for k in range(1, 31)]
+    m = _map(names, xy=xy, rng_m=30.0)
+    corner = 20  # the Ontario plate at East 21st Avenue
+    for weighted in (False, True):
+        cfg = SignConfig(top_n=3, cooccurrence_weighted=weighted)
+        obs = [_obs(m, "Ontario Street", cfg=cfg), _obs(m, "East 21st Avenue", cfg=cfg)]
+        assert len(obs[0]) == 30 and len(obs[1]) > 3  # the avenue's partial matches too
+        pruned = prune_cooccurrence(obs, m, cfg)
+        kept = pruned[0].candidates.tolist()
+        if weighted:
+            assert kept[0] == corner, kept
+            assert pruned[1].candidates.tolist()[0] == 30 + corner
+        else:
+            assert corner not in kept, kept  # the failure the weighting removes
+
+
+def test_pairwise_cooccurrence_ignores_the_reach_of_another_words_huge_candidate():
+    """A word whose matches include one huge candidate (a park's outline, 3 km reach, 8 km
+    away) must not make every candidate of the other words "supported" by its small ones:
+    a pair counts within its own two reaches, not a candidate's plus the largest of the
+    other word's."""
+    names = ["Cafe Java"] * 5 + ["Park Kiosk", "Grand Park"]
+    xy = [[1000.0 * k, 0.0] for k in range(5)] + [[0.0, 20.0], [8000.0, 0.0]]
+    m = LandmarkMap.from_arrays(
+        frame=FRAME,
+        ids=[f"node/{i}" for i in range(7)],
+        names=names,
+        xy=np.asarray(xy, float),
+        facing_deg=np.full(7, np.nan),
+        range_m=np.asarray([30.0] * 6 + [3000.0]),
+    )
+    # the old rule: every cafe within 30 + 3000 m of the kiosk is "supported"
+    for pairwise, want in ((False, [0, 1, 2, 3]), (True, [0])):
+        cfg = SignConfig(cooccurrence_pairwise=pairwise)
+        obs = [_obs(m, "Cafe Java", cfg=cfg), _obs(m, "Park", cfg=cfg)]
+        assert 6 in obs[1].candidates and 5 in obs[1].candidates
+        pruned = prune_cooccurrence(obs, m, cfg)
+        assert sorted(pruned[0].candidates.tolist()) == want, pruned[0].candidates

@@ -571,11 +571,16 @@ def prune_cooccurrence(
     # have a partner in its own or a neighbouring cell (and the relation is symmetric, so the
     # exact pass only needs the candidates that survive the coarse one)
     total = sum(len(observations[i]) for i in live)
+    pairwise, weighted = cfg.cooccurrence_pairwise, cfg.cooccurrence_weighted
     if total <= DENSE_SUPPORT_MAX:
-        coarse, support_of = _dense_support(observations, live, group, m, rng)
+        coarse, support_of, score_of = _dense_support(
+            observations, live, group, m, rng, pairwise, weighted
+        )
     else:
         coarse = _coarse_support(observations, live, group, m, rng)
-        support_of = _exact_support(observations, live, group, m, rng, coarse)
+        support_of, score_of = _exact_support(
+            observations, live, group, m, rng, coarse, pairwise, weighted
+        )
     n_groups_live = np.bincount(np.asarray(list(group.values())), minlength=len(text_id))
     for i in live:
         o = observations[i]
@@ -583,10 +588,12 @@ def prune_cooccurrence(
             out[i] = _cut(o, cfg.top_n)
             continue
         support = np.zeros(len(o), dtype=np.intp)
+        score = np.zeros(len(o))
         if i in support_of:
             support[coarse[i]] = support_of[i]
+            score[coarse[i]] = score_of[i]
         keep = support > 0
-        order = np.lexsort((o.candidates[keep], -o.probs[keep], -support[keep]))[: cfg.top_n]
+        order = np.lexsort((o.candidates[keep], -o.probs[keep], -score[keep]))[: cfg.top_n]
         out[i] = replace(
             o,
             candidates=o.candidates[keep][order],
@@ -610,10 +617,15 @@ def _exact_support(
     m: LandmarkMap,
     rng: NDArray[np.float64],
     coarse: dict[int, NDArray[np.intp]],
-) -> dict[int, NDArray[np.intp]]:
+    pairwise: bool = False,
+    weighted: bool = False,
+) -> tuple[dict[int, NDArray[np.intp]], dict[int, NDArray[np.float64]]]:
     """Support of the candidates that passed the coarse pass (``coarse``), per live
     observation: how many observations of another text have a surviving candidate within the
-    two reading ranges (the candidate's own plus the largest of theirs)."""
+    two reading ranges (the candidate's own plus the largest of theirs; with ``pairwise``, plus
+    that partner's own, :func:`reach_class`); and the rank score: that count, or with
+    ``weighted`` the sum over those observations of their best such partner's match
+    probability (rounded up to a hundredth). Returns ``(support, score)`` per observation."""
     from scipy.spatial import cKDTree
 
     # exact pass: per observation j, one KD-tree of its surviving candidates, queried with the
@@ -629,6 +641,7 @@ def _exact_support(
     pts, reach_c = m.xy[cand], rng[cand]
     asker_group = np.asarray([group[i] for i in askers], dtype=np.intp)[owner]
     hits = np.zeros(len(cand), dtype=np.intp)
+    score = np.zeros(len(cand))
     for j in live:
         sub = observations[j].candidates[coarse[j]]
         if not len(sub):
@@ -636,13 +649,33 @@ def _exact_support(
         sel = np.flatnonzero(asker_group != group[j])
         if not len(sel):
             continue
-        reach = reach_c[sel] + float(rng[sub].max())
-        d, _ = cKDTree(m.xy[sub]).query(
-            pts[sel], k=1, distance_upper_bound=float(reach.max()) + 1e-6
-        )
-        hits[sel] += d <= reach
+        if pairwise or weighted:
+            r_cls = reach_class(rng[sub]) if pairwise else np.full(len(sub), rng[sub].max())
+            p_cls = (
+                np.ceil(observations[j].probs[coarse[j]] * 100.0 - 1e-9) / 100.0
+                if weighted
+                else np.ones(len(sub))
+            )
+            best = np.zeros(len(sel))  # best partner class, 0: none
+            for r_b, p_b in sorted(set(zip(r_cls.tolist(), p_cls.tolist(), strict=True))):
+                reach = reach_c[sel] + r_b
+                d, _ = cKDTree(m.xy[sub[(r_cls == r_b) & (p_cls == p_b)]]).query(
+                    pts[sel], k=1, distance_upper_bound=float(reach.max()) + 1e-6
+                )
+                best = np.where(d <= reach, np.maximum(best, p_b), best)
+            hits[sel] += best > 0
+            score[sel] += best
+            continue
+        else:
+            reach = reach_c[sel] + float(rng[sub].max())
+            d, _ = cKDTree(m.xy[sub]).query(
+                pts[sel], k=1, distance_upper_bound=float(reach.max()) + 1e-6
+            )
+            hits[sel] += d <= reach
+            score[sel] += d <= reach
     starts = np.concatenate([[0], np.cumsum([len(coarse[i]) for i in askers])])
-    return {i: hits[starts[k] : starts[k + 1]] for k, i in enumerate(askers)}
+    span = {i: slice(starts[k], starts[k + 1]) for k, i in enumerate(askers)}
+    return {i: hits[s] for i, s in span.items()}, {i: score[s] for i, s in span.items()}
 
 
 def _dense_support(
@@ -651,10 +684,15 @@ def _dense_support(
     group: dict[int, int],
     m: LandmarkMap,
     rng: NDArray[np.float64],
-) -> tuple[dict[int, NDArray[np.intp]], dict[int, NDArray[np.intp]]]:
+    pairwise: bool = False,
+    weighted: bool = False,
+) -> tuple[
+    dict[int, NDArray[np.intp]], dict[int, NDArray[np.intp]], dict[int, NDArray[np.float64]]
+]:
     """:func:`_coarse_support` and :func:`_exact_support` in one pass over every pair of the
     ``N`` candidates (``(N, N)`` arrays; for small ``N``): the same grid cells and the same
-    distance rule, so the same support. Returns ``(coarse survivors, their support)``."""
+    distance rule (``pairwise`` and ``weighted`` as there), so the same support. Returns
+    ``(coarse survivors, their support, their rank score)``."""
     cand = np.concatenate([observations[i].candidates for i in live])
     owner = np.concatenate([np.full(len(observations[i]), i, np.intp) for i in live])
     grp = np.asarray([group[i] for i in owner.tolist()], dtype=np.intp)
@@ -670,22 +708,32 @@ def _dense_support(
         near = (np.abs(c[:, None, :] - c[None, :, :]) <= 1).all(axis=2)
         surv = (near & other).any(axis=1)
     d = np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+    probs = np.concatenate([observations[i].probs for i in live])
     hits = np.zeros(len(cand), dtype=np.intp)
+    score = np.zeros(len(cand))
     for j in live:
         mine = surv & (owner == j)
         if not mine.any():
             continue
         ask = surv & (grp != group[j])
-        dmin = d[:, mine].min(axis=1)
-        hits += ask & (dmin <= reach + float(reach[mine].max()))
-    coarse, support_of = {}, {}
+        r_b = reach_class(reach[mine]) if pairwise else np.full(int(mine.sum()), reach[mine].max())
+        near = d[:, mine] <= reach[:, None] + r_b[None, :]
+        if weighted:
+            p_b = np.ceil(probs[mine] * 100.0 - 1e-9) / 100.0
+            best = np.where(near, p_b[None, :], 0.0).max(axis=1)
+        else:
+            best = near.any(axis=1).astype(np.float64)
+        hits += ask & (best > 0)
+        score += np.where(ask, best, 0.0)
+    coarse, support_of, score_of = {}, {}, {}
     for i in live:
         rows = np.flatnonzero(owner == i)
         keep = surv[rows]
         coarse[i] = np.flatnonzero(keep)
         if keep.any():
             support_of[i] = hits[rows[keep]]
-    return coarse, support_of
+            score_of[i] = score[rows[keep]]
+    return coarse, support_of, score_of
 
 
 def _lookup(keys: NDArray[np.int64], counts: NDArray[np.intp], q: NDArray[np.int64]):
@@ -733,6 +781,22 @@ def _coarse_support(
             )
         out[i] = np.flatnonzero(others > 0)
     return out
+
+
+REACH_CLASS_RATIO = 1.25
+"""With ``cooccurrence_pairwise``: a partner's reach is rounded up to a power of this ratio
+(metres), so the tree pass needs one KD-tree per class and is at most 25 % lenient."""
+
+
+def reach_class(reach_m: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``reach_m`` ``(K,)`` (metres, > 0) rounded up to the next power of
+    :data:`REACH_CLASS_RATIO` (the partner's reach of the pairwise co-occurrence rule).
+
+    >>> reach_class(np.array([1.0, 30.0, 31.0])).round(2).tolist()
+    [1.0, 31.02, 31.02]
+    """
+    k = np.ceil(np.log(np.maximum(reach_m, 1e-9)) / math.log(REACH_CLASS_RATIO) - 1e-9)
+    return REACH_CLASS_RATIO**k
 
 
 _NEIGHBOURS = np.asarray([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], dtype=np.int64)

@@ -191,6 +191,23 @@ class SignConfig:
         Before cutting to ``top_n``, keep only candidates that have a candidate of another
         observation within reading range of both (the observer stands within range of every
         sign it read), so chains with hundreds of branches keep the right branch. Not in the paper.
+    cooccurrence_pairwise:
+        The co-occurrence check's distance rule: two candidates support each other when they
+        are within the sum of **their own** farthest reading distances (the second rounded
+        up by at most 25 %, :func:`~geosense.signs.association.reach_class`), not the
+        candidate's own plus the largest of the other observation's. Off by default (the
+        rule since the check was added). With ``visibility = "geometry"`` the reach includes
+        an outline's extent, so one huge park among a word's partial matches made every
+        candidate of the other words "supported", and ``top_n`` then cut equal candidates
+        (61 exact plates of "Ontario Street") by landmark index (issue 14, Vancouver's
+        East/West 21st Avenue at Ontario Street). Not in the paper.
+    cooccurrence_weighted:
+        Rank candidates before the ``top_n`` cut by the sum, over the other observations, of
+        the match probability of their best partner within range (rounded up to 0.01),
+        not by how many observations have any partner: on a street grid every plate of
+        "Ontario Street" has some partial match of "East 21st Avenue" ("East 20th Avenue",
+        ...) at its corner, only the true corner has the exact one. Off by default. Not in
+        the paper.
     max_candidates:
         Cap on candidates per observation before the co-occurrence check (by score).
 
@@ -433,6 +450,8 @@ class SignConfig:
     range_tail_m: float = 20.0
     street_range_tail_m: float = 14.5
     cooccurrence: bool = True
+    cooccurrence_pairwise: bool = False
+    cooccurrence_weighted: bool = False
     max_candidates: int = 20_000
     # particle filter
     n_particles: int = 600

@@ -356,3 +356,29 @@ def test_the_nearest_point_term_pins_an_observer_beside_a_park_corner():
         ]
     assert np.mean(errs[1.0]) < 0.5 * np.mean(errs[0.0]), errs
     assert max(errs[1.0]) < 5.0, errs
+
+
+# ------------------------------------------------- the per-landmark-class facing switch
+def test_the_class_facing_weight_keeps_a_share_of_a_host_node_facing_away_and_1_is_the_veto():
+    m = _corner_map()
+    observer = np.array([26.0, 32.0])  # the bakery's node faces Main Street, away from here
+    reads = _readings(m, observer, [("Corner Bakery", (20.0, 14.0))])
+    index = MatchIndex.for_map(m)
+    from geosense.signs.words import Reading
+
+    clean = clean_readings([Reading(reads[0]["text"], reads[0]["bearing_deg"])], index.vocab, GEOM)
+    assert outlines_for_map(m).source[0] == HOST
+    p = {}
+    for w in (0.0, 0.44, 1.0):
+        o = associate(clean[0], m, GEOM.replace(host_facing_weight=w))
+        p[w] = float(o.probs[0]) if len(o) else 0.0
+        if len(o):  # the text match, not the facing factor, is what a mode's support counts
+            assert o.match is None or float(o.match[0]) == p[0.0]
+    limit = GEOM.view_limit_deg + GEOM.view_noise_sigmas * GEOM.compass_sigma_deg
+    away = (0.56 / 180.0) / (0.44 / limit + 0.56 / 180.0)  # facing_factor's closed form
+    assert p[0.0] == pytest.approx(1.0)
+    assert p[0.44] == pytest.approx(away, rel=1e-6)
+    assert p[1.0] == 0.0  # weight 1: the paper's veto for this class
+    # a class the weight does not name keeps its candidates whatever it faces
+    own = associate(clean[0], m, GEOM.replace(own_facing_weight=1.0, span_facing_weight=1.0))
+    assert float(own.probs[0]) == pytest.approx(1.0)

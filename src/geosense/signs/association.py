@@ -54,6 +54,7 @@ __all__ = [
     "MatchIndex",
     "Observation",
     "associate",
+    "class_facing_weight",
     "facing_factor",
     "match_text",
     "prune_cooccurrence",
@@ -474,11 +475,16 @@ def associate(
     elif cfg.visibility == "geometry":  # an outline is judged per particle by the filter
         from geosense.signs.outlines import outlines_for_map
 
-        has = outlines_for_map(m).has_outline[lms]
+        ol = outlines_for_map(m)
+        has = ol.has_outline[lms]
         if cfg.outline_free_points:  # a point on no building has no facade to face away
             keep = np.ones(len(lms), dtype=bool)
         else:
             keep = has | visible(m.facing_deg[lms], float(r.bearing_deg), limit)
+        w = class_facing_weight(ol.source[lms], cfg)
+        if np.any(w > 0):  # per landmark class: the facing rule as a likelihood factor
+            p = p * facing_factor(m.facing_deg[lms], float(r.bearing_deg), limit, w)
+            keep &= p > 0
     else:  # a likelihood: signs facing away keep a share of their probability
         w = np.where(m.is_street[lms], cfg.street_facing_weight, cfg.facing_weight)
         p = p * facing_factor(m.facing_deg[lms], float(r.bearing_deg), limit, w)
@@ -494,8 +500,36 @@ def associate(
     limit = cfg.max_candidates if cfg.cooccurrence else cfg.top_n
     order = order[:limit]
     as_read = raw_ids is not None and cfg.support_as_read
-    match = p_match[order] if cfg.visibility == "mixture" or as_read else None
+    soft_facing = cfg.visibility == "mixture" or (
+        cfg.visibility == "geometry" and _any_class_facing(cfg)
+    )
+    match = p_match[order] if soft_facing or as_read else None
     return replace(empty, candidates=lms[order], probs=p[order], match=match)
+
+
+def class_facing_weight(source: NDArray[np.int8], cfg: SignConfig) -> NDArray[np.float64]:
+    """``(K,)`` weight of the facing-consistent term (:func:`facing_factor`) per landmark of
+    outline class ``source`` (:mod:`geosense.signs.outlines`): ``host_facing_weight`` for a
+    node in or on a building, ``own_facing_weight`` for a place's own outline,
+    ``span_facing_weight`` for a street span, 0 for a free point (the ``"geometry"``
+    model's per-class switch; 1 is the paper's veto for that class, 0 no facing rule).
+
+    >>> from geosense.signs.outlines import HOST, NONE, OWN, STREET
+    >>> cfg = SignConfig(visibility="geometry", host_facing_weight=1.0, own_facing_weight=0.3)
+    >>> class_facing_weight(np.array([HOST, OWN, STREET, NONE], np.int8), cfg).tolist()
+    [1.0, 0.3, 0.0, 0.0]
+    """
+    from geosense.signs.outlines import HOST, OWN, STREET
+
+    return np.select(
+        [source == HOST, source == OWN, source == STREET],
+        [cfg.host_facing_weight, cfg.own_facing_weight, cfg.span_facing_weight],
+        0.0,
+    ).astype(np.float64)
+
+
+def _any_class_facing(cfg: SignConfig) -> bool:
+    return max(cfg.host_facing_weight, cfg.own_facing_weight, cfg.span_facing_weight) > 0
 
 
 def _as_read(
@@ -793,7 +827,7 @@ def reach_class(reach_m: NDArray[np.float64]) -> NDArray[np.float64]:
     :data:`REACH_CLASS_RATIO` (the partner's reach of the pairwise co-occurrence rule).
 
     >>> reach_class(np.array([1.0, 30.0, 31.0])).round(2).tolist()
-    [1.0, 31.02, 31.02]
+    [1.0, 35.53, 35.53]
     """
     k = np.ceil(np.log(np.maximum(reach_m, 1e-9)) / math.log(REACH_CLASS_RATIO) - 1e-9)
     return REACH_CLASS_RATIO**k

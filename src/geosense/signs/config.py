@@ -181,6 +181,15 @@ class SignConfig:
         point (:func:`~geosense.signs.outlines.nearest_bearing`); the rest of the outline
         term stays flat over the bearings the outline subtends. Host buildings keep the flat
         term (a node is read at its point). Not in the paper.
+    host_facing_weight, own_facing_weight, span_facing_weight:
+        With ``"geometry"`` (issue 14, the per-landmark switch; options, 0 = off): the
+        facing rule kept per landmark class as the ``"mixture"`` model's likelihood factor
+        (:func:`~geosense.signs.association.facing_factor`, weight of the facing-consistent
+        term): for a node in or on a building, a place's own outline, a street span. 1 is
+        the paper's veto for that class. Measured on the held-out cities' independent
+        protocol (``benchmarks/bench_signs_floor.py``, true associations, 80 poses each,
+        seed 101, pooled, closed-form ML): 0.44 (180 host nodes), 0.35 (79 own outlines),
+        0.0 (136 streets: 60 % within the limit, chance is 61 %).
     outline_free_points:
         With ``"geometry"``: a landmark without an outline (a node on no building: an
         artwork, a fountain, a kiosk) is read from any direction (no facing veto).
@@ -437,6 +446,9 @@ class SignConfig:
     outline_point_facing: bool = False
     outline_free_points: bool = True
     outline_nearest_share: float = 0.0
+    host_facing_weight: float = 0.0
+    own_facing_weight: float = 0.0
+    span_facing_weight: float = 0.0
     street_nearest_share: float = 0.0
     outline_range_tail_m: float = 0.0
     outline_legibility: int = 0
@@ -520,6 +532,9 @@ class SignConfig:
             "street_outline_share",
             "outline_nearest_share",
             "street_nearest_share",
+            "host_facing_weight",
+            "own_facing_weight",
+            "span_facing_weight",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")

@@ -38,7 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import answer_summary, save, shared_data
-from bench_signs_protocols import NO_HONESTY
+from bench_signs_protocols import NO_HONESTY, SWITCH_CONFIGS
 
 from geosense.maps import LandmarkMap
 from geosense.osm.build import build_map
@@ -96,6 +96,7 @@ def configs() -> dict[str, SignConfig]:
         ),
         "default + street prior": SignConfig(street_prior=True),
         "default + balance": SignConfig(weighting="balance"),
+        **SWITCH_CONFIGS,
     }
 
 

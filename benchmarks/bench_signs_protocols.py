@@ -95,7 +95,27 @@ def configs() -> dict[str, SignConfig]:
         "floor radius (before)": SignConfig(radius_model="floor", radius_floor_m=8.0),
         "paper": SignConfig.paper(),
         "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
+        **SWITCH_CONFIGS,
     }
+
+
+CO = {"cooccurrence_pairwise": True, "cooccurrence_weighted": True}
+GAS = {"visibility": "geometry", "weighting": "all", "street_prior": True}
+NEAREST = {"outline_nearest_share": 1.0, "street_nearest_share": 1.0, "outline_min_range_m": 40.0}
+CLASS_FACING = {"host_facing_weight": 0.44, "own_facing_weight": 0.35}
+SWITCH_CONFIGS: dict[str, SignConfig] = {
+    "default + weighted co-occurrence": SignConfig(cooccurrence_weighted=True),
+    "default + co-occurrence pair rule + weighted": SignConfig(**CO),
+    "geometry + all + street prior + co": SignConfig(**GAS, **CO),
+    "geometry + all + sp + co + nearest": SignConfig(**GAS, **CO, **NEAREST),
+    "geometry + all + sp + co + nearest + class facing": SignConfig(
+        **GAS, **CO, **NEAREST, **CLASS_FACING
+    ),
+}
+"""Issue 14's per-landmark switch session (``docs/signs.md``, "The map as the anchor: the
+information floor"): the co-occurrence options, the outline's nearest point with a 40 m
+range floor, and the facing rule per landmark class (weights from
+``benchmarks/bench_signs_floor.py`` on the held-out cities)."""
 
 
 NO_HONESTY: dict[str, Any] = {

@@ -3,8 +3,8 @@
 Issue 14's target for the independent protocol (mean <= 5 m, >= 90 % within 10 m) is only
 reachable if the protocol's observations carry that much information. Here every sighting
 keeps exactly one candidate, its true landmark (the one with the sighting's OSM id; for a
-street, the street-sign landmark of that name nearest to the truth, as
-``tools/fit_sign_visibility.py`` pairs them), so no association can fail. Rows:
+street, the street-sign landmark of that name whose span (:mod:`geosense.signs.spans`) is
+nearest to the read point), so no association can fail. Rows:
 
 * ``read points``: the landmark placed at the protocol's actual read point (truth +
   distance along the true bearing: the node, the nearest point of an area's outline, the
@@ -53,6 +53,7 @@ from geosense.signs.locate import _filter
 from geosense.signs.outlines import HOST, NONE, OWN, STREET, outlines_for_map
 from geosense.signs.particles import estimate_pose
 from geosense.signs.sight import Sight, SightView
+from geosense.signs.spans import spans_for_map
 from geosense.signs.words import CleanReading, Reading
 from geosense.sim.independent import Protocol, ProtocolConfig, draw_pose, read_extract
 
@@ -65,10 +66,19 @@ def _obs(text: str, bearing: float, k: int) -> Observation:
     return Observation(CleanReading(r, (text,)), bearing, np.array([k]), np.array([1.0]))
 
 
+def _span_distance(spans: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``(K,)`` distance (m) from point ``p`` ``(2,)`` to spans ``(K, 2, 2)`` (a place's span
+    is its point)."""
+    a, ab = spans[:, 0], spans[:, 1] - spans[:, 0]
+    t = np.clip(((p - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0.0, 1.0)
+    return np.hypot(*(a + t[:, None] * ab - p).T)
+
+
 def sightings(m: LandmarkMap, osm: Path, poses: int, seed: int) -> list[dict[str, Any]]:
     """Per pose: truth ``xy`` (map frame, m) and its sightings (text, noisy bearing, true
     landmark index or -1, read point ``(2,)`` m)."""
     proto = Protocol(read_extract(osm), ProtocolConfig())
+    spans = spans_for_map(m)
     by_id: dict[str, list[int]] = defaultdict(list)
     by_name: dict[str, list[int]] = defaultdict(list)
     for i, (lid, name, st) in enumerate(zip(m.ids, m.names, m.is_street, strict=True)):
@@ -87,7 +97,7 @@ def sightings(m: LandmarkMap, osm: Path, poses: int, seed: int) -> list[dict[str
             j = -1
             if idx:
                 ia = np.asarray(idx)
-                j = int(ia[np.argmin(np.hypot(*(m.xy[ia] - xy).T))])
+                j = int(ia[np.argmin(_span_distance(spans[ia], read))])
             seen.append(
                 {"text": v["text"], "bearing": float(ph["heading_deg"]), "lm": j, "read": read}
             )

@@ -9,8 +9,10 @@ nearest to the read point), so no association can fail. Rows:
 * ``read points``: the landmark placed at the protocol's actual read point (truth +
   distance along the true bearing: the node, the nearest point of an area's outline, the
   nearest point of the street), reading range 40 m (the protocol's own limit), the default
-  point likelihood: the best any model of where signs hang could do with these bearings
-  (8 deg compass noise, 2-3 signs within 40 m).
+  point likelihood: the floor if the localizer knew where each sign was read (8 deg compass
+  noise, 2-3 signs within 40 m). It does not: an area or a street is read at its point
+  nearest to the walker, which moves with the walker; a SPEC modelling that rule on the map
+  (``outline_nearest_share=1``, ...) is the fairer floor (``docs/signs.md``).
 * ``map points``: the map's point of the true landmark, with the map's reading ranges (the
   default config, no veto: the candidate is given) and with 40 m.
 * ``geometry``, ``geometry + all + street prior``: the map's outlines

@@ -237,16 +237,22 @@ def demoted(a: dict[str, Any], b: dict[str, Any]) -> int:
     )
 
 
-def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, Any]:
+def timing(
+    m: LandmarkMap,
+    cases: list[dict[str, Any]],
+    reps: int,
+    extra: dict[str, SignConfig] | None = None,
+) -> dict[str, Any]:
     """CPU ms per solve of the default, the previous default (before the honesty rules) and
-    the old default, alternating ``reps`` times over the same cases (side by side in one run:
-    shared machines make single timings noisy)."""
+    the old default (and the ``extra`` configurations), alternating ``reps`` times over the
+    same cases (side by side in one run: shared machines make single timings noisy)."""
     cfgs = {
         "default": SignConfig(),
         "previous default": SignConfig().replace(**NO_HONESTY),
         "old default": SignConfig().replace(**OLD_DEFAULT),
         "geometry": SignConfig(visibility="geometry"),
         "geometry + all": SignConfig(visibility="geometry", weighting="all"),
+        **(extra or {}),
     }
     out: dict[str, list[float]] = {k: [] for k in cfgs}
     for _ in range(reps):
@@ -259,7 +265,9 @@ def timing(m: LandmarkMap, cases: list[dict[str, Any]], reps: int) -> dict[str, 
     prev = [a / b for a, b in zip(out["default"], out["previous default"], strict=True)]
     geo = [a / b for a, b in zip(out["geometry"], out["default"], strict=True)]
     geo_all = [a / b for a, b in zip(out["geometry + all"], out["default"], strict=True)]
+    over = {k: [a / b for a, b in zip(out[k], out["default"], strict=True)] for k in (extra or {})}
     return {
+        "ratio_over_default": over,
         "cpu_ms_per_solve": out,
         "ratio_default_over_old": ratio,
         "ratio_default_over_previous": prev,
@@ -290,6 +298,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--configs", default="", help="comma-separated subset of the configs")
     ap.add_argument("--timing", type=int, default=3, help="alternating timing repetitions")
     ap.add_argument("--name", default="signs_protocols", help="results/NAME.json")
+    ap.add_argument(
+        "--timing-configs", default="", help="comma-separated configs added to the timing"
+    )
     args = ap.parse_args(argv)
     cfgs = configs()
     if args.configs:
@@ -314,7 +325,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                     results["cities"][city][label] = r
                     _print(label, r)
         if args.timing:
-            t = timing(m, protocols["independent"] + protocols["current"], args.timing)
+            extra = {k: configs()[k] for k in filter(None, args.timing_configs.split(","))}
+            t = timing(m, protocols["independent"] + protocols["current"], args.timing, extra)
             results["cities"][city]["timing"] = t
             print(
                 f"  timing (CPU ms per solve, alternating): default "
@@ -327,6 +339,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 f"{[round(v, 2) for v in t['ratio_geometry_over_default']]}; geometry + all "
                 f"over the default {[round(v, 2) for v in t['ratio_geometry_all_over_default']]}"
             )
+            for k, v in t["ratio_over_default"].items():
+                print(
+                    f"  timing {k}: {[round(x, 2) for x in t['cpu_ms_per_solve'][k]]} ms, "
+                    f"over the default {[round(x, 2) for x in v]}"
+                )
     save(args.name, results)
     return results
 

@@ -208,7 +208,7 @@ class SignConfig:
         rule since the check was added). With ``visibility = "geometry"`` the reach includes
         an outline's extent, so one huge park among a word's partial matches made every
         candidate of the other words "supported", and ``top_n`` then cut equal candidates
-        (61 exact plates of "Ontario Street") by landmark index (issue 14, Vancouver's
+        (67 exact plates of "Ontario Street") by landmark index (issue 14, Vancouver's
         East/West 21st Avenue at Ontario Street). Not in the paper.
     cooccurrence_weighted:
         Rank candidates before the ``top_n`` cut by the sum, over the other observations, of

@@ -3,6 +3,7 @@ the bearing set they subtend, and the cases the facing veto gets wrong."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -19,6 +20,7 @@ from geosense.signs.outlines import (
     OWN,
     STREET,
     facade_bearing,
+    nearest_bearing,
     outline_bearing,
     outlines_for_map,
 )
@@ -298,3 +300,85 @@ def test_the_street_prior_pins_an_observer_whose_signs_line_up_to_the_street():
         ]
     assert np.mean(errs[True]) < 0.5 * np.mean(errs[False]), errs
     assert max(errs[True]) < 6.0, errs
+
+
+# ------------------------------------------------------------- the outline's nearest point
+def _brute_nearest(x: np.ndarray, verts: np.ndarray) -> np.ndarray:
+    """The point of the closed outline ``verts`` nearest to ``x``, by dense sampling."""
+    ring = np.concatenate([verts, verts[:1]])
+    t = np.linspace(0.0, 1.0, 4001)[:, None]
+    pts = np.concatenate([a + t * (b - a) for a, b in itertools.pairwise(ring)])
+    return pts[np.argmin(np.hypot(*(pts - x).T))]
+
+
+def test_nearest_bearing_points_at_the_outlines_nearest_point_and_keeps_the_rest():
+    rng = np.random.default_rng(11)
+    shapes = [_box(0, 10, 30, 25)[:-1], np.array([[-20.0, 10.0], [20.0, 10.0]])]
+    for verts in shapes:
+        for _ in range(20):
+            x = rng.uniform(-60.0, 60.0, 2)
+            if verts.shape[0] == 4 and 0 < x[0] < 30 and 10 < x[1] < 25:
+                continue  # inside the block: tested below
+            b = rng.uniform(0.0, 2.0 * math.pi, 3)
+            r, w, d, near = nearest_bearing(x, verts, b)
+            r0, w0, d0 = outline_bearing(x, verts, b)
+            assert np.allclose(r, r0) and np.allclose(w, w0) and np.allclose(d, d0)
+            p = _brute_nearest(x, verts)
+            want = np.radians(bearing_deg(x, p))
+            got = (b - near, b + near)  # near is the unsigned angle to that bearing
+            err = np.minimum(*(np.abs((g - want + math.pi) % (2 * math.pi) - math.pi) for g in got))
+            assert np.all(err < 0.02), (x, verts, err)
+            assert abs(float(np.hypot(*(p - x))) - float(d)) < 0.05
+    _, _, d, near = nearest_bearing(np.array([5.0, 15.0]), shapes[0], np.array([1.0, 4.0]))
+    assert float(d) == 0.0 and np.all(near == 0.0)  # from inside: no nearest point to face
+
+
+def test_the_nearest_point_term_pins_an_observer_beside_a_park_corner():
+    """A park is read at its near corner and a shop along another bearing. The flat outline
+    term lets the park's bearing fall anywhere on its (wide) subtended set, so the position
+    along the shop's bearing stays loose; with the share at the nearest point the corner's
+    bearing pins it (seeded runs)."""
+    m = _map(
+        places=[("way/1", "City Park", 0.0, 45.0, 180.0),
+                ("node/2", "Gamma Shoes", 95.0, 25.0, 180.0)],
+        boxes=[],
+        areas=[("way/1", _box(-60, 10, 60, 80))],
+    )  # fmt: skip
+    observer = np.array([80.0, 0.0])
+    reads = _readings(m, observer, [("City Park", (60.0, 10.0)), ("Gamma Shoes", (95.0, 25.0))])
+    base = GEOM.replace(weighting="all", min_mode_support=0, avoid_buildings=False)
+    errs: dict[float, list[float]] = {}
+    for share in (0.0, 1.0):
+        c = base.replace(outline_nearest_share=share)
+        errs[share] = [
+            float(np.hypot(*(locate_signs(m, reads, rng=s, config=c).xy - observer)))
+            for s in range(5)
+        ]
+    assert np.mean(errs[1.0]) < 0.5 * np.mean(errs[0.0]), errs
+    assert max(errs[1.0]) < 5.0, errs
+
+
+# ------------------------------------------------- the per-landmark-class facing switch
+def test_the_class_facing_weight_keeps_a_share_of_a_host_node_facing_away_and_1_is_the_veto():
+    m = _corner_map()
+    observer = np.array([26.0, 32.0])  # the bakery's node faces Main Street, away from here
+    reads = _readings(m, observer, [("Corner Bakery", (20.0, 14.0))])
+    index = MatchIndex.for_map(m)
+    from geosense.signs.words import Reading
+
+    clean = clean_readings([Reading(reads[0]["text"], reads[0]["bearing_deg"])], index.vocab, GEOM)
+    assert outlines_for_map(m).source[0] == HOST
+    p = {}
+    for w in (0.0, 0.44, 1.0):
+        o = associate(clean[0], m, GEOM.replace(host_facing_weight=w))
+        p[w] = float(o.probs[0]) if len(o) else 0.0
+        if len(o):  # the text match, not the facing factor, is what a mode's support counts
+            assert o.match is None or float(o.match[0]) == p[0.0]
+    limit = GEOM.view_limit_deg + GEOM.view_noise_sigmas * GEOM.compass_sigma_deg
+    away = (0.56 / 180.0) / (0.44 / limit + 0.56 / 180.0)  # facing_factor's closed form
+    assert p[0.0] == pytest.approx(1.0)
+    assert p[0.44] == pytest.approx(away, rel=1e-6)
+    assert p[1.0] == 0.0  # weight 1: the paper's veto for this class
+    # a class the weight does not name keeps its candidates whatever it faces
+    own = associate(clean[0], m, GEOM.replace(own_facing_weight=1.0, span_facing_weight=1.0))
+    assert float(own.probs[0]) == pytest.approx(1.0)

@@ -173,6 +173,23 @@ class SignConfig:
         Vancouver 36.0 vs 36.6 m), worse on Moscow's current protocol (3.5 -> 4.2 m), for
         twice the CPU (``docs/signs.md``, "The map as the anchor, continued"). Not in the
         paper.
+    outline_nearest_share, street_nearest_share:
+        With ``"geometry"`` (issue 14, options, 0 = off): the share of a place's own outline's
+        signs (an area, a building that is the place itself) and of a street span's that is
+        read at the outline's point **nearest to the observer** (the park's near edge, the
+        near end of a cross street), a compass-noise Gaussian around the bearing to that
+        point (:func:`~geosense.signs.outlines.nearest_bearing`); the rest of the outline
+        term stays flat over the bearings the outline subtends. Host buildings keep the flat
+        term (a node is read at its point). Not in the paper.
+    host_facing_weight, own_facing_weight, span_facing_weight:
+        With ``"geometry"`` (issue 14, the per-landmark switch; options, 0 = off): the
+        facing rule kept per landmark class as the ``"mixture"`` model's likelihood factor
+        (:func:`~geosense.signs.association.facing_factor`, weight of the facing-consistent
+        term): for a node in or on a building, a place's own outline, a street span. 1 is
+        the paper's veto for that class. Measured on the held-out cities' independent
+        protocol (``benchmarks/bench_signs_floor.py``, true associations, 80 poses each,
+        seed 101, pooled, closed-form ML): 0.44 (180 host nodes), 0.35 (79 own outlines),
+        0.0 (136 streets: 60 % within the limit, chance is 61 %).
     outline_free_points:
         With ``"geometry"``: a landmark without an outline (a node on no building: an
         artwork, a fountain, a kiosk) is read from any direction (no facing veto).
@@ -183,6 +200,23 @@ class SignConfig:
         Before cutting to ``top_n``, keep only candidates that have a candidate of another
         observation within reading range of both (the observer stands within range of every
         sign it read), so chains with hundreds of branches keep the right branch. Not in the paper.
+    cooccurrence_pairwise:
+        The co-occurrence check's distance rule: two candidates support each other when they
+        are within the sum of **their own** farthest reading distances (the second rounded
+        up by at most 25 %, :func:`~geosense.signs.association.reach_class`), not the
+        candidate's own plus the largest of the other observation's. Off by default (the
+        rule since the check was added). With ``visibility = "geometry"`` the reach includes
+        an outline's extent, so one huge park among a word's partial matches made every
+        candidate of the other words "supported", and ``top_n`` then cut equal candidates
+        (67 exact plates of "Ontario Street") by landmark index (issue 14, Vancouver's
+        East/West 21st Avenue at Ontario Street). Not in the paper.
+    cooccurrence_weighted:
+        Rank candidates before the ``top_n`` cut by the sum, over the other observations, of
+        the match probability of their best partner within range (rounded up to 0.01),
+        not by how many observations have any partner: on a street grid every plate of
+        "Ontario Street" has some partial match of "East 21st Avenue" ("East 20th Avenue",
+        ...) at its corner, only the true corner has the exact one. Off by default. Not in
+        the paper.
     max_candidates:
         Cap on candidates per observation before the co-occurrence check (by score).
 
@@ -411,6 +445,11 @@ class SignConfig:
     street_outline_share: float = 0.3
     outline_point_facing: bool = False
     outline_free_points: bool = True
+    outline_nearest_share: float = 0.0
+    host_facing_weight: float = 0.0
+    own_facing_weight: float = 0.0
+    span_facing_weight: float = 0.0
+    street_nearest_share: float = 0.0
     outline_range_tail_m: float = 0.0
     outline_legibility: int = 0
     weighting: Literal["leave_out", "all", "balance"] = "leave_out"
@@ -423,6 +462,8 @@ class SignConfig:
     range_tail_m: float = 20.0
     street_range_tail_m: float = 14.5
     cooccurrence: bool = True
+    cooccurrence_pairwise: bool = False
+    cooccurrence_weighted: bool = False
     max_candidates: int = 20_000
     # particle filter
     n_particles: int = 600
@@ -489,6 +530,11 @@ class SignConfig:
             "outline_share",
             "host_outline_share",
             "street_outline_share",
+            "outline_nearest_share",
+            "street_nearest_share",
+            "host_facing_weight",
+            "own_facing_weight",
+            "span_facing_weight",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")

@@ -93,6 +93,11 @@ def configs() -> dict[str, SignConfig]:
         "default + street spans": SignConfig(street_spans=True),
         "default + ambiguous": SignConfig(flag_ambiguous=True),
         "floor radius (before)": SignConfig(radius_model="floor", radius_floor_m=8.0),
+        "radius before the fix counted": SignConfig().replace(**BEFORE_GPS_RADIUS),
+        "radius without the fix": SignConfig(radius_counts_gps=False),
+        "radius per photo": SignConfig(radius_per_photo=True),
+        "ambiguous quantile only": SignConfig(ambiguous_cover_min=0.0),
+        "ambiguous covers 0.2": SignConfig(ambiguous_cover_min=0.2),
         "paper": SignConfig.paper(),
         "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
     }
@@ -119,6 +124,15 @@ OLD_DEFAULT: dict[str, Any] = {
 """Settings that turn the default back into the previous default (1000 particles, plain GPS
 prior, no tempering of repeated text; the brand-word filter change has no switch). The default
 visibility is the veto again, so ``"visibility": "veto"`` is a no-op kept for clarity."""
+
+
+BEFORE_GPS_RADIUS: dict[str, Any] = {
+    "radius_counts_gps": False,
+    "radius_misfit_m": 16.0,
+    "ambiguous_cover_min": 0.0,
+}
+"""Settings that turn the radius back into the one before the GPS fix counted in the misfit
+(16 m of map-error scale) and an ambiguous answer's radius reached its hypotheses."""
 
 
 def _case(m: LandmarkMap, xy: np.ndarray, readings: list, gps: dict | None) -> dict[str, Any]:

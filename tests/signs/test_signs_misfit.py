@@ -134,3 +134,85 @@ def test_spell_corrected_words_do_not_vouch_for_the_names_they_were_corrected_to
     # words read exactly still vouch: the same two places from their names
     exact = [Reading("New Face", 0.0), Reading("Finland Amber Shop", 90.0)]
     assert locate_signs(m, exact, rng=0).status == "ok"
+
+
+def _fix(m, xy, accuracy_m=10.0):
+    lat, lon = m.frame.to_latlon(float(xy[0]), float(xy[1]))
+    return {"lat": float(lat), "lon": float(lon), "accuracy_m": accuracy_m}
+
+
+def test_a_gps_fix_counts_as_a_two_dimensional_observation():
+    # issue 14, calibration with GPS: a two-sign fix with a GPS prior took the prior factor k
+    # whatever the fix said (its residual and the signs' pulled residuals were not counted)
+    from geosense.signs.misfit import misfit_radius_m
+
+    m = three_sign_map()
+    obs = _readings(m, TRUE_XY)[:2]
+    k = MISFIT.radius_prior_factor
+    near = locate_signs(m, obs, rng=0, config=MISFIT, gps=_fix(m, TRUE_XY))
+    old = MISFIT.replace(radius_counts_gps=False)
+    before = locate_signs(m, obs, rng=0, config=old, gps=_fix(m, TRUE_XY))
+    assert near.status == before.status == "ok"
+    assert before.radius_m == pytest.approx(
+        misfit_radius_m(before.result.radius_m, k, MISFIT.radius_misfit_m)
+    )
+    gxy = np.asarray(TRUE_XY)
+    live = [o for o in near.observations if len(o)]
+    f = radius_factor(m, live, near.result, MISFIT, gxy, 10.0)
+    assert f < 1.0 < k  # two bearings and a fix that agree: redundancy, no map error
+    assert near.radius_m < before.radius_m
+    # the fix's distance enters as its share of chi-square, capped at the filter's gate
+    best = near.result.modes[0].landmarks
+    resid = bearing_residuals_deg(
+        near.result.xy, m.xy[[li for li in best if li >= 0]], [o.bearing_deg for o in live]
+    )
+    z = float(np.hypot(*(near.result.xy - gxy))) / 10.0
+    assert f == pytest.approx(variance_factor(resid, 10.0, k, MISFIT.radius_prior_dof, z))
+    far = radius_factor(m, live, near.result, MISFIT, gxy + np.array([500.0, 0.0]), 10.0)
+    cap = variance_factor(resid, 10.0, k, MISFIT.radius_prior_dof, MISFIT.gps_gate_sigmas)
+    assert far == pytest.approx(cap) and far > 1.0
+
+
+def test_words_of_one_photo_share_its_compass_error():
+    from geosense.signs.misfit import photo_design_factor
+
+    m = three_sign_map()
+    b = bearing_deg(TRUE_XY, m.xy)
+    texts = ("Cafe Java", "VOLKSBANK", "Bäckerei Müller")
+    # the three signs read in one photo, then each in a photo of its own
+    one = [Reading(t, float(x) % 360, image=0) for t, x in zip(texts, b, strict=True)]
+    own = [
+        Reading(t, float(x) % 360, image=i) for i, (t, x) in enumerate(zip(texts, b, strict=True))
+    ]
+    base = SignConfig(radius_model="floor", radius_floor_m=0.0)
+    per = base.replace(radius_per_photo=True)
+    a, c = locate_signs(m, one, rng=0, config=base), locate_signs(m, one, rng=0, config=per)
+    assert c.radius_m == pytest.approx(a.radius_m * np.sqrt(3.0))
+    assert photo_design_factor([0, 0, 0]) == pytest.approx(np.sqrt(3.0))
+    d, e = locate_signs(m, own, rng=0, config=base), locate_signs(m, own, rng=0, config=per)
+    assert e.radius_m == pytest.approx(d.radius_m)  # one reading per photo: independent
+    assert photo_design_factor([0, None, 1]) == 1.0  # a reading without its photo: unknown
+
+
+def test_an_ambiguous_answer_can_cover_its_hypotheses():
+    from geosense.maps import LandmarkMap
+
+    # one name in two places 300 m apart: one sign read, two hypotheses of similar mass
+    m = LandmarkMap.from_arrays(
+        frame=three_sign_map().frame,
+        ids=["node/1", "node/2"],
+        names=["Cafe Java", "Cafe Java"],
+        xy=np.array([[0.0, 20.0], [300.0, 20.0]]),
+        facing_deg=np.full(2, np.nan),
+        range_m=np.full(2, 50.0),
+        kinds=["amenity=cafe", "amenity=cafe"],
+    )
+    obs = [Reading("Cafe Java", 0.0, image=0), Reading("Cafe Java", 2.0, image=1)]
+    plain = locate_signs(m, obs, rng=0, config=SignConfig(ambiguous_cover_min=0.0))
+    cover = locate_signs(m, obs, rng=0)  # the default reaches hypotheses of >= 5 %
+    assert plain.status == cover.status == "ambiguous"
+    far = [h for h in cover.hypotheses if h.probability >= 0.05]
+    assert len(far) >= 2
+    seps = [float(np.hypot(*(np.asarray(m.frame.xy(h.lat, h.lon)) - cover.xy))) for h in far]
+    assert max(seps) > 200.0
+    assert cover.radius_m >= max(seps) > plain.radius_m

@@ -320,8 +320,24 @@ class SignConfig:
         An ``"ambiguous"`` answer's radius (covering its hypotheses, or reaching the GPS fix)
         is the larger of that and this.
     radius_prior_factor, radius_prior_dof, radius_misfit_m:
-        See ``radius_model``: 1.25, 0.1 and 16 m, chosen on the held-out cities
-        (``docs/signs.md``, "Calibration").
+        See ``radius_model``: 1.25, 0.1 and 20 m, chosen on the held-out cities
+        (``docs/signs.md``, "Calibration"; 16 m until the GPS fix counted,
+        ``radius_counts_gps``, refitted with it: "Calibration with a GPS fix").
+    radius_per_photo:
+        The particles' radius times ``sqrt(n / k)`` for the ``n`` readings the answer's mode
+        explains taken in ``k`` distinct photos (when every reading says its photo,
+        :func:`~geosense.signs.misfit.photo_design_factor`): a photo's heading is measured
+        once, so the words of one photo share its compass error and are not independent
+        bearings. No effect on readings without a photo index or one reading per photo.
+        See ``docs/signs.md``, "Calibration with a GPS fix". Not in the paper.
+    radius_counts_gps:
+        With ``radius_model = "misfit"`` and a GPS prior: the fix counts in the variance factor
+        as a 2-D observation of the position (2 more degrees of freedom, its squared distance
+        from the estimate in accuracies, capped at ``gps_gate_sigmas``, added to the sum;
+        :mod:`geosense.signs.misfit`). Issue 14: without it a GPS prior left a two-sign fix
+        at the prior factor and the radius too large (the truth inside it for 81-83 % of the
+        independent protocol's poses with the fix). On by default: chosen on the held-out
+        cities (``docs/signs.md``, "Calibration with a GPS fix"). Not in the paper.
     max_hypotheses:
         Ranked hypotheses reported.
     flag_ambiguous:
@@ -339,6 +355,16 @@ class SignConfig:
         (within 20 m) into "ambiguous" (``docs/signs.md``). Not in the paper.
     ambiguous_below, ambiguous_ratio, ambiguous_separation_m:
         See ``flag_ambiguous``.
+    ambiguous_cover_min:
+        An ``"ambiguous"`` answer's radius reaches (with its own radius) every hypothesis
+        holding at least this share of the posterior, not only the 68 % quantile of their
+        particles, which stays inside the best mode when it holds most of the mass (a Munich
+        image-walk answer 919 m off had a 16 m radius while a hypothesis near the truth was
+        reported). ``0``: the quantile alone (before). 0.05 by default: on the held-out cities
+        it changes no position or status and brings the ambiguous answers' truths inside
+        (Vancouver independent 52 -> 59 %, with GPS 62 -> 67 %, image walks 67 -> 71 %; no
+        other held-out row moves; 0.2 moves less; ``docs/signs.md``, "Calibration with a GPS
+        fix"). Not in the paper.
     min_mode_support:
         Independent signs a mode must rest on to be the answer
         (:func:`~geosense.signs.particles.mode_support`: distinct landmarks explained,
@@ -452,12 +478,15 @@ class SignConfig:
     radius_model: Literal["floor", "misfit"] = "misfit"
     radius_prior_factor: float = 1.25
     radius_prior_dof: float = 0.1
-    radius_misfit_m: float = 16.0
+    radius_misfit_m: float = 20.0
+    radius_counts_gps: bool = True
+    radius_per_photo: bool = False
     max_hypotheses: int = 5
     flag_ambiguous: bool = True
     ambiguous_below: float = 0.0
     ambiguous_ratio: float = 0.5
     ambiguous_separation_m: float = 50.0
+    ambiguous_cover_min: float = 0.05
     min_mode_support: int = 2
     support_min_match: float = 0.5
     support_as_read: bool = True
@@ -549,7 +578,7 @@ class SignConfig:
             raise bad("gps_outlier_prob must be in [0, 1)")
         if self.gps_outlier_sigma_m <= 0:
             raise bad("gps_outlier_sigma_m must be > 0")
-        for name in ("ambiguous_below", "ambiguous_ratio"):
+        for name in ("ambiguous_below", "ambiguous_ratio", "ambiguous_cover_min"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
         if not 0.0 <= self.temper_within_deg <= 180.0:

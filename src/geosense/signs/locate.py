@@ -29,7 +29,12 @@ from geosense.errors import InputError
 from geosense.signs._deprecated import moved
 from geosense.signs.association import MatchIndex, Observation, associate, prune_cooccurrence
 from geosense.signs.config import SignConfig
-from geosense.signs.misfit import bearing_residuals_deg, misfit_radius_m, variance_factor
+from geosense.signs.misfit import (
+    bearing_residuals_deg,
+    misfit_radius_m,
+    photo_design_factor,
+    variance_factor,
+)
 from geosense.signs.observations import (
     GpsFix,
     ObservationSet,
@@ -376,50 +381,71 @@ def doubt(
             f"the best hypothesis rests on {n} independent sign(s)"
             f"{'' if d_gps is None else ' and a GPS fix it does not agree with'}, "
             f"{cfg.min_mode_support} needed; no hypothesis has more",
-            _covering_radius(res, q),
+            _covering_radius(res, q, cfg.ambiguous_cover_min),
         )
     if d_gps is not None and limit is not None and d_gps > limit:
         return Doubt(
             FAR_FROM_GPS,
             f"the answer is {d_gps:.0f} m from the GPS fix (accuracy {gps_accuracy_m:g} m; "
             f"consistent within {limit:.0f} m)",
-            max(_covering_radius(res, q), d_gps),
+            max(_covering_radius(res, q, cfg.ambiguous_cover_min), d_gps),
         )
     why = ambiguity(res, cfg)
     if why is not None:
-        return Doubt(NOT_DOMINANT, why, _covering_radius(res, q))
+        return Doubt(NOT_DOMINANT, why, _covering_radius(res, q, cfg.ambiguous_cover_min))
     return None
 
 
 def radius_factor(
-    m: LandmarkMap, live: Sequence[Observation], res: FilterResult, cfg: SignConfig
+    m: LandmarkMap,
+    live: Sequence[Observation],
+    res: FilterResult,
+    cfg: SignConfig,
+    gps_xy: NDArray[np.float64] | None = None,
+    gps_accuracy_m: float | None = None,
 ) -> float:
     """The answer's *a posteriori* variance factor ``F`` with ``radius_model = "misfit"`` (1
     with ``"floor"``): the factor (:func:`~geosense.signs.misfit.
     variance_factor`) of the best mode's bearing residuals at the estimate, to the map points
-    of the landmarks it associates (``live``: the observations the filter saw, in order)."""
+    of the landmarks it associates (``live``: the observations the filter saw, in order), and,
+    with ``radius_counts_gps``, of the GPS fix the filter used (``gps_xy`` local metres,
+    ``gps_accuracy_m``): its distance in accuracies, at most ``gps_gate_sigmas``."""
     if cfg.radius_model != "misfit" or not res.modes:
         return 1.0
+    z = None
+    if cfg.radius_counts_gps and gps_xy is not None and gps_accuracy_m:
+        d = float(np.hypot(*(res.xy - np.asarray(gps_xy, np.float64))))
+        z = min(d / float(gps_accuracy_m), float(cfg.gps_gate_sigmas))
     best = res.modes[0].landmarks
     pairs = [(o.bearing_deg, li) for o, li in zip(live, best, strict=True) if li >= 0]
-    if not pairs:
+    if not pairs and z is None:
         return float(cfg.radius_prior_factor)
     bearings = np.asarray([b for b, _ in pairs], np.float64)
     lm_xy = np.asarray(m.xy, np.float64)[[li for _, li in pairs]]
-    resid = bearing_residuals_deg(res.xy, lm_xy, bearings)
+    resid = bearing_residuals_deg(res.xy, lm_xy, bearings) if pairs else np.zeros(0)
     return variance_factor(
-        resid, cfg.compass_sigma_deg, cfg.radius_prior_factor, cfg.radius_prior_dof
+        resid, cfg.compass_sigma_deg, cfg.radius_prior_factor, cfg.radius_prior_dof, z
     )
 
 
-def _covering_radius(res: FilterResult, q: float) -> float:
+def _covering_radius(res: FilterResult, q: float, cover_min: float = 0.0) -> float:
     """The ``q`` weighted quantile of the distances of every reported hypothesis' particles
-    from the estimate (metres): a radius that covers the hypotheses, for ambiguous answers."""
+    from the estimate (metres): a radius that covers the hypotheses, for ambiguous answers;
+    with ``cover_min > 0`` (``SignConfig.ambiguous_cover_min``) at least reaching, with its own
+    radius, every hypothesis holding that share of the posterior."""
     sel = res.labels >= 0
     if not sel.any():
         return float(res.radius_m)
     d = np.hypot(*(res.particles[sel] - res.xy).T)
-    return max(float(res.radius_m), weighted_quantile(d, res.weights[sel], q))
+    out = max(float(res.radius_m), weighted_quantile(d, res.weights[sel], q))
+    if cover_min > 0:
+        reach = [
+            float(np.hypot(*(md.xy - res.xy))) + float(md.radius_m)
+            for md in res.modes
+            if md.probability >= cover_min
+        ]
+        out = max([out, *reach])
+    return out
 
 
 def _estimate(
@@ -473,8 +499,10 @@ def _estimate(
             assocs.append(_unmatched(c, o))
     why = doubt(res, cfg, gps_xy, gps_acc)
     base = res.radius_m
+    if cfg.radius_per_photo:  # words of one photo share its compass error
+        base = base * photo_design_factor(_photos(ev, live, res))
     if cfg.radius_model == "misfit":  # the mode's own radius, widened by its misfit
-        f = radius_factor(m, [ev.observations[i] for i in live], res, cfg)
+        f = radius_factor(m, [ev.observations[i] for i in live], res, cfg, gps_xy, gps_acc)
         base = misfit_radius_m(base, f, cfg.radius_misfit_m)
     if why is not None:  # a doubt's radius (covering the hypotheses, reaching the fix) stays
         base = max(base, why.radius_m)
@@ -491,6 +519,16 @@ def _estimate(
         observations=tuple(ev.observations),
         result=res,
     )
+
+
+def _photos(ev: _Evidence, live: Sequence[int], res: FilterResult) -> list[int | None]:
+    """The photo index of each reading the best mode explains (None: not known)."""
+    best = res.modes[0].landmarks if res.modes else ()
+    return [
+        ev.observations[i].reading.reading.image
+        for i, li in zip(live, best, strict=True)
+        if li >= 0
+    ]
 
 
 def _unmatched(c: CleanReading, o: Observation | None) -> Association:

@@ -19,8 +19,14 @@ associations, distinct landmarks and texts of the best mode, and the hypotheses'
 distance; for every other pose not answered "ok", each reading's fate (dropped by a filter, no
 candidate, unexplained, matched) beside the texts its photos showed.
 
+``--world-points`` adds, per configuration, a row solved on a copy of the map whose places'
+points are moved to where the rendered world hung their signs (the dataset's
+``world_signs.jsonl``; streets, buildings and everything else unchanged, the same words): how
+much of the error is the map's points, the bound of what a map-side model of where a sign hangs
+could gain. A diagnostic, never a result.
+
 Run: ``.venv/bin/python benchmarks/bench_signs_honest.py [--cities munich,helsinki]
-[--poses 30] [--seed 5] [--work DIR] [--diagnose]``; writes
+[--poses 30] [--seed 5] [--work DIR] [--diagnose] [--world-points]``; writes
 ``benchmarks/results/signs_honest.json`` (or ``--name``).
 """
 
@@ -240,6 +246,23 @@ def _visible(ds_root: Path) -> dict[int, list[str]]:
     }
 
 
+def world_points_map(m: LandmarkMap, ds_root: Path) -> tuple[LandmarkMap, int]:
+    """A copy of ``m`` whose places (not streets) sit where the rendered world of the dataset
+    hung their signs; and how many were moved."""
+    import dataclasses
+
+    idx = {str(i): k for k, i in enumerate(m.ids)}
+    xy = np.array(m.xy, dtype=np.float64, copy=True)
+    moved = 0
+    for line in (ds_root / "world_signs.jsonl").read_text().splitlines():
+        w = json.loads(line)
+        k = idx.get(w["landmark_id"])
+        if k is not None and not m.is_street[k]:
+            xy[k] = m.frame.xy(w["lat"], w["lon"])
+            moved += 1
+    return dataclasses.replace(m, xy=xy), moved
+
+
 def _print(label: str, r: dict[str, Any]) -> None:
     def f(v: float | None, spec: str) -> str:
         return "-" if v is None else format(v, spec)
@@ -263,6 +286,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--diagnose", action="store_true")
     ap.add_argument("--name", default="signs_honest")
     ap.add_argument("--configs", default="", help="comma-separated subset of the configs")
+    ap.add_argument("--world-points", action="store_true", help="also solve on the world's points")
     args = ap.parse_args(argv)
     from geosense.sim.scenarios import simulate_signs
 
@@ -301,6 +325,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                     )
                 results["cities"][city][label] = row
                 _print(label, row)
+                if args.world_points:
+                    mw, moved = world_points_map(m, ds)
+                    wrow, _ = run(mw, cases, cfg, gps)
+                    wrow["moved_points"] = moved
+                    results["cities"][city][f"{label} [world points]"] = wrow
+                    _print(f"{label} [world points]", wrow)
                 if args.diagnose:
                     vis = _visible(ds)
                     for c, p in zip(cases, per, strict=True):

@@ -334,9 +334,13 @@ def test_a_gps_fix_far_outside_its_accuracy_never_lets_a_far_answer_be_ok(m3):
         est = locate_signs(m3, obs, rng=seed, gps=gps)
         assert est.status == "ambiguous" and est.reason == FAR_FROM_GPS, est.detail
         assert np.hypot(*(est.xy - TRUE_XY)) < 5.0 and est.radius_m >= 190.0
-    # without the consistency check the far answer was "ok" with a radius of a few metres
-    off = locate_signs(m3, obs, rng=0, gps=gps, config=SignConfig(gps_consistency_sigmas=0))
+    # without the consistency check the far answer was "ok" with a radius of a few metres ...
+    blind = SignConfig(gps_consistency_sigmas=0, radius_counts_gps=False)
+    off = locate_signs(m3, obs, rng=0, gps=gps, config=blind)
     assert off.status == "ok" and off.radius_m < 10.0
+    # ... and with the fix counted in the misfit its disagreement widens that radius
+    counted = locate_signs(m3, obs, rng=0, gps=gps, config=SignConfig(gps_consistency_sigmas=0))
+    assert counted.status == "ok" and counted.radius_m > 2.0 * off.radius_m
     # a fix that agrees (30 m off, claiming 20 m) keeps it "ok"
     lat, lon = m3.frame.to_latlon(TRUE_XY[0] + 30.0, TRUE_XY[1])
     ok = locate_signs(m3, obs, rng=0, gps={"lat": float(lat), "lon": float(lon), "accuracy_m": 20})

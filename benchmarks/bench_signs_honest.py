@@ -103,6 +103,7 @@ def configs() -> dict[str, SignConfig]:
         "default + street prior": SignConfig(street_prior=True),
         "default + balance": SignConfig(weighting="balance"),
         "radius before the fix counted": SignConfig().replace(**BEFORE_GPS_RADIUS),
+        "co-occurrence as read": SignConfig(cooccurrence_as_read=True),
         "radius without the fix": SignConfig(radius_counts_gps=False),
         "radius per photo": SignConfig(radius_per_photo=True),
         "ambiguous quantile only": SignConfig(ambiguous_cover_min=0.0),

@@ -94,6 +94,7 @@ def configs() -> dict[str, SignConfig]:
         "default + ambiguous": SignConfig(flag_ambiguous=True),
         "floor radius (before)": SignConfig(radius_model="floor", radius_floor_m=8.0),
         "radius before the fix counted": SignConfig().replace(**BEFORE_GPS_RADIUS),
+        "co-occurrence as read": SignConfig(cooccurrence_as_read=True),
         "radius without the fix": SignConfig(radius_counts_gps=False),
         "radius per photo": SignConfig(radius_per_photo=True),
         "ambiguous quantile only": SignConfig(ambiguous_cover_min=0.0),

@@ -216,3 +216,41 @@ def test_an_ambiguous_answer_can_cover_its_hypotheses():
     seps = [float(np.hypot(*(np.asarray(m.frame.xy(h.lat, h.lon)) - cover.xy))) for h in far]
     assert max(seps) > 200.0
     assert cover.radius_m >= max(seps) > plain.radius_m
+
+
+def test_a_spell_correction_guess_does_not_empty_a_sign_read_as_it_is():
+    # issue 14 (Helsinki image walk, pose 6): "Westerback 1897" read exactly in two photos,
+    # and a distractor "EINGANG" corrected to "finland", whose only candidate is 600 m away:
+    # the co-occurrence check found the two texts incompatible and emptied both
+    from geosense.maps import LandmarkMap
+    from geosense.signs.association import MatchIndex, associate, corrected_guess
+    from geosense.signs.locate import NOT_ENOUGH, WEAK_SUPPORT
+    from geosense.signs.words import clean_readings
+
+    m = LandmarkMap.from_arrays(
+        frame=three_sign_map().frame,
+        ids=["node/1", "node/2"],
+        names=["Westerback 1897", "Finland Amber Shop"],
+        xy=np.array([[0.0, 11.0], [600.0, 0.0]]),
+        facing_deg=np.full(2, np.nan),
+        range_m=np.full(2, 50.0),
+        kinds=["shop=jewelry", "shop=gift"],
+    )
+    obs = [
+        Reading("Westerback 1897", 0.0, image=0),
+        Reading("Westerback 1897", 1.0, image=1),
+        Reading("EINGANG", 90.0, image=1),
+    ]
+    cfg = SignConfig()
+    clean = clean_readings(obs, MatchIndex.for_map(m).vocab, cfg)
+    assert clean[2].corrections == (("eingang", "finland"),)
+    assert corrected_guess(associate(clean[2], m, cfg), cfg)
+    assert not corrected_guess(associate(clean[0], m, cfg), cfg)
+    before = locate_signs(m, obs, rng=0, config=cfg)  # the default: off
+    assert before.status == "unknown" and before.reason == NOT_ENOUGH
+    for seed in range(3):
+        est = locate_signs(m, obs, rng=seed, config=cfg.replace(cooccurrence_as_read=True))
+        # one sign read twice: located, but not a confident answer, and near the sign
+        assert est.status == "ambiguous" and est.reason == WEAK_SUPPORT, est.detail
+        assert np.hypot(*(est.xy - m.xy[0])) <= 50.0
+        assert [a.status for a in est.associations][:2] == ["matched", "matched"]

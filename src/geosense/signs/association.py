@@ -54,6 +54,7 @@ __all__ = [
     "MatchIndex",
     "Observation",
     "associate",
+    "corrected_guess",
     "facing_factor",
     "match_text",
     "prune_cooccurrence",
@@ -577,9 +578,15 @@ def prune_cooccurrence(
         coarse = _coarse_support(observations, live, group, m, rng)
         support_of = _exact_support(observations, live, group, m, rng, coarse)
     n_groups_live = np.bincount(np.asarray(list(group.values())), minlength=len(text_id))
+    guess = {i for i in live if cfg.cooccurrence_as_read and corrected_guess(observations[i], cfg)}
     for i in live:
         o = observations[i]
         if n_groups_live[group[i]] == len(live):  # no observation of another text
+            out[i] = _cut(o, cfg.top_n)
+            continue
+        if i not in guess and all(j in guess for j in live if group[j] != group[i]):
+            # the other texts are spell-correction guesses: they cannot vouch for a place, so
+            # their disagreement cannot empty a reading that matches as read either
             out[i] = _cut(o, cfg.top_n)
             continue
         support = np.zeros(len(o), dtype=np.intp)
@@ -595,6 +602,15 @@ def prune_cooccurrence(
             match=None if o.match is None else o.match[keep][order],
         )
     return out
+
+
+def corrected_guess(o: Observation, cfg: SignConfig) -> bool:
+    """Whether ``o``'s candidates exist only through its spell correction: the reading was
+    corrected and, with ``support_as_read``, its words as read match none of them with at
+    least ``support_min_match`` (``"EINGANG"`` corrected to ``"finland"``: a guess)."""
+    if not (cfg.support_as_read and o.reading.corrections) or o.match is None:
+        return False
+    return not len(o.match) or float(np.max(o.match)) < cfg.support_min_match
 
 
 DENSE_SUPPORT_MAX = 1024

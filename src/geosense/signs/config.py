@@ -183,6 +183,20 @@ class SignConfig:
         Before cutting to ``top_n``, keep only candidates that have a candidate of another
         observation within reading range of both (the observer stands within range of every
         sign it read), so chains with hundreds of branches keep the right branch. Not in the paper.
+    cooccurrence_as_read:
+        In the co-occurrence check, a spell-correction guess (a corrected reading whose words
+        as read match none of its candidates with ``support_min_match``,
+        :func:`~geosense.signs.association.corrected_guess`) cannot empty the other
+        observations: when the only other texts are such guesses, an observation keeps its
+        candidates. A correction may choose candidates but not vouch for them
+        (``support_as_read``), nor veto the signs read as they are: a distractor "EINGANG"
+        corrected to "finland", matched to a statue 600 m away, emptied "Westerback 1897" read
+        exactly twice 11 m away (Helsinki image walk, pose 6). Off by default: on the held-out
+        image walks it locates poses that were "unknown" (Moscow unknown 53 -> 50 %) and helps
+        Vancouver (median 12.0 -> 11.4 m), and it takes Helsinki's unknown share from 13 to
+        10 %, but the pose it adds in Munich (7.6 m off) moves Munich's median from 4.9 to
+        5.1 m, above the issue's 5 m target that the default meets (``docs/signs.md``). Not in
+        the paper.
     max_candidates:
         Cap on candidates per observation before the co-occurrence check (by score).
 
@@ -449,6 +463,7 @@ class SignConfig:
     range_tail_m: float = 20.0
     street_range_tail_m: float = 14.5
     cooccurrence: bool = True
+    cooccurrence_as_read: bool = False
     max_candidates: int = 20_000
     # particle filter
     n_particles: int = 600

@@ -217,6 +217,20 @@ class SignConfig:
         "Ontario Street" has some partial match of "East 21st Avenue" ("East 20th Avenue",
         ...) at its corner, only the true corner has the exact one. Off by default. Not in
         the paper.
+    cooccurrence_as_read:
+        In the co-occurrence check, a spell-correction guess (a corrected reading whose words
+        as read match none of its candidates with ``support_min_match``,
+        :func:`~geosense.signs.association.corrected_guess`) cannot empty the other
+        observations: when the only other texts are such guesses, an observation keeps its
+        candidates. A correction may choose candidates but not vouch for them
+        (``support_as_read``), nor veto the signs read as they are: a distractor "EINGANG"
+        corrected to "finland", matched to a statue 600 m away, emptied "Westerback 1897" read
+        exactly twice 11 m away (Helsinki image walk, pose 6). Off by default: on the held-out
+        image walks it locates poses that were "unknown" (Moscow unknown 53 -> 50 %) and helps
+        Vancouver (median 12.0 -> 11.4 m), and it takes Helsinki's unknown share from 13 to
+        10 %, but the pose it adds in Munich (7.6 m off) moves Munich's median from 4.9 to
+        5.1 m, above the issue's 5 m target that the default meets (``docs/signs.md``). Not in
+        the paper.
     max_candidates:
         Cap on candidates per observation before the co-occurrence check (by score).
 
@@ -354,8 +368,24 @@ class SignConfig:
         An ``"ambiguous"`` answer's radius (covering its hypotheses, or reaching the GPS fix)
         is the larger of that and this.
     radius_prior_factor, radius_prior_dof, radius_misfit_m:
-        See ``radius_model``: 1.25, 0.1 and 16 m, chosen on the held-out cities
-        (``docs/signs.md``, "Calibration").
+        See ``radius_model``: 1.25, 0.1 and 20 m, chosen on the held-out cities
+        (``docs/signs.md``, "Calibration"; 16 m until the GPS fix counted,
+        ``radius_counts_gps``, refitted with it: "Calibration with a GPS fix").
+    radius_per_photo:
+        The particles' radius times ``sqrt(n / k)`` for the ``n`` readings the answer's mode
+        explains taken in ``k`` distinct photos (when every reading says its photo,
+        :func:`~geosense.signs.misfit.photo_design_factor`): a photo's heading is measured
+        once, so the words of one photo share its compass error and are not independent
+        bearings. No effect on readings without a photo index or one reading per photo.
+        See ``docs/signs.md``, "Calibration with a GPS fix". Not in the paper.
+    radius_counts_gps:
+        With ``radius_model = "misfit"`` and a GPS prior: the fix counts in the variance factor
+        as a 2-D observation of the position (2 more degrees of freedom, its squared distance
+        from the estimate in accuracies, capped at ``gps_gate_sigmas``, added to the sum;
+        :mod:`geosense.signs.misfit`). Issue 14: without it a GPS prior left a two-sign fix
+        at the prior factor and the radius too large (the truth inside it for 81-83 % of the
+        independent protocol's poses with the fix). On by default: chosen on the held-out
+        cities (``docs/signs.md``, "Calibration with a GPS fix"). Not in the paper.
     max_hypotheses:
         Ranked hypotheses reported.
     flag_ambiguous:
@@ -373,6 +403,16 @@ class SignConfig:
         (within 20 m) into "ambiguous" (``docs/signs.md``). Not in the paper.
     ambiguous_below, ambiguous_ratio, ambiguous_separation_m:
         See ``flag_ambiguous``.
+    ambiguous_cover_min:
+        An ``"ambiguous"`` answer's radius reaches (with its own radius) every hypothesis
+        holding at least this share of the posterior, not only the 68 % quantile of their
+        particles, which stays inside the best mode when it holds most of the mass (a Munich
+        image-walk answer 919 m off had a 16 m radius while a hypothesis near the truth was
+        reported). ``0``: the quantile alone (before). 0.05 by default: on the held-out cities
+        it changes no position or status and brings the ambiguous answers' truths inside
+        (Vancouver independent 52 -> 59 %, with GPS 62 -> 67 %, image walks 67 -> 71 %; no
+        other held-out row moves; 0.2 moves less; ``docs/signs.md``, "Calibration with a GPS
+        fix"). Not in the paper.
     min_mode_support:
         Independent signs a mode must rest on to be the answer
         (:func:`~geosense.signs.particles.mode_support`: distinct landmarks explained,
@@ -464,6 +504,7 @@ class SignConfig:
     cooccurrence: bool = True
     cooccurrence_pairwise: bool = False
     cooccurrence_weighted: bool = False
+    cooccurrence_as_read: bool = False
     max_candidates: int = 20_000
     # particle filter
     n_particles: int = 600
@@ -493,12 +534,15 @@ class SignConfig:
     radius_model: Literal["floor", "misfit"] = "misfit"
     radius_prior_factor: float = 1.25
     radius_prior_dof: float = 0.1
-    radius_misfit_m: float = 16.0
+    radius_misfit_m: float = 20.0
+    radius_counts_gps: bool = True
+    radius_per_photo: bool = False
     max_hypotheses: int = 5
     flag_ambiguous: bool = True
     ambiguous_below: float = 0.0
     ambiguous_ratio: float = 0.5
     ambiguous_separation_m: float = 50.0
+    ambiguous_cover_min: float = 0.05
     min_mode_support: int = 2
     support_min_match: float = 0.5
     support_as_read: bool = True
@@ -595,7 +639,7 @@ class SignConfig:
             raise bad("gps_outlier_prob must be in [0, 1)")
         if self.gps_outlier_sigma_m <= 0:
             raise bad("gps_outlier_sigma_m must be > 0")
-        for name in ("ambiguous_below", "ambiguous_ratio"):
+        for name in ("ambiguous_below", "ambiguous_ratio", "ambiguous_cover_min"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
         if not 0.0 <= self.temper_within_deg <= 180.0:

@@ -593,3 +593,43 @@ def test_lines_of_sight_reject_a_zoomed_model_seen_through_a_building():
         # both fit a facade (the zoomed one B2's); only lines of sight see B1 in the way
         assert h_zoom.terms["facade"] < 0.1 * kw["settings"].w_facade, h_zoom.terms
         assert (h_zoom.terms["free"] > 1.0) == more, h_zoom.terms
+
+
+def test_pruned_coarse_search_gives_the_full_search_answer(monkeypatch):
+    """The coarse search skips the (mirror, rotation) pairs whose lower bound (compass + the
+    tags' floor) exceeds the refinement's sixth seed: the answer must be the one of the
+    search over every pair, bit for bit, while fewer pairs are searched."""
+    import geosense.photos.anchor as anchor_mod
+
+    real = anchor_mod._coarse_search
+    counts: dict[str, int] = {}
+
+    def run(keep_all: bool, geom, kw, settings):
+        def spy(*a, **k):
+            if keep_all:
+                k = {**k, "keep": 0}
+                a = a[:7]
+            out = real(*a, **k)
+            counts["all" if keep_all else "pruned"] = len(out)
+            return out
+
+        monkeypatch.setattr(anchor_mod, "_coarse_search", spy)
+        return anchor_scene(geom, **kw, settings=settings)
+
+    rng = np.random.default_rng(5)
+    block = [rect(-8, -8, 8, 8)]
+    ang = np.radians(np.arange(0, 360, 45) + 10)
+    cams = np.column_stack([15 * np.cos(ang), 15 * np.sin(ang)])
+    _, tags, rings, headings = scene(block, cams, rng, tag_sigma_m=60.0, map_offset_m=0.5)
+    noisy = (headings + rng.normal(0, 15.0, len(headings))) % 360
+    geom, *_ = scene(block, cams, np.random.default_rng(5), tag_sigma_m=60.0,
+                     map_offset_m=0.5, compass=noisy)  # fmt: skip
+    kw = dict(tag_model_xy=to_model(cams), tag_xy=tags, tag_sigma_m=np.full(len(cams), 60.0),
+              amigo=guess(70.0, 1.3, (8.0, -6.0)), rings=rings)  # fmt: skip
+    full = run(True, geom, kw, AnchorSettings())
+    pruned = run(False, geom, kw, AnchorSettings())
+    assert pruned.status == full.status == "anchored"
+    assert pruned.to_dict() == full.to_dict()
+    assert pruned.sim == full.sim
+    assert pruned.anchors == full.anchors
+    assert counts["pruned"] < 0.7 * counts["all"], counts

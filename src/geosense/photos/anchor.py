@@ -548,6 +548,10 @@ class _Problem:
         self.kappa = kappa_of_sigma(s.compass_sigma_deg)
         self.use_facades = s.facades and len(self.fac) > 0
         self.use_compass = s.compass and len(geom.compass_deg) > 0
+        self.view_phi = {  # the views' model angles (deg), as they are and mirrored
+            f: np.degrees(np.arctan2(v[:, 1], v[:, 0]))
+            for f, v in ((False, geom.view_xy), (True, geom.view_xy * np.array([1.0, -1.0])))
+        }
         self.hs = geom.height_scale if s.height_scale and s.height_scale_sigma > 0 else None
         pins = geom.signs
         self.use_signs = bool(s.signs and pins is not None and len(pins) > 0)
@@ -572,8 +576,7 @@ class _Problem:
     def compass_nll(self, theta_deg: float, reflect: bool) -> float:
         if not self.use_compass:
             return 0.0
-        v = self.g.view_xy * (np.array([1.0, -1.0]) if reflect else 1.0)
-        phi = np.degrees(np.arctan2(v[:, 1], v[:, 0])) + theta_deg
+        phi = self.view_phi[bool(reflect)] + theta_deg
         heading = 90.0 - phi
         d = np.radians(heading - self.g.compass_deg)
         return float(self.kappa * np.sum(1.0 - np.cos(d)))
@@ -613,6 +616,26 @@ class _Problem:
         bbar = (self.w[:, None] * b).sum(axis=0) / W
         spread = float((self.w * ((b - bbar) ** 2).sum(axis=1)).sum())
         return 0.5 * (W * ((np.asarray(c) - bbar) ** 2).sum(axis=-1) + spread)
+
+    def tags_grid(
+        self, A: NDArray[np.float64], off: NDArray[np.float64], c0: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """:meth:`tags_nll` at the grid of centres ``c0 + (off[j], off[i])`` ``(I, J)``
+        (the same numbers, from the separable squares: (off,) metres)."""
+        b = self.tags - self.tm @ A.T
+        W = self.w.sum()
+        bbar = (self.w[:, None] * b).sum(axis=0) / W
+        spread = float((self.w * ((b - bbar) ** 2).sum(axis=1)).sum())
+        dx2 = ((off + c0[0]) - bbar[0]) ** 2
+        dy2 = ((off + c0[1]) - bbar[1]) ** 2
+        return 0.5 * (W * (dx2[None, :] + dy2[:, None]) + spread)
+
+    def tags_floor(self, A: NDArray[np.float64]) -> float:
+        """The least :meth:`tags_nll` over all centres for the linear part ``A``."""
+        b = self.tags - self.tm @ A.T
+        W = self.w.sum()
+        bbar = (self.w[:, None] * b).sum(axis=0) / W
+        return 0.5 * float((self.w * ((b - bbar) ** 2).sum(axis=1)).sum())
 
     def best_centre(self, A: NDArray[np.float64]) -> NDArray[np.float64]:
         b = self.tags - self.tm @ A.T
@@ -695,7 +718,7 @@ def anchor_scene(
         trunc = max(s.facade_trunc_m, 2.0 * s.coarse_res_m)
         coarse = outline_raster(rings or [], c0, half_m, s.coarse_res_m, trunc)
         fine = outline_raster(rings or [], c0, half_m, s.fine_res_m, s.facade_trunc_m)
-    cands = _coarse_search(pb, coarse, thetas, scales, mirrors, c0, search)
+    cands = _coarse_search(pb, coarse, thetas, scales, mirrors, c0, search, s.refine)
     cands.sort(key=lambda h: h.cost)
     seeds = _distinct(cands, s, s.refine)
     refined = [_refine(pb, h, fine, scales[0], scales[-1], c0, search) for h in seeds]
@@ -762,9 +785,13 @@ def _coarse_search(
     mirrors: tuple[bool, ...],
     c0: NDArray[np.float64],
     search: float,
+    keep: int = 0,
 ) -> list[Hypothesis]:
     """The best translation of every (rotation, mirror, scale): FFT cross-correlation of the
-    points' histograms with the rasters (circular, but the valid window never wraps)."""
+    points' histograms with the rasters (circular, but the valid window never wraps).
+    ``keep`` > 0 (the number of seeds :func:`_distinct` will take): only the (mirror,
+    rotation) pairs that can hold one of them are searched (the others are left out of the
+    list); 0: all."""
     out: list[Hypothesis] = []
     if raster is None and pb.use_signs:  # tags + signs (+ compass) over a grid of centres
         res = pb.s.coarse_res_m
@@ -807,54 +834,101 @@ def _coarse_search(
     n = 2 * half + 1
     S = math.floor(search / res)
     K = half - S
-    # zero-padded to a fast FFT length: the valid window (centres within S cells) reads
-    # cells < n only, so the circular correlation never wraps; outside the raster a facade
-    # point costs the truncation (1) and free space is free (0)
-    M = fft.next_fast_len(n, real=True)
     wf_ = pb.s.w_facade / max(len(pb.fac), 1)
     wg_ = pb.s.w_free / max(len(pb.free), 1)
-    D = np.ones((M, M), dtype=np.float32)
-    D[:n, :n] = raster.facade
-    Ins = np.zeros((M, M), dtype=np.float32)
-    Ins[:n, :n] = raster.inside
-    FD, FI = fft.rfft2(D) * np.float32(wf_), fft.rfft2(Ins) * np.float32(wg_)
     off = (np.arange(2 * S + 1) - S) * res
     cy, cx = np.meshgrid(off, off, indexing="ij")
     centres = np.stack([cx + c0[0], cy + c0[1]], axis=-1)  # (2S+1, 2S+1, 2)
     disc = (cx**2 + cy**2) <= search**2
-    n_sc = len(scales)
+    # Per scale, the points' cells lie within e cells of the model's reference (rotation and
+    # mirror keep lengths), so only the raster's central square of 2 (S + e) + 1 cells is
+    # read; each scale correlates over that square alone, zero-padded to a fast FFT length
+    # (the valid window reads cells < L only, so the circular correlation never wraps;
+    # outside the raster a facade point costs the truncation (1), free space is free (0)).
+    r_pts = max(
+        float(np.max(np.linalg.norm(pb.fac, axis=1), initial=0.0)),
+        float(np.max(np.linalg.norm(pb.free, axis=1), initial=0.0)),
+    )
+    per_scale = []
+    for sc in scales:
+        e = min(K, math.ceil(r_pts * float(sc) / res) + 1)
+        lo, L = K - e, 2 * (S + e) + 1
+        M = fft.next_fast_len(L, real=True)
+        D = np.ones((M, M), dtype=np.float32)
+        D[:L, :L] = raster.facade[lo : lo + L, lo : lo + L]
+        Ins = np.zeros((M, M), dtype=np.float32)
+        Ins[:L, :L] = raster.inside[lo : lo + L, lo : lo + L]
+        FDI = np.stack([fft.rfft2(D) * np.float32(wf_), fft.rfft2(Ins) * np.float32(wg_)])
+        per_scale.append((e, L, M, FDI, np.zeros((2, M, M), dtype=np.float32)))
+    # the facade and the free-space points in one histogram of two planes
+    pts = np.vstack([pb.fac, pb.free])
+    plane = np.repeat(np.arange(2, dtype=np.int64), [len(pb.fac), len(pb.free)])
+    outside = np.where(disc, 0.0, np.inf)  # centres beyond the search radius
 
-    def hist_into(out: NDArray[np.float64], q: NDArray[np.float64]) -> None:
-        k = np.rint(q / res).astype(np.int64) + K
-        ok = (k >= 0).all(axis=1) & (k < n).all(axis=1)
-        k = k[ok]
-        out.reshape(-1)[:] = np.bincount(k[:, 1] * M + k[:, 0], minlength=M * M)
+    def one(f: bool, th: float) -> list[Hypothesis]:
+        comp = pb.compass_nll(th, f)
+        hyps = []
+        for k, sc in enumerate(scales):
+            A = _linear(math.radians(th), float(sc), f)
+            e, L, M, FDI, H = per_scale[k]
+            q = np.rint((pts @ A.T) / res).astype(np.int64) + e
+            ok = (q >= 0).all(axis=1) & (q < L).all(axis=1)
+            flat = (plane[ok] * L + q[ok, 1]) * L + q[ok, 0]
+            H[:, :L, :L] = np.bincount(flat, minlength=2 * L * L).reshape(2, L, L)
+            FH = fft.rfft2(H, axes=(-2, -1))
+            np.conjugate(FH, out=FH)
+            FH *= FDI
+            corr = fft.irfft2(FH[0] + FH[1], s=(M, M))[: 2 * S + 1, : 2 * S + 1]
+            total = corr + pb.tags_grid(A, off, c0)
+            sg = pb.signs_nll(A, centres) if pb.use_signs else None
+            if sg is not None:
+                total += sg
+            total += outside
+            i, j = np.unravel_index(int(np.argmin(total)), total.shape)
+            tg = float(pb.tags_nll(A, centres[i, j]))
+            sn = pb.scale_nll(float(sc))
+            terms = {"tags": tg, "compass": comp, "map": float(corr[i, j]), "scale": sn}
+            if sg is not None:
+                terms["signs"] = float(sg[i, j])
+            hyps.append(Hypothesis(
+                th, float(sc), f, centres[i, j].copy(), float(total[i, j]) + comp + sn, terms,
+            ))  # fmt: skip
+        return hyps
 
-    H = np.zeros((n_sc, 2, M, M), dtype=np.float32)
-    for f in mirrors:
-        for th in thetas:
-            comp = pb.compass_nll(float(th), f)
-            As = [_linear(math.radians(th), float(sc), f) for sc in scales]
-            for k, A in enumerate(As):
-                hist_into(H[k, 0], pb.fac @ A.T)
-                hist_into(H[k, 1], pb.free @ A.T)
-            FH = np.conj(fft.rfft2(H, axes=(-2, -1)))
-            spec = FH[:, 0] * FD + FH[:, 1] * FI
-            corr = fft.irfft2(spec, s=(M, M), axes=(-2, -1))[:, : 2 * S + 1, : 2 * S + 1]
-            for k, A in enumerate(As):
-                sg = pb.signs_nll(A, centres) if pb.use_signs else 0.0
-                total = np.where(disc, corr[k] + pb.tags_nll(A, centres) + sg, np.inf)
-                i, j = np.unravel_index(int(np.argmin(total)), total.shape)
-                tg = float(pb.tags_nll(A, centres[i, j]))
-                sn = pb.scale_nll(float(scales[k]))
-                terms = {"tags": tg, "compass": comp, "map": float(corr[k, i, j]), "scale": sn}
-                if pb.use_signs:
-                    terms["signs"] = float(np.asarray(sg)[i, j])
-                out.append(Hypothesis(
-                    float(th), float(scales[k]), f, centres[i, j].copy(),
-                    float(total[i, j]) + comp + sn, terms,
-                ))  # fmt: skip
-    return out
+    combos = [(f, float(th)) for f in mirrors for th in thetas]
+    done: dict[int, list[Hypothesis]] = {}
+    if keep <= 0:
+        for c, (f, th) in enumerate(combos):
+            done[c] = one(f, th)
+        return [h for c in sorted(done) for h in done[c]]
+    # Pruning that cannot change the answer: every term is >= 0 (the map's rasters, the
+    # signs), the tags' term is at least its value at the best centre, so a (mirror,
+    # rotation) costs at least its compass term plus that floor (minus a margin for the
+    # float32 correlation's rounding). Rotations are visited from the lowest bound up; once
+    # ``keep`` distinct hypotheses (the refinement's seeds, :func:`_distinct`) cost less than
+    # every unvisited bound, the unvisited ones cannot be seeds nor suppress one.
+    lbs = np.array([
+        pb.compass_nll(th, f) - 0.05 + min(
+            pb.tags_floor(_linear(math.radians(th), float(sc), f)) + pb.scale_nll(float(sc))
+            for sc in scales
+        )
+        for f, th in combos
+    ])  # fmt: skip
+    bound = math.inf
+    for n, c in enumerate(np.argsort(lbs, kind="stable").tolist()):
+        if lbs[c] > bound or n % 16 == 15:
+            bound = _kth_cost([h for c2 in sorted(done) for h in done[c2]], pb.s, keep)
+            if lbs[c] > bound:
+                break
+        done[c] = one(*combos[c])
+    return [h for c in sorted(done) for h in done[c]]
+
+
+def _kth_cost(hs: list[Hypothesis], s: AnchorSettings, k: int) -> float:
+    """The cost of the ``k``-th hypothesis :func:`_distinct` keeps of ``hs`` sorted by cost
+    (``inf`` when fewer than ``k`` are distinct)."""
+    kept = _distinct(sorted(hs, key=lambda h: h.cost), s, k)
+    return kept[-1].cost if len(kept) == k else math.inf
 
 
 def _distinct(hs: list[Hypothesis], s: AnchorSettings, k: int) -> list[Hypothesis]:

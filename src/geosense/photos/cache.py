@@ -16,6 +16,7 @@ it is removed (with one warning when damaged) and rebuilt by the next query that
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import os
@@ -33,22 +34,27 @@ from geosense.photos.index import PhotoIndex
 from geosense.photos.sfm import SceneModel, level_rotation, scene_key
 
 __all__ = [
+    "FAILED_SFM_FORMAT",
     "SCENE_FORMAT",
     "SCENE_VERSION",
     "cached_scenes",
+    "failed_sfm_key",
     "find_cached_scene",
     "freeze_scene_cache",
     "load_cached_scene",
     "load_scene",
+    "record_failed_sfm",
     "save_scene",
     "scene_key",
     "scene_keys",
+    "sfm_failed_before",
 ]
 
 log = logging.getLogger(__name__)
 
 SCENE_FORMAT = "geosense-scene"
 SCENE_VERSION = 2
+FAILED_SFM_FORMAT = "geosense-failed-sfm"
 
 _warned: set[str] = set()
 
@@ -252,3 +258,37 @@ def load_cached_scene(idx: PhotoIndex, key: str) -> SceneModel | None:
         if folder.exists():
             _discard(idx, folder, "damaged")
         return None
+
+
+# ------------------------------------------------------------------------ failed reconstructions
+
+
+def failed_sfm_key(names: list[str], query_sha256: str, *, seed: int, mapper_threads: int) -> str:
+    """Key of one reconstruction attempt: the cluster's photos (order-free), the query's
+    content and the settings that decide the mapping's outcome (seeded, so the same key
+    gives the same result)."""
+    doc = {"names": sorted(names), "query_sha256": query_sha256, "seed": int(seed),
+           "mapper_threads": int(mapper_threads)}  # fmt: skip
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:24]
+
+
+def sfm_failed_before(idx: PhotoIndex, key: str) -> bool:
+    """Whether the reconstruction ``key`` (:func:`failed_sfm_key`) failed before and was
+    recorded in ``INDEX/failed/<key>.json`` (an unreadable record counts as none)."""
+    try:
+        d = json.loads((idx.root / "failed" / f"{key}.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        return False
+    return isinstance(d, dict) and d.get("format") == FAILED_SFM_FORMAT and d.get("key") == key
+
+
+def record_failed_sfm(idx: PhotoIndex, key: str, names: list[str], query_sha256: str) -> Path:
+    """Remember that the reconstruction ``key`` failed (``INDEX/failed/<key>.json``, written
+    atomically), so the same query on the same cluster does not run it again."""
+    folder = idx.root / "failed"
+    with index_lock(idx.root):
+        folder.mkdir(exist_ok=True)
+    return write_json(folder / f"{key}.json", {
+        "format": FAILED_SFM_FORMAT, "version": 1, "key": key, "names": sorted(names),
+        "query_sha256": query_sha256,
+    })  # fmt: skip

@@ -306,6 +306,8 @@ class _Result:
     def scene(self, pose: ScenePose) -> None:
         if pose.extra_photos:
             self.details["register_extra_photos"] = list(pose.extra_photos)
+        if pose.failed_before:
+            self.details["sfm_failed_before"] = True
         if pose.scene is None:
             return
         self.details.update(

@@ -16,7 +16,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from geosense.photos.cache import find_cached_scene, load_cached_scene, save_scene
+from geosense.photos.cache import (
+    failed_sfm_key,
+    find_cached_scene,
+    load_cached_scene,
+    record_failed_sfm,
+    save_scene,
+    sfm_failed_before,
+)
 from geosense.photos.cluster import Cluster
 from geosense.photos.colmap import quiet_colmap, seed_colmap
 from geosense.photos.config import PhotoConfig
@@ -56,6 +63,8 @@ class ScenePose:
     scene: SceneModel | None
     registration: Registration | None
     extra_photos: tuple[str, ...] = ()
+    failed_before: bool = False
+    """SfM was not run: this query's reconstruction of this cluster failed before."""
 
 
 def registration_in_model(rec: Any, image_name: str) -> Registration | None:
@@ -217,10 +226,20 @@ def locate_in_scene(
         if scene is not None:
             log.info("query did not register into cached scene %s; reconstructing", scene.key)
         qname = query_image_name(retrieval.query_sha256)
+        fkey = (
+            failed_sfm_key(cluster.reconstruct, retrieval.query_sha256, seed=config.seed,
+                           mapper_threads=config.mapper_threads)
+            if config.use_cache else None
+        )  # fmt: skip
+        if fkey is not None and sfm_failed_before(idx, fkey):
+            timer.lap("failed_sfm_s")
+            return ScenePose(None, None, extra, failed_before=True)
         scene = build_scene(
             idx, cluster.reconstruct, query=q, query_name=qname, seed=config.seed,
             mapper_threads=config.mapper_threads,
         )  # fmt: skip
+        if scene is None and fkey is not None:
+            record_failed_sfm(idx, fkey, cluster.reconstruct, retrieval.query_sha256)
         if scene is not None:
             if config.use_cache:
                 save_scene(idx, scene)

@@ -1,0 +1,68 @@
+"""A reconstruction that failed is remembered in the index (``INDEX/failed/``): the same query
+on the same cluster answers "structure-from-motion failed" again without running SfM."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image, ImageDraw, ImageFilter
+
+from geosense.photos.cache import failed_sfm_key
+from geosense.photos.config import IndexConfig, PhotoConfig
+from geosense.photos.index import build_index
+from geosense.photos.locate import geotag_photo
+
+
+def _one_view(rng: np.random.Generator) -> Image.Image:
+    """A textured 640x480 view; every photo below is this view, so the cameras share one
+    centre and nothing can be triangulated: COLMAP's mapper finds no initial pair."""
+    img = Image.fromarray(rng.integers(0, 255, (480, 640), dtype=np.uint8))
+    img = img.filter(ImageFilter.GaussianBlur(2)).convert("RGB")
+    d = ImageDraw.Draw(img)
+    for _ in range(150):
+        x, y = (int(v) for v in rng.integers(0, 600, 2))
+        w, h = (int(v) for v in rng.integers(8, 50, 2))
+        d.rectangle([x, y, x + w, y + h], fill=tuple(int(v) for v in rng.integers(0, 255, 3)))
+    return img
+
+
+@pytest.mark.slow
+def test_a_failed_reconstruction_is_not_run_again(tmp_path):
+    img = _one_view(np.random.default_rng(0))
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    rows = ["name,lat,lon,accuracy_m"]
+    for i in range(7):  # other JPEG qualities: other files (the query is not one of them)
+        img.save(photos / f"p{i:02d}.jpg", quality=80 + 2 * i)
+        rows.append(f"p{i:02d}.jpg,{60.17 + 1e-5 * i:.7f},{24.94 + 1e-5 * (i % 3):.7f},10")
+    (tmp_path / "gps.csv").write_text("\n".join(rows) + "\n")
+    query = tmp_path / "query.jpg"
+    img.save(query, quality=79)
+    idx = build_index(photos, tmp_path / "index", gps_csv=tmp_path / "gps.csv",
+                      config=IndexConfig(max_image_size=640))  # fmt: skip
+
+    first = geotag_photo(idx, query)
+    assert first.status == "unknown"
+    assert first.reason == "structure-from-motion failed for the cluster"
+    assert "reconstruct_s" in first.details["timing"]
+    assert "sfm_failed_before" not in first.details
+    records = sorted((tmp_path / "index" / "failed").glob("*.json"))
+    assert len(records) == 1
+    rec = json.loads(records[0].read_text())
+    assert rec["format"] == "geosense-failed-sfm" and len(rec["names"]) == 7
+
+    again = geotag_photo(idx, query)
+    assert (again.status, again.reason) == (first.status, first.reason)
+    assert again.details["sfm_failed_before"] is True
+    assert "reconstruct_s" not in again.details["timing"]
+    assert again.details["timing"]["failed_sfm_s"] < 1.0
+
+    # another seed is another attempt (not the recorded one); without the cache nothing is
+    # read or written
+    assert failed_sfm_key(rec["names"], rec["query_sha256"], seed=1, mapper_threads=1) != rec["key"]
+    amigo = geotag_photo(idx, query, config=PhotoConfig(use_cache=False))
+    assert "reconstruct_s" in amigo.details["timing"]
+    assert amigo.reason == first.reason
+    assert len(list((tmp_path / "index" / "failed").glob("*.json"))) == 1

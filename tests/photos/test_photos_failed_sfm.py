@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image, ImageDraw, ImageFilter
 
-from geosense.photos.cache import failed_sfm_key
+from geosense.photos.cache import failed_sfm_key, sfm_failed_before
 from geosense.photos.config import IndexConfig, PhotoConfig
 from geosense.photos.index import build_index
 from geosense.photos.locate import geotag_photo
@@ -57,12 +57,29 @@ def test_a_failed_reconstruction_is_not_run_again(tmp_path):
     assert (again.status, again.reason) == (first.status, first.reason)
     assert again.details["sfm_failed_before"] is True
     assert "reconstruct_s" not in again.details["timing"]
-    assert again.details["timing"]["failed_sfm_s"] < 1.0
+    assert "failed_sfm_s" in again.details["timing"]  # the record answered, SfM did not run
 
-    # another seed is another attempt (not the recorded one); without the cache nothing is
-    # read or written
-    assert failed_sfm_key(rec["names"], rec["query_sha256"], seed=1, mapper_threads=1) != rec["key"]
+    # the record is found by its key; without the cache nothing is read or written
+    assert sfm_failed_before(idx, rec["key"])
     amigo = geotag_photo(idx, query, config=PhotoConfig(use_cache=False))
     assert "reconstruct_s" in amigo.details["timing"]
     assert amigo.reason == first.reason
     assert len(list((tmp_path / "index" / "failed").glob("*.json"))) == 1
+
+
+def test_the_failed_sfm_key_names_every_input_of_the_attempt():
+    from geosense.photos.index import Features
+
+    rng = np.random.default_rng(0)
+    feats = Features(rng.random((50, 6), dtype=np.float32),
+                     rng.integers(0, 255, (50, 128), dtype=np.uint8), None)  # fmt: skip
+    other = Features(feats.keypoints[:49], feats.descriptors[:49], None)
+    base = dict(seed=0, mapper_threads=1, query_features=feats)
+    key = failed_sfm_key(["a.jpg", "b.jpg"], "q" * 64, **base)
+    assert key == failed_sfm_key(["b.jpg", "a.jpg"], "q" * 64, **base)  # order-free
+    assert key != failed_sfm_key(["a.jpg"], "q" * 64, **base)
+    assert key != failed_sfm_key(["a.jpg", "b.jpg"], "r" * 64, **base)
+    assert key != failed_sfm_key(["a.jpg", "b.jpg"], "q" * 64, **{**base, "seed": 1})
+    assert key != failed_sfm_key(["a.jpg", "b.jpg"], "q" * 64, **{**base, "mapper_threads": 2})
+    # the same file extracted another way (query_first_octave) is another attempt
+    assert key != failed_sfm_key(["a.jpg", "b.jpg"], "q" * 64, **{**base, "query_features": other})

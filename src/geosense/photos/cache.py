@@ -263,12 +263,32 @@ def load_cached_scene(idx: PhotoIndex, key: str) -> SceneModel | None:
 # ------------------------------------------------------------------------ failed reconstructions
 
 
-def failed_sfm_key(names: list[str], query_sha256: str, *, seed: int, mapper_threads: int) -> str:
-    """Key of one reconstruction attempt: the cluster's photos (order-free), the query's
-    content and the settings that decide the mapping's outcome (seeded, so the same key
-    gives the same result)."""
-    doc = {"names": sorted(names), "query_sha256": query_sha256, "seed": int(seed),
-           "mapper_threads": int(mapper_threads)}  # fmt: skip
+def failed_sfm_key(
+    names: list[str],
+    query_sha256: str,
+    *,
+    seed: int,
+    mapper_threads: int,
+    query_features: Any = None,
+) -> str:
+    """Key of one reconstruction attempt: the cluster's photos (order-free; their features are
+    the index's), the query's content and the features SfM is given for it
+    (``query_features``, a :class:`~geosense.photos.index.Features`: they depend on
+    ``query_first_octave`` and its fallback, not only on the file), the settings that decide
+    the mapping's outcome (seeded, so the same key gives the same result) and the pycolmap
+    version (another COLMAP may succeed where this one failed)."""
+    import pycolmap
+
+    doc: dict[str, Any] = {"names": sorted(names), "query_sha256": query_sha256,
+                           "seed": int(seed), "mapper_threads": int(mapper_threads),
+                           "pycolmap": str(getattr(pycolmap, "__version__", "?"))}  # fmt: skip
+    if query_features is not None:
+        h = hashlib.sha256()
+        for a in (query_features.keypoints, query_features.descriptors):
+            arr = np.ascontiguousarray(a)
+            h.update(f"{arr.dtype}{arr.shape}".encode())
+            h.update(arr.tobytes())
+        doc["query_features"] = h.hexdigest()
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:24]
 
 

@@ -228,7 +228,7 @@ def locate_in_scene(
         qname = query_image_name(retrieval.query_sha256)
         fkey = (
             failed_sfm_key(cluster.reconstruct, retrieval.query_sha256, seed=config.seed,
-                           mapper_threads=config.mapper_threads)
+                           mapper_threads=config.mapper_threads, query_features=q)
             if config.use_cache else None
         )  # fmt: skip
         if fkey is not None and sfm_failed_before(idx, fkey):

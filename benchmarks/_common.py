@@ -43,6 +43,25 @@ def answer_summary(error_m: Any, radius_m: Any, status: Any) -> dict[str, Any]:
     }
 
 
+def true_landmarks(m: Any) -> Any:
+    """For the independent protocol's sightings (``geosense.sim.independent``): a function
+    giving the indices of the map ``m``'s landmarks a sighting ``v`` can be (a street plate:
+    every landmark of its name; a place: the landmarks of its OSM id; [] if none)."""
+    from collections import defaultdict
+
+    by_id: dict[str, list[int]] = defaultdict(list)
+    by_name: dict[str, list[int]] = defaultdict(list)
+    for i, (lid, name, st) in enumerate(zip(m.ids, m.names, m.is_street, strict=True)):
+        (by_name[str(name)] if st else by_id[str(lid)]).append(i)
+
+    def of(v: dict[str, Any]) -> list[int]:
+        if v["kind"] == "highway":
+            return by_name.get(v["text"], [])
+        return by_id.get(v["landmark_id"], [])
+
+    return of
+
+
 def save(name: str, results: dict[str, Any]) -> Path:
     """Write ``benchmarks/results/<name>.json`` with machine info; return its path."""
     from geosense import __version__

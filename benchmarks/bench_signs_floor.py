@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import answer_summary, save, shared_data
+from _common import answer_summary, save, shared_data, true_landmarks
 from bench_signs_protocols import CITIES, HELD_OUT
 from bench_signs_sweep import parse_spec
 
@@ -81,10 +81,7 @@ def sightings(m: LandmarkMap, osm: Path, poses: int, seed: int) -> list[dict[str
     landmark index or -1, read point ``(2,)`` m)."""
     proto = Protocol(read_extract(osm), ProtocolConfig())
     spans = spans_for_map(m)
-    by_id: dict[str, list[int]] = defaultdict(list)
-    by_name: dict[str, list[int]] = defaultdict(list)
-    for i, (lid, name, st) in enumerate(zip(m.ids, m.names, m.is_street, strict=True)):
-        (by_name[str(name)] if st else by_id[str(lid)]).append(i)
+    candidates = true_landmarks(m)
     out = []
     for pid in range(poses):
         r = draw_pose(proto, pid, seed)
@@ -92,8 +89,7 @@ def sightings(m: LandmarkMap, osm: Path, poses: int, seed: int) -> list[dict[str
         seen = []
         for ph in r["photos"]:
             v = ph["visible"][0]
-            street = v["kind"] == "highway"
-            idx = by_name.get(v["text"], []) if street else by_id.get(v["landmark_id"], [])
+            idx = candidates(v)
             b = math.radians(float(v["true_bearing_deg"]))
             read = xy + float(v["distance_m"]) * np.array([math.sin(b), math.cos(b)])
             j = -1

@@ -44,7 +44,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import answer_summary, save, shared_data
-from bench_signs_protocols import BEFORE_GPS_RADIUS, NO_HONESTY, SWITCH_CONFIGS
+from bench_signs_protocols import NO_HONESTY, RADIUS_CONFIGS, SWITCH_CONFIGS
 
 from geosense.maps import LandmarkMap
 from geosense.osm.build import build_map
@@ -103,12 +103,7 @@ def configs() -> dict[str, SignConfig]:
         "default + street prior": SignConfig(street_prior=True),
         "default + balance": SignConfig(weighting="balance"),
         **SWITCH_CONFIGS,
-        "radius before the fix counted": SignConfig().replace(**BEFORE_GPS_RADIUS),
-        "co-occurrence as read": SignConfig(cooccurrence_as_read=True),
-        "radius without the fix": SignConfig(radius_counts_gps=False),
-        "radius per photo": SignConfig(radius_per_photo=True),
-        "ambiguous quantile only": SignConfig(ambiguous_cover_min=0.0),
-        "ambiguous covers 0.2": SignConfig(ambiguous_cover_min=0.2),
+        **RADIUS_CONFIGS,
     }
 
 

@@ -93,12 +93,7 @@ def configs() -> dict[str, SignConfig]:
         "default + street spans": SignConfig(street_spans=True),
         "default + ambiguous": SignConfig(flag_ambiguous=True),
         "floor radius (before)": SignConfig(radius_model="floor", radius_floor_m=8.0),
-        "radius before the fix counted": SignConfig().replace(**BEFORE_GPS_RADIUS),
-        "co-occurrence as read": SignConfig(cooccurrence_as_read=True),
-        "radius without the fix": SignConfig(radius_counts_gps=False),
-        "radius per photo": SignConfig(radius_per_photo=True),
-        "ambiguous quantile only": SignConfig(ambiguous_cover_min=0.0),
-        "ambiguous covers 0.2": SignConfig(ambiguous_cover_min=0.2),
+        **RADIUS_CONFIGS,
         "paper": SignConfig.paper(),
         "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
         **SWITCH_CONFIGS,
@@ -154,6 +149,16 @@ BEFORE_GPS_RADIUS: dict[str, Any] = {
 }
 """Settings that turn the radius back into the one before the GPS fix counted in the misfit
 (16 m of map-error scale) and an ambiguous answer's radius reached its hypotheses."""
+
+RADIUS_CONFIGS: dict[str, SignConfig] = {
+    "radius before the fix counted": SignConfig().replace(**BEFORE_GPS_RADIUS),
+    "co-occurrence as read": SignConfig(cooccurrence_as_read=True),
+    "radius without the fix": SignConfig(radius_counts_gps=False),
+    "radius per photo": SignConfig(radius_per_photo=True),
+    "ambiguous quantile only": SignConfig(ambiguous_cover_min=0.0),
+    "ambiguous covers 0.2": SignConfig(ambiguous_cover_min=0.2),
+}
+"""The radius pass's configurations (issue 14, calibration with a GPS fix), in both sign benches."""
 
 
 def _case(m: LandmarkMap, xy: np.ndarray, readings: list, gps: dict | None) -> dict[str, Any]:

@@ -34,14 +34,13 @@ import argparse
 import json
 import math
 import sys
-from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
-from _common import save, shared_data  # noqa: E402
+from _common import save, shared_data, true_landmarks  # noqa: E402
 
 from geosense.geo import angle_diff_deg, bearing_deg  # noqa: E402
 from geosense.osm.build import build_map  # noqa: E402
@@ -64,10 +63,7 @@ def pairs(city: str, poses: int, seed: int) -> dict[str, np.ndarray]:
     m = build_map(osm)
     proto = Protocol(read_extract(osm), ProtocolConfig())
     spans = spans_for_map(m)
-    by_id: dict[str, list[int]] = defaultdict(list)
-    by_name: dict[str, list[int]] = defaultdict(list)
-    for i, (lid, name, st) in enumerate(zip(m.ids, m.names, m.is_street, strict=True)):
-        (by_name[str(name)] if st else by_id[str(lid)]).append(i)
+    candidates = true_landmarks(m)
     rows = []
     for pid in range(poses):
         r = draw_pose(proto, pid, seed)
@@ -75,7 +71,7 @@ def pairs(city: str, poses: int, seed: int) -> dict[str, np.ndarray]:
         for ph in r["photos"]:
             v = ph["visible"][0]
             street = v["kind"] == "highway"
-            idx = by_name.get(v["text"], []) if street else by_id.get(v["landmark_id"], [])
+            idx = candidates(v)
             if not idx:
                 continue
             idx_a = np.asarray(idx)

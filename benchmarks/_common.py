@@ -14,6 +14,16 @@ REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results"
 
 
+EXTRACTS = {
+    "munich": "munich_altstadt.osm.pbf",
+    "helsinki": "helsinki.osm.pbf",
+    "vancouver": "vancouver.osm.pbf",
+    "moscow": "moscow_kitaygorod.osm.pbf",
+}
+"""The OpenStreetMap extracts under ``../shared/data/osm`` by city: Munich and Helsinki are the
+reported cities, Vancouver and Moscow the held-out ones on which settings are chosen."""
+
+
 def shared_data() -> Path:
     """``../shared/data`` (or ``$GEOSENSE_SHARED_DATA``); exits with a message when absent."""
     d = Path(os.environ.get("GEOSENSE_SHARED_DATA", REPO.parent / "shared" / "data"))
@@ -41,6 +51,20 @@ def answer_summary(error_m: Any, radius_m: Any, status: Any) -> dict[str, Any]:
         "ok_far_confident": int(np.sum((st == "ok") & ok & (e > 50) & (r < 50))),
         "max_error_m": float(np.nanmax(e)) if ok.any() else None,
     }
+
+
+def independent_poses(m: Any, osm: Path, n: int, seed: int) -> Any:
+    """The first ``n`` poses of the independent protocol (``geosense.sim.independent``) drawn
+    from the raw extract ``osm`` with ``seed``: per pose ``(xy, record)``, the truth ``(2,)``
+    in ``m``'s local frame (metres) and the protocol's record (``photos``, ``gps``, ...)."""
+    import numpy as np
+
+    from geosense.sim.independent import Protocol, ProtocolConfig, draw_pose, read_extract
+
+    proto = Protocol(read_extract(osm), ProtocolConfig())
+    for pid in range(n):
+        r = draw_pose(proto, pid, seed)
+        yield np.asarray(m.frame.xy(r["lat"], r["lon"]), np.float64), r
 
 
 def true_landmarks(m: Any) -> Any:

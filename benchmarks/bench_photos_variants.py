@@ -38,14 +38,9 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import cached_photo_case, save, shared_data
+from _common import EXTRACTS, cached_photo_case, save, shared_data
 
-CITIES = {
-    "munich": "munich_altstadt.osm.pbf",
-    "helsinki": "helsinki.osm.pbf",
-    "vancouver": "vancouver.osm.pbf",
-    "moscow": "moscow_kitaygorod.osm.pbf",
-}
+CITIES = EXTRACTS
 
 # AnchorSettings overrides per variant (``{}`` = the default)
 VARIANTS: dict[str, dict[str, Any]] = {

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import answer_summary, save, shared_data, true_landmarks
+from _common import answer_summary, independent_poses, save, shared_data, true_landmarks
 from bench_signs_protocols import CITIES, HELD_OUT
 from bench_signs_sweep import parse_spec
 
@@ -57,7 +57,6 @@ from geosense.signs.particles import estimate_pose
 from geosense.signs.sight import Sight, SightView
 from geosense.signs.spans import spans_for_map
 from geosense.signs.words import CleanReading, Reading
-from geosense.sim.independent import Protocol, ProtocolConfig, draw_pose, read_extract
 
 READ_RANGE_M = 40.0
 """The independent protocol's ``max_distance_m``."""
@@ -79,13 +78,10 @@ def _span_distance(spans: np.ndarray, p: np.ndarray) -> np.ndarray:
 def sightings(m: LandmarkMap, osm: Path, poses: int, seed: int) -> list[dict[str, Any]]:
     """Per pose: truth ``xy`` (map frame, m) and its sightings (text, noisy bearing, true
     landmark index or -1, read point ``(2,)`` m)."""
-    proto = Protocol(read_extract(osm), ProtocolConfig())
     spans = spans_for_map(m)
     candidates = true_landmarks(m)
     out = []
-    for pid in range(poses):
-        r = draw_pose(proto, pid, seed)
-        xy = np.asarray(m.frame.xy(r["lat"], r["lon"]), np.float64)
+    for xy, r in independent_poses(m, osm, poses, seed):
         seen = []
         for ph in r["photos"]:
             v = ph["visible"][0]

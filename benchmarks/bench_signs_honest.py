@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import answer_summary, save, shared_data
+from _common import EXTRACTS, answer_summary, save, shared_data
 from bench_signs_protocols import NO_HONESTY, RADIUS_CONFIGS, SWITCH_CONFIGS
 
 from geosense.maps import LandmarkMap
@@ -53,12 +53,7 @@ from geosense.signs.from_photos import too_little_text
 from geosense.signs.locate import locate_signs
 from geosense.signs.results import Estimate
 
-CITIES = {
-    "munich": "munich_altstadt.osm.pbf",
-    "helsinki": "helsinki.osm.pbf",
-    "vancouver": "vancouver.osm.pbf",
-    "moscow": "moscow_kitaygorod.osm.pbf",
-}
+CITIES = EXTRACTS
 """Munich and Helsinki are reported; Vancouver and Moscow are the held-out cities on which
 settings are chosen."""
 

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import answer_summary, save, shared_data
+from _common import EXTRACTS, answer_summary, independent_poses, save, shared_data
 
 from geosense.maps import LandmarkMap
 from geosense.osm.build import build_map
@@ -44,11 +44,10 @@ from geosense.signs.config import SignConfig
 from geosense.signs.locate import locate_signs
 from geosense.signs.sight import Sight
 from geosense.sim.gps_error import PHONE
-from geosense.sim.independent import Protocol, ProtocolConfig, draw_pose, read_extract
 from geosense.sim.sign_observations import generate_poses
 
-CITIES = {"munich": "munich_altstadt.osm.pbf", "helsinki": "helsinki.osm.pbf"}
-HELD_OUT = {"vancouver": "vancouver.osm.pbf", "moscow": "moscow_kitaygorod.osm.pbf"}
+CITIES = {c: EXTRACTS[c] for c in ("munich", "helsinki")}
+HELD_OUT = {c: EXTRACTS[c] for c in ("vancouver", "moscow")}
 """Cities for choosing settings (never reported as results)."""
 
 
@@ -167,11 +166,8 @@ def _case(m: LandmarkMap, xy: np.ndarray, readings: list, gps: dict | None) -> d
 
 def independent_cases(m: LandmarkMap, osm: Path, n: int, seed: int) -> list[dict[str, Any]]:
     """``n`` poses of the independent protocol, truths in the map's frame."""
-    proto = Protocol(read_extract(osm), ProtocolConfig())
     out = []
-    for pid in range(n):
-        r = draw_pose(proto, pid, seed)
-        xy = np.asarray(m.frame.xy(r["lat"], r["lon"]), np.float64)
+    for xy, r in independent_poses(m, osm, n, seed):
         readings = [
             {"text": ph["visible"][0]["text"], "bearing_deg": ph["heading_deg"], "image": j}
             for j, ph in enumerate(r["photos"])

@@ -40,20 +40,14 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
-from _common import save, shared_data, true_landmarks  # noqa: E402
+from _common import EXTRACTS, independent_poses, save, shared_data, true_landmarks  # noqa: E402
 
 from geosense.geo import angle_diff_deg, bearing_deg  # noqa: E402
 from geosense.osm.build import build_map  # noqa: E402
 from geosense.signs.config import SignConfig  # noqa: E402
 from geosense.signs.spans import span_residual, spans_for_map  # noqa: E402
-from geosense.sim.independent import Protocol, ProtocolConfig, draw_pose, read_extract  # noqa: E402
 
-FILES = {
-    "vancouver": "vancouver.osm.pbf",
-    "moscow": "moscow_kitaygorod.osm.pbf",
-    "munich": "munich_altstadt.osm.pbf",
-    "helsinki": "helsinki.osm.pbf",
-}
+FILES = EXTRACTS
 
 
 def pairs(city: str, poses: int, seed: int) -> dict[str, np.ndarray]:
@@ -61,13 +55,10 @@ def pairs(city: str, poses: int, seed: int) -> dict[str, np.ndarray]:
     point (m), map range (m), is-street."""
     osm = shared_data() / "osm" / FILES[city]
     m = build_map(osm)
-    proto = Protocol(read_extract(osm), ProtocolConfig())
     spans = spans_for_map(m)
     candidates = true_landmarks(m)
     rows = []
-    for pid in range(poses):
-        r = draw_pose(proto, pid, seed)
-        xy = np.asarray(m.frame.xy(r["lat"], r["lon"]), np.float64)
+    for xy, r in independent_poses(m, osm, poses, seed):
         for ph in r["photos"]:
             v = ph["visible"][0]
             street = v["kind"] == "highway"

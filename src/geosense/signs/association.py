@@ -693,30 +693,23 @@ def _exact_support(
         sel = np.flatnonzero(asker_group != group[j])
         if not len(sel):
             continue
-        if pairwise or weighted:
-            r_cls = reach_class(rng[sub]) if pairwise else np.full(len(sub), rng[sub].max())
-            p_cls = (
-                np.ceil(observations[j].probs[coarse[j]] * 100.0 - 1e-9) / 100.0
-                if weighted
-                else np.ones(len(sub))
-            )
-            best = np.zeros(len(sel))  # best partner class, 0: none
-            for r_b, p_b in sorted(set(zip(r_cls.tolist(), p_cls.tolist(), strict=True))):
-                reach = reach_c[sel] + r_b
-                d, _ = cKDTree(m.xy[sub[(r_cls == r_b) & (p_cls == p_b)]]).query(
-                    pts[sel], k=1, distance_upper_bound=float(reach.max()) + 1e-6
-                )
-                best = np.where(d <= reach, np.maximum(best, p_b), best)
-            hits[sel] += best > 0
-            score[sel] += best
-            continue
-        else:
-            reach = reach_c[sel] + float(rng[sub].max())
-            d, _ = cKDTree(m.xy[sub]).query(
+        # one KD-tree per partner class (reach, match), the best class within reach; without
+        # ``pairwise`` / ``weighted`` one class: the largest reach, match 1 (a partner count)
+        r_cls = reach_class(rng[sub]) if pairwise else np.full(len(sub), rng[sub].max())
+        p_cls = (
+            np.ceil(observations[j].probs[coarse[j]] * 100.0 - 1e-9) / 100.0
+            if weighted
+            else np.ones(len(sub))
+        )
+        best = np.zeros(len(sel))  # best partner class, 0: none
+        for r_b, p_b in sorted(set(zip(r_cls.tolist(), p_cls.tolist(), strict=True))):
+            reach = reach_c[sel] + r_b
+            d, _ = cKDTree(m.xy[sub[(r_cls == r_b) & (p_cls == p_b)]]).query(
                 pts[sel], k=1, distance_upper_bound=float(reach.max()) + 1e-6
             )
-            hits[sel] += d <= reach
-            score[sel] += d <= reach
+            best = np.where(d <= reach, np.maximum(best, p_b), best)
+        hits[sel] += best > 0
+        score[sel] += best
     starts = np.concatenate([[0], np.cumsum([len(coarse[i]) for i in askers])])
     span = {i: slice(starts[k], starts[k + 1]) for k, i in enumerate(askers)}
     return {i: hits[s] for i, s in span.items()}, {i: score[s] for i, s in span.items()}

@@ -491,6 +491,13 @@ class SignConfig:
     span_facing_weight: float = 0.0
     street_nearest_share: float = 0.0
     outline_range_tail_m: float = 0.0
+    frontage_share: float = 0.0
+    own_frontage_share: float = 0.0
+    near_frontage_share: float = 0.0
+    frontage_scale_m: float = 6.0
+    frontage_sigma_m: float = 3.0
+    frontage_reach_m: float = 15.0
+    frontage_misfit: bool = True
     outline_legibility: int = 0
     weighting: Literal["leave_out", "all", "balance"] = "leave_out"
     street_prior: bool = False
@@ -579,6 +586,9 @@ class SignConfig:
             "host_facing_weight",
             "own_facing_weight",
             "span_facing_weight",
+            "frontage_share",
+            "own_frontage_share",
+            "near_frontage_share",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
@@ -590,6 +600,8 @@ class SignConfig:
             "span_range_tail_m",
             "outline_range_tail_m",
             "outline_min_range_m",
+            "frontage_sigma_m",
+            "frontage_reach_m",
         ):
             if getattr(self, name) < 0:
                 raise bad(f"{name} must be >= 0")
@@ -605,6 +617,7 @@ class SignConfig:
             "gps_gate_sigmas",
             "mode_bandwidth_m",
         )
+        positive = (*positive, "frontage_scale_m")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise bad(f"{name} must be > 0")

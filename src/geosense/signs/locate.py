@@ -227,6 +227,11 @@ def _filter(
         off = np.where(m.is_street, street_off, cfg.off_point_share)
         pos_sd = np.where(m.is_street, cfg.street_position_sigma_m, cfg.position_sigma_m)
         tail = np.where(m.is_street, street_tail, cfg.range_tail_m)
+    frontage = None
+    if _frontage_on(cfg):
+        from geosense.signs.outlines import frontage_model
+
+        frontage = frontage_model(m, cfg)
     standing = None
     if cfg.street_prior:
         from geosense.signs.standing import Walkways, log_standing_prior
@@ -260,6 +265,7 @@ def _filter(
         facing_deg=m.facing_deg if outlines is not None and cfg.outline_point_facing else None,
         standing=standing,
         outline_nearest=nearest,
+        frontage=frontage,
     )
 
 
@@ -402,6 +408,13 @@ def doubt(
     return None
 
 
+def _frontage_on(cfg: SignConfig) -> bool:
+    """Whether the filter uses the frontage sign-position model (``frontage_share`` and its
+    siblings; with the point model of ``visibility = "veto"`` only)."""
+    shares = (cfg.frontage_share, cfg.own_frontage_share, cfg.near_frontage_share)
+    return cfg.visibility == "veto" and max(shares) > 0
+
+
 def radius_factor(
     m: LandmarkMap,
     live: Sequence[Observation],
@@ -429,6 +442,11 @@ def radius_factor(
     bearings = np.asarray([b for b, _ in pairs], np.float64)
     lm_xy = np.asarray(m.xy, np.float64)[[li for _, li in pairs]]
     resid = bearing_residuals_deg(res.xy, lm_xy, bearings) if pairs else np.zeros(0)
+    if pairs and cfg.frontage_misfit and _frontage_on(cfg):  # to where the model hangs a sign
+        from geosense.signs.outlines import frontage_model, frontage_residuals_deg
+
+        ids = np.asarray([li for _, li in pairs], np.intp)
+        resid = frontage_residuals_deg(res.xy, bearings, ids, m.xy, frontage_model(m, cfg))
     return variance_factor(
         resid, cfg.compass_sigma_deg, cfg.radius_prior_factor, cfg.radius_prior_dof, z
     )

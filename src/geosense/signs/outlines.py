@@ -36,14 +36,21 @@ from geosense.signs.mapcache import PerMap
 
 if TYPE_CHECKING:
     from geosense.maps import LandmarkMap
+    from geosense.signs.config import SignConfig
+    from geosense.signs.particles import FrontageModel
 
 __all__ = [
     "HOST",
+    "NEAR",
     "NONE",
     "N_VERTICES",
     "OWN",
     "STREET",
+    "Frontage",
     "Outlines",
+    "edge_feet",
+    "frontage_for_map",
+    "frontage_model",
     "nearest_bearing",
     "outline_bearing",
     "outlines_for_map",
@@ -426,3 +433,165 @@ def facade_bearing(
         np.where(inside, 0.0, resid),
         np.where(inside, 0.0, np.sqrt(d2)),
     )
+
+
+# ------------------------------------------------------------------ where a sign hangs
+NEAR = 4
+""":attr:`Frontage.kind`: a node on no building whose nearest building is within reach."""
+
+_FRONT_CACHE: PerMap[Frontage] = PerMap()
+
+
+@dataclass(frozen=True)
+class Frontage:
+    """Per landmark, where on its building a sign can hang (issue 14's sign-position model):
+    ``feet (N, N_VERTICES, 2)`` the foot of the landmark's point on each edge of the
+    building's convex outline (local metres), ``normals (N, N_VERTICES, 2)`` each edge's
+    outward unit normal, ``log_prior (N, N_VERTICES)`` the log share of the building's signs
+    on each edge (``-inf`` for padding and edges shorter than 1 m), and ``kind (N,)`` int8:
+    :data:`HOST` (the point lies in or touches the building), :data:`OWN` (the place's own way
+    is the building), :data:`NEAR` (the nearest building within ``reach_m``), :data:`NONE`."""
+
+    feet: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    log_prior: NDArray[np.float64]
+    kind: NDArray[np.int8]
+
+
+def edge_feet(
+    point: NDArray[np.float64], verts: NDArray[np.float64], scale_m: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The foot of ``point`` ``(2,)`` on each edge of a counter-clockwise convex outline
+    ``verts`` ``(V, 2)`` (metres; :func:`pad_outline`'s repeated vertices make zero-length
+    edges), the edges' outward unit normals, and the log share of the signs on each edge:
+    ``softmax(-distance(point, edge) / scale_m)`` over the edges at least 1 m long (``-inf``
+    elsewhere). A shop's sign hangs on the facade in front of its node, less often on the
+    building's other facades (a corner shop). Returns ``(feet (V, 2), normals (V, 2),
+    log_prior (V,))``.
+
+    >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+    >>> f, n, lp = edge_feet(np.array([5.0, 2.0]), sq, 4.0)
+    >>> f[0].tolist(), n[0].tolist()  # the south facade: the foot straight south, facing south
+    ([5.0, 0.0], [0.0, -1.0])
+    >>> int(np.argmax(lp)), round(float(np.exp(lp).sum()), 6)
+    (0, 1.0)
+    """
+    v = np.asarray(verts, np.float64)
+    e = np.roll(v, -1, axis=0) - v
+    L2 = (e * e).sum(axis=1)
+    t = np.clip(((point[None] - v) * e).sum(axis=1) / np.maximum(L2, 1e-12), 0.0, 1.0)
+    feet = v + t[:, None] * e
+    L = np.sqrt(L2)
+    normals = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.maximum(L, 1e-12)[:, None]
+    ok = L >= 1.0
+    d = np.hypot(*(feet - point[None]).T)
+    score = np.where(ok, -d / max(scale_m, 1e-9), -np.inf)
+    if not ok.any():
+        return feet, normals, np.full(len(v), -np.inf)
+    lp = score - (score[ok].max() + np.log(np.exp(score[ok] - score[ok].max()).sum()))
+    return feet, normals, lp
+
+
+def frontage_for_map(m: LandmarkMap, scale_m: float, reach_m: float) -> Frontage:
+    """The (cached) :class:`Frontage` of every place of ``m``: its host building (the
+    outline of :func:`outlines_for_map`: the building its point lies in or touches, or its own
+    way when that is a building; areas and street spans get none), else the nearest building
+    within ``reach_m`` metres (:data:`NEAR`); ``scale_m`` is :func:`edge_feet`'s."""
+    return _FRONT_CACHE.get(
+        m, (float(scale_m), float(reach_m)), lambda: _frontage(m, float(scale_m), float(reach_m))
+    )
+
+
+def _frontage(m: LandmarkMap, scale_m: float, reach_m: float) -> Frontage:
+    import shapely
+
+    n = len(m)
+    xy = np.asarray(m.xy, np.float64).reshape(n, 2)
+    ol = outlines_for_map(m)
+    feet = np.repeat(xy[:, None, :], N_VERTICES, axis=1)
+    normals = np.zeros((n, N_VERTICES, 2))
+    lp = np.full((n, N_VERTICES), -np.inf)
+    kind = np.zeros(n, dtype=np.int8)
+    b = m.buildings
+    own_building = {str(i) for i in b.ids} if len(b) else set()
+    verts = ol.vertices.copy()
+    for i in range(n):
+        src = int(ol.source[i])
+        if src == HOST or (src == OWN and str(m.ids[i]) in own_building):
+            kind[i] = src
+    free = np.flatnonzero((ol.source == NONE) & ~np.asarray(m.is_street, bool))
+    if len(b) and len(free) and reach_m > 0:
+        pts = shapely.points(xy[free])
+        qi, bi = b.tree.query(pts, predicate="dwithin", distance=reach_m)
+        if len(qi):
+            dist = np.asarray(shapely.distance(pts[qi], b.polygons[bi]))
+            best: dict[int, tuple[float, int]] = {}
+            for q, j, d in zip(qi.tolist(), bi.tolist(), dist.tolist(), strict=True):
+                if q not in best or d < best[q][0]:
+                    best[q] = (d, j)
+            for q, (_, j) in best.items():
+                i = int(free[q])
+                verts[i] = pad_outline(_convex(b.polygons[j], N_VERTICES))
+                kind[i] = NEAR
+    for i in np.flatnonzero(kind).tolist():
+        feet[i], normals[i], lp[i] = edge_feet(xy[i], verts[i], scale_m)
+        if not np.isfinite(lp[i]).any():
+            kind[i] = NONE
+    return Frontage(feet, normals, lp, kind)
+
+
+def frontage_model(m: LandmarkMap, cfg: SignConfig) -> FrontageModel:
+    """The filter's :class:`~geosense.signs.particles.FrontageModel` of ``m`` under ``cfg``
+    (``frontage_share`` for a node in or on a building, ``own_frontage_share`` for a place
+    whose way is a building, ``near_frontage_share`` for a node on no building with one
+    within ``frontage_reach_m``; ``frontage_scale_m`` and ``frontage_sigma_m``)."""
+    from geosense.signs.particles import FrontageModel
+
+    fr = frontage_for_map(m, cfg.frontage_scale_m, cfg.frontage_reach_m)
+    share = np.select(
+        [fr.kind == HOST, fr.kind == OWN, fr.kind == NEAR],
+        [cfg.frontage_share, cfg.own_frontage_share, cfg.near_frontage_share],
+        0.0,
+    )
+    return FrontageModel(share, fr.feet, fr.normals, fr.log_prior, float(cfg.frontage_sigma_m))
+
+
+def frontage_residuals_deg(
+    xy: NDArray[np.float64],
+    bearings_deg: NDArray[np.float64],
+    landmarks: NDArray[np.intp],
+    points: NDArray[np.float64],
+    fr: FrontageModel,
+) -> NDArray[np.float64]:
+    """``(n,)`` bearing residuals (degrees, signed) at the estimate ``xy`` ``(2,)`` of
+    observations ``bearings_deg`` ``(n,)`` associated with ``landmarks`` ``(n,)`` (indices
+    into the map's ``points`` ``(N, 2)``), under the frontage model ``fr``: the smallest of the
+    residual to the map's point and, for a landmark with a frontage share, to the foot of its
+    point on each edge of its building the estimate sees from in front. The sign-position
+    model's counterpart of :func:`~geosense.signs.misfit.bearing_residuals_deg`: the misfit
+    of an answer is measured against where the model lets its signs hang.
+
+    >>> from geosense.signs.particles import FrontageModel
+    >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+    >>> f, n, lp = edge_feet(np.array([5.0, 5.0]), sq, 4.0)
+    >>> fr = FrontageModel(np.array([0.5]), f[None], n[None], lp[None], 3.0)
+    >>> r = frontage_residuals_deg(np.array([5.0, -10.0]), np.array([0.0]), np.array([0]),
+    ...                            np.array([[8.0, 5.0]]), fr)
+    >>> round(float(r[0]), 1)  # the south facade's foot (5, 0) lies straight north
+    0.0
+    """
+    from geosense.geo import angle_diff_deg, bearing_deg
+
+    out = np.empty(len(landmarks))
+    for j, (b, li) in enumerate(zip(bearings_deg.tolist(), landmarks.tolist(), strict=True)):
+        p = points[li]
+        best = float(angle_diff_deg(b, bearing_deg(xy, p)))
+        if fr.share[li] > 0:
+            for foot, nrm, lp in zip(fr.feet[li], fr.normals[li], fr.log_prior[li], strict=True):
+                if not np.isfinite(lp) or float((foot - xy) @ nrm) >= 0.0:
+                    continue
+                r = float(angle_diff_deg(b, bearing_deg(xy, foot)))
+                if abs(r) < abs(best):
+                    best = r
+        out[j] = best
+    return out

@@ -51,6 +51,7 @@ from geosense.signs.spans import span_residual
 __all__ = [
     "CHUNK_CELLS",
     "FilterResult",
+    "FrontageModel",
     "GpsPrior",
     "Mode",
     "SightModel",
@@ -239,6 +240,11 @@ class _Problem:
     point_ok: NDArray[np.bool_] | None = None  # (n, K) the point's facing test (None: all)
     nearest_q: NDArray[np.float64] | None = None  # (n, K) outline signs at its nearest point
     outline_power: int = 0  # the outline term's legibility weighting (0: flat)
+    front_q: NDArray[np.float64] | None = None  # (n, K) share of signs on the frontage
+    front_feet: NDArray[np.float64] | None = None  # (n, K, V, 2) the point's foot per edge
+    front_normals: NDArray[np.float64] | None = None  # (n, K, V, 2) outward edge normals
+    front_lp: NDArray[np.float64] | None = None  # (n, K, V) log share of the signs per edge
+    front_sd: float = 0.0  # spread of a frontage sign around the foot, m
 
     @property
     def soft(self) -> bool:
@@ -264,6 +270,7 @@ def _problem(
     outline_share: NDArray[np.float64] | None = None,
     facing_deg: NDArray[np.float64] | None = None,
     outline_nearest: NDArray[np.float64] | None = None,
+    frontage: FrontageModel | None = None,
 ) -> _Problem:
     n = len(obs)
     k = max(len(o) for o in obs)
@@ -314,7 +321,43 @@ def _problem(
         nearest_q=None
         if outlines is None or outline_nearest is None or not np.any(outline_nearest > 0)
         else outline_nearest[cand],
+        **_frontage_problem(frontage, cand, valid, outlines is None and not soft),
     )
+
+
+@dataclass(frozen=True)
+class FrontageModel:
+    """Issue 14's sign-position model, per landmark ``(N, ...)``: a share ``share (N,)`` of
+    its signs hangs on its building's frontage rather than at the map's point, at the foot
+    ``feet (N, V, 2)`` of the point on an edge whose outward normal is ``normals (N, V, 2)``,
+    with log prior ``log_prior (N, V)`` per edge (:func:`~geosense.signs.outlines.
+    frontage_for_map`), spread by ``sd_m`` metres around the foot."""
+
+    share: NDArray[np.float64]
+    feet: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    log_prior: NDArray[np.float64]
+    sd_m: float
+
+
+def _frontage_problem(
+    fr: FrontageModel | None, cand: NDArray[np.intp], valid: NDArray[np.bool_], plain: bool
+) -> dict[str, Any]:
+    """The :class:`_Problem` fields of the frontage model for candidates ``cand`` ``(n, K)``
+    (none when it is off, no candidate has a share, or the visibility model is not the plain
+    point one)."""
+    if fr is None or not plain:
+        return {}
+    q = np.where(valid, fr.share[cand], 0.0)
+    if not np.any(q > 0):
+        return {}
+    return {
+        "front_q": q,
+        "front_feet": fr.feet[cand],
+        "front_normals": fr.normals[cand],
+        "front_lp": fr.log_prior[cand],
+        "front_sd": float(fr.sd_m),
+    }
 
 
 def _facing_ok(
@@ -425,7 +468,52 @@ def _terms(
     t = pb.logw[None] - np.log(pb.rng_m)[None] - 0.5 * (db / sigma) ** 2 - _LOG_SQRT_2PI
     t -= math.log(sigma)
     t = np.where(dist <= pb.rng_m[None], t, -np.inf)
+    if pb.front_q is not None:
+        _add_frontage(t, db, x, pb, sigma)
     return t, db
+
+
+def _add_frontage(
+    t: NDArray[np.float64],
+    db: NDArray[np.float64],
+    x: NDArray[np.float64],
+    pb: _Problem,
+    sigma: float,
+) -> None:
+    """Mix, in place, the frontage term into the point terms ``t`` ``(P, n, K)`` (and the
+    smaller residual into ``db``) of the cells whose landmark has a frontage share ``q``:
+    ``(1 - q) [point term] + q w_a U(d_k; 0, range_a) sum_k prior_k seen_k(x)
+    N(beta; bearing to foot_k, s(d_k))``, over the edges ``k`` of the landmark's building
+    whose outer side faces the particle (``seen``: a sign on a facade is read from in front
+    of it), ``s(d) = sqrt(sigma^2 + atan(sd / d)^2)`` (a sign spread by ``sd`` metres along the
+    facade around the foot of the map's point). The prior is not renormalized over the seen
+    edges: a particle that sees only a corner building's secondary facade explains the sign
+    by that facade's share alone."""
+    assert pb.front_q is not None and pb.front_feet is not None
+    assert pb.front_normals is not None and pb.front_lp is not None
+    ci, ck = np.nonzero(pb.front_q > 0)
+    q = pb.front_q[ci, ck]  # (C,)
+    feet = pb.front_feet[ci, ck]  # (C, V, 2)
+    nrm = pb.front_normals[ci, ck]
+    lp = pb.front_lp[ci, ck]  # (C, V)
+    vx = feet[None, :, :, 0] - x[:, None, None, 0]  # (P, C, V): particle -> foot
+    vy = feet[None, :, :, 1] - x[:, None, None, 1]
+    seen = (vx * nrm[None, :, :, 0] + vy * nrm[None, :, :, 1] < 0.0) & np.isfinite(lp)[None]
+    d = np.hypot(vx, vy)
+    rng_m = pb.rng_m[ci, ck][None, :, None]
+    beta = pb.beta[ci][None, :, None]
+    r = np.mod(beta - np.arctan2(vx, vy) + math.pi, 2.0 * math.pi) - math.pi
+    s2 = sigma * sigma + np.arctan(pb.front_sd / np.maximum(d, 1.0)) ** 2
+    with np.errstate(divide="ignore"):
+        lk = lp[None] - 0.5 * (r * r / s2 + np.log(s2)) - _LOG_SQRT_2PI
+    lk = np.where(seen & (d <= rng_m), lk, -np.inf)
+    front = _logsumexp(lk, axis=2)  # (P, C)
+    with np.errstate(divide="ignore"):
+        front += (np.log(q) + pb.logw[ci, ck] - np.log(pb.rng_m[ci, ck]))[None]
+        point = t[:, ci, ck] + np.log1p(-q)[None]
+    t[:, ci, ck] = np.logaddexp(point, front)
+    rs = np.where(seen, np.abs(r), np.inf).min(axis=2)
+    db[:, ci, ck] = np.where(rs < np.abs(db[:, ci, ck]), rs, db[:, ci, ck])
 
 
 def _soft_terms(
@@ -703,7 +791,8 @@ def _reduce(
     lines of sight are penalized first (:func:`_penalize_blocked`)."""
     n, k = pb.shape
     p = len(x)
-    step = max(1, CHUNK_CELLS // max(1, n * k))
+    per = n * k * (pb.front_feet.shape[2] if pb.front_feet is not None else 1)
+    step = max(1, CHUNK_CELLS // max(1, per))
     raw = np.empty((p, n))
     best_k = np.empty((p, n), dtype=np.intp)
     best_t = np.empty((p, n))
@@ -892,8 +981,38 @@ def _propose(pb: _Problem, n_particles: int, sigma: float, rng: np.random.Genera
         b = pb.beta[own] + rng.normal(0.0, 1.0, size=p) * sig
     else:
         b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
+        if pb.front_q is not None:
+            lm_xy = _propose_frontage(pb, own, k, lm_xy, rng)
     x = lm_xy - d[:, None] * np.stack([np.sin(b), np.cos(b)], axis=1)
     return _Proposal(x=x, own=own, slot=k)
+
+
+def _propose_frontage(
+    pb: _Problem,
+    own: NDArray[np.intp],
+    k: NDArray[np.intp],
+    lm_xy: NDArray[np.float64],
+    rng: np.random.Generator,
+) -> NDArray[np.float64]:
+    """Where the sign of each proposal ``(P,)`` hangs under the frontage model: with the
+    landmark's share, the foot of its point on an edge drawn by the edges' prior among those
+    seen from in front along the observed bearing (a sign read along ``beta`` hangs on a
+    facade whose outward normal points back at the observer), spread by ``front_sd`` metres;
+    else (or when no edge qualifies) the map's point ``lm_xy`` ``(P, 2)``."""
+    assert pb.front_q is not None and pb.front_feet is not None
+    assert pb.front_normals is not None and pb.front_lp is not None
+    p = len(own)
+    use = rng.random(p) < pb.front_q[own, k]
+    u = np.stack([np.sin(pb.beta[own]), np.cos(pb.beta[own])], axis=1)  # (P, 2) sight line
+    nrm = pb.front_normals[own, k]  # (P, V, 2)
+    facing = (nrm * u[:, None, :]).sum(axis=2) < 0.0
+    with np.errstate(divide="ignore"):
+        score = np.where(facing, pb.front_lp[own, k], -np.inf)
+    score = score + rng.gumbel(size=score.shape)
+    e = np.argmax(score, axis=1)
+    ok = use & np.isfinite(score[np.arange(p), e])
+    foot = pb.front_feet[own, k][np.arange(p), e] + rng.normal(0.0, pb.front_sd, size=(p, 2))
+    return np.where(ok[:, None], foot, lm_xy)
 
 
 # ---------------------------------------------------------------------------------- modes
@@ -1177,6 +1296,7 @@ def estimate_pose(
     facing_deg: NDArray[np.float64] | None = None,
     standing: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
     outline_nearest: NDArray[np.float64] | None = None,
+    frontage: FrontageModel | None = None,
 ) -> FilterResult:
     """Run the importance-sampling filter on non-empty observations (at least one).
 
@@ -1218,6 +1338,11 @@ def estimate_pose(
     standing:
         Optional log prior ``(P,)`` of where the observer stands, of particle positions
         ``(P, 2)`` (``street_prior``: :mod:`geosense.signs.standing`).
+    frontage:
+        Optional sign-position model (:class:`FrontageModel`, the ``frontage_share``
+        settings; with the plain point model only): a share of a landmark's signs hangs on
+        its building's frontage seen from the particle (:func:`_add_frontage`), and the
+        proposal draws that share's sign positions there (:func:`_propose_frontage`).
 
     Steps: propose (eq. 3), weigh (eq. 4-5, trimmed), group the particles by data
     association and rank the groups, optionally refine the best, then fold the ranked groups
@@ -1240,6 +1365,7 @@ def estimate_pose(
         None if outline_share is None else np.asarray(outline_share, np.float64),
         None if facing_deg is None else np.asarray(facing_deg, np.float64),
         None if outline_nearest is None else np.asarray(outline_nearest, np.float64),
+        frontage,
     )
     sigma = math.radians(cfg.compass_sigma_deg)
     p = cfg.n_particles

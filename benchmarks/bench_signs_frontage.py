@@ -1,0 +1,146 @@
+"""Where a sign hangs relative to its map node: configurations on image walks and both protocols.
+
+Issue 14's sign-position model (``frontage_share``, :mod:`geosense.signs.outlines`'
+:func:`~geosense.signs.outlines.frontage_for_map`) and any other settings, compared on
+
+* **walks**: simulated image walks (the perturbed world, RapidOCR once per pose and cached:
+  :mod:`bench_signs_honest`'s ``WORK/CITY-POSES-SEED/words.json``; the same solve and the same
+  generators as ``eval signs --mode images``), with and without the phone GPS fix;
+* **protocols**: the independent protocol (raw geometry, ground-truth text) and the current
+  one (:mod:`bench_signs_protocols`), with the GPS fix.
+
+Configurations are named on the command line, ``--config "NAME:key=value,key=value"``
+(repeatable; ``default`` is always the first row), so a sweep needs no code change. Rows print
+the same figures as the two benches (mean / median over located poses, within 10 m, unknown,
+ambiguous, truth inside ``radius_m``, confident far-off answers, largest error, GPS ratio,
+median CPU ms per solve).
+
+Run: ``.venv/bin/python benchmarks/bench_signs_frontage.py --cities vancouver,moscow
+--seeds 5,6 --work /tmp/walks [--protocols 80] [--no-walks] --config "front:frontage_share=0.5"
+--name NAME``; writes ``benchmarks/results/NAME.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_signs_honest as walks
+import bench_signs_protocols as protocols
+from _common import EXTRACTS, save, shared_data
+
+from geosense import config as _config
+from geosense.osm.build import build_map
+from geosense.signs.config import SignConfig
+from geosense.sim.scenarios import simulate_signs
+
+
+def parse_configs(specs: list[str]) -> dict[str, SignConfig]:
+    """``{"default": SignConfig(), NAME: SignConfig with the settings}`` from ``NAME:k=v,k=v``
+    specs (checked by the project's loader: unknown keys are errors)."""
+    out = {"default": SignConfig()}
+    for spec in specs:
+        name, _, body = spec.partition(":")
+        pairs = [p for p in body.split(",") if p]
+        out[name] = SignConfig().replace(**_config.settings(pairs))
+    return out
+
+
+def _row(label: str, r: dict[str, Any]) -> None:
+    def f(v: float | None, spec: str) -> str:
+        return "-" if v is None else format(v, spec)
+
+    g = r.get("gps_mean_error_m")
+    ratio = "" if g is None or r["mean_error_m"] is None else f" x{r['mean_error_m'] / g:.2f}"
+    print(
+        f"  {label:40s} mean {f(r['mean_error_m'], '6.1f')} med {f(r['median_error_m'], '5.1f')}"
+        f" <=10m {r['within_10m']:4.0%} unk {r['unknown']:4.0%} amb {r['ambiguous']:4.0%} "
+        f"in-r {f(r['inside_radius'], '4.0%')} far-ok {r['ok_far_confident']} max "
+        f"{f(r['max_error_m'], '6.0f')}{ratio} | cpu {r['cpu_ms_median']:.1f} ms",
+        flush=True,
+    )
+
+
+def walk_rows(
+    city: str, poses: int, seed: int, work: Path, cfgs: dict[str, SignConfig]
+) -> dict[str, Any]:
+    """Every configuration on one city's image walk (simulated and OCR'd once, cached)."""
+    root = work / f"{city}-{poses}-{seed}"
+    root.mkdir(parents=True, exist_ok=True)
+    m = build_map(shared_data() / "osm" / EXTRACTS[city])
+    ds = root / "ds"
+    if not (ds / "manifest.json").exists():
+        simulate_signs(m, ds, poses=poses, seed=seed, progress=False)
+    cache = root / "words.json"
+    if not cache.exists():
+        cache.write_text(json.dumps(walks.ocr_words(m, ds)))
+    cases = json.loads(cache.read_text())
+    print(f"walks {city} seed {seed}: {len(cases)} poses", flush=True)
+    out: dict[str, Any] = {}
+    for gps in (False, True):
+        for name, cfg in cfgs.items():
+            label = f"{name}{' + gps' if gps else ''}"
+            row, per = walks.run(m, cases, cfg, gps)
+            row["per_pose"] = [
+                {k: p[k] for k in ("pose_id", "status", "error_m", "radius_m")} for p in per
+            ]
+            out[label] = row
+            _row(label, row)
+    return out
+
+
+def protocol_rows(city: str, poses: int, seed: int, cfgs: dict[str, SignConfig]) -> dict[str, Any]:
+    """Every configuration on both protocols of one city (with the phone GPS fix)."""
+    if city not in {**protocols.CITIES, **protocols.HELD_OUT}:
+        raise SystemExit(f"no protocol extract for {city}")
+    m, cases = protocols.city_protocols(city, poses, seed)
+    print(f"protocols {city} seed {seed}: {poses} poses each", flush=True)
+    out: dict[str, Any] = {}
+    for pname, cs in cases.items():
+        for gps in (False, True):
+            for name, cfg in cfgs.items():
+                label = f"{pname} {name}{' + gps' if gps else ''}"
+                r = protocols.run(m, cs, cfg, gps)
+                out[label] = r
+                _row(label, r)
+    return out
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cities", default="vancouver,moscow")
+    ap.add_argument("--seeds", default="5")
+    ap.add_argument("--poses", type=int, default=30)
+    ap.add_argument("--work", type=Path, required=True, help="walk datasets and OCR caches")
+    ap.add_argument("--protocols", type=int, default=0, help="poses per protocol (0: none)")
+    ap.add_argument("--protocol-seed", type=int, default=7)
+    ap.add_argument("--no-walks", action="store_true")
+    ap.add_argument("--config", action="append", default=[], help="NAME:key=value,...")
+    ap.add_argument("--name", default="signs_frontage")
+    args = ap.parse_args(argv)
+    cfgs = parse_configs(args.config)
+    results: dict[str, Any] = {
+        "poses": args.poses,
+        "seeds": args.seeds,
+        "configs": {k: v.to_dict() for k, v in cfgs.items() if k != "default"},
+        "walks": {},
+        "protocols": {},
+    }
+    for city in args.cities.split(","):
+        if not args.no_walks:
+            for seed in (int(s) for s in args.seeds.split(",")):
+                rows = walk_rows(city, args.poses, seed, args.work, cfgs)
+                results["walks"][f"{city}-{seed}"] = rows
+        if args.protocols:
+            rows = protocol_rows(city, args.protocols, args.protocol_seed, cfgs)
+            results["protocols"][city] = rows
+    save(args.name, results)
+    return results
+
+
+if __name__ == "__main__":
+    main()

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from geosense.errors import InputError
 from geosense.geo import LocalFrame, bearing_deg
 from geosense.maps import Buildings, LandmarkMap, Streets, object_array
 from geosense.signs.association import MatchIndex, associate
@@ -16,10 +17,13 @@ from geosense.signs.config import SignConfig
 from geosense.signs.locate import locate_signs
 from geosense.signs.outlines import (
     HOST,
+    NEAR,
     NONE,
     OWN,
     STREET,
+    edge_feet,
     facade_bearing,
+    frontage_for_map,
     nearest_bearing,
     outline_bearing,
     outlines_for_map,
@@ -382,3 +386,93 @@ def test_the_class_facing_weight_keeps_a_share_of_a_host_node_facing_away_and_1_
     # a class the weight does not name keeps its candidates whatever it faces
     own = associate(clean[0], m, GEOM.replace(own_facing_weight=1.0, span_facing_weight=1.0))
     assert float(own.probs[0]) == pytest.approx(1.0)
+
+
+# ---------------------------------------------------------- where a sign hangs: frontage
+def test_frontage_feet_lie_on_the_building_face_outwards_and_prefer_the_near_facade():
+    m = _map(
+        places=[
+            ("node/1", "Deep Shop", 10.0, 5.0, 180.0),  # inside way/1, 5 m from its south wall
+            ("way/1", "Big House", 10.0, 10.0, 180.0),  # the building itself
+            ("node/2", "Kerb Kiosk", 10.0, -4.0, 180.0),  # on no building, 4 m in front
+            ("node/3", "Far Fountain", 200.0, 200.0, 0.0),  # no building within reach
+        ],
+        boxes=[("way/1", _box(0, 0, 20, 20))],
+        streets=[("way/10", "Main Street", [[-100, -6], [100, -6]], [-50, -10], 0.0)],
+    )
+    fr = frontage_for_map(m, 4.0, 15.0)
+    assert fr is frontage_for_map(m, 4.0, 15.0)  # cached per map and parameters
+    assert fr.kind.tolist() == [HOST, OWN, NEAR, NONE, NONE]
+    for i in (0, 1, 2):
+        ok = np.isfinite(fr.log_prior[i])
+        assert ok.sum() == 4  # the four walls; padding edges carry no sign
+        assert float(np.exp(fr.log_prior[i][ok]).sum()) == pytest.approx(1.0)
+        feet = fr.feet[i][ok]
+        on_wall = np.isclose(feet, 0.0) | np.isclose(feet, 20.0)
+        assert on_wall.any(axis=1).all()  # every foot lies on a wall of the box
+        centre_to_foot = feet - np.array([10.0, 10.0])
+        assert ((centre_to_foot * fr.normals[i][ok]).sum(axis=1) > 0).all()  # outward
+    south = int(np.argmax(fr.log_prior[0]))
+    np.testing.assert_allclose(fr.feet[0, south], [10.0, 0.0])  # straight in front of the node
+    assert np.exp(fr.log_prior[0, south]) > 0.5
+    assert not np.isfinite(fr.log_prior[3]).any()
+
+
+def test_edge_feet_of_a_point_on_no_wall_clamp_to_the_corners():
+    sq = _box(0, 0, 10, 10)[:-1]
+    feet, normals, lp = edge_feet(np.array([15.0, 15.0]), sq, 5.0)
+    np.testing.assert_allclose(feet[1], [10.0, 10.0])  # the east wall's foot is its corner
+    np.testing.assert_allclose(np.hypot(*normals.T), 1.0)
+    assert np.isfinite(lp).all() and float(np.exp(lp).sum()) == pytest.approx(1.0)
+
+
+def _street_of_shops() -> tuple[LandmarkMap, list[tuple[str, tuple[float, float]]]]:
+    """Three shops whose nodes lie 12 m behind the south facades of their buildings on Main
+    Street (y = -6); their signs hang on those facades (y = 0), in front of the nodes."""
+    places = [
+        ("node/1", "Corner Bakery", -5.0, 12.0, 180.0),
+        ("node/2", "Blue Tailor", 10.0, 12.0, 180.0),
+        ("node/3", "Red Florist", 25.0, 12.0, 180.0),
+    ]
+    boxes = [
+        ("way/1", _box(-12, 0, 2, 20)),
+        ("way/2", _box(3, 0, 17, 20)),
+        ("way/3", _box(18, 0, 32, 20)),
+    ]
+    m = _map(
+        places, boxes, streets=[("way/10", "Main Street", [[-60, -6], [60, -6]], [-50, -10], 0.0)]
+    )
+    signs = [(p[1], (p[2], 0.0)) for p in places]
+    return m, signs
+
+
+def test_the_frontage_model_finds_an_observer_whose_signs_hang_on_the_facades():
+    m, signs = _street_of_shops()
+    observer = np.array([6.0, -10.0])
+    reads = _readings(m, observer, signs)
+    front = SignConfig(frontage_share=0.7)
+    e_point, e_front = [], []
+    for seed in range(4):
+        p = locate_signs(m, reads, rng=seed, config=SignConfig())
+        f = locate_signs(m, reads, rng=seed, config=front)
+        assert p.located and f.located
+        e_point.append(float(np.hypot(*(p.xy - observer))))
+        e_front.append(float(np.hypot(*(f.xy - observer))))
+    assert max(e_front) < 3.0, e_front
+    assert np.mean(e_front) < 0.5 * np.mean(e_point), (e_front, e_point)
+
+
+def test_the_frontage_model_still_finds_an_observer_whose_signs_hang_at_the_nodes():
+    m, signs = _street_of_shops()
+    observer = np.array([6.0, -10.0])
+    nodes = [(name, (xy[0], 12.0)) for name, xy in signs]  # the signs where the map has them
+    reads = _readings(m, observer, nodes)
+    for seed in range(4):
+        f = locate_signs(m, reads, rng=seed, config=SignConfig(frontage_share=0.3))
+        assert f.located and float(np.hypot(*(f.xy - observer))) < 3.0
+
+
+def test_frontage_settings_are_checked():
+    for bad in ({"frontage_share": 1.5}, {"near_frontage_share": -0.1}, {"frontage_scale_m": 0}):
+        with pytest.raises(InputError):
+            SignConfig().replace(**bad)

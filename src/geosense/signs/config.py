@@ -497,6 +497,7 @@ class SignConfig:
     frontage_scale_m: float = 6.0
     frontage_sigma_m: float = 3.0
     frontage_reach_m: float = 15.0
+    frontage_street_m: float = 20.0
     frontage_misfit: bool = True
     outline_legibility: int = 0
     weighting: Literal["leave_out", "all", "balance"] = "leave_out"
@@ -602,6 +603,7 @@ class SignConfig:
             "outline_min_range_m",
             "frontage_sigma_m",
             "frontage_reach_m",
+            "frontage_street_m",
         ):
             if getattr(self, name) < 0:
                 raise bad(f"{name} must be >= 0")

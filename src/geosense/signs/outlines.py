@@ -459,15 +459,19 @@ class Frontage:
 
 
 def edge_feet(
-    point: NDArray[np.float64], verts: NDArray[np.float64], scale_m: float
+    point: NDArray[np.float64],
+    verts: NDArray[np.float64],
+    scale_m: float,
+    allowed: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """The foot of ``point`` ``(2,)`` on each edge of a counter-clockwise convex outline
     ``verts`` ``(V, 2)`` (metres; :func:`pad_outline`'s repeated vertices make zero-length
     edges), the edges' outward unit normals, and the log share of the signs on each edge:
     ``softmax(-distance(point, edge) / scale_m)`` over the edges at least 1 m long (``-inf``
     elsewhere). A shop's sign hangs on the facade in front of its node, less often on the
-    building's other facades (a corner shop). Returns ``(feet (V, 2), normals (V, 2),
-    log_prior (V,))``.
+    building's other facades (a corner shop). ``allowed`` ``(V,)`` (None: all) restricts the
+    share to those edges (the street-facing ones) when any of them qualifies. Returns
+    ``(feet (V, 2), normals (V, 2), log_prior (V,))``.
 
     >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
     >>> f, n, lp = edge_feet(np.array([5.0, 2.0]), sq, 4.0)
@@ -484,6 +488,8 @@ def edge_feet(
     L = np.sqrt(L2)
     normals = np.stack([e[:, 1], -e[:, 0]], axis=1) / np.maximum(L, 1e-12)[:, None]
     ok = L >= 1.0
+    if allowed is not None and np.any(ok & allowed):
+        ok = ok & allowed
     d = np.hypot(*(feet - point[None]).T)
     score = np.where(ok, -d / max(scale_m, 1e-9), -np.inf)
     if not ok.any():
@@ -492,17 +498,48 @@ def edge_feet(
     return feet, normals, lp
 
 
-def frontage_for_map(m: LandmarkMap, scale_m: float, reach_m: float) -> Frontage:
+def frontage_for_map(
+    m: LandmarkMap, scale_m: float, reach_m: float, street_m: float = 0.0
+) -> Frontage:
     """The (cached) :class:`Frontage` of every place of ``m``: its host building (the
     outline of :func:`outlines_for_map`: the building its point lies in or touches, or its own
     way when that is a building; areas and street spans get none), else the nearest building
-    within ``reach_m`` metres (:data:`NEAR`); ``scale_m`` is :func:`edge_feet`'s."""
-    return _FRONT_CACHE.get(
-        m, (float(scale_m), float(reach_m)), lambda: _frontage(m, float(scale_m), float(reach_m))
-    )
+    within ``reach_m`` metres (:data:`NEAR`); ``scale_m`` is :func:`edge_feet`'s. With
+    ``street_m`` > 0 only **street-facing** edges carry signs (when the building has one): an
+    edge whose point 2 m out from its middle lies in no building of the map and within
+    ``street_m`` metres of a street centre line (a party wall or a back yard has no shop
+    sign)."""
+    key = (float(scale_m), float(reach_m), float(street_m))
+    return _FRONT_CACHE.get(m, key, lambda: _frontage(m, *key))
 
 
-def _frontage(m: LandmarkMap, scale_m: float, reach_m: float) -> Frontage:
+def _street_facing(
+    m: LandmarkMap, verts: NDArray[np.float64], rows: NDArray[np.intp], street_m: float
+) -> NDArray[np.bool_]:
+    """``(len(rows), V)`` whether each edge of the outlines ``verts[rows]`` faces a street
+    (see :func:`frontage_for_map`)."""
+    import shapely
+
+    v = verts[rows]  # (R, V, 2)
+    e = np.roll(v, -1, axis=1) - v
+    L = np.hypot(e[..., 0], e[..., 1])
+    nrm = np.stack([e[..., 1], -e[..., 0]], axis=-1) / np.maximum(L, 1e-12)[..., None]
+    probe = (v + 0.5 * e + 2.0 * nrm).reshape(-1, 2)
+    pts = shapely.points(probe)
+    lines = [ln for ln in m.streets.lines if len(ln) >= 2]
+    near = np.zeros(len(probe), dtype=bool)
+    if lines:
+        tree = shapely.STRtree([shapely.LineString(ln) for ln in lines])
+        qi, _ = tree.query(pts, predicate="dwithin", distance=street_m)
+        near[np.unique(qi)] = True
+    free = np.ones(len(probe), dtype=bool)
+    if len(m.buildings):
+        qi, _ = m.buildings.tree.query(pts, predicate="within")
+        free[np.unique(qi)] = False
+    return (near & free).reshape(v.shape[:2])
+
+
+def _frontage(m: LandmarkMap, scale_m: float, reach_m: float, street_m: float) -> Frontage:
     import shapely
 
     n = len(m)
@@ -533,8 +570,11 @@ def _frontage(m: LandmarkMap, scale_m: float, reach_m: float) -> Frontage:
                 i = int(free[q])
                 verts[i] = pad_outline(_convex(b.polygons[j], N_VERTICES))
                 kind[i] = NEAR
-    for i in np.flatnonzero(kind).tolist():
-        feet[i], normals[i], lp[i] = edge_feet(xy[i], verts[i], scale_m)
+    rows = np.flatnonzero(kind)
+    facing = _street_facing(m, verts, rows, street_m) if street_m > 0 and len(rows) else None
+    for j, i in enumerate(rows.tolist()):
+        allowed = None if facing is None else facing[j]
+        feet[i], normals[i], lp[i] = edge_feet(xy[i], verts[i], scale_m, allowed)
         if not np.isfinite(lp[i]).any():
             kind[i] = NONE
     return Frontage(feet, normals, lp, kind)
@@ -547,7 +587,7 @@ def frontage_model(m: LandmarkMap, cfg: SignConfig) -> FrontageModel:
     within ``frontage_reach_m``; ``frontage_scale_m`` and ``frontage_sigma_m``)."""
     from geosense.signs.particles import FrontageModel
 
-    fr = frontage_for_map(m, cfg.frontage_scale_m, cfg.frontage_reach_m)
+    fr = frontage_for_map(m, cfg.frontage_scale_m, cfg.frontage_reach_m, cfg.frontage_street_m)
     share = np.select(
         [fr.kind == HOST, fr.kind == OWN, fr.kind == NEAR],
         [cfg.frontage_share, cfg.own_frontage_share, cfg.near_frontage_share],

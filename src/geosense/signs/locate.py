@@ -446,7 +446,8 @@ def radius_factor(
         from geosense.signs.outlines import frontage_model, frontage_residuals_deg
 
         ids = np.asarray([li for _, li in pairs], np.intp)
-        resid = frontage_residuals_deg(res.xy, bearings, ids, m.xy, frontage_model(m, cfg))
+        fr = frontage_model(m, cfg)
+        resid = frontage_residuals_deg(res.xy, bearings, ids, m.xy, fr, cfg.compass_sigma_deg)
     return variance_factor(
         resid, cfg.compass_sigma_deg, cfg.radius_prior_factor, cfg.radius_prior_dof, z
     )

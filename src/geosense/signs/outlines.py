@@ -602,36 +602,51 @@ def frontage_residuals_deg(
     landmarks: NDArray[np.intp],
     points: NDArray[np.float64],
     fr: FrontageModel,
+    sigma_deg: float,
 ) -> NDArray[np.float64]:
-    """``(n,)`` bearing residuals (degrees, signed) at the estimate ``xy`` ``(2,)`` of
+    """``(n,)`` bearing residuals (degrees, >= 0) at the estimate ``xy`` ``(2,)`` of
     observations ``bearings_deg`` ``(n,)`` associated with ``landmarks`` ``(n,)`` (indices
-    into the map's ``points`` ``(N, 2)``), under the frontage model ``fr``: the smallest of the
-    residual to the map's point and, for a landmark with a frontage share, to the foot of its
-    point on each edge of its building the estimate sees from in front. The sign-position
-    model's counterpart of :func:`~geosense.signs.misfit.bearing_residuals_deg`: the misfit
-    of an answer is measured against where the model lets its signs hang.
+    into the map's ``points`` ``(N, 2)``), under the frontage model ``fr`` with compass noise
+    ``sigma_deg``: the root of the squared residuals to the map's point and to the foot on
+    each edge the estimate sees from in front, weighted by how much each explains the
+    bearing (its posterior share, ``(1 - q) g(r_point)`` and ``q prior_k g(r_k)`` normalized,
+    ``g(r) = exp(-r^2 / 2 sigma^2)``, ``q`` the landmark's share). Without a share it is the
+    residual to the map's point (:func:`~geosense.signs.misfit.bearing_residuals_deg`,
+    unsigned); a sign the model hangs on a facade is judged against that facade, one that
+    both explain about equally against both.
 
     >>> from geosense.signs.particles import FrontageModel
     >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
-    >>> f, n, lp = edge_feet(np.array([5.0, 5.0]), sq, 4.0)
+    >>> f, n, lp = edge_feet(np.array([5.0, 5.0]), sq, 4.0)  # four walls, a quarter each
     >>> fr = FrontageModel(np.array([0.5]), f[None], n[None], lp[None], 3.0)
-    >>> r = frontage_residuals_deg(np.array([5.0, -10.0]), np.array([0.0]), np.array([0]),
-    ...                            np.array([[8.0, 5.0]]), fr)
-    >>> round(float(r[0]), 1)  # the south facade's foot (5, 0) lies straight north
-    0.0
+    >>> x, b, i, pt = np.array([5.0, -10.0]), np.array([0.0]), np.array([0]), np.array([[8.0, 5.0]])
+    >>> round(float(frontage_residuals_deg(x, b, i, pt, fr, 10.0)[0]), 1)  # foot (5, 0): north
+    9.3
+    >>> off = FrontageModel(np.array([0.0]), f[None], n[None], lp[None], 3.0)
+    >>> round(float(frontage_residuals_deg(x, b, i, pt, off, 10.0)[0]), 1)  # the point's
+    11.3
     """
     from geosense.geo import angle_diff_deg, bearing_deg
 
     out = np.empty(len(landmarks))
+    s2 = 2.0 * sigma_deg * sigma_deg
     for j, (b, li) in enumerate(zip(bearings_deg.tolist(), landmarks.tolist(), strict=True)):
-        p = points[li]
-        best = float(angle_diff_deg(b, bearing_deg(xy, p)))
-        if fr.share[li] > 0:
-            for foot, nrm, lp in zip(fr.feet[li], fr.normals[li], fr.log_prior[li], strict=True):
-                if not np.isfinite(lp) or float((foot - xy) @ nrm) >= 0.0:
-                    continue
-                r = float(angle_diff_deg(b, bearing_deg(xy, foot)))
-                if abs(r) < abs(best):
-                    best = r
-        out[j] = best
+        r_pt = float(angle_diff_deg(b, bearing_deg(xy, points[li])))
+        q = float(fr.share[li])
+        if q <= 0:
+            out[j] = abs(r_pt)
+            continue
+        w = [(1.0 - q) * math.exp(-r_pt * r_pt / s2)]
+        r2 = [r_pt * r_pt]
+        for foot, nrm, lp in zip(fr.feet[li], fr.normals[li], fr.log_prior[li], strict=True):
+            if not np.isfinite(lp) or float((foot - xy) @ nrm) >= 0.0:
+                continue
+            r = float(angle_diff_deg(b, bearing_deg(xy, foot)))
+            w.append(q * math.exp(float(lp) - r * r / s2))
+            r2.append(r * r)
+        tot = sum(w)
+        if tot <= 0:  # nothing explains it: the nearest explanation's residual
+            out[j] = math.sqrt(min(r2))
+            continue
+        out[j] = math.sqrt(sum(wi * ri for wi, ri in zip(w, r2, strict=True)) / tot)
     return out

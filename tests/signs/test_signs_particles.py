@@ -371,3 +371,59 @@ def test_an_unknown_weighting_is_a_config_error():
         SignConfig(weighting="others")
     with pytest.raises(InputError, match="outline_legibility"):
         SignConfig(outline_legibility=3)
+
+
+def _gauss(x, target, beta, s):
+    """Density of bearing ``beta`` (rad) from ``x`` to ``target`` under noise ``s`` (rad)."""
+    pred = math.atan2(target[0] - x[0], target[1] - x[1])
+    r = (beta - pred + math.pi) % (2 * math.pi) - math.pi
+    return math.exp(-0.5 * (r / s) ** 2) / (s * math.sqrt(2 * math.pi))
+
+
+def test_frontage_terms_match_the_formula_and_a_zero_share_is_the_point_model():
+    from geosense.signs.outlines import edge_feet
+    from geosense.signs.particles import FrontageModel, _problem, _terms
+
+    m, obs = _three_sign_obs()
+    n = len(m)
+    sig = math.radians(10.0)
+    # each landmark on a 10 m square building whose south-west corner is 3 m west, 8 m south
+    feet, normals, lps = [], [], []
+    for p in m.xy:
+        sq = np.array([[-3, -8], [7, -8], [7, 2], [-3, 2]], float) + p
+        f, nr, lp = edge_feet(np.asarray(p, float), sq, 6.0)
+        feet.append(f), normals.append(nr), lps.append(lp)
+    feet, normals, lps = np.array(feet), np.array(normals), np.array(lps)
+    q, sd = 0.4, 3.0
+    fr = FrontageModel(np.full(n, q), feet, normals, lps, sd)
+    cfg = SignConfig()
+    x = np.random.default_rng(0).normal(0.0, 40.0, (60, 2))
+    t0, _ = _terms(x, _problem(obs, m.xy, m.range_m, cfg), sig)
+    t, db = _terms(x, _problem(obs, m.xy, m.range_m, cfg, frontage=fr), sig)
+    off = FrontageModel(np.zeros(n), feet, normals, lps, sd)
+    np.testing.assert_array_equal(
+        _terms(x, _problem(obs, m.xy, m.range_m, cfg, frontage=off), sig)[0], t0
+    )
+    checked = 0
+    for p in range(60):
+        for j in range(3):
+            li = obs[j].candidates[0]
+            R = float(m.range_m[li])
+            beta = math.radians(obs[j].bearing_deg)
+
+            d_pt = float(np.hypot(*(m.xy[li] - x[p])))
+            lik = (1 - q) * _gauss(x[p], m.xy[li], beta, sig) / R if d_pt <= R else 0.0
+            for k in range(feet.shape[1]):
+                v = feet[li, k] - x[p]
+                d = float(np.hypot(*v))
+                if not np.isfinite(lps[li, k]) or v @ normals[li, k] >= 0 or d > R:
+                    continue  # padding, a facade seen from behind, out of range
+                s = math.sqrt(sig**2 + math.atan(sd / max(d, 1.0)) ** 2)
+                lik += q * math.exp(lps[li, k]) * _gauss(x[p], feet[li, k], beta, s) / R
+            if lik > 1e-250:
+                assert t[p, j, 0] == pytest.approx(math.log(lik), rel=1e-9, abs=1e-9)
+                checked += 1
+            else:
+                assert t[p, j, 0] < -500
+            assert abs(db[p, j, 0]) <= math.pi
+    assert checked > 20

@@ -190,6 +190,40 @@ class SignConfig:
         protocol (``benchmarks/bench_signs_floor.py``, true associations, 80 poses each,
         seed 101, pooled, closed-form ML): 0.44 (180 host nodes), 0.35 (79 own outlines),
         0.0 (136 streets: 60 % within the limit, chance is 61 %).
+    frontage_share, own_frontage_share, near_frontage_share:
+        Issue 14, the sign-position model (options, 0 = off; with ``visibility = "veto"``,
+        the point model, only): the share of a place's signs that hangs on its building's
+        **frontage** rather than at the map's point, for a node in or on a building, a place
+        whose own way is a building, and a node on no building whose nearest building lies
+        within ``frontage_reach_m``. Such a sign hangs at the foot of the node on a
+        street-facing edge of the building's convex outline that the particle sees from in
+        front (:func:`~geosense.signs.outlines.frontage_for_map`; the edges' prior falls off
+        with their distance from the node, scale ``frontage_scale_m``), spread by
+        ``frontage_sigma_m`` around it; the bearing likelihood and the proposal mix it with
+        the point (:class:`~geosense.signs.particles.FrontageModel`). OSM puts a shop's node
+        anywhere in its footprint; its sign is on the facade in front of it. Measured
+        (``benchmarks/bench_signs_frontage.py``, ``docs/signs.md``, "Where a sign hangs"):
+        chosen on the held-out cities' image walks (Moscow, Vancouver, seeds 5 and 6) among
+        0.3 / 0.5 / 0.7 / 0.9, 0.5 best (mean of poses within 100 m 9.58 -> 9.19 m, with GPS
+        9.42 -> 8.01 m); Helsinki's walks 11.5 -> 9.5 m mean, 7.9 -> 5.7 m median (seed 5).
+        Not the default: on the current protocol, whose signs are at their map points, it
+        costs 0.1-0.3 m (Munich, Moscow), and on the independent protocol it is mixed. Own
+        and near shares changed nothing measurable on the held-out walks. Not in the paper.
+    frontage_scale_m, frontage_sigma_m, frontage_reach_m, frontage_street_m:
+        See ``frontage_share``: the distance scale of the edges' prior (6 m; 3 and 10 m within
+        noise on the held-out walks), the spread along the facade around the foot (3 m: the
+        simulator's 2 m along the wall plus the map's 1-3 m outline offset; 1.5 and 5 m no
+        better), how far a node on no building looks for its building (15 m), and how near a
+        street centre line an edge must face for a sign to hang on it (20 m, 0 = every edge;
+        12, 20 and 30 m equal, all better than every edge: 9.31 -> 9.19 m on the held-out
+        walks).
+    frontage_misfit:
+        With the frontage model, the radius' misfit (``radius_model = "misfit"``) measures a
+        bearing against where the model hangs its sign (the root of the squared residuals to
+        the point and to each seen facade's foot, weighted by how much each explains it,
+        :func:`~geosense.signs.outlines.frontage_residuals_deg`), not against the map's
+        point alone (``False``): against the point, the held-out Moscow walks had 93 % of the
+        truths inside the radius; against the best-explaining foot alone, Helsinki 41-46 %.
     outline_free_points:
         With ``"geometry"``: a landmark without an outline (a node on no building: an
         artwork, a fountain, a kiosk) is read from any direction (no facing veto).

@@ -448,7 +448,8 @@ class Frontage:
     ``feet (N, N_VERTICES, 2)`` the foot of the landmark's point on each edge of the
     building's convex outline (local metres), ``normals (N, N_VERTICES, 2)`` each edge's
     outward unit normal, ``log_prior (N, N_VERTICES)`` the log share of the building's signs
-    on each edge (``-inf`` for padding and edges shorter than 1 m), and ``kind (N,)`` int8:
+    on each edge (``-inf`` for padding, edges shorter than 1 m and edges that face no
+    street; the edges with a share come first), and ``kind (N,)`` int8:
     :data:`HOST` (the point lies in or touches the building), :data:`OWN` (the place's own way
     is the building), :data:`NEAR` (the nearest building within ``reach_m``), :data:`NONE`."""
 
@@ -574,7 +575,9 @@ def _frontage(m: LandmarkMap, scale_m: float, reach_m: float, street_m: float) -
     facing = _street_facing(m, verts, rows, street_m) if street_m > 0 and len(rows) else None
     for j, i in enumerate(rows.tolist()):
         allowed = None if facing is None else facing[j]
-        feet[i], normals[i], lp[i] = edge_feet(xy[i], verts[i], scale_m, allowed)
+        f, nr, lpi = edge_feet(xy[i], verts[i], scale_m, allowed)
+        order = np.argsort(~np.isfinite(lpi), kind="stable")  # edges with signs first
+        feet[i], normals[i], lp[i] = f[order], nr[order], lpi[order]
         if not np.isfinite(lp[i]).any():
             kind[i] = NONE
     return Frontage(feet, normals, lp, kind)

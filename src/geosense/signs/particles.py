@@ -351,11 +351,15 @@ def _frontage_problem(
     q = np.where(valid, fr.share[cand], 0.0)
     if not np.any(q > 0):
         return {}
+    lp = fr.log_prior[cand]
+    # only the edges up to the last one with a share (frontage_for_map puts those first)
+    fin = np.isfinite(lp[q > 0]).any(axis=0)
+    nv = int(np.flatnonzero(fin).max()) + 1 if fin.any() else 1
     return {
         "front_q": q,
-        "front_feet": fr.feet[cand],
-        "front_normals": fr.normals[cand],
-        "front_lp": fr.log_prior[cand],
+        "front_feet": fr.feet[cand][..., :nv, :],
+        "front_normals": fr.normals[cand][..., :nv, :],
+        "front_lp": lp[..., :nv],
         "front_sd": float(fr.sd_m),
     }
 

@@ -13,11 +13,12 @@ Configurations are named on the command line, ``--config "NAME:key=value,key=val
 (repeatable; ``default`` is always the first row), so a sweep needs no code change. Rows print
 the same figures as the two benches (mean / median over located poses, within 10 m, unknown,
 ambiguous, truth inside ``radius_m``, confident far-off answers, largest error, GPS ratio,
-median CPU ms per solve).
+median CPU ms per solve). ``--where`` adds, per walk, where the rendered world hung the
+places' signs against the map's nodes and the model's facade feet (:func:`where_signs_hang`).
 
 Run: ``.venv/bin/python benchmarks/bench_signs_frontage.py --cities vancouver,moscow
---seeds 5,6 --work /tmp/walks [--protocols 80] [--no-walks] --config "front:frontage_share=0.5"
---name NAME``; writes ``benchmarks/results/NAME.json``.
+--seeds 5,6 --work /tmp/walks [--protocols 80] [--no-walks] [--where]
+--config "front:frontage_share=0.5" --name NAME``; writes ``benchmarks/results/NAME.json``.
 """
 
 from __future__ import annotations
@@ -93,6 +94,62 @@ def walk_rows(
     return out
 
 
+def where_signs_hang(city: str, poses: int, seed: int, work: Path) -> dict[str, Any]:
+    """Where the rendered world hung each place's sign against the map: per frontage class
+    (:func:`~geosense.signs.outlines.frontage_for_map`) the median distance from the sign to
+    the map's node, and the share within 3 m of the node, of the node's foot on the
+    building's edge with the largest prior, and of the nearest of its feet on the edges with
+    a share (a diagnostic of the model's premise: the dataset's ``world_signs.jsonl``)."""
+    import numpy as np
+
+    from geosense.signs.outlines import HOST, NEAR, OWN, frontage_for_map
+
+    m = build_map(shared_data() / "osm" / EXTRACTS[city])
+    cfg = SignConfig()
+    fr = frontage_for_map(m, cfg.frontage_scale_m, cfg.frontage_reach_m, cfg.frontage_street_m)
+    idx = {str(i): k for k, i in enumerate(m.ids)}
+    rows: dict[int, list[tuple[float, float, float]]] = {HOST: [], OWN: [], NEAR: [], 0: []}
+    ds = work / f"{city}-{poses}-{seed}" / "ds" / "world_signs.jsonl"
+    for line in ds.read_text().splitlines():
+        w = json.loads(line)
+        k = idx.get(w["landmark_id"])
+        if k is None or m.is_street[k]:
+            continue
+        sign = np.array([w["x_m"], w["y_m"]])
+        d_node = float(np.hypot(*(sign - m.xy[k])))
+        ok = np.isfinite(fr.log_prior[k])
+        if not ok.any():
+            rows[0].append((d_node, np.nan, np.nan))
+            continue
+        d_feet = np.hypot(*(fr.feet[k][ok] - sign).T)
+        top = int(np.argmax(fr.log_prior[k][ok]))
+        rows[int(fr.kind[k])].append((d_node, float(d_feet[top]), float(d_feet.min())))
+    out: dict[str, Any] = {}
+    for kind, name in ((HOST, "host"), (OWN, "own building"), (NEAR, "near"), (0, "none")):
+        r = np.asarray(rows[kind], float).reshape(-1, 3)
+        if not len(r):
+            continue
+        out[name] = {
+            "signs": len(r),
+            "median_to_node_m": float(np.median(r[:, 0])),
+            "within_3m_node": float(np.mean(r[:, 0] < 3)),
+            "within_3m_top_foot": float(np.mean(r[:, 1] < 3)) if kind else None,
+            "within_3m_some_foot": float(np.mean(r[:, 2] < 3)) if kind else None,
+        }
+        o = out[name]
+        feet = (
+            f", top foot {o['within_3m_top_foot']:.0%}, some foot {o['within_3m_some_foot']:.0%}"
+            if kind
+            else ""
+        )
+        print(
+            f"  where {city}-{seed} {name:12s} {o['signs']:4d} signs, to node median "
+            f"{o['median_to_node_m']:.1f} m; within 3 m: node {o['within_3m_node']:.0%}{feet}",
+            flush=True,
+        )
+    return out
+
+
 def protocol_rows(city: str, poses: int, seed: int, cfgs: dict[str, SignConfig]) -> dict[str, Any]:
     """Every configuration on both protocols of one city (with the phone GPS fix)."""
     if city not in {**protocols.CITIES, **protocols.HELD_OUT}:
@@ -120,6 +177,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--protocol-seed", type=int, default=7)
     ap.add_argument("--no-walks", action="store_true")
     ap.add_argument("--config", action="append", default=[], help="NAME:key=value,...")
+    ap.add_argument("--where", action="store_true", help="where the world hung the signs")
     ap.add_argument("--name", default="signs_frontage")
     args = ap.parse_args(argv)
     cfgs = parse_configs(args.config)
@@ -129,12 +187,16 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         "configs": {k: v.to_dict() for k, v in cfgs.items() if k != "default"},
         "walks": {},
         "protocols": {},
+        "where": {},
     }
     for city in args.cities.split(","):
         if not args.no_walks:
             for seed in (int(s) for s in args.seeds.split(",")):
                 rows = walk_rows(city, args.poses, seed, args.work, cfgs)
                 results["walks"][f"{city}-{seed}"] = rows
+                if args.where:
+                    w = where_signs_hang(city, args.poses, seed, args.work)
+                    results["where"][f"{city}-{seed}"] = w
         if args.protocols:
             rows = protocol_rows(city, args.protocols, args.protocol_seed, cfgs)
             results["protocols"][city] = rows

@@ -200,7 +200,7 @@ class SignConfig:
         front (:func:`~geosense.signs.outlines.frontage_for_map`; the edges' prior falls off
         with their distance from the node, scale ``frontage_scale_m``), spread by
         ``frontage_sigma_m`` around it; the bearing likelihood and the proposal mix it with
-        the point (:class:`~geosense.signs.particles.FrontageModel`). OSM puts a shop's node
+        the point (:class:`~geosense.signs.outlines.FrontageModel`). OSM puts a shop's node
         anywhere in its footprint; its sign is on the facade in front of it. Measured
         (``benchmarks/bench_signs_frontage.py``, ``docs/signs.md``, "Where a sign hangs"):
         chosen on the held-out cities' image walks (Moscow, Vancouver, seeds 5 and 6) among

@@ -37,7 +37,6 @@ from geosense.signs.mapcache import PerMap
 if TYPE_CHECKING:
     from geosense.maps import LandmarkMap
     from geosense.signs.config import SignConfig
-    from geosense.signs.particles import FrontageModel
 
 __all__ = [
     "HOST",
@@ -47,6 +46,7 @@ __all__ = [
     "OWN",
     "STREET",
     "Frontage",
+    "FrontageModel",
     "Outlines",
     "edge_feet",
     "frontage_for_map",
@@ -583,13 +583,26 @@ def _frontage(m: LandmarkMap, scale_m: float, reach_m: float, street_m: float) -
     return Frontage(feet, normals, lp, kind)
 
 
+@dataclass(frozen=True)
+class FrontageModel:
+    """Issue 14's sign-position model, per landmark ``(N, ...)``: a share ``share (N,)`` of
+    its signs hangs on its building's frontage rather than at the map's point, at the foot
+    ``feet (N, V, 2)`` of the point on an edge whose outward normal is ``normals (N, V, 2)``,
+    with log prior ``log_prior (N, V)`` per edge (:func:`~geosense.signs.outlines.
+    frontage_for_map`), spread by ``sd_m`` metres around the foot."""
+
+    share: NDArray[np.float64]
+    feet: NDArray[np.float64]
+    normals: NDArray[np.float64]
+    log_prior: NDArray[np.float64]
+    sd_m: float
+
+
 def frontage_model(m: LandmarkMap, cfg: SignConfig) -> FrontageModel:
-    """The filter's :class:`~geosense.signs.particles.FrontageModel` of ``m`` under ``cfg``
+    """The filter's :class:`~geosense.signs.outlines.FrontageModel` of ``m`` under ``cfg``
     (``frontage_share`` for a node in or on a building, ``own_frontage_share`` for a place
     whose way is a building, ``near_frontage_share`` for a node on no building with one
     within ``frontage_reach_m``; ``frontage_scale_m`` and ``frontage_sigma_m``)."""
-    from geosense.signs.particles import FrontageModel
-
     fr = frontage_for_map(m, cfg.frontage_scale_m, cfg.frontage_reach_m, cfg.frontage_street_m)
     share = np.select(
         [fr.kind == HOST, fr.kind == OWN, fr.kind == NEAR],
@@ -618,8 +631,7 @@ def frontage_residuals_deg(
     unsigned); a sign the model hangs on a facade is judged against that facade, one that
     both explain about equally against both.
 
-    >>> from geosense.signs.particles import FrontageModel
-    >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+        >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
     >>> f, n, lp = edge_feet(np.array([5.0, 5.0]), sq, 4.0)  # four walls, a quarter each
     >>> fr = FrontageModel(np.array([0.5]), f[None], n[None], lp[None], 3.0)
     >>> x, b, i, pt = np.array([5.0, -10.0]), np.array([0.0]), np.array([0]), np.array([[8.0, 5.0]])

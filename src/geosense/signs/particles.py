@@ -45,7 +45,12 @@ from numpy.typing import NDArray
 from geosense.signs._deprecated import moved
 from geosense.signs.association import Observation, visible
 from geosense.signs.config import SignConfig
-from geosense.signs.outlines import facade_bearing, nearest_bearing, outline_bearing
+from geosense.signs.outlines import (
+    FrontageModel,
+    facade_bearing,
+    nearest_bearing,
+    outline_bearing,
+)
 from geosense.signs.spans import span_residual
 
 __all__ = [
@@ -323,21 +328,6 @@ def _problem(
         else outline_nearest[cand],
         **_frontage_problem(frontage, cand, valid, outlines is None and not soft),
     )
-
-
-@dataclass(frozen=True)
-class FrontageModel:
-    """Issue 14's sign-position model, per landmark ``(N, ...)``: a share ``share (N,)`` of
-    its signs hangs on its building's frontage rather than at the map's point, at the foot
-    ``feet (N, V, 2)`` of the point on an edge whose outward normal is ``normals (N, V, 2)``,
-    with log prior ``log_prior (N, V)`` per edge (:func:`~geosense.signs.outlines.
-    frontage_for_map`), spread by ``sd_m`` metres around the foot."""
-
-    share: NDArray[np.float64]
-    feet: NDArray[np.float64]
-    normals: NDArray[np.float64]
-    log_prior: NDArray[np.float64]
-    sd_m: float
 
 
 def _frontage_problem(

@@ -14,7 +14,9 @@ Configurations are named on the command line, ``--config "NAME:key=value,key=val
 the same figures as the two benches (mean / median over located poses, within 10 m, unknown,
 ambiguous, truth inside ``radius_m``, confident far-off answers, largest error, GPS ratio,
 median CPU ms per solve). ``--where`` adds, per walk, where the rendered world hung the
-places' signs against the map's nodes and the model's facade feet (:func:`where_signs_hang`).
+places' signs against the map's nodes and the model's facade feet (:func:`where_signs_hang`);
+``--timing N`` the CPU per solve of each configuration, alternating pose by pose N times
+(:func:`alternating_cpu`).
 
 Run: ``.venv/bin/python benchmarks/bench_signs_frontage.py --cities vancouver,moscow
 --seeds 5,6 --work /tmp/walks [--protocols 80] [--no-walks] [--where]
@@ -91,6 +93,39 @@ def walk_rows(
             ]
             out[label] = row
             _row(label, row)
+    return out
+
+
+def alternating_cpu(
+    city: str, poses: int, seed: int, work: Path, cfgs: dict[str, SignConfig], reps: int
+) -> dict[str, Any]:
+    """CPU seconds per solve of every configuration on one walk's cached words (with the GPS
+    fix), the configurations alternating pose by pose ``reps`` times so that the machine's
+    load falls on all alike; and each one's ratio to the default."""
+    import time
+
+    m = build_map(shared_data() / "osm" / EXTRACTS[city])
+    cases = json.loads((work / f"{city}-{poses}-{seed}" / "words.json").read_text())
+    for cfg in cfgs.values():  # warm the map's cached indexes
+        walks.solve(m, cases[0], cfg, True)
+    total = dict.fromkeys(cfgs, 0.0)
+    for _ in range(reps):
+        for c in cases:
+            for name, cfg in cfgs.items():
+                c0 = time.process_time()
+                walks.solve(m, c, cfg, True)
+                total[name] += time.process_time() - c0
+    n = reps * len(cases)
+    out = {
+        k: {"cpu_ms_per_solve": 1000 * v / n, "over_default": v / total["default"]}
+        for k, v in total.items()
+    }
+    for k, v in out.items():
+        print(
+            f"  cpu {city}-{seed} {k:30s} {v['cpu_ms_per_solve']:.1f} ms per solve, "
+            f"{v['over_default']:.2f}x the default",
+            flush=True,
+        )
     return out
 
 
@@ -178,6 +213,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--no-walks", action="store_true")
     ap.add_argument("--config", action="append", default=[], help="NAME:key=value,...")
     ap.add_argument("--where", action="store_true", help="where the world hung the signs")
+    ap.add_argument("--timing", type=int, default=0, help="alternating CPU repetitions")
     ap.add_argument("--name", default="signs_frontage")
     args = ap.parse_args(argv)
     cfgs = parse_configs(args.config)
@@ -194,6 +230,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             for seed in (int(s) for s in args.seeds.split(",")):
                 rows = walk_rows(city, args.poses, seed, args.work, cfgs)
                 results["walks"][f"{city}-{seed}"] = rows
+                if args.timing:
+                    t = alternating_cpu(city, args.poses, seed, args.work, cfgs, args.timing)
+                    results.setdefault("timing", {})[f"{city}-{seed}"] = t
                 if args.where:
                     w = where_signs_hang(city, args.poses, seed, args.work)
                     results["where"][f"{city}-{seed}"] = w

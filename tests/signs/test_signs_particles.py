@@ -427,3 +427,49 @@ def test_frontage_terms_match_the_formula_and_a_zero_share_is_the_point_model():
                 assert t[p, j, 0] < -500
             assert abs(db[p, j, 0]) <= math.pi
     assert checked > 20
+
+
+def test_plate_span_terms_match_the_formula():
+    from geosense.signs.particles import _problem, _terms
+
+    m, obs = _three_sign_obs()
+    n = len(m)
+    sig = math.radians(10.0)
+    half = np.array([15.0, 0.0])  # a 30 m east-west span through each plate
+    spans = np.stack([m.xy - half, m.xy + half], axis=1)
+    q = 0.3
+    cfg = SignConfig()
+    x = np.random.default_rng(1).normal(0.0, 40.0, (60, 2))
+    t0, _ = _terms(x, _problem(obs, m.xy, m.range_m, cfg), sig)
+    t, _ = _terms(x, _problem(obs, m.xy, m.range_m, cfg, plate_spans=(spans, np.full(n, q))), sig)
+    same, _ = _terms(x, _problem(obs, m.xy, m.range_m, cfg, plate_spans=(spans, np.zeros(n))), sig)
+    np.testing.assert_array_equal(same, t0)
+    checked = 0
+    for p in range(60):
+        for j in range(3):
+            li = obs[j].candidates[0]
+            R = float(m.range_m[li])
+            beta = math.radians(obs[j].bearing_deg)
+            a, b = spans[li]
+            ang = [math.atan2(*(v - x[p])) for v in (a, b)]
+            width = abs((ang[1] - ang[0] + math.pi) % (2 * math.pi) - math.pi)
+            rel = [(beta - g + math.pi) % (2 * math.pi) - math.pi for g in ang]
+            inside = rel[0] * rel[1] <= 0 and abs(rel[0]) + abs(rel[1]) <= width + 1e-9
+            r = 0.0 if inside else min(abs(rel[0]), abs(rel[1]))
+            # distance to where the sight line meets the span (or to the nearer end)
+            u = np.array([math.sin(beta), math.cos(beta)])
+            e = b - a
+            den = u[0] * e[1] - u[1] * e[0]
+            tt = ((a - x[p])[0] * e[1] - (a - x[p])[1] * e[0]) / den
+            near = a if abs(rel[0]) <= abs(rel[1]) else b
+            d = tt if inside and tt > 0 else float(np.hypot(*(near - x[p])))
+            d_pt = float(np.hypot(*(m.xy[li] - x[p])))
+            lik = (1 - q) * _gauss(x[p], m.xy[li], beta, sig) / R if d_pt <= R else 0.0
+            if d <= R:
+                lik += (
+                    q * math.exp(-0.5 * (r / sig) ** 2) / (width + math.sqrt(2 * math.pi) * sig) / R
+                )
+            if lik > 1e-250:
+                assert t[p, j, 0] == pytest.approx(math.log(lik), rel=1e-7, abs=1e-7)
+                checked += 1
+    assert checked > 20

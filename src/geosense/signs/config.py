@@ -224,6 +224,16 @@ class SignConfig:
         :func:`~geosense.signs.outlines.frontage_residuals_deg`), not against the map's
         point alone (``False``): against the point, the held-out Moscow walks had 93 % of the
         truths inside the radius; against the best-explaining foot alone, Helsinki 41-46 %.
+    plate_span_share:
+        Issue 14, an option (0 = off; with ``visibility = "veto"`` only): the share of a
+        street name's plates read anywhere along its span (:mod:`geosense.signs.spans`, the
+        stretch of street its map plate stands for) rather than at the plate's point: flat
+        over the bearings the span subtends, with the compass noise's shoulders
+        (:func:`~geosense.signs.particles._add_plates`). Measured on the image walks with
+        ``frontage_share = 0.5`` (``docs/signs.md``, "Where a sign hangs"): 0.3 lowers the
+        held-out cities' pooled mean without GPS (9.11 -> 8.74 m) but raises it with GPS
+        (8.02 -> 9.20 m), so it stays off; Helsinki 9.6 -> 8.1 m pooled, Munich 6.8 -> 6.9 m.
+        Not in the paper.
     outline_free_points:
         With ``"geometry"``: a landmark without an outline (a node on no building: an
         artwork, a fountain, a kiosk) is read from any direction (no facing veto).
@@ -533,6 +543,7 @@ class SignConfig:
     frontage_reach_m: float = 15.0
     frontage_street_m: float = 20.0
     frontage_misfit: bool = True
+    plate_span_share: float = 0.0
     outline_legibility: int = 0
     weighting: Literal["leave_out", "all", "balance"] = "leave_out"
     street_prior: bool = False
@@ -624,6 +635,7 @@ class SignConfig:
             "frontage_share",
             "own_frontage_share",
             "near_frontage_share",
+            "plate_span_share",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")

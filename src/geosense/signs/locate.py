@@ -232,6 +232,11 @@ def _filter(
         from geosense.signs.outlines import frontage_model
 
         frontage = frontage_model(m, cfg)
+    plates = None
+    if cfg.visibility == "veto" and cfg.plate_span_share > 0:
+        from geosense.signs.spans import spans_for_map
+
+        plates = (spans_for_map(m), np.where(m.is_street, cfg.plate_span_share, 0.0))
     standing = None
     if cfg.street_prior:
         from geosense.signs.standing import Walkways, log_standing_prior
@@ -266,6 +271,7 @@ def _filter(
         standing=standing,
         outline_nearest=nearest,
         frontage=frontage,
+        plate_spans=plates,
     )
 
 

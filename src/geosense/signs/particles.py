@@ -250,6 +250,9 @@ class _Problem:
     front_normals: NDArray[np.float64] | None = None  # (n, K, V, 2) outward edge normals
     front_lp: NDArray[np.float64] | None = None  # (n, K, V) log share of the signs per edge
     front_sd: float = 0.0  # spread of a frontage sign around the foot, m
+    plate_q: NDArray[np.float64] | None = None  # (n, K) share of a street's plates on its span
+    plate_a: NDArray[np.float64] | None = None  # (n, K, 2) span start
+    plate_b: NDArray[np.float64] | None = None  # (n, K, 2) span end
 
     @property
     def soft(self) -> bool:
@@ -276,6 +279,7 @@ def _problem(
     facing_deg: NDArray[np.float64] | None = None,
     outline_nearest: NDArray[np.float64] | None = None,
     frontage: FrontageModel | None = None,
+    plate_spans: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> _Problem:
     n = len(obs)
     k = max(len(o) for o in obs)
@@ -327,7 +331,25 @@ def _problem(
         if outlines is None or outline_nearest is None or not np.any(outline_nearest > 0)
         else outline_nearest[cand],
         **_frontage_problem(frontage, cand, valid, outlines is None and not soft),
+        **_plate_problem(plate_spans, cand, valid, outlines is None and not soft),
     )
+
+
+def _plate_problem(
+    plates: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+    cand: NDArray[np.intp],
+    valid: NDArray[np.bool_],
+    plain: bool,
+) -> dict[str, Any]:
+    """The :class:`_Problem` fields of the street-plate span model (``plate_span_share``):
+    ``plates`` is ``(spans (N, 2, 2), share (N,))``; none when off or not the point model."""
+    if plates is None or not plain:
+        return {}
+    spans, share = plates
+    q = np.where(valid, share[cand], 0.0)
+    if not np.any(q > 0):
+        return {}
+    return {"plate_q": q, "plate_a": spans[cand, 0], "plate_b": spans[cand, 1]}
 
 
 def _frontage_problem(
@@ -464,7 +486,40 @@ def _terms(
     t = np.where(dist <= pb.rng_m[None], t, -np.inf)
     if pb.front_q is not None:
         _add_frontage(t, db, x, pb, sigma)
+    if pb.plate_q is not None:
+        _add_plates(t, db, x, pb, sigma)
     return t, db
+
+
+def _add_plates(
+    t: NDArray[np.float64],
+    db: NDArray[np.float64],
+    x: NDArray[np.float64],
+    pb: _Problem,
+    sigma: float,
+) -> None:
+    """Mix, in place, the street-plate span term into the point terms ``t`` ``(P, n, K)``
+    of the street candidates with a share ``q`` (``plate_span_share``): ``(1 - q) [point
+    term] + q w_a U(d; 0, range_a) exp(-r^2 / 2 sigma^2) / (W + sqrt(2 pi) sigma)``, a
+    street's name read off a plate anywhere along its span (:mod:`geosense.signs.spans`): flat
+    over the bearings ``W`` the span subtends, ``r`` the angle outside them, ``d`` the
+    distance to where the sight line meets it (:func:`~geosense.signs.spans.span_residual`)."""
+    assert pb.plate_q is not None and pb.plate_a is not None and pb.plate_b is not None
+    ci, ck = np.nonzero(pb.plate_q > 0)
+    a, b = pb.plate_a[ci, ck][None], pb.plate_b[ci, ck][None]
+    r, dist = span_residual(x[:, None, :], a, b, pb.beta[ci][None, :])
+    ang_a = np.arctan2(a[..., 0] - x[:, None, 0], a[..., 1] - x[:, None, 1])
+    ang_b = np.arctan2(b[..., 0] - x[:, None, 0], b[..., 1] - x[:, None, 1])
+    width = np.abs(np.mod(ang_b - ang_a + math.pi, 2.0 * math.pi) - math.pi)
+    q = pb.plate_q[ci, ck]
+    rng_m = pb.rng_m[ci, ck]
+    with np.errstate(divide="ignore"):
+        span = (np.log(q) + pb.logw[ci, ck] - np.log(rng_m))[None]
+        span = span - np.log(width + math.sqrt(2.0 * math.pi) * sigma) - 0.5 * (r / sigma) ** 2
+        span = np.where(dist <= rng_m[None], span, -np.inf)
+        point = t[:, ci, ck] + np.log1p(-q)[None]
+    t[:, ci, ck] = np.logaddexp(point, span)
+    db[:, ci, ck] = np.where(np.abs(r) < np.abs(db[:, ci, ck]), r, db[:, ci, ck])
 
 
 def _add_frontage(
@@ -977,6 +1032,10 @@ def _propose(pb: _Problem, n_particles: int, sigma: float, rng: np.random.Genera
         b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
         if pb.front_q is not None:
             lm_xy = _propose_frontage(pb, own, k, lm_xy, rng)
+        if pb.plate_q is not None and pb.plate_a is not None and pb.plate_b is not None:
+            on = rng.random(p) < pb.plate_q[own, k]  # a plate anywhere along the span
+            s0, s1 = pb.plate_a[own, k], pb.plate_b[own, k]
+            lm_xy = np.where(on[:, None], s0 + rng.random(p)[:, None] * (s1 - s0), lm_xy)
     x = lm_xy - d[:, None] * np.stack([np.sin(b), np.cos(b)], axis=1)
     return _Proposal(x=x, own=own, slot=k)
 
@@ -1291,6 +1350,7 @@ def estimate_pose(
     standing: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
     outline_nearest: NDArray[np.float64] | None = None,
     frontage: FrontageModel | None = None,
+    plate_spans: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> FilterResult:
     """Run the importance-sampling filter on non-empty observations (at least one).
 
@@ -1337,6 +1397,9 @@ def estimate_pose(
         settings; with the plain point model only): a share of a landmark's signs hangs on
         its building's frontage seen from the particle (:func:`_add_frontage`), and the
         proposal draws that share's sign positions there (:func:`_propose_frontage`).
+    plate_spans:
+        Optional ``(spans (N, 2, 2), share (N,))``: a share of a street name's plates is read
+        anywhere along its span (:func:`_add_plates`; ``plate_span_share``, point model only).
 
     Steps: propose (eq. 3), weigh (eq. 4-5, trimmed), group the particles by data
     association and rank the groups, optionally refine the best, then fold the ranked groups
@@ -1360,6 +1423,7 @@ def estimate_pose(
         None if facing_deg is None else np.asarray(facing_deg, np.float64),
         None if outline_nearest is None else np.asarray(outline_nearest, np.float64),
         frontage,
+        plate_spans,
     )
     sigma = math.radians(cfg.compass_sigma_deg)
     p = cfg.n_particles

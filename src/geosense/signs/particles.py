@@ -45,12 +45,18 @@ from numpy.typing import NDArray
 from geosense.signs._deprecated import moved
 from geosense.signs.association import Observation, visible
 from geosense.signs.config import SignConfig
-from geosense.signs.outlines import facade_bearing, nearest_bearing, outline_bearing
+from geosense.signs.outlines import (
+    FrontageModel,
+    facade_bearing,
+    nearest_bearing,
+    outline_bearing,
+)
 from geosense.signs.spans import span_residual
 
 __all__ = [
     "CHUNK_CELLS",
     "FilterResult",
+    "FrontageModel",
     "GpsPrior",
     "Mode",
     "SightModel",
@@ -239,6 +245,14 @@ class _Problem:
     point_ok: NDArray[np.bool_] | None = None  # (n, K) the point's facing test (None: all)
     nearest_q: NDArray[np.float64] | None = None  # (n, K) outline signs at its nearest point
     outline_power: int = 0  # the outline term's legibility weighting (0: flat)
+    front_q: NDArray[np.float64] | None = None  # (n, K) share of signs on the frontage
+    front_feet: NDArray[np.float64] | None = None  # (n, K, V, 2) the point's foot per edge
+    front_normals: NDArray[np.float64] | None = None  # (n, K, V, 2) outward edge normals
+    front_lp: NDArray[np.float64] | None = None  # (n, K, V) log share of the signs per edge
+    front_sd: float = 0.0  # spread of a frontage sign around the foot, m
+    plate_q: NDArray[np.float64] | None = None  # (n, K) share of a street's plates on its span
+    plate_a: NDArray[np.float64] | None = None  # (n, K, 2) span start
+    plate_b: NDArray[np.float64] | None = None  # (n, K, 2) span end
 
     @property
     def soft(self) -> bool:
@@ -264,6 +278,8 @@ def _problem(
     outline_share: NDArray[np.float64] | None = None,
     facing_deg: NDArray[np.float64] | None = None,
     outline_nearest: NDArray[np.float64] | None = None,
+    frontage: FrontageModel | None = None,
+    plate_spans: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> _Problem:
     n = len(obs)
     k = max(len(o) for o in obs)
@@ -314,7 +330,50 @@ def _problem(
         nearest_q=None
         if outlines is None or outline_nearest is None or not np.any(outline_nearest > 0)
         else outline_nearest[cand],
+        **_frontage_problem(frontage, cand, valid, outlines is None and not soft),
+        **_plate_problem(plate_spans, cand, valid, outlines is None and not soft),
     )
+
+
+def _plate_problem(
+    plates: tuple[NDArray[np.float64], NDArray[np.float64]] | None,
+    cand: NDArray[np.intp],
+    valid: NDArray[np.bool_],
+    plain: bool,
+) -> dict[str, Any]:
+    """The :class:`_Problem` fields of the street-plate span model (``plate_span_share``):
+    ``plates`` is ``(spans (N, 2, 2), share (N,))``; none when off or not the point model."""
+    if plates is None or not plain:
+        return {}
+    spans, share = plates
+    q = np.where(valid, share[cand], 0.0)
+    if not np.any(q > 0):
+        return {}
+    return {"plate_q": q, "plate_a": spans[cand, 0], "plate_b": spans[cand, 1]}
+
+
+def _frontage_problem(
+    fr: FrontageModel | None, cand: NDArray[np.intp], valid: NDArray[np.bool_], plain: bool
+) -> dict[str, Any]:
+    """The :class:`_Problem` fields of the frontage model for candidates ``cand`` ``(n, K)``
+    (none when it is off, no candidate has a share, or the visibility model is not the plain
+    point one)."""
+    if fr is None or not plain:
+        return {}
+    q = np.where(valid, fr.share[cand], 0.0)
+    if not np.any(q > 0):
+        return {}
+    lp = fr.log_prior[cand]
+    # only the edges up to the last one with a share (frontage_for_map puts those first)
+    fin = np.isfinite(lp[q > 0]).any(axis=0)
+    nv = int(np.flatnonzero(fin).max()) + 1 if fin.any() else 1
+    return {
+        "front_q": q,
+        "front_feet": fr.feet[cand][..., :nv, :],
+        "front_normals": fr.normals[cand][..., :nv, :],
+        "front_lp": lp[..., :nv],
+        "front_sd": float(fr.sd_m),
+    }
 
 
 def _facing_ok(
@@ -425,7 +484,85 @@ def _terms(
     t = pb.logw[None] - np.log(pb.rng_m)[None] - 0.5 * (db / sigma) ** 2 - _LOG_SQRT_2PI
     t -= math.log(sigma)
     t = np.where(dist <= pb.rng_m[None], t, -np.inf)
+    if pb.front_q is not None:
+        _add_frontage(t, db, x, pb, sigma)
+    if pb.plate_q is not None:
+        _add_plates(t, db, x, pb, sigma)
     return t, db
+
+
+def _add_plates(
+    t: NDArray[np.float64],
+    db: NDArray[np.float64],
+    x: NDArray[np.float64],
+    pb: _Problem,
+    sigma: float,
+) -> None:
+    """Mix, in place, the street-plate span term into the point terms ``t`` ``(P, n, K)``
+    of the street candidates with a share ``q`` (``plate_span_share``): ``(1 - q) [point
+    term] + q w_a U(d; 0, range_a) exp(-r^2 / 2 sigma^2) / (W + sqrt(2 pi) sigma)``, a
+    street's name read off a plate anywhere along its span (:mod:`geosense.signs.spans`): flat
+    over the bearings ``W`` the span subtends, ``r`` the angle outside them, ``d`` the
+    distance to where the sight line meets it (:func:`~geosense.signs.spans.span_residual`)."""
+    assert pb.plate_q is not None and pb.plate_a is not None and pb.plate_b is not None
+    ci, ck = np.nonzero(pb.plate_q > 0)
+    a, b = pb.plate_a[ci, ck][None], pb.plate_b[ci, ck][None]
+    r, dist = span_residual(x[:, None, :], a, b, pb.beta[ci][None, :])
+    ang_a = np.arctan2(a[..., 0] - x[:, None, 0], a[..., 1] - x[:, None, 1])
+    ang_b = np.arctan2(b[..., 0] - x[:, None, 0], b[..., 1] - x[:, None, 1])
+    width = np.abs(np.mod(ang_b - ang_a + math.pi, 2.0 * math.pi) - math.pi)
+    q = pb.plate_q[ci, ck]
+    rng_m = pb.rng_m[ci, ck]
+    with np.errstate(divide="ignore"):
+        span = (np.log(q) + pb.logw[ci, ck] - np.log(rng_m))[None]
+        span = span - np.log(width + math.sqrt(2.0 * math.pi) * sigma) - 0.5 * (r / sigma) ** 2
+        span = np.where(dist <= rng_m[None], span, -np.inf)
+        point = t[:, ci, ck] + np.log1p(-q)[None]
+    t[:, ci, ck] = np.logaddexp(point, span)
+    db[:, ci, ck] = np.where(np.abs(r) < np.abs(db[:, ci, ck]), r, db[:, ci, ck])
+
+
+def _add_frontage(
+    t: NDArray[np.float64],
+    db: NDArray[np.float64],
+    x: NDArray[np.float64],
+    pb: _Problem,
+    sigma: float,
+) -> None:
+    """Mix, in place, the frontage term into the point terms ``t`` ``(P, n, K)`` (and the
+    smaller residual into ``db``) of the cells whose landmark has a frontage share ``q``:
+    ``(1 - q) [point term] + q w_a U(d_k; 0, range_a) sum_k prior_k seen_k(x)
+    N(beta; bearing to foot_k, s(d_k))``, over the edges ``k`` of the landmark's building
+    whose outer side faces the particle (``seen``: a sign on a facade is read from in front
+    of it), ``s(d) = sqrt(sigma^2 + atan(sd / d)^2)`` (a sign spread by ``sd`` metres along the
+    facade around the foot of the map's point). The prior is not renormalized over the seen
+    edges: a particle that sees only a corner building's secondary facade explains the sign
+    by that facade's share alone."""
+    assert pb.front_q is not None and pb.front_feet is not None
+    assert pb.front_normals is not None and pb.front_lp is not None
+    ci, ck = np.nonzero(pb.front_q > 0)
+    q = pb.front_q[ci, ck]  # (C,)
+    feet = pb.front_feet[ci, ck]  # (C, V, 2)
+    nrm = pb.front_normals[ci, ck]
+    lp = pb.front_lp[ci, ck]  # (C, V)
+    vx = feet[None, :, :, 0] - x[:, None, None, 0]  # (P, C, V): particle -> foot
+    vy = feet[None, :, :, 1] - x[:, None, None, 1]
+    seen = (vx * nrm[None, :, :, 0] + vy * nrm[None, :, :, 1] < 0.0) & np.isfinite(lp)[None]
+    d = np.hypot(vx, vy)
+    rng_m = pb.rng_m[ci, ck][None, :, None]
+    beta = pb.beta[ci][None, :, None]
+    r = np.mod(beta - np.arctan2(vx, vy) + math.pi, 2.0 * math.pi) - math.pi
+    s2 = sigma * sigma + np.arctan(pb.front_sd / np.maximum(d, 1.0)) ** 2
+    with np.errstate(divide="ignore"):
+        lk = lp[None] - 0.5 * (r * r / s2 + np.log(s2)) - _LOG_SQRT_2PI
+    lk = np.where(seen & (d <= rng_m), lk, -np.inf)
+    front = _logsumexp(lk, axis=2)  # (P, C)
+    with np.errstate(divide="ignore"):
+        front += (np.log(q) + pb.logw[ci, ck] - np.log(pb.rng_m[ci, ck]))[None]
+        point = t[:, ci, ck] + np.log1p(-q)[None]
+    t[:, ci, ck] = np.logaddexp(point, front)
+    rs = np.where(seen, np.abs(r), np.inf).min(axis=2)
+    db[:, ci, ck] = np.where(rs < np.abs(db[:, ci, ck]), rs, db[:, ci, ck])
 
 
 def _soft_terms(
@@ -703,7 +840,8 @@ def _reduce(
     lines of sight are penalized first (:func:`_penalize_blocked`)."""
     n, k = pb.shape
     p = len(x)
-    step = max(1, CHUNK_CELLS // max(1, n * k))
+    per = n * k * (pb.front_feet.shape[2] if pb.front_feet is not None else 1)
+    step = max(1, CHUNK_CELLS // max(1, per))
     raw = np.empty((p, n))
     best_k = np.empty((p, n), dtype=np.intp)
     best_t = np.empty((p, n))
@@ -892,8 +1030,42 @@ def _propose(pb: _Problem, n_particles: int, sigma: float, rng: np.random.Genera
         b = pb.beta[own] + rng.normal(0.0, 1.0, size=p) * sig
     else:
         b = pb.beta[own] + rng.normal(0.0, sigma, size=p)
+        if pb.front_q is not None:
+            lm_xy = _propose_frontage(pb, own, k, lm_xy, rng)
+        if pb.plate_q is not None and pb.plate_a is not None and pb.plate_b is not None:
+            on = rng.random(p) < pb.plate_q[own, k]  # a plate anywhere along the span
+            s0, s1 = pb.plate_a[own, k], pb.plate_b[own, k]
+            lm_xy = np.where(on[:, None], s0 + rng.random(p)[:, None] * (s1 - s0), lm_xy)
     x = lm_xy - d[:, None] * np.stack([np.sin(b), np.cos(b)], axis=1)
     return _Proposal(x=x, own=own, slot=k)
+
+
+def _propose_frontage(
+    pb: _Problem,
+    own: NDArray[np.intp],
+    k: NDArray[np.intp],
+    lm_xy: NDArray[np.float64],
+    rng: np.random.Generator,
+) -> NDArray[np.float64]:
+    """Where the sign of each proposal ``(P,)`` hangs under the frontage model: with the
+    landmark's share, the foot of its point on an edge drawn by the edges' prior among those
+    seen from in front along the observed bearing (a sign read along ``beta`` hangs on a
+    facade whose outward normal points back at the observer), spread by ``front_sd`` metres;
+    else (or when no edge qualifies) the map's point ``lm_xy`` ``(P, 2)``."""
+    assert pb.front_q is not None and pb.front_feet is not None
+    assert pb.front_normals is not None and pb.front_lp is not None
+    p = len(own)
+    use = rng.random(p) < pb.front_q[own, k]
+    u = np.stack([np.sin(pb.beta[own]), np.cos(pb.beta[own])], axis=1)  # (P, 2) sight line
+    nrm = pb.front_normals[own, k]  # (P, V, 2)
+    facing = (nrm * u[:, None, :]).sum(axis=2) < 0.0
+    with np.errstate(divide="ignore"):
+        score = np.where(facing, pb.front_lp[own, k], -np.inf)
+    score = score + rng.gumbel(size=score.shape)
+    e = np.argmax(score, axis=1)
+    ok = use & np.isfinite(score[np.arange(p), e])
+    foot = pb.front_feet[own, k][np.arange(p), e] + rng.normal(0.0, pb.front_sd, size=(p, 2))
+    return np.where(ok[:, None], foot, lm_xy)
 
 
 # ---------------------------------------------------------------------------------- modes
@@ -1177,6 +1349,8 @@ def estimate_pose(
     facing_deg: NDArray[np.float64] | None = None,
     standing: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
     outline_nearest: NDArray[np.float64] | None = None,
+    frontage: FrontageModel | None = None,
+    plate_spans: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
 ) -> FilterResult:
     """Run the importance-sampling filter on non-empty observations (at least one).
 
@@ -1218,6 +1392,14 @@ def estimate_pose(
     standing:
         Optional log prior ``(P,)`` of where the observer stands, of particle positions
         ``(P, 2)`` (``street_prior``: :mod:`geosense.signs.standing`).
+    frontage:
+        Optional sign-position model (:class:`FrontageModel`, the ``frontage_share``
+        settings; with the plain point model only): a share of a landmark's signs hangs on
+        its building's frontage seen from the particle (:func:`_add_frontage`), and the
+        proposal draws that share's sign positions there (:func:`_propose_frontage`).
+    plate_spans:
+        Optional ``(spans (N, 2, 2), share (N,))``: a share of a street name's plates is read
+        anywhere along its span (:func:`_add_plates`; ``plate_span_share``, point model only).
 
     Steps: propose (eq. 3), weigh (eq. 4-5, trimmed), group the particles by data
     association and rank the groups, optionally refine the best, then fold the ranked groups
@@ -1240,6 +1422,8 @@ def estimate_pose(
         None if outline_share is None else np.asarray(outline_share, np.float64),
         None if facing_deg is None else np.asarray(facing_deg, np.float64),
         None if outline_nearest is None else np.asarray(outline_nearest, np.float64),
+        frontage,
+        plate_spans,
     )
     sigma = math.radians(cfg.compass_sigma_deg)
     p = cfg.n_particles

@@ -64,13 +64,18 @@ def prepare(data: Path, work: Path, city: str, photos: int, queries: int, seed: 
     return cached_photo_case(data / "osm" / CITIES[city], work, city, photos, queries, seed)
 
 
-def capture(m: Any, ds: Any, idx: Any) -> list[dict[str, Any]]:
+def capture(m: Any, ds: Any, idx: Any, *, signs: bool = False) -> list[dict[str, Any]]:
     """Each query through ``geotag_photo`` with the map (the default config), keeping the
-    anchoring stage's inputs and the query's registration."""
+    anchoring stage's inputs and the query's registration. ``signs``: with
+    ``anchor_signs=True``, so the scene's words are read (cached per scene) and kept; the
+    variants then run without them unless they set ``signs=true`` (see :func:`run_variant`)."""
     import geosense.photos.locate as locate_mod
     from geosense.geo import haversine_m
+    from geosense.photos.config import PhotoConfig
     from geosense.photos.georegister import fit_similarity
     from geosense.photos.locate import geotag_photo
+
+    config = PhotoConfig(anchor_signs=True) if signs else None
 
     truth_coll = {
         r["name"]: r
@@ -95,7 +100,7 @@ def capture(m: Any, ds: Any, idx: Any) -> list[dict[str, Any]]:
             seen.clear()
             truth = ds.truth[q["name"]]
             phone = haversine_m(q["gps"]["lat"], q["gps"]["lon"], truth["lat"], truth["lon"])
-            r = geotag_photo(idx, ds.root / q["name"], lmap=m)
+            r = geotag_photo(idx, ds.root / q["name"], lmap=m, config=config)
             row: dict[str, Any] = {"query": q["name"], "phone_error_m": float(phone),
                                    "status": r.status, "reason": r.reason}  # fmt: skip
             if r.ok and "kw" in seen:
@@ -139,6 +144,7 @@ def run_variant(rows: list[dict[str, Any]], overrides: dict[str, Any]) -> dict[s
         kw = dict(row["kw"])
         known = {f.name for f in fields(AnchorSettings)}
         base = {k: v for k, v in asdict(kw["settings"]).items() if k in known}
+        base["signs"] = False  # the default; words are only there with capture(signs=True)
         kw["settings"] = AnchorSettings(**{**base, **overrides})
         kw["rng"] = np.random.default_rng(0)
         cpu = time.process_time()
@@ -190,6 +196,11 @@ def main() -> None:
     ap.add_argument("--variant", action="append", default=[],
                     help="NAME:key=value,key=value (AnchorSettings); repeatable; "
                          "default: the built-in list")  # fmt: skip
+    ap.add_argument(
+        "--signs",
+        action="store_true",
+        help="read the scenes' words when capturing (variants: signs=true)",
+    )
     ap.add_argument("--prepare-only", action="store_true", help="build and cache, no variants")
     ap.add_argument("--name", default=None, help="results/<name>.json (default: not saved)")
     args = ap.parse_args()
@@ -199,7 +210,7 @@ def main() -> None:
                          args.seed)  # fmt: skip
     print(f"{args.city} seed {args.seed}: prepared in {time.perf_counter() - t0:.0f} s",
           flush=True)  # fmt: skip
-    rows = capture(m, ds, idx)
+    rows = capture(m, ds, idx, signs=args.signs)
     if args.prepare_only:
         return
     variants = dict(VARIANTS)

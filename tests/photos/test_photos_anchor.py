@@ -633,3 +633,25 @@ def test_pruned_coarse_search_gives_the_full_search_answer(monkeypatch):
     assert pruned.sim == full.sim
     assert pruned.anchors == full.anchors
     assert counts["pruned"] < 0.7 * counts["all"], counts
+
+
+def test_tags_weight_scales_the_tags_term_and_their_pull():
+    """``w_tags`` multiplies the tags' NLL (checked by hand at the answer), and a heavier
+    weight pulls the anchored cameras towards their tags."""
+    buildings, cams = street_corner()
+    geom, tags, rings, _ = scene(buildings, cams, np.random.default_rng(5), tag_sigma_m=20.0)
+    cams_m = to_model(cams)
+    a = amigo(cams_m, tags, 20.0)
+    sig = np.full(10, 20.0)
+    pull = {}
+    for w in (1.0, 20.0):
+        st = AnchorSettings(compass=False, w_tags=w)
+        res = anchor_scene(geom, tag_model_xy=cams_m, tag_xy=tags, tag_sigma_m=sig, amigo=a,
+                           rings=rings, settings=st)  # fmt: skip
+        assert res.best is not None
+        A, c = res.best.linear(), res.best.centre_xy
+        placed = (cams_m - geom.ref_xy) @ A.T + c
+        by_hand = 0.5 * float((((placed - tags) / sig[:, None]) ** 2).sum())
+        assert res.best.terms["tags"] == pytest.approx(w * by_hand, rel=1e-6)
+        pull[w] = float(np.linalg.norm(placed.mean(axis=0) - tags.mean(axis=0)))
+    assert pull[20.0] < pull[1.0]

@@ -132,6 +132,8 @@ class AnchorSettings:
     5 m, 90 % within 15 m, from it), ``sign_cap_nll`` (4.5), ``w_sign`` (1 per sign),
     ``sign_view_limit_deg`` (110 = the sign engine's 90 deg plus twice its 10 deg compass
     sigma), ``sign_reach_m`` (40: landmarks this much beyond the search area are candidates).
+    ``w_tags`` (1): the tags' term is multiplied by this (below 1: the tags pull less than
+    their stated accuracies say, e.g. when their errors are correlated within a scene).
     """
 
     facades: bool = True
@@ -171,6 +173,7 @@ class AnchorSettings:
     w_sign: float = 1.0
     sign_view_limit_deg: float = 110.0
     sign_reach_m: float = 40.0
+    w_tags: float = 1.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -544,7 +547,7 @@ class _Problem:
         self.free = geom.free_xy - self.ref
         self.tm = np.asarray(tag_model_xy, dtype=np.float64) - self.ref
         self.tags = np.asarray(tag_xy, dtype=np.float64)
-        self.w = 1.0 / np.maximum(np.asarray(tag_sigma_m, dtype=np.float64), 1.0) ** 2
+        self.w = s.w_tags / np.maximum(np.asarray(tag_sigma_m, dtype=np.float64), 1.0) ** 2
         self.kappa = kappa_of_sigma(s.compass_sigma_deg)
         self.use_facades = s.facades and len(self.fac) > 0
         self.use_compass = s.compass and len(geom.compass_deg) > 0

@@ -286,6 +286,13 @@ class PhotoConfig:
         Free space along the lines of sight: this many points between every camera and each
         3-D point it observes must lie outside buildings (``AnchorSettings.sight_samples``).
         Default 0 (off).
+    anchor_tags_weight:
+        The GPS tags' term in the anchored fit is multiplied by this
+        (``AnchorSettings.w_tags``; 2 = the tags count as if their stated accuracies were
+        1.4x better). Default 1.
+    anchor_facade_trunc_m:
+        Where the facade term's robust kernel (a quadratic in the point-to-outline distance)
+        stops rising (m; ``AnchorSettings.facade_trunc_m``). Default 3.
     query_first_octave:
         SIFT first octave for the query photo; ``None`` extracts it exactly like the
         collection. Default 0: no upsampling, about 4x less SIFT time on a 1024-px query,
@@ -338,6 +345,8 @@ class PhotoConfig:
     anchor_free_clear_m: float = 0.0
     anchor_height_scale_sigma: float = 0.0
     anchor_sight_samples: int = 0
+    anchor_tags_weight: float = 1.0
+    anchor_facade_trunc_m: float = 3.0
     query_first_octave: int | None = 0
     mapper_threads: int = 1
     seed: int = 0
@@ -391,6 +400,10 @@ class PhotoConfig:
             raise InputError(f"{name}: anchor_height_scale_sigma must be in [0, 2]")
         if not 0 <= self.anchor_sight_samples <= 10:
             raise InputError(f"{name}: anchor_sight_samples must be in [0, 10]")
+        if not 0.05 <= self.anchor_tags_weight <= 20.0:
+            raise InputError(f"{name}: anchor_tags_weight must be in [0.05, 20]")
+        if not 0.5 <= self.anchor_facade_trunc_m <= 20.0:
+            raise InputError(f"{name}: anchor_facade_trunc_m must be in [0.5, 20]")
         if self.query_first_octave not in (None, -1, 0, 1):
             raise InputError(
                 f"{name}: query_first_octave must be -1, 0, 1 or None, "

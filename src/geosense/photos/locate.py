@@ -232,6 +232,7 @@ def _anchor(
         scale_steps=config.anchor_scale_steps,
         height_scale_sigma=config.anchor_height_scale_sigma,
         sight_samples=config.anchor_sight_samples,
+        w_tags=config.anchor_tags_weight, facade_trunc_m=config.anchor_facade_trunc_m,
     )  # fmt: skip
     compass: dict[str, float] = {}
     if config.anchor_compass:

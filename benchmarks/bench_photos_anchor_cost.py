@@ -121,6 +121,8 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=2, help="interleaved runs per call [2]")
     ap.add_argument("--set", action="append", default=[],
                     help="AnchorSettings key=value for every module (a variant)")  # fmt: skip
+    ap.add_argument("--signs", action="store_true",
+                    help="capture with anchor_signs=True: the sign anchors run too")  # fmt: skip
     ap.add_argument("--name", default=None, help="results/<name>.json (default: not saved)")
     args = ap.parse_args()
     from geosense.config import settings
@@ -130,8 +132,8 @@ def main() -> None:
         mods[f"ref{i}:{r.name}"] = load_module(r, f"_anchor_ref{i}")
     m, ds, idx = prepare(shared_data(), args.work, args.city, args.photos, args.queries,
                          args.seed)  # fmt: skip
-    rows = capture(m, ds, idx)
-    out = {"city": args.city, "seed": args.seed,
+    rows = capture(m, ds, idx, signs=args.signs)
+    out = {"city": args.city, "seed": args.seed, "signs": args.signs,
            "refs": [str(r) for r in args.ref],
            **run(rows, mods, args.reps, settings(args.set))}  # fmt: skip
     for n, s in out["summary"].items():

@@ -655,3 +655,16 @@ def test_tags_weight_scales_the_tags_term_and_their_pull():
         assert res.best.terms["tags"] == pytest.approx(w * by_hand, rel=1e-6)
         pull[w] = float(np.linalg.norm(placed.mean(axis=0) - tags.mean(axis=0)))
     assert pull[20.0] < pull[1.0]
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [("anchor_tags_weight", 0.0), ("anchor_tags_weight", 50.0), ("anchor_facade_trunc_m", 0.1)],
+)
+def test_anchor_weight_settings_out_of_range_are_input_errors(key, value):
+    from geosense.config import load
+    from geosense.errors import InputError
+    from geosense.photos.config import PhotoConfig
+
+    with pytest.raises(InputError, match=key):
+        load(PhotoConfig, {key: value})

@@ -127,9 +127,13 @@ class AnchorSettings:
     (``no_support``) but compass readings or sign pins exist, solve without the facades
     (their report kept with ``"used": false``) instead of keeping AMIGO's fit.
     ``signs`` (True): use the sign pins of :attr:`SceneGeometry.signs` when there are any;
-    ``sign_sigma_m`` (4), ``sign_tail_sigma_m`` (12), ``sign_tail_share`` (0.4): how far a
-    sign stands from its map node, a two-Gaussian mixture (the simulated signs stand a median
-    5 m, 90 % within 15 m, from it), ``sign_cap_nll`` (4.5), ``w_sign`` (1 per sign),
+    ``sign_sigma_m`` (6; was 4), ``sign_tail_sigma_m`` (12), ``sign_tail_share`` (0.4): how
+    far a pinned word's model point lands from its map node, a two-Gaussian mixture (the
+    simulated signs stand a median 5 m, 90 % within 15 m, from it, and the word's point,
+    lifted from the model's points inside its box through a scale found by the search, adds
+    its own error; 6 was better than 4, 5 and 8 on the held-out Munich seed 7, Helsinki and
+    Vancouver collections, issue #15's sixth session), ``sign_cap_nll`` (4.5), ``w_sign``
+    (1 per sign),
     ``sign_view_limit_deg`` (110 = the sign engine's 90 deg plus twice its 10 deg compass
     sigma), ``sign_reach_m`` (40: landmarks this much beyond the search area are candidates).
     ``w_tags`` (1): the tags' term is multiplied by this (below 1: the tags pull less than
@@ -166,7 +170,7 @@ class AnchorSettings:
     height_scale_sigma: float = 0.0
     sight_samples: int = 0
     signs: bool = True
-    sign_sigma_m: float = 4.0
+    sign_sigma_m: float = 6.0
     sign_tail_sigma_m: float = 12.0
     sign_tail_share: float = 0.4
     sign_cap_nll: float = 4.5
@@ -515,7 +519,7 @@ def sign_offset_nll(d2_m2: NDArray[np.float64], s: AnchorSettings) -> NDArray[np
     shape, m^2), relative to distance 0: a 2-D mixture ``(1 - q) N(0, s1) + q N(0, s2)``
     (``s1 = sign_sigma_m``, ``s2 = sign_tail_sigma_m``, ``q = sign_tail_share``).
 
-    >>> s = AnchorSettings()
+    >>> s = AnchorSettings(sign_sigma_m=4.0)
     >>> d2 = np.array([0.0, 121.0])  # 0 and 11 m
     >>> sign_offset_nll(d2, s).round(2).tolist()
     [0.0, 2.7]

@@ -255,8 +255,9 @@ class PhotoConfig:
         that name (:mod:`geosense.photos.sign_anchors`). Default False (the first query of a
         scene then runs OCR on its photos; see docs/photos.md for what it measured).
     sign_sigma_m:
-        How far a sign stands from its landmark's map position (m, the core sigma of
-        :class:`~geosense.photos.anchor.AnchorSettings`' mixture; its tail 12 m) [4].
+        How far a pinned word lands from its landmark's map position (m, the core sigma of
+        :class:`~geosense.photos.anchor.AnchorSettings`' mixture; its tail 12 m) [6; was 4,
+        6 measured better on the held-out collections, see docs/photos.md].
     compass_sigma_deg:
         A phone compass's error (von Mises sigma). Default 15 deg (phones are off by 10-20).
     anchor_ambiguity_nll:
@@ -335,7 +336,7 @@ class PhotoConfig:
     anchor_facades: bool = True
     anchor_compass: bool = True
     anchor_signs: bool = False
-    sign_sigma_m: float = 4.0
+    sign_sigma_m: float = 6.0
     compass_sigma_deg: float = 15.0
     anchor_ambiguity_nll: float = 3.0
     anchor_scale_range: float = 2.0

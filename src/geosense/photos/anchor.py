@@ -127,11 +127,17 @@ class AnchorSettings:
     (``no_support``) but compass readings or sign pins exist, solve without the facades
     (their report kept with ``"used": false``) instead of keeping AMIGO's fit.
     ``signs`` (True): use the sign pins of :attr:`SceneGeometry.signs` when there are any;
-    ``sign_sigma_m`` (4), ``sign_tail_sigma_m`` (12), ``sign_tail_share`` (0.4): how far a
-    sign stands from its map node, a two-Gaussian mixture (the simulated signs stand a median
-    5 m, 90 % within 15 m, from it), ``sign_cap_nll`` (4.5), ``w_sign`` (1 per sign),
+    ``sign_sigma_m`` (6; was 4), ``sign_tail_sigma_m`` (12), ``sign_tail_share`` (0.4): how
+    far a pinned word's model point lands from its map node, a two-Gaussian mixture (the
+    simulated signs stand a median 5 m, 90 % within 15 m, from it, and the word's point,
+    lifted from the model's points inside its box through a scale found by the search, adds
+    its own error; 6 was better than 4, 5 and 8 on the held-out Munich seed 7, Helsinki and
+    Vancouver collections, issue #15's sixth session), ``sign_cap_nll`` (4.5), ``w_sign``
+    (1 per sign),
     ``sign_view_limit_deg`` (110 = the sign engine's 90 deg plus twice its 10 deg compass
     sigma), ``sign_reach_m`` (40: landmarks this much beyond the search area are candidates).
+    ``w_tags`` (1): the tags' term is multiplied by this (below 1: the tags pull less than
+    their stated accuracies say, e.g. when their errors are correlated within a scene).
     """
 
     facades: bool = True
@@ -164,13 +170,14 @@ class AnchorSettings:
     height_scale_sigma: float = 0.0
     sight_samples: int = 0
     signs: bool = True
-    sign_sigma_m: float = 4.0
+    sign_sigma_m: float = 6.0
     sign_tail_sigma_m: float = 12.0
     sign_tail_share: float = 0.4
     sign_cap_nll: float = 4.5
     w_sign: float = 1.0
     sign_view_limit_deg: float = 110.0
     sign_reach_m: float = 40.0
+    w_tags: float = 1.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -512,7 +519,7 @@ def sign_offset_nll(d2_m2: NDArray[np.float64], s: AnchorSettings) -> NDArray[np
     shape, m^2), relative to distance 0: a 2-D mixture ``(1 - q) N(0, s1) + q N(0, s2)``
     (``s1 = sign_sigma_m``, ``s2 = sign_tail_sigma_m``, ``q = sign_tail_share``).
 
-    >>> s = AnchorSettings()
+    >>> s = AnchorSettings(sign_sigma_m=4.0)
     >>> d2 = np.array([0.0, 121.0])  # 0 and 11 m
     >>> sign_offset_nll(d2, s).round(2).tolist()
     [0.0, 2.7]
@@ -544,7 +551,7 @@ class _Problem:
         self.free = geom.free_xy - self.ref
         self.tm = np.asarray(tag_model_xy, dtype=np.float64) - self.ref
         self.tags = np.asarray(tag_xy, dtype=np.float64)
-        self.w = 1.0 / np.maximum(np.asarray(tag_sigma_m, dtype=np.float64), 1.0) ** 2
+        self.w = s.w_tags / np.maximum(np.asarray(tag_sigma_m, dtype=np.float64), 1.0) ** 2
         self.kappa = kappa_of_sigma(s.compass_sigma_deg)
         self.use_facades = s.facades and len(self.fac) > 0
         self.use_compass = s.compass and len(geom.compass_deg) > 0

@@ -303,7 +303,8 @@ def test_two_places_each_explaining_one_word_are_ambiguous_not_a_confident_pin()
         assert est.radius_m > 150.0  # covers both places, 400 m apart
         assert est.result is not None and est.result.modes[0].support == 1
     # the previous default (no support rule) pinned one of them with a small radius
-    prev = locate_signs(m, obs, rng=0, config=SignConfig(min_mode_support=0, flag_ambiguous=False))
+    before = SignConfig(min_mode_support=0, flag_ambiguous=False, flag_unexplained=False)
+    prev = locate_signs(m, obs, rng=0, config=before)
     assert prev.status == "ok" and prev.radius_m < 60.0
     # a GPS fix that agrees with one of them is the second piece of evidence: "ok" there
     lat, lon = m.frame.to_latlon(truth[0], truth[1] + 5.0)

@@ -59,6 +59,7 @@ __all__ = [
     "facing_factor",
     "match_text",
     "prune_cooccurrence",
+    "reading_reach_m",
     "visible",
 ]
 
@@ -95,6 +96,14 @@ class Observation:
     """``(K,)`` the text match ``p(t | l)`` alone, before the ``"mixture"`` model's facing
     factor, and for a spell-corrected reading (``SignConfig.support_as_read``) of the words
     as read; what counts towards a mode's support (None: ``probs`` is that match)."""
+    best_match: float = 0.0
+    """The best text match of the reading over the whole map, before the facing rule, the GPS
+    gate and the co-occurrence check cut candidates (0: not known): whether the map has a
+    landmark named as read, wherever it stands (``SignConfig.support_relative_match``)."""
+    n_named: int = 0
+    """How many of the map's landmarks match the reading with ``best_match`` (0: not known):
+    a chain's name ("Starbucks", "Магнолия") stands in many places
+    (``SignConfig.unexplained_max_places``)."""
 
     def __len__(self) -> int:
         return len(self.candidates)
@@ -490,6 +499,8 @@ def associate(
         keep &= np.hypot(*(m.xy[lms] - gps_xy).T) <= reach
     if raw_ids is not None and cfg.support_as_read:
         p_match = _as_read(lms, index, raw_ids, p_raw)
+    best_match = float(p_match.max()) if len(p_match) else 0.0
+    n_named = int(np.sum(p_match >= best_match)) if len(p_match) else 0
     lms, p, p_match = lms[keep], p[keep], p_match[keep]
     order = np.lexsort((lms, -p))
     limit = cfg.max_candidates if cfg.cooccurrence else cfg.top_n
@@ -499,7 +510,14 @@ def associate(
         cfg.visibility == "geometry" and _any_class_facing(cfg)
     )
     match = p_match[order] if soft_facing or as_read else None
-    return replace(empty, candidates=lms[order], probs=p[order], match=match)
+    return replace(
+        empty,
+        candidates=lms[order],
+        probs=p[order],
+        match=match,
+        best_match=best_match,
+        n_named=n_named,
+    )
 
 
 def class_facing_weight(source: NDArray[np.int8], cfg: SignConfig) -> NDArray[np.float64]:
@@ -544,6 +562,12 @@ def _as_read(
     hit = (lr[pos] == lms) if len(lr) else np.zeros(len(lms), dtype=bool)
     out[hit] = sr[pos[hit]]
     return out
+
+
+def reading_reach_m(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:
+    """``(N,)`` farthest plausible reading distance per landmark of ``m`` under ``cfg``,
+    metres (what the co-occurrence check uses)."""
+    return _ranges(m, cfg)
 
 
 def _ranges(m: LandmarkMap, cfg: SignConfig) -> NDArray[np.float64]:

@@ -443,6 +443,60 @@ class SignConfig:
         sign evidence outvote a fix that is an outlier (the simulator's phone has 10 % fixes
         60-150 m off that claim 10-35 m), so such an answer may be right, but it is not a
         confident one. ``gps_consistency_sigmas = 0``: off. Not in the paper.
+    support_relative_match:
+        An association counts towards a mode's support only when its text match is also at
+        least this times the reading's best match over the whole map (before the facing
+        rule, the GPS gate and the co-occurrence check cut candidates;
+        :func:`~geosense.signs.locate.strong_support`): "West 11th Avenue" read exactly and
+        explained by West 12th Avenue (0.93: one digit in a long name) is a misreading the
+        mode needs, not evidence of the place, when the map has West 11th Avenue. 0: off
+        (before). Issue 14's far-off pass turned this and the three rules below on together,
+        chosen on Vancouver and Moscow (200 poses of both protocols, seed 7, and the image
+        walks): Vancouver's confident far-off answers 8 -> 4 (independent), 6 -> 5 (with
+        GPS), 1 -> 0 (current), its independent mean with GPS 57.0 -> 31.3 m, 1 good answer
+        of 37 demoted; Moscow unchanged (no far answer before) but 7.9 -> 7.7 m with GPS
+        (``docs/signs.md``, "No confident far-off answer, on every protocol"). Not in the
+        paper.
+    support_by_name:
+        A mode's support counts distinct *names*, not landmarks: two plates of one street
+        (or "Kaisaniemen puisto" read as the plates of "Kaisaniemen puistokuja") say "near
+        that street", which runs hundreds of metres. On by default (see above). Not in the
+        paper.
+    flag_unexplained, unexplained_min_match, unexplained_ratio, unexplained_max_places:
+        ``"ambiguous"`` (reason ``"a word is explained elsewhere"``) when the best mode
+        leaves a distinctive text unexplained (no reading of it explained; at most
+        ``unexplained_max_places`` candidates match it strongly: a chain's name is read
+        anywhere) that a hypothesis farther than ``max(2 radius, ambiguous_separation_m)``
+        explains with a match of at least ``unexplained_min_match`` and at least
+        ``unexplained_ratio`` of the best mode's near mass
+        (:func:`~geosense.signs.locate.disagreement`): two street names meeting at one
+        corner against a shop name read exactly 100 m away, at the truth (Munich,
+        independent protocol). On by default (see ``support_relative_match``); 0.9, 0.1 and
+        3 places. Not in the paper.
+    flag_alternative:
+        ``"ambiguous"`` (same reason) when the texts the best mode explains also meet at a
+        second place, farther than ``max(2 radius, ambiguous_separation_m)``: two of their
+        strong candidates triangulate within reach at the bearings read, and every other
+        explained text has a strong candidate seen from there
+        (:func:`~geosense.signs.locate.alternative_place`). Finds second modes the sampler
+        never visited (two roads of one park crossing twice). Off: on Vancouver's current
+        protocol it turned 4 of 194 good answers "ambiguous" (5 with GPS) for 1 far-off
+        answer caught (``docs/signs.md``). Not in the paper.
+    weak_gps_fallback:
+        With a GPS fix: an answer resting on one sign (``"rests on one sign"``) that lies
+        beyond :meth:`gps_limit_m` of the fix is answered at the most probable hypothesis
+        within that limit, else at the fix itself (still ``"ambiguous"``, its radius reaching
+        the fix, at least the fix's own 68 % circle, and the signs' answer set aside;
+        :func:`~geosense.signs.locate.weak_gps_answer`): one association of one word against
+        a fix that is right nine times in ten. On by default (see
+        ``support_relative_match``): Vancouver's independent protocol with GPS had 19
+        answers more than 100 m off, 6 with it. Not in the paper.
+    far_gps_fallback:
+        The same for an answer of two or more signs beyond that limit (``"far from the GPS
+        fix"``). Off: it halves Vancouver's independent-protocol error with the fix, but
+        where the fix is an outlier (60-150 m off) and the signs are right it moves the
+        answer to the fix (Vancouver current protocol + GPS 3.0 -> 5.9 m mean, largest 13 ->
+        148 m). Not in the paper.
     min_observations:
         Fewer surviving observations than this -> ``"unknown"``, reason ``"not enough data"``.
     min_text_image_fraction:
@@ -548,6 +602,15 @@ class SignConfig:
     support_as_read: bool = True
     gps_consistency_sigmas: float = 3.0
     gps_consistency_margin_m: float = 50.0
+    flag_unexplained: bool = True
+    unexplained_min_match: float = 0.9
+    unexplained_ratio: float = 0.1
+    unexplained_max_places: int = 3
+    support_by_name: bool = True
+    support_relative_match: float = 0.99
+    weak_gps_fallback: bool = True
+    far_gps_fallback: bool = False
+    flag_alternative: bool = False
     min_observations: int = 2
     min_text_image_fraction: float = 0.5
 
@@ -615,6 +678,8 @@ class SignConfig:
                 raise bad(f"{name} must be >= 1")
         if self.min_observations < 1:
             raise bad("min_observations must be >= 1")
+        if self.unexplained_max_places < 1:
+            raise bad("unexplained_max_places must be >= 1")
         if self.range_m is not None and self.range_m <= 0:
             raise bad("range_m must be > 0 (or null for the map's ranges)")
         if self.view_noise_sigmas < 0:
@@ -625,6 +690,9 @@ class SignConfig:
             "radius_quantile",
             "outlier_prob",
             "support_min_match",
+            "unexplained_min_match",
+            "unexplained_ratio",
+            "support_relative_match",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
@@ -763,6 +831,10 @@ _PAPER: dict[str, Any] = {
     "min_mode_support": 0,
     "support_min_match": 0.0,
     "flag_ambiguous": False,
+    "flag_unexplained": False,
+    "support_by_name": False,
+    "support_relative_match": 0.0,
+    "weak_gps_fallback": False,
     "gps_consistency_sigmas": 0.0,
     "radius_floor_m": 0.0,
     "radius_model": "floor",

@@ -18,6 +18,7 @@ fix's accuracy, or (``flag_ambiguous``) the best mode does not dominate (:func:`
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
@@ -26,8 +27,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geosense.errors import InputError
+from geosense.geo import angle_diff_deg, bearing_deg
 from geosense.signs._deprecated import moved
-from geosense.signs.association import MatchIndex, Observation, associate, prune_cooccurrence
+from geosense.signs.association import (
+    MatchIndex,
+    Observation,
+    associate,
+    prune_cooccurrence,
+    reading_reach_m,
+)
 from geosense.signs.config import SignConfig
 from geosense.signs.misfit import (
     bearing_residuals_deg,
@@ -356,7 +364,8 @@ WEAK_SUPPORT = "rests on one sign"
 FAR_FROM_GPS = "far from the GPS fix"
 NOT_DOMINANT = "best hypothesis does not dominate"
 SOFT_ONLY = "only with signs facing away"
-DOUBTS = (WEAK_SUPPORT, FAR_FROM_GPS, NOT_DOMINANT, SOFT_ONLY)
+WORDS_DISAGREE = "a word is explained elsewhere"
+DOUBTS = (WEAK_SUPPORT, FAR_FROM_GPS, NOT_DOMINANT, WORDS_DISAGREE, SOFT_ONLY)
 """The reasons of an ``"ambiguous"`` answer, in the order they are checked."""
 
 
@@ -365,6 +374,10 @@ def doubt(
     cfg: SignConfig,
     gps_xy: NDArray[np.float64] | None = None,
     gps_accuracy_m: float | None = None,
+    live: Sequence[Observation] | None = None,
+    names: Sequence[str] | None = None,
+    landmarks_xy: NDArray[np.float64] | None = None,
+    reach_m: NDArray[np.float64] | None = None,
 ) -> Doubt | None:
     """Why the filter's answer is not a confident one, or ``None`` when it is (issue 14).
 
@@ -373,13 +386,26 @@ def doubt(
       counting as one; radius: covering the reported hypotheses;
     * with a GPS fix: the answer is farther than ``gps_consistency_sigmas * accuracy +
       gps_consistency_margin_m`` from it; radius: at least the distance to the fix;
-    * with ``flag_ambiguous``: the best hypothesis does not dominate (:func:`ambiguity`)."""
+    * with ``flag_ambiguous``: the best hypothesis does not dominate (:func:`ambiguity`);
+    * with ``flag_unexplained`` and the observations the filter saw (``live``, in order): a
+      word the best mode leaves unexplained is explained by a distant hypothesis
+      (:func:`disagreement`);
+    * with ``flag_alternative`` and the map's ``landmarks_xy`` and ``reach_m``: the words it
+      explains fit a second place as well (:func:`alternative_place`).
+
+    With ``support_by_name`` (and the map's ``names``, one per landmark) or
+    ``support_relative_match``, the best mode's support counts only strong associations and
+    distinct names (:func:`strong_support`).
+    """
     q = cfg.radius_quantile
     d_gps = limit = None
     if gps_xy is not None and gps_accuracy_m is not None:
         d_gps = float(np.hypot(*(res.xy - np.asarray(gps_xy, np.float64))))
         limit = cfg.gps_limit_m(gps_accuracy_m)
     n = res.modes[0].support if res.modes else 0
+    if (cfg.support_by_name or cfg.support_relative_match > 0) and live is not None and res.modes:
+        by = names if cfg.support_by_name else None
+        n = min(n, strong_support(res.modes[0].landmarks, live, cfg, by))
     agrees = _gps_agrees(res, cfg, gps_xy, gps_accuracy_m)
     if cfg.min_mode_support > 1 and n + int(agrees) < cfg.min_mode_support:
         return Doubt(
@@ -399,6 +425,97 @@ def doubt(
     why = ambiguity(res, cfg)
     if why is not None:
         return Doubt(NOT_DOMINANT, why, _covering_radius(res, q, cfg.ambiguous_cover_min))
+    why = disagreement(res, live, cfg) if live is not None else None
+    if why is None and live is not None and landmarks_xy is not None and reach_m is not None:
+        why = alternative_place(res, live, landmarks_xy, reach_m, cfg)
+    if why is not None:
+        return Doubt(WORDS_DISAGREE, why, _covering_radius(res, q, cfg.ambiguous_cover_min))
+    return None
+
+
+def _match_of(o: Observation, landmark: int) -> float:
+    """The text match ``p(t | l)`` of observation ``o`` for its candidate ``landmark`` (0 if
+    it is none of them)."""
+    hit = np.flatnonzero(o.candidates == landmark)
+    if not len(hit):
+        return 0.0
+    probs = o.probs if o.match is None else o.match
+    return float(probs[hit[0]])
+
+
+def strong_support(
+    landmarks: Sequence[int],
+    live: Sequence[Observation],
+    cfg: SignConfig,
+    names: Sequence[str] | None = None,
+) -> int:
+    """Independent signs a mode rests on (``landmarks``: one map index per observation of
+    ``live``, ``-1`` unexplained), like :func:`~geosense.signs.particles.mode_support` but
+    counting an association only when its text match is at least ``support_min_match`` and
+    at least ``support_relative_match`` times the reading's best match (among its candidates,
+    or over the whole map before the filters cut them: ``Observation.best_match``), and with
+    ``names`` (one per landmark) counting distinct names, not landmarks (our additions,
+    ``SignConfig.support_relative_match`` and ``support_by_name``).
+
+    * Relative: "West 16th Avenue" read exactly while the map has West 16th Avenue and the
+      mode explains it by "West 18th Avenue" (a partial match, 0.5) is a misreading the
+      mode needs, not evidence for the place.
+    * By name: two plates of one street (or a park read as the street named after it) say
+      "near that street", which runs hundreds of metres; every pair of its plates is two
+      distinct landmarks."""
+    keys: set[object] = set()
+    texts: set[str] = set()
+    for o, li in zip(live, landmarks, strict=True):
+        if li < 0 or not len(o):
+            continue
+        probs = o.probs if o.match is None else o.match
+        got = _match_of(o, li)
+        top = max(float(probs.max()), o.best_match)
+        if got < cfg.support_min_match or got < cfg.support_relative_match * top:
+            continue
+        keys.add(str(names[li]) if names is not None else int(li))
+        texts.add(o.text)
+    return min(len(keys), len(texts))
+
+
+def disagreement(res: FilterResult, live: Sequence[Observation], cfg: SignConfig) -> str | None:
+    """Why the best mode's associations are not jointly plausible (the ``detail`` of an
+    ``"ambiguous"`` answer, reason :data:`WORDS_DISAGREE`), or ``None`` (see
+    ``SignConfig.flag_unexplained``; our addition).
+
+    A text read on a sign (``live``: the observations the filter saw, in order) that matches
+    one of its candidates with at least ``unexplained_min_match`` is evidence the best mode
+    must explain. When the best mode explains no observation of that text while a hypothesis
+    farther than ``max(2 radius, ambiguous_separation_m)`` explains it with such a match and
+    holds at least ``unexplained_ratio`` of the best mode's near mass, the words disagree on
+    the place: two street names meeting at one corner against a shop name read exactly at
+    another, 100 m away. Only for a distinctive text: at most ``unexplained_max_places``
+    candidates match it strongly (:func:`_strong`) and at most that many of the map's
+    landmarks carry its best match (``Observation.n_named``); a chain's name is read
+    anywhere."""
+    if not cfg.flag_unexplained or len(res.modes) < 2:
+        return None
+    best = res.modes[0]
+    apart = max(2.0 * res.radius_m, cfg.ambiguous_separation_m)
+    seps = [float(np.hypot(*(md.xy - best.xy))) for md in res.modes]
+    near = sum(md.probability for md, d in zip(res.modes, seps, strict=True) if d <= apart)
+    explained = {live[j].text for j, li in enumerate(best.landmarks) if li >= 0}
+    thr = cfg.unexplained_min_match
+    for j, o in enumerate(live):
+        if o.text in explained or best.landmarks[j] >= 0:
+            continue
+        if max(int(np.sum(_strong(o, cfg))), o.n_named) > cfg.unexplained_max_places:
+            continue  # a chain's name ("Starbucks") is read in many places: no evidence
+        for rank, (md, sep) in enumerate(zip(res.modes, seps, strict=True), start=1):
+            li = md.landmarks[j]
+            if rank == 1 or li < 0 or sep <= apart:
+                continue
+            if md.probability >= cfg.unexplained_ratio * near and _match_of(o, li) >= thr:
+                return (
+                    f"{o.text!r} is not explained by the best hypothesis; hypothesis {rank} "
+                    f"({md.probability:.2f}), {sep:.0f} m away, explains it "
+                    f"({near:.2f} with those near the best)"
+                )
     return None
 
 
@@ -503,7 +620,9 @@ def _estimate(
             )
         else:
             assocs.append(_unmatched(c, o))
-    why = doubt(res, cfg, gps_xy, gps_acc)
+    seen = [ev.observations[i] for i in live]
+    reach = reading_reach_m(m, cfg) if cfg.flag_alternative else None
+    why = doubt(res, cfg, gps_xy, gps_acc, seen, m.names, np.asarray(m.xy), reach)
     base = res.radius_m
     if cfg.radius_per_photo:  # words of one photo share its compass error
         base = base * photo_design_factor(_photos(ev, live, res))
@@ -512,19 +631,175 @@ def _estimate(
         base = misfit_radius_m(base, f, cfg.radius_misfit_m)
     if why is not None:  # a doubt's radius (covering the hypotheses, reaching the fix) stays
         base = max(base, why.radius_m)
+    xy, lat, lon, detail = res.xy, float(lats[0]), float(lons[0]), why.detail if why else None
+    fallback = weak_gps_answer(res, cfg, why, gps_xy, gps_acc)
+    if fallback is not None and why is not None:
+        xy, base = fallback
+        la, lo = m.frame.to_latlon(xy[0], xy[1])
+        lat, lon = float(la), float(lo)
+        detail = f"{why.detail}; answered where the GPS fix and the signs agree best"
     return Estimate(
         status="ok" if why is None else AMBIGUOUS,
         reason=None if why is None else why.reason,
-        detail=None if why is None else why.detail,
-        lat=float(lats[0]),
-        lon=float(lons[0]),
+        detail=detail,
+        lat=lat,
+        lon=lon,
         radius_m=float(np.hypot(base, cfg.radius_floor_m)),
-        xy=res.xy,
+        xy=xy,
         hypotheses=hyps,
         associations=tuple(assocs),
         observations=tuple(ev.observations),
         result=res,
     )
+
+
+def weak_gps_answer(
+    res: FilterResult,
+    cfg: SignConfig,
+    why: Doubt | None,
+    gps_xy: NDArray[np.float64] | None,
+    gps_accuracy_m: float | None,
+) -> tuple[NDArray[np.float64], float] | None:
+    """Where a weak answer stands when a GPS fix contradicts it (``weak_gps_fallback``; our
+    addition): ``(xy, radius_m)`` local metres, or ``None`` to keep the filter's estimate.
+
+    When the best mode rests on one sign (:data:`WEAK_SUPPORT`) and lies beyond
+    :meth:`~geosense.signs.config.SignConfig.gps_limit_m` of the fix, one association of one
+    word (a street name with plates all over the city, a chain's branch) stands against a
+    fix that is within its accuracy nine times in ten: the answer is the most probable
+    hypothesis within that limit of the fix (one sign and an agreeing fix), else the fix
+    itself; the radius reaches the fix, is at least the fix's own 68 % circle (``1.51
+    accuracy``, a 2-D Gaussian's ``radius_quantile``) and reaches the signs' answer it sets
+    aside (an outlier fix claims a small accuracy). With ``far_gps_fallback``
+    the same for an answer of two or more signs beyond that limit (:data:`FAR_FROM_GPS`)."""
+    reasons = {WEAK_SUPPORT: cfg.weak_gps_fallback, FAR_FROM_GPS: cfg.far_gps_fallback}
+    if why is None or not reasons.get(why.reason, False):
+        return None
+    if gps_xy is None or gps_accuracy_m is None or _gps_agrees(res, cfg, gps_xy, gps_accuracy_m):
+        return None
+    fix = np.asarray(gps_xy, np.float64)
+    limit = cfg.gps_limit_m(gps_accuracy_m)
+    near = [md for md in res.modes if float(np.hypot(*(md.xy - fix))) <= limit]
+    own = float(gps_accuracy_m) * math.sqrt(-2.0 * math.log(1.0 - cfg.radius_quantile))
+    xy, reach = fix, own
+    if near:
+        best = max(near, key=lambda md: md.probability)
+        xy = np.asarray(best.xy, np.float64)
+        reach = max(own, float(np.hypot(*(xy - fix))) + float(best.radius_m))
+    # still ambiguous: the radius also reaches the signs' own answer it sets aside
+    return xy, max(reach, float(np.hypot(*(xy - res.xy))))
+
+
+def _strong(o: Observation, cfg: SignConfig) -> NDArray[np.bool_]:
+    """``(K,)`` which candidates of ``o`` match its text strongly enough to count towards a
+    mode's support (:func:`strong_support`'s rule)."""
+    probs = o.probs if o.match is None else o.match
+    top = max(float(probs.max()), o.best_match) if len(o) else 0.0
+    return (probs >= cfg.support_min_match) & (probs >= cfg.support_relative_match * top)
+
+
+def _ray_meet(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    bearing_a: float,
+    bearing_b: float,
+    reach_a: float,
+    reach_b: float,
+    tol_deg: float,
+) -> NDArray[np.float64] | None:
+    """A standing point ``(2,)`` (local metres) from which landmark ``a`` is seen at
+    ``bearing_a`` and ``b`` at ``bearing_b`` (degrees, each within ``tol_deg``), within
+    ``reach_a`` / ``reach_b`` metres of them; ``None`` when there is none. The observer is
+    ``a - t u(bearing_a) = b - s u(bearing_b)`` with ``0 < t <= reach_a``, ``0 < s <= reach_b``
+    (``u`` the unit vector of a bearing), tried at the bearings and ``tol_deg`` either side."""
+    for da in (0.0, -tol_deg, tol_deg):
+        for db in (0.0, -tol_deg, tol_deg):
+            ua = np.array(
+                [math.sin(math.radians(bearing_a + da)), math.cos(math.radians(bearing_a + da))]
+            )
+            ub = np.array(
+                [math.sin(math.radians(bearing_b + db)), math.cos(math.radians(bearing_b + db))]
+            )
+            mat = np.column_stack([ua, -ub])
+            if abs(float(np.linalg.det(mat))) < 1e-6:
+                continue
+            t, s_ = np.linalg.solve(mat, a - b)
+            if 0.0 < t <= reach_a and 0.0 < s_ <= reach_b:
+                return a - t * ua
+    return None
+
+
+def alternative_place(
+    res: FilterResult,
+    live: Sequence[Observation],
+    landmarks_xy: NDArray[np.float64],
+    reach_m: NDArray[np.float64],
+    cfg: SignConfig,
+) -> str | None:
+    """Whether the words the best mode explains would be explained as well somewhere else
+    (``flag_alternative``; the ``detail`` of an ``"ambiguous"`` answer, reason
+    :data:`WORDS_DISAGREE`, or ``None``; our addition).
+
+    The sampler proposes from the candidates and may never visit a second place where the
+    same names meet: two long streets of a park crossing twice, numbered avenues. For the
+    two explained observations of different texts whose candidates are fewest, every pair
+    of strong candidates (:func:`strong_support`'s match rule; ``landmarks_xy`` ``(N, 2)``
+    local metres, ``reach_m`` ``(N,)`` their farthest reading distance) is triangulated
+    (:func:`_ray_meet`, bearings within two compass sigmas); a standing point farther than
+    ``max(2 radius, ambiguous_separation_m)`` from the estimate from which every other
+    explained text has a strong candidate within reach, seen within two compass sigmas,
+    is a second place the words fit."""
+    if not cfg.flag_alternative or not res.modes:
+        return None
+    best = res.modes[0]
+    apart = max(2.0 * res.radius_m, cfg.ambiguous_separation_m)
+    by_text: dict[str, int] = {}
+    for j, li in enumerate(best.landmarks):
+        o = live[j]
+        if li >= 0 and _match_of(o, li) >= cfg.support_min_match and o.text not in by_text:
+            by_text[o.text] = j
+    if len(by_text) < 2:
+        return None
+    strong = {j: live[j].candidates[_strong(live[j], cfg)] for j in by_text.values()}
+    order = sorted(by_text.values(), key=lambda j: len(strong[j]))
+    j0, j1, rest = order[0], order[1], order[2:]
+    tol = 2.0 * cfg.compass_sigma_deg
+    xy = np.asarray(landmarks_xy, np.float64)
+    for ca in strong[j0]:
+        for cb in strong[j1]:
+            x = _ray_meet(
+                xy[ca],
+                xy[cb],
+                live[j0].bearing_deg,
+                live[j1].bearing_deg,
+                float(reach_m[ca]),
+                float(reach_m[cb]),
+                tol,
+            )
+            if x is None or float(np.hypot(*(x - best.xy))) <= apart:
+                continue
+            if all(_seen_from(x, strong[j], live[j].bearing_deg, xy, reach_m, tol) for j in rest):
+                return (
+                    f"{live[j0].text!r} and {live[j1].text!r} also meet "
+                    f"{float(np.hypot(*(x - best.xy))):.0f} m from the estimate"
+                )
+    return None
+
+
+def _seen_from(
+    x: NDArray[np.float64],
+    cands: NDArray[np.intp],
+    bearing: float,
+    xy: NDArray[np.float64],
+    reach_m: NDArray[np.float64],
+    tol_deg: float,
+) -> bool:
+    """Whether one of ``cands`` lies within its reach of ``x`` at ``bearing`` +- ``tol_deg``."""
+    if not len(cands):
+        return False
+    d = np.hypot(*(xy[cands] - x).T)
+    off = np.abs(angle_diff_deg(np.full(len(cands), bearing), bearing_deg(x, xy[cands])))
+    return bool(np.any((d <= reach_m[cands]) & (off <= tol_deg)))
 
 
 def _photos(ev: _Evidence, live: Sequence[int], res: FilterResult) -> list[int | None]:

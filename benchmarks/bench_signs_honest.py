@@ -44,7 +44,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import EXTRACTS, answer_summary, save, shared_data
-from bench_signs_protocols import NO_HONESTY, RADIUS_CONFIGS, SWITCH_CONFIGS
+from bench_signs_protocols import FAR_OFF_CONFIGS, NO_HONESTY, RADIUS_CONFIGS, SWITCH_CONFIGS
 
 from geosense.maps import LandmarkMap
 from geosense.osm.build import build_map
@@ -99,6 +99,7 @@ def configs() -> dict[str, SignConfig]:
         "default + balance": SignConfig(weighting="balance"),
         **SWITCH_CONFIGS,
         **RADIUS_CONFIGS,
+        **FAR_OFF_CONFIGS,
     }
 
 

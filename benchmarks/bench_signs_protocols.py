@@ -96,6 +96,7 @@ def configs() -> dict[str, SignConfig]:
         "paper": SignConfig.paper(),
         "veto (old default)": SignConfig().replace(**OLD_DEFAULT),
         **SWITCH_CONFIGS,
+        **FAR_OFF_CONFIGS,
     }
 
 
@@ -118,7 +119,41 @@ range floor, and the facing rule per landmark class (weights from
 ``benchmarks/bench_signs_floor.py`` on the held-out cities)."""
 
 
+BEFORE_FAR_OFF: dict[str, Any] = {
+    "flag_unexplained": False,
+    "support_by_name": False,
+    "support_relative_match": 0.0,
+    "weak_gps_fallback": False,
+}
+"""Settings that turn the default back into the one before issue 14's far-off pass (an
+association counts towards support by its absolute match alone, plates of one street count
+as distinct signs, a word explained only far away says nothing, and a one-sign answer far
+from the GPS fix stays where the signs put it)."""
+
+FAR_OFF_CONFIGS: dict[str, SignConfig] = {
+    "before the far-off pass": SignConfig().replace(**BEFORE_FAR_OFF),
+    "far-off pass: relative match only": SignConfig().replace(
+        **{**BEFORE_FAR_OFF, "support_relative_match": 0.99}
+    ),
+    "far-off pass: by name only": SignConfig().replace(
+        **{**BEFORE_FAR_OFF, "support_by_name": True}
+    ),
+    "far-off pass: unexplained only": SignConfig().replace(
+        **{**BEFORE_FAR_OFF, "flag_unexplained": True}
+    ),
+    "far-off pass: GPS fallback only": SignConfig().replace(
+        **{**BEFORE_FAR_OFF, "weak_gps_fallback": True}
+    ),
+    "default + second place": SignConfig(flag_alternative=True),
+    "default + far GPS fallback": SignConfig(far_gps_fallback=True),
+}
+"""Issue 14's far-off pass (``docs/signs.md``, "No confident far-off answer, on every
+protocol"): the default before it, each of its four rules alone on top of that, and the two
+options it left off."""
+
+
 NO_HONESTY: dict[str, Any] = {
+    **BEFORE_FAR_OFF,
     "min_mode_support": 0,
     "gps_consistency_sigmas": 0.0,
     "flag_ambiguous": False,

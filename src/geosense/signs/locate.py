@@ -402,10 +402,7 @@ def doubt(
     if gps_xy is not None and gps_accuracy_m is not None:
         d_gps = float(np.hypot(*(res.xy - np.asarray(gps_xy, np.float64))))
         limit = cfg.gps_limit_m(gps_accuracy_m)
-    n = res.modes[0].support if res.modes else 0
-    if (cfg.support_by_name or cfg.support_relative_match > 0) and live is not None and res.modes:
-        by = names if cfg.support_by_name else None
-        n = min(n, strong_support(res.modes[0].landmarks, live, cfg, by))
+    n = best_support(res, cfg, live, names)
     agrees = _gps_agrees(res, cfg, gps_xy, gps_accuracy_m)
     if cfg.min_mode_support > 1 and n + int(agrees) < cfg.min_mode_support:
         return Doubt(
@@ -431,6 +428,22 @@ def doubt(
     if why is not None:
         return Doubt(WORDS_DISAGREE, why, _covering_radius(res, q, cfg.ambiguous_cover_min))
     return None
+
+
+def best_support(
+    res: FilterResult,
+    cfg: SignConfig,
+    live: Sequence[Observation] | None = None,
+    names: Sequence[str] | None = None,
+) -> int:
+    """Independent signs the best mode rests on: its :attr:`~geosense.signs.particles.Mode.
+    support`, and with ``live`` (the observations the filter saw) at most their
+    :func:`strong_support` under ``support_relative_match`` / ``support_by_name``."""
+    n = res.modes[0].support if res.modes else 0
+    if (cfg.support_by_name or cfg.support_relative_match > 0) and live is not None and res.modes:
+        by = names if cfg.support_by_name else None
+        n = min(n, strong_support(res.modes[0].landmarks, live, cfg, by))
+    return n
 
 
 def _match_of(o: Observation, landmark: int) -> float:

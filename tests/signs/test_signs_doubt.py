@@ -7,7 +7,9 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
+from geosense.errors import InputError
 from geosense.signs.association import MatchIndex, Observation, associate
 from geosense.signs.config import SignConfig
 from geosense.signs.locate import WORDS_DISAGREE, disagreement, doubt, strong_support
@@ -159,3 +161,18 @@ def test_the_best_match_is_kept_before_the_filters_cut_candidates():
         clean, m, SignConfig(), index=index, gps_xy=np.array([5000.0, 0.0]), gps_accuracy_m=5.0
     )
     assert not len(gated) and gated.best_match == 1.0
+
+
+def test_the_new_settings_are_checked():
+    for bad in (
+        {"unexplained_max_places": 0},
+        {"support_relative_match": 1.5},
+        {"unexplained_min_match": -0.1},
+        {"unexplained_ratio": 2.0},
+    ):
+        with pytest.raises(InputError):
+            SignConfig(**bad)
+    # the paper preset has none of them
+    paper = SignConfig.paper()
+    assert not (paper.flag_unexplained or paper.support_by_name or paper.weak_gps_fallback)
+    assert paper.support_relative_match == 0.0

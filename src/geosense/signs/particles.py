@@ -517,9 +517,7 @@ def _add_plates(
         span = (np.log(q) + pb.logw[ci, ck] - np.log(rng_m))[None]
         span = span - np.log(width + math.sqrt(2.0 * math.pi) * sigma) - 0.5 * (r / sigma) ** 2
         span = np.where(dist <= rng_m[None], span, -np.inf)
-        point = t[:, ci, ck] + np.log1p(-q)[None]
-    t[:, ci, ck] = np.logaddexp(point, span)
-    db[:, ci, ck] = np.where(np.abs(r) < np.abs(db[:, ci, ck]), r, db[:, ci, ck])
+    _mix_in(t, db, ci, ck, q, span, r)
 
 
 def _add_frontage(
@@ -559,10 +557,26 @@ def _add_frontage(
     front = _logsumexp(lk, axis=2)  # (P, C)
     with np.errstate(divide="ignore"):
         front += (np.log(q) + pb.logw[ci, ck] - np.log(pb.rng_m[ci, ck]))[None]
+    _mix_in(t, db, ci, ck, q, front, np.where(seen, np.abs(r), np.inf).min(axis=2))
+
+
+def _mix_in(
+    t: NDArray[np.float64],
+    db: NDArray[np.float64],
+    ci: NDArray[np.intp],
+    ck: NDArray[np.intp],
+    q: NDArray[np.float64],
+    term: NDArray[np.float64],
+    resid: NDArray[np.float64],
+) -> None:
+    """Mix, in place, a second sign-position term into the point terms of the cells
+    ``(ci, ck)`` ``(C,)``: ``t <- log((1 - q) exp(t) + exp(term))`` with ``term`` ``(P, C)``
+    already weighted by its share ``q`` ``(C,)``, and the bearing residual ``db`` (radians)
+    replaced by ``resid`` ``(P, C)`` where that is smaller in magnitude."""
+    with np.errstate(divide="ignore"):
         point = t[:, ci, ck] + np.log1p(-q)[None]
-    t[:, ci, ck] = np.logaddexp(point, front)
-    rs = np.where(seen, np.abs(r), np.inf).min(axis=2)
-    db[:, ci, ck] = np.where(rs < np.abs(db[:, ci, ck]), rs, db[:, ci, ck])
+    t[:, ci, ck] = np.logaddexp(point, term)
+    db[:, ci, ck] = np.where(np.abs(resid) < np.abs(db[:, ci, ck]), resid, db[:, ci, ck])
 
 
 def _soft_terms(

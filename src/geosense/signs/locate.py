@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from geosense.errors import InputError
-from geosense.geo import angle_diff_deg, bearing_deg
+from geosense.geo import angle_diff_deg, bearing_deg, unit_vector
 from geosense.signs._deprecated import moved
 from geosense.signs.association import (
     MatchIndex,
@@ -752,12 +752,7 @@ def _ray_meet(
     (``u`` the unit vector of a bearing), tried at the bearings and ``tol_deg`` either side."""
     for da in (0.0, -tol_deg, tol_deg):
         for db in (0.0, -tol_deg, tol_deg):
-            ua = np.array(
-                [math.sin(math.radians(bearing_a + da)), math.cos(math.radians(bearing_a + da))]
-            )
-            ub = np.array(
-                [math.sin(math.radians(bearing_b + db)), math.cos(math.radians(bearing_b + db))]
-            )
+            ua, ub = unit_vector(bearing_a + da), unit_vector(bearing_b + db)
             mat = np.column_stack([ua, -ub])
             if abs(float(np.linalg.det(mat))) < 1e-6:
                 continue

@@ -631,7 +631,7 @@ def frontage_residuals_deg(
     unsigned); a sign the model hangs on a facade is judged against that facade, one that
     both explain about equally against both.
 
-        >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+    >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
     >>> f, n, lp = edge_feet(np.array([5.0, 5.0]), sq, 4.0)  # four walls, a quarter each
     >>> fr = FrontageModel(np.array([0.5]), f[None], n[None], lp[None], 3.0)
     >>> x, b, i, pt = np.array([5.0, -10.0]), np.array([0.0]), np.array([0]), np.array([[8.0, 5.0]])

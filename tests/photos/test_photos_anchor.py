@@ -668,3 +668,61 @@ def test_anchor_weight_settings_out_of_range_are_input_errors(key, value):
 
     with pytest.raises(InputError, match=key):
         load(PhotoConfig, {key: value})
+
+
+def test_signs_term_skips_only_candidates_that_cannot_lower_it():
+    """The signs' term evaluates only the candidates that face the reading camera and whose
+    text costs less than the cap (the others cost the cap at least): at single centres and
+    on the coarse search's grid (:meth:`signs_grid`) it equals, bit for bit, the term over
+    every candidate (invisible ones at infinity, each group capped), on random pins with
+    unknown facings, groups with no visible candidate and texts costlier than the cap."""
+    from geosense.photos.anchor import _Problem, sign_offset_nll
+    from geosense.photos.sign_anchors import SignPins
+    from geosense.signs.association import visible
+
+    rng = np.random.default_rng(11)
+    s = AnchorSettings()
+    g = 7
+    k = rng.integers(1, 6, size=g)
+    cand = tuple(rng.uniform(-40, 40, size=(n, 2)) for n in k)
+    nll = tuple(rng.uniform(0.0, 1.5 * s.sign_cap_nll, size=n) for n in k)
+    fac = tuple(np.where(rng.random(n) < 0.3, np.nan, rng.uniform(0, 360, n)) for n in k)
+    pins = SignPins(
+        tuple(f"w{i}" for i in range(g)), rng.uniform(-5, 5, (g, 2)), rng.uniform(-5, 5, (g, 2)),
+        np.ones(g, dtype=np.intp), cand, nll, fac, tuple(("",) * n for n in k),
+        tuple(("",) * n for n in k), n_words=g,
+    )  # fmt: skip
+    geom = SceneGeometry(np.zeros(2), np.zeros((0, 2)), np.zeros((1, 2)), signs=pins)
+    pb = _Problem(geom, np.zeros((1, 2)), np.zeros((1, 2)), np.ones(1), s)
+    assert 0 < pb.cand_useful.sum() < len(pb.cand_useful)
+
+    def every(A, c):  # every candidate, as the term was written before the skip
+        d = pins.model_xy - pins.cam_xy
+        d = d @ A.T
+        bearing = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0
+        group = np.repeat(np.arange(g), k)
+        vis = visible(np.concatenate(fac) - bearing[group], 0.0, s.sign_view_limit_deg)
+        base = np.vstack(cand) - (pins.model_xy @ A.T)[group]
+        d2 = ((c[..., None, :] - base) ** 2).sum(axis=-1)
+        full = np.where(vis, sign_offset_nll(d2, s) + np.concatenate(nll), np.inf)
+        per = np.minimum.reduceat(full, np.r_[0, np.cumsum(k)[:-1]], axis=-1)
+        return s.w_sign * np.minimum(per, s.sign_cap_nll).sum(axis=-1)
+
+    off = (np.arange(21) - 10) * 2.0
+    c0 = np.array([3.0, -4.0])
+    oy, ox = np.meshgrid(off, off, indexing="ij")
+    centres = np.stack([ox + c0[0], oy + c0[1]], axis=-1)
+    for th, sc, f in [(0.0, 1.0, False), (37.0, 2.3, True), (250.0, 0.7, False)]:
+        A = _linear_of(th, sc, f)
+        want = every(A, centres)
+        assert np.array_equal(pb.signs_grid(A, off, c0), want)
+        assert np.array_equal(pb.signs_nll(A, centres), want)
+        c = rng.uniform(-20, 20, 2)
+        assert pb.signs_nll(A, c) == every(A, c)
+        assert (want < s.sign_cap_nll * g).any()  # some groups are pinned somewhere
+
+
+def _linear_of(theta_deg, scale, reflect):
+    from geosense.photos.anchor import _linear
+
+    return _linear(math.radians(theta_deg), scale, reflect)

@@ -552,6 +552,7 @@ class _Problem:
         self.tm = np.asarray(tag_model_xy, dtype=np.float64) - self.ref
         self.tags = np.asarray(tag_xy, dtype=np.float64)
         self.w = s.w_tags / np.maximum(np.asarray(tag_sigma_m, dtype=np.float64), 1.0) ** 2
+        self.w_col, self.w_sum = self.w[:, None], self.w.sum()  # (N, 1), the tags' weights
         self.kappa = kappa_of_sigma(s.compass_sigma_deg)
         self.use_facades = s.facades and len(self.fac) > 0
         self.use_compass = s.compass and len(geom.compass_deg) > 0
@@ -572,6 +573,9 @@ class _Problem:
             self.cand_xy = np.vstack(pins.cand_xy)  # (N, 2)
             self.cand_nll = np.concatenate(pins.cand_nll)
             self.cand_facing = np.concatenate(pins.cand_facing)
+            # a candidate whose text alone costs the cap can never lower its group's term
+            # (the offset's NLL is >= 0), so it is left out of every evaluation
+            self.cand_useful = self.cand_nll < s.sign_cap_nll
 
     def scale_nll(self, scale: float) -> float:
         """The camera height's prior on the scale (0 without one)."""
@@ -592,16 +596,52 @@ class _Problem:
         """Signs' NLL at centres ``c`` (..., 2) for the linear part ``A`` (2, 2)."""
         if not self.use_signs:
             return np.zeros(np.shape(c)[:-1])
+        c = np.asarray(c, dtype=np.float64)
+        return self._signs(A, lambda base: ((c[..., None, :] - base) ** 2).sum(axis=-1),
+                           np.shape(c)[:-1])  # fmt: skip
+
+    def signs_grid(
+        self, A: NDArray[np.float64], off: NDArray[np.float64], c0: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """:meth:`signs_nll` at the grid of centres ``c0 + (off[j], off[i])`` ``(I, J)`` (the
+        same numbers, the squared distances from their separable parts: (off,) metres)."""
+        if not self.use_signs:
+            return np.zeros((len(off), len(off)))
+        x, y = off + c0[0], off + c0[1]
+
+        def d2(base: NDArray[np.float64]) -> NDArray[np.float64]:
+            dx2 = (x[:, None] - base[:, 0]) ** 2  # (J, N)
+            dy2 = (y[:, None] - base[:, 1]) ** 2  # (I, N)
+            return dy2[:, None, :] + dx2[None, :, :]
+
+        return self._signs(A, d2, (len(off), len(off)))
+
+    def _signs(
+        self,
+        A: NDArray[np.float64],
+        d2_of: Any,
+        shape: tuple[int, ...],
+    ) -> NDArray[np.float64]:
+        """The signs' term over centres of ``shape``: ``d2_of(base)`` gives the squared
+        distances ``(*shape, N')`` from those centres to ``base`` (N', 2), the centres that
+        pin each kept candidate exactly. Only the candidates that face the reading camera
+        and whose text costs less than the cap are evaluated: the others cost at least the
+        cap, which is the most a group costs."""
+        s = self.s
         d = self.pin_dir @ A.T
         bearing = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0  # (G,)
-        vis = visible(self.cand_facing - bearing[self.pin_group], 0.0,
-                      self.s.sign_view_limit_deg)  # fmt: skip
-        base = self.cand_xy - (self.pin_xy @ A.T)[self.pin_group]  # (N, 2): c that pins it
-        c = np.asarray(c, dtype=np.float64)
-        d2 = ((c[..., None, :] - base) ** 2).sum(axis=-1)  # (..., N)
-        nll = np.where(vis, sign_offset_nll(d2, self.s) + self.cand_nll, np.inf)
-        per = np.minimum.reduceat(nll, self.pin_start, axis=-1)  # (..., G)
-        return self.s.w_sign * np.minimum(per, self.s.sign_cap_nll).sum(axis=-1)
+        vis = visible(self.cand_facing - bearing[self.pin_group], 0.0, s.sign_view_limit_deg)
+        per = np.full((*shape, len(self.pin_start)), s.sign_cap_nll)
+        idx = np.flatnonzero(vis & self.cand_useful)
+        if len(idx):
+            grp = self.pin_group[idx]
+            base = self.cand_xy[idx] - (self.pin_xy @ A.T)[grp]  # (N', 2): c that pins it
+            nll = sign_offset_nll(d2_of(base), s) + self.cand_nll[idx]  # (..., N')
+            first = np.flatnonzero(np.r_[True, grp[1:] != grp[:-1]])
+            per[..., grp[first]] = np.minimum(
+                np.minimum.reduceat(nll, first, axis=-1), s.sign_cap_nll
+            )
+        return s.w_sign * per.sum(axis=-1)
 
     def tags_signs_centre(
         self, A: NDArray[np.float64], c0: NDArray[np.float64], search: float, res_m: float = 0.5
@@ -619,8 +659,8 @@ class _Problem:
     def tags_nll(self, A: NDArray[np.float64], c: NDArray[np.float64]) -> NDArray[np.float64]:
         """Tags' NLL at centres ``c`` (..., 2)."""
         b = self.tags - self.tm @ A.T  # (N, 2): where c would put each tag exactly
-        W = self.w.sum()
-        bbar = (self.w[:, None] * b).sum(axis=0) / W
+        W = self.w_sum
+        bbar = (self.w_col * b).sum(axis=0) / W
         spread = float((self.w * ((b - bbar) ** 2).sum(axis=1)).sum())
         return 0.5 * (W * ((np.asarray(c) - bbar) ** 2).sum(axis=-1) + spread)
 
@@ -630,8 +670,8 @@ class _Problem:
         """:meth:`tags_nll` at the grid of centres ``c0 + (off[j], off[i])`` ``(I, J)``
         (the same numbers, from the separable squares: (off,) metres)."""
         b = self.tags - self.tm @ A.T
-        W = self.w.sum()
-        bbar = (self.w[:, None] * b).sum(axis=0) / W
+        W = self.w_sum
+        bbar = (self.w_col * b).sum(axis=0) / W
         spread = float((self.w * ((b - bbar) ** 2).sum(axis=1)).sum())
         dx2 = ((off + c0[0]) - bbar[0]) ** 2
         dy2 = ((off + c0[1]) - bbar[1]) ** 2
@@ -640,13 +680,13 @@ class _Problem:
     def tags_floor(self, A: NDArray[np.float64]) -> float:
         """The least :meth:`tags_nll` over all centres for the linear part ``A``."""
         b = self.tags - self.tm @ A.T
-        W = self.w.sum()
-        bbar = (self.w[:, None] * b).sum(axis=0) / W
+        W = self.w_sum
+        bbar = (self.w_col * b).sum(axis=0) / W
         return 0.5 * float((self.w * ((b - bbar) ** 2).sum(axis=1)).sum())
 
     def best_centre(self, A: NDArray[np.float64]) -> NDArray[np.float64]:
         b = self.tags - self.tm @ A.T
-        return (self.w[:, None] * b).sum(axis=0) / self.w.sum()
+        return (self.w_col * b).sum(axis=0) / self.w_sum
 
     def exact(self, theta_deg: float, scale: float, reflect: bool, c: NDArray[np.float64],
               fine: OutlineRaster | None) -> Hypothesis:  # fmt: skip
@@ -887,7 +927,7 @@ def _coarse_search(
             FH *= FDI
             corr = fft.irfft2(FH[0] + FH[1], s=(M, M))[: 2 * S + 1, : 2 * S + 1]
             total = corr + pb.tags_grid(A, off, c0)
-            sg = pb.signs_nll(A, centres) if pb.use_signs else None
+            sg = pb.signs_grid(A, off, c0) if pb.use_signs else None
             if sg is not None:
                 total += sg
             total += outside

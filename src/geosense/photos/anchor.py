@@ -385,7 +385,7 @@ class OutlineRaster:
     def cells(self, xy: NDArray[np.float64]) -> NDArray[np.float64]:
         """Fractional ``(row, col)`` ``(2, M)`` of world points ``(M, 2)``."""
         g = (np.asarray(xy) - self.centre_xy) / self.res_m + self.half
-        return np.stack([g[:, 1], g[:, 0]])
+        return np.ascontiguousarray(g[:, ::-1].T)
 
 
 def outline_raster(
@@ -637,7 +637,10 @@ class _Problem:
             grp = self.pin_group[idx]
             base = self.cand_xy[idx] - (self.pin_xy @ A.T)[grp]  # (N', 2): c that pins it
             nll = sign_offset_nll(d2_of(base), s) + self.cand_nll[idx]  # (..., N')
-            first = np.flatnonzero(np.r_[True, grp[1:] != grp[:-1]])
+            new = np.empty(len(grp), dtype=bool)  # where each kept group begins
+            new[0] = True
+            np.not_equal(grp[1:], grp[:-1], out=new[1:])
+            first = np.flatnonzero(new)
             per[..., grp[first]] = np.minimum(
                 np.minimum.reduceat(nll, first, axis=-1), s.sign_cap_nll
             )

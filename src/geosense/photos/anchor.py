@@ -576,6 +576,7 @@ class _Problem:
             # a candidate whose text alone costs the cap can never lower its group's term
             # (the offset's NLL is >= 0), so it is left out of every evaluation
             self.cand_useful = self.cand_nll < s.sign_cap_nll
+            self.cand_unknown = np.isnan(self.cand_facing)  # readable from everywhere
 
     def scale_nll(self, scale: float) -> float:
         """The camera height's prior on the scale (0 without one)."""
@@ -630,9 +631,12 @@ class _Problem:
         s = self.s
         d = self.pin_dir @ A.T
         bearing = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0  # (G,)
-        vis = visible(self.cand_facing - bearing[self.pin_group], 0.0, s.sign_view_limit_deg)
+        # visible(cand_facing - bearing, 0, limit) written out: the sign must face back
+        # along the bearing (angle_diff_deg's arithmetic, the NaN facings precomputed)
+        face = self.cand_facing - bearing[self.pin_group]
+        vis = np.abs(np.mod((face - 180.0) + 180.0, 360.0) - 180.0) <= s.sign_view_limit_deg
         per = np.full((*shape, len(self.pin_start)), s.sign_cap_nll)
-        idx = np.flatnonzero(vis & self.cand_useful)
+        idx = np.flatnonzero((self.cand_unknown | vis) & self.cand_useful)
         if len(idx):
             grp = self.pin_group[idx]
             base = self.cand_xy[idx] - (self.pin_xy @ A.T)[grp]  # (N', 2): c that pins it

@@ -35,21 +35,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench_signs_honest as walks
 import bench_signs_protocols as protocols
 from _common import EXTRACTS, save, shared_data
+from bench_signs_sweep import parse_spec
 
-from geosense import config as _config
 from geosense.osm.build import build_map
 from geosense.signs.config import SignConfig
-from geosense.sim.scenarios import simulate_signs
 
 
 def parse_configs(specs: list[str]) -> dict[str, SignConfig]:
     """``{"default": SignConfig(), NAME: SignConfig with the settings}`` from ``NAME:k=v,k=v``
     specs (checked by the project's loader: unknown keys are errors)."""
     out = {"default": SignConfig()}
-    for spec in specs:
-        name, _, body = spec.partition(":")
-        pairs = [p for p in body.split(",") if p]
-        out[name] = SignConfig().replace(**_config.settings(pairs))
+    out.update({n: SignConfig().replace(**kv) for n, kv in map(parse_spec, specs)})
     return out
 
 
@@ -72,16 +68,7 @@ def walk_rows(
     city: str, poses: int, seed: int, work: Path, cfgs: dict[str, SignConfig]
 ) -> dict[str, Any]:
     """Every configuration on one city's image walk (simulated and OCR'd once, cached)."""
-    root = work / f"{city}-{poses}-{seed}"
-    root.mkdir(parents=True, exist_ok=True)
-    m = build_map(shared_data() / "osm" / EXTRACTS[city])
-    ds = root / "ds"
-    if not (ds / "manifest.json").exists():
-        simulate_signs(m, ds, poses=poses, seed=seed, progress=False)
-    cache = root / "words.json"
-    if not cache.exists():
-        cache.write_text(json.dumps(walks.ocr_words(m, ds)))
-    cases = json.loads(cache.read_text())
+    m, _, cases = walks.walk_cases(city, poses, seed, work)
     print(f"walks {city} seed {seed}: {len(cases)} poses", flush=True)
     out: dict[str, Any] = {}
     for gps in (False, True):

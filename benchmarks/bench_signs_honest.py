@@ -103,6 +103,27 @@ def configs() -> dict[str, SignConfig]:
     }
 
 
+def walk_cases(
+    city: str, poses: int, seed: int, work: Path
+) -> tuple[LandmarkMap, Path, list[dict[str, Any]]]:
+    """One city's image walk under ``WORK/CITY-POSES-SEED``: its map, the dataset folder
+    (simulated once) and the OCR'd cases (:func:`ocr_words`, cached in ``words.json``)."""
+    from geosense.sim.scenarios import simulate_signs
+
+    root = work / f"{city}-{poses}-{seed}"
+    root.mkdir(parents=True, exist_ok=True)
+    m = build_map(shared_data() / "osm" / CITIES[city])
+    ds = root / "ds"
+    if not (ds / "manifest.json").exists():
+        simulate_signs(m, ds, poses=poses, seed=seed, progress=False)
+    cache = root / "words.json"
+    if not cache.exists():
+        t0 = time.time()
+        cache.write_text(json.dumps(ocr_words(m, ds)))
+        print(f"{city}: OCR of {poses} poses in {time.time() - t0:.0f} s", flush=True)
+    return m, ds, json.loads(cache.read_text())
+
+
 def ocr_words(m: LandmarkMap, ds_root: Path) -> list[dict[str, Any]]:
     """Per pose: the readings the images pipeline sends to the engine, ``n_images``, the GPS
     fix and the truth (one RapidOCR pass over every photo of the dataset)."""
@@ -281,23 +302,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--configs", default="", help="comma-separated subset of the configs")
     ap.add_argument("--world-points", action="store_true", help="also solve on the world's points")
     args = ap.parse_args(argv)
-    from geosense.sim.scenarios import simulate_signs
-
     work = args.work or Path(tempfile.mkdtemp(prefix="geosense-honest-"))
     results: dict[str, Any] = {"poses": args.poses, "seed": args.seed, "cities": {}}
     for city in args.cities.split(","):
-        root = work / f"{city}-{args.poses}-{args.seed}"
-        root.mkdir(parents=True, exist_ok=True)
-        m = build_map(shared_data() / "osm" / CITIES[city])
-        ds = root / "ds"
-        if not (ds / "manifest.json").exists():
-            simulate_signs(m, ds, poses=args.poses, seed=args.seed, progress=False)
-        cache = root / "words.json"
-        if not cache.exists():
-            t0 = time.time()
-            cache.write_text(json.dumps(ocr_words(m, ds)))
-            print(f"{city}: OCR of {args.poses} poses in {time.time() - t0:.0f} s", flush=True)
-        cases = json.loads(cache.read_text())
+        m, ds, cases = walk_cases(city, args.poses, args.seed, work)
         print(f"{city}: {len(m)} landmarks, {len(cases)} poses")
         results["cities"][city] = {}
         for gps in (False, True):

@@ -24,6 +24,7 @@ from geosense.signs.outlines import (
     edge_feet,
     facade_bearing,
     frontage_for_map,
+    frontage_model,
     nearest_bearing,
     outline_bearing,
     outlines_for_map,
@@ -472,7 +473,39 @@ def test_the_frontage_model_still_finds_an_observer_whose_signs_hang_at_the_node
         assert f.located and float(np.hypot(*(f.xy - observer))) < 3.0
 
 
+def test_feet_near_the_node_go_to_the_point_term_and_the_rest_keeps_its_weight():
+    # node/1 lies 1 m inside the south wall of a 20 m box; node/2 at its centre, 10 m from all
+    places = [
+        ("node/1", "Wall Shop", 10.0, 1.0, 180.0),
+        ("node/2", "Deep Shop", 10.0, 10.0, 180.0),
+    ]
+    m = _map(
+        places,
+        [("way/1", _box(0, 0, 20, 20))],
+        streets=[("way/10", "Main Street", [[-100, -6], [100, -6]], [-50, -10], 0.0)],
+    )
+    cfg = SignConfig(frontage_share=0.5, frontage_street_m=0.0)
+    base = frontage_model(m, cfg)
+    near = frontage_model(m, cfg.replace(frontage_near_m=3.0))
+    assert near.share[1] == base.share[1] == 0.5  # no foot within 3 m: unchanged
+    np.testing.assert_array_equal(near.log_prior[1], base.log_prior[1])
+    south = int(np.argmax(base.log_prior[0]))
+    np.testing.assert_allclose(base.feet[0, south], [10.0, 0.0])
+    p_south = float(np.exp(base.log_prior[0, south]))
+    assert near.share[0] == pytest.approx(0.5 * (1.0 - p_south))
+    assert np.isneginf(near.log_prior[0, south])
+    ok = np.isfinite(near.log_prior[0])
+    assert float(np.exp(near.log_prior[0][ok]).sum()) == pytest.approx(1.0)
+    # every other edge keeps its absolute weight q * prior_k in the mixture
+    for k in np.flatnonzero(ok):
+        assert near.share[0] * np.exp(near.log_prior[0, k]) == pytest.approx(
+            base.share[0] * np.exp(base.log_prior[0, k])
+        )
+    assert frontage_model(m, cfg.replace(frontage_near_m=30.0)).share[0] == 0.0  # all near
+
+
 def test_frontage_settings_are_checked():
-    for bad in ({"frontage_share": 1.5}, {"near_frontage_share": -0.1}, {"frontage_scale_m": 0}):
+    bads = ({"frontage_share": 1.5}, {"near_frontage_share": -0.1}, {"frontage_near_m": -1.0})
+    for bad in (*bads, {"frontage_scale_m": 0}):
         with pytest.raises(InputError):
             SignConfig().replace(**bad)

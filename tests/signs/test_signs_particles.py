@@ -429,6 +429,60 @@ def test_frontage_terms_match_the_formula_and_a_zero_share_is_the_point_model():
     assert checked > 20
 
 
+def test_the_pose_level_frontage_prior_mixes_two_worlds_of_whole_poses():
+    """With ``point_prior`` pi0 a particle's weight is ``pi0 prod(point factors) + (1 - pi0)
+    prod(frontage mixtures)`` (each factor floored and the proposer left out as before); pi0 =
+    0 is the per-sign mixture, bit for bit."""
+    from geosense.signs import particles as pt
+    from geosense.signs.outlines import edge_feet
+
+    m, obs = _three_sign_obs()
+    n = len(m)
+    feet, normals, lps = [], [], []
+    for p in m.xy:
+        sq = np.array([[-3, -8], [7, -8], [7, 2], [-3, 2]], float) + p
+        f, nr, lp = edge_feet(np.asarray(p, float), sq, 6.0)
+        feet.append(f), normals.append(nr), lps.append(lp)
+    feet, normals, lps = np.array(feet), np.array(normals), np.array(lps)
+    cfg = SignConfig()
+    sigma = math.radians(cfg.compass_sigma_deg)
+    x = np.random.default_rng(2).normal(0.0, 40.0, (200, 2))
+    own = np.random.default_rng(3).integers(0, 3, 200)
+
+    def weights(pi0: float, q: float = 0.5) -> np.ndarray:
+        fr = pt.FrontageModel(np.full(n, q), feet, normals, lps, 3.0, pi0)
+        pb = pt._problem(obs, m.xy, m.range_m, cfg, frontage=fr)
+        red = pt._reduce(x, pb, sigma)
+        floor = np.full(3, -np.inf)
+        return pt._log_weights(red, x, own, pt._Likelihood(pb, sigma, floor, None, None))[0]
+
+    rows = np.arange(200)
+
+    def leave_out_sum(t: np.ndarray) -> np.ndarray:  # the outlier mixture, proposer left out
+        raw = pt._logsumexp(t, axis=2)
+        red = pt._Reduced(raw, np.zeros(raw.shape, np.intp), raw)
+        fac, _ = pt._factors(red, pb_off, np.full(3, -np.inf))
+        fac[rows, own] = 0.0
+        return fac.sum(axis=1)
+
+    off = pt.FrontageModel(np.zeros(n), feet, normals, lps, 3.0)
+    pb_off = pt._problem(obs, m.xy, m.range_m, cfg, frontage=off)
+    on = pt.FrontageModel(np.full(n, 0.5), feet, normals, lps, 3.0)
+    w_point = leave_out_sum(
+        pt._terms(x, pt._problem(obs, m.xy, m.range_m, cfg, frontage=off), sigma)[0]
+    )
+    w_mix = leave_out_sum(
+        pt._terms(x, pt._problem(obs, m.xy, m.range_m, cfg, frontage=on), sigma)[0]
+    )
+    np.testing.assert_array_equal(weights(0.0), w_mix)
+    for pi0 in (0.3, 0.8):
+        expect = np.logaddexp(math.log(pi0) + w_point, math.log1p(-pi0) + w_mix)
+        fin = np.isfinite(expect)
+        assert fin.sum() > 20
+        np.testing.assert_allclose(weights(pi0)[fin], expect[fin], rtol=1e-9, atol=1e-9)
+    assert not np.allclose(weights(0.8)[fin], w_mix[fin])
+
+
 def test_plate_span_terms_match_the_formula():
     from geosense.signs.particles import _problem, _terms
 

@@ -217,6 +217,27 @@ class SignConfig:
         street centre line an edge must face for a sign to hang on it (20 m, 0 = every edge;
         12, 20 and 30 m equal, all better than every edge: 9.31 -> 9.19 m on the held-out
         walks).
+    frontage_near_m:
+        With the frontage model: a foot within this many metres of the map's point is the
+        point itself (a node on its wall), so its edge's prior share moves to the point's
+        term instead of a frontage term ``frontage_sigma_m`` wide around (almost) the same
+        place; the landmark's share becomes ``q (1 - mass of those edges)``, the other edges'
+        prior renormalized (:func:`~geosense.signs.outlines.frontage_model`). 0 = off (every
+        street-facing edge carries its share, as before). Issue 14, round 8: measured in
+        ``docs/signs.md``, "Where a sign hangs".
+    frontage_point_prior:
+        With the frontage model: the share becomes the pose's evidence. The pose's likelihood
+        is ``pi0 prod_i point_i + (1 - pi0) prod_i mixture_i`` (``pi0`` this prior, in [0, 1)):
+        a neighbourhood whose mappers put the nodes where the signs are, or one whose signs
+        hang on the frontages, rather than an independent coin per sign (``0`` = off, the
+        per-sign mixture). Three bearings that meet at the map points choose the first; the
+        radius' misfit (``frontage_misfit``) weighs the frontage by that world's posterior at
+        the estimate. Issue 14, round 8: measured in ``docs/signs.md``, "Where a sign hangs".
+    frontage_propose_scale:
+        With the frontage model: the proposal draws ``frontage_share`` times this of a
+        candidate's particles from its building's feet (1 = the likelihood's share, as
+        before; 0 = every proposal at the map's point, the likelihood unchanged). Issue 14,
+        round 8: measured in ``docs/signs.md``, "Where a sign hangs".
     frontage_misfit:
         With the frontage model, the radius' misfit (``radius_model = "misfit"``) measures a
         bearing against where the model hangs its sign (the root of the squared residuals to
@@ -596,6 +617,9 @@ class SignConfig:
     frontage_sigma_m: float = 3.0
     frontage_reach_m: float = 15.0
     frontage_street_m: float = 20.0
+    frontage_near_m: float = 0.0
+    frontage_point_prior: float = 0.0
+    frontage_propose_scale: float = 1.0
     frontage_misfit: bool = True
     plate_span_share: float = 0.0
     outline_legibility: int = 0
@@ -699,6 +723,7 @@ class SignConfig:
             "own_frontage_share",
             "near_frontage_share",
             "plate_span_share",
+            "frontage_propose_scale",
         ):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise bad(f"{name} must be in [0, 1]")
@@ -713,9 +738,12 @@ class SignConfig:
             "frontage_sigma_m",
             "frontage_reach_m",
             "frontage_street_m",
+            "frontage_near_m",
         ):
             if getattr(self, name) < 0:
                 raise bad(f"{name} must be >= 0")
+        if not 0.0 <= self.frontage_point_prior < 1.0:
+            raise bad("frontage_point_prior must be in [0, 1)")
         if self.estimator not in ESTIMATORS:
             raise bad(f"estimator must be one of {ESTIMATORS}, got {self.estimator!r}")
         if self.mode_score not in MODE_SCORES:

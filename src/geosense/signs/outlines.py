@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from geosense.signs.mapcache import PerMap
 
@@ -440,6 +440,7 @@ NEAR = 4
 """:attr:`Frontage.kind`: a node on no building whose nearest building is within reach."""
 
 _FRONT_CACHE: PerMap[Frontage] = PerMap()
+_NEAR_CACHE: PerMap[tuple[NDArray[np.float64], NDArray[np.float64]]] = PerMap()
 
 
 @dataclass(frozen=True)
@@ -589,13 +590,20 @@ class FrontageModel:
     its signs hangs on its building's frontage rather than at the map's point, at the foot
     ``feet (N, V, 2)`` of the point on an edge whose outward normal is ``normals (N, V, 2)``,
     with log prior ``log_prior (N, V)`` per edge (:func:`~geosense.signs.outlines.
-    frontage_for_map`), spread by ``sd_m`` metres around the foot."""
+    frontage_for_map`), spread by ``sd_m`` metres around the foot. ``point_prior`` (``pi0``,
+    ``SignConfig.frontage_point_prior``; 0 = off) makes the share a pose's evidence: the
+    pose's likelihood is ``pi0 prod_i point_i + (1 - pi0) prod_i mixture_i``, a world in
+    which this neighbourhood's nodes are where its signs are, or one where they hang on the
+    frontages. ``propose_scale`` (``SignConfig.frontage_propose_scale``): the proposal draws
+    ``share * propose_scale`` of a candidate's particles from its feet."""
 
     share: NDArray[np.float64]
     feet: NDArray[np.float64]
     normals: NDArray[np.float64]
     log_prior: NDArray[np.float64]
     sd_m: float
+    point_prior: float = 0.0
+    propose_scale: float = 1.0
 
 
 def frontage_model(m: LandmarkMap, cfg: SignConfig) -> FrontageModel:
@@ -609,7 +617,54 @@ def frontage_model(m: LandmarkMap, cfg: SignConfig) -> FrontageModel:
         [cfg.frontage_share, cfg.own_frontage_share, cfg.near_frontage_share],
         0.0,
     )
-    return FrontageModel(share, fr.feet, fr.normals, fr.log_prior, float(cfg.frontage_sigma_m))
+    log_prior = fr.log_prior
+    if cfg.frontage_near_m > 0:  # the cached per-map part: the near edges' mass and priors
+        key = (cfg.frontage_scale_m, cfg.frontage_reach_m, cfg.frontage_street_m)
+        far, log_prior = _NEAR_CACHE.get(
+            m,
+            (*key, float(cfg.frontage_near_m)),
+            lambda: near_feet_to_point(np.ones(len(fr.kind)), fr, m.xy, cfg.frontage_near_m),
+        )
+        share = share * far
+    return FrontageModel(
+        share,
+        fr.feet,
+        fr.normals,
+        log_prior,
+        float(cfg.frontage_sigma_m),
+        float(cfg.frontage_point_prior),
+        float(cfg.frontage_propose_scale),
+    )
+
+
+def near_feet_to_point(
+    share: NDArray[np.float64], fr: Frontage, points: ArrayLike, near_m: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The frontage shares ``(N,)`` and edge log priors ``(N, V)`` with every foot within
+    ``near_m`` metres of its landmark's map point (``points`` ``(N, 2)``, local metres) given
+    to the point's own term: a node on its wall hangs its sign at the node, and a frontage
+    term ``frontage_sigma_m`` wide around the same place only blurs the point's. The mixture
+    ``(1 - q) point + q sum_k prior_k foot_k`` becomes ``(1 - q') point + q' sum_far
+    prior'_k foot_k`` with ``q' = q (1 - mass_near)`` and ``prior'_k = prior_k / (1 -
+    mass_near)`` on the far edges (``-inf`` on the near ones): the same total weight per
+    place, the near edges' part read at the point.
+
+    >>> sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+    >>> f, n, lp = edge_feet(np.array([5.0, 1.0]), sq, 100.0)  # 1 m from the south wall
+    >>> fr = Frontage(f[None], n[None], lp[None], np.array([HOST], np.int8))
+    >>> q, lq = near_feet_to_point(np.array([0.5]), fr, np.array([[5.0, 1.0]]), 2.0)
+    >>> round(float(q[0]), 3), bool(np.isinf(lq[0, 0])), round(float(np.exp(lq[0]).sum()), 6)
+    (0.37, True, 1.0)
+    """
+    xy = np.asarray(points, np.float64).reshape(-1, 1, 2)
+    d = np.hypot(*(fr.feet - xy).transpose(2, 0, 1))  # (N, V)
+    near = np.isfinite(fr.log_prior) & (d < near_m)
+    mass = np.where(near, np.exp(fr.log_prior), 0.0).sum(axis=1)  # (N,)
+    far = np.clip(1.0 - mass, 0.0, 1.0)
+    with np.errstate(divide="ignore"):
+        lp = np.where(near, -np.inf, fr.log_prior - np.log(np.maximum(far, 1e-300))[:, None])
+    lp = np.where((far > 1e-12)[:, None], lp, -np.inf)
+    return np.asarray(share, np.float64) * far, lp
 
 
 def frontage_residuals_deg(
@@ -643,22 +698,35 @@ def frontage_residuals_deg(
     """
     from geosense.geo import angle_diff_deg, bearing_deg
 
-    out = np.empty(len(landmarks))
     s2 = 2.0 * sigma_deg * sigma_deg
-    for j, (b, li) in enumerate(zip(bearings_deg.tolist(), landmarks.tolist(), strict=True)):
+    cells = []  # per observation: (point weight, point residual^2, [(foot weight, r^2)])
+    for b, li in zip(bearings_deg.tolist(), landmarks.tolist(), strict=True):
         r_pt = float(angle_diff_deg(b, bearing_deg(xy, points[li])))
-        q = float(fr.share[li])
+        feet = []
+        if float(fr.share[li]) > 0:
+            for foot, nrm, lp in zip(fr.feet[li], fr.normals[li], fr.log_prior[li], strict=True):
+                if not np.isfinite(lp) or float((foot - xy) @ nrm) >= 0.0:
+                    continue
+                r = float(angle_diff_deg(b, bearing_deg(xy, foot)))
+                feet.append((math.exp(float(lp) - r * r / s2), r * r))
+        cells.append((math.exp(-r_pt * r_pt / s2), r_pt * r_pt, feet))
+    scale = 1.0  # the pose-level posterior of the frontage world (point_prior)
+    if fr.point_prior > 0:
+        qs = [float(fr.share[li]) for li in landmarks.tolist()]
+        l_point = math.prod(g for g, _, _ in cells)
+        l_mix = math.prod(
+            (1 - q) * g + q * sum(f for f, _ in ft) for q, (g, _, ft) in zip(qs, cells, strict=True)
+        )
+        tot = fr.point_prior * l_point + (1 - fr.point_prior) * l_mix
+        scale = (1 - fr.point_prior) * l_mix / tot if tot > 0 else 1.0 - fr.point_prior
+    out = np.empty(len(landmarks))
+    for j, (li, (g, r2_pt, ft)) in enumerate(zip(landmarks.tolist(), cells, strict=True)):
+        q = float(fr.share[li]) * scale
         if q <= 0:
-            out[j] = abs(r_pt)
+            out[j] = math.sqrt(r2_pt)
             continue
-        w = [(1.0 - q) * math.exp(-r_pt * r_pt / s2)]
-        r2 = [r_pt * r_pt]
-        for foot, nrm, lp in zip(fr.feet[li], fr.normals[li], fr.log_prior[li], strict=True):
-            if not np.isfinite(lp) or float((foot - xy) @ nrm) >= 0.0:
-                continue
-            r = float(angle_diff_deg(b, bearing_deg(xy, foot)))
-            w.append(q * math.exp(float(lp) - r * r / s2))
-            r2.append(r * r)
+        w = [(1.0 - q) * g, *(q * f for f, _ in ft)]
+        r2 = [r2_pt, *(r for _, r in ft)]
         tot = sum(w)
         if tot <= 0:  # nothing explains it: the nearest explanation's residual
             out[j] = math.sqrt(min(r2))

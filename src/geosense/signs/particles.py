@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -250,6 +250,8 @@ class _Problem:
     front_normals: NDArray[np.float64] | None = None  # (n, K, V, 2) outward edge normals
     front_lp: NDArray[np.float64] | None = None  # (n, K, V) log share of the signs per edge
     front_sd: float = 0.0  # spread of a frontage sign around the foot, m
+    front_pi0: float = 0.0  # prior of the pose-level "signs at the map points" world
+    front_propose: float = 1.0  # the proposal's frontage share over the likelihood's
     plate_q: NDArray[np.float64] | None = None  # (n, K) share of a street's plates on its span
     plate_a: NDArray[np.float64] | None = None  # (n, K, 2) span start
     plate_b: NDArray[np.float64] | None = None  # (n, K, 2) span end
@@ -373,6 +375,8 @@ def _frontage_problem(
         "front_normals": fr.normals[cand][..., :nv, :],
         "front_lp": lp[..., :nv],
         "front_sd": float(fr.sd_m),
+        "front_pi0": float(fr.point_prior),
+        "front_propose": float(fr.propose_scale),
     }
 
 
@@ -462,9 +466,11 @@ class _Reduced:
     raw: NDArray[np.float64]
     best_k: NDArray[np.intp]
     best_t: NDArray[np.float64]
+    raw_point: NDArray[np.float64] | None = None  # (P, n) ``raw`` with no frontage term
 
     def take(self, rows: NDArray[np.intp]) -> _Reduced:
-        return _Reduced(self.raw[rows], self.best_k[rows], self.best_t[rows])
+        rp = None if self.raw_point is None else self.raw_point[rows]
+        return _Reduced(self.raw[rows], self.best_k[rows], self.best_t[rows], rp)
 
 
 # --------------------------------------------------------------------------- likelihoods
@@ -859,6 +865,9 @@ def _reduce(
     raw = np.empty((p, n))
     best_k = np.empty((p, n), dtype=np.intp)
     best_t = np.empty((p, n))
+    # the pose-level mixture (frontage_point_prior): the same terms without the frontage
+    pb0 = replace(pb, front_q=None) if pb.front_q is not None and pb.front_pi0 > 0 else None
+    raw0 = np.empty((p, n)) if pb0 is not None else None
     for lo in range(0, p, step):
         xc = x[lo : lo + step]
         t, db = _terms(xc, pb, sigma)
@@ -868,7 +877,12 @@ def _reduce(
         bk = np.argmax(t, axis=2)
         best_k[lo : lo + step] = bk
         best_t[lo : lo + step] = np.take_along_axis(t, bk[..., None], axis=2)[..., 0]
-    return _Reduced(raw, best_k, best_t)
+        if pb0 is not None and raw0 is not None:
+            t0, db0 = _terms(xc, pb0, sigma)
+            if sight is not None:
+                _penalize_blocked(t0, db0, xc, pb0, sigma, sight)
+            raw0[lo : lo + step] = _logsumexp(t0, axis=2)
+    return _Reduced(raw, best_k, best_t, raw0)
 
 
 def _factors(
@@ -948,12 +962,21 @@ def _log_weights(
     ``(P, n)``; ``own`` is each particle's proposing observation, left out of its weight."""
     fac, slot = _factors(red, lik.problem, lik.floor)
     pb = lik.problem
+    fac0 = None
+    if red.raw_point is not None:  # the pose-level "signs at the map points" world
+        fac0, _ = _factors(_Reduced(red.raw_point, red.best_k, red.best_t), pb, lik.floor)
     balance = None
     if own is not None and lik.weighting == "balance":
         balance = _balance(fac, pb)
     elif own is not None and lik.weighting == "leave_out":
         fac[np.arange(len(x)), own] = 0.0  # the proposing observation is not in its own weight
+        if fac0 is not None:
+            fac0[np.arange(len(x)), own] = 0.0
     logw = fac.sum(axis=1) if pb.expo is None else fac @ pb.expo
+    if fac0 is not None:  # pi0 prod(point terms) + (1 - pi0) prod(frontage mixtures)
+        logw0 = fac0.sum(axis=1) if pb.expo is None else fac0 @ pb.expo
+        pi0 = pb.front_pi0
+        logw = np.logaddexp(math.log(pi0) + logw0, math.log1p(-pi0) + logw)
     if balance is not None:
         logw = logw - balance
     if lik.gps is not None or lik.sight is not None or lik.standing is not None:
@@ -1069,7 +1092,7 @@ def _propose_frontage(
     assert pb.front_q is not None and pb.front_feet is not None
     assert pb.front_normals is not None and pb.front_lp is not None
     p = len(own)
-    use = rng.random(p) < pb.front_q[own, k]
+    use = rng.random(p) < pb.front_q[own, k] * pb.front_propose
     u = np.stack([np.sin(pb.beta[own]), np.cos(pb.beta[own])], axis=1)  # (P, 2) sight line
     nrm = pb.front_normals[own, k]  # (P, V, 2)
     facing = (nrm * u[:, None, :]).sum(axis=2) < 0.0

@@ -28,6 +28,7 @@ from geosense.signs.outlines import (
     nearest_bearing,
     outline_bearing,
     outlines_for_map,
+    per_class,
 )
 from geosense.signs.standing import Walkways, log_standing_prior
 from geosense.signs.words import clean_readings
@@ -509,3 +510,15 @@ def test_frontage_settings_are_checked():
     for bad in (*bads, {"frontage_scale_m": 0}):
         with pytest.raises(InputError):
             SignConfig().replace(**bad)
+
+
+def test_per_class_is_the_select_it_replaces():
+    kind = np.random.default_rng(0).integers(0, 5, 500).astype(np.int8)
+    values = {HOST: 0.44, OWN: 0.35, STREET: 1.0}
+    old = np.select([kind == HOST, kind == OWN, kind == STREET], [0.44, 0.35, 1.0], 0.0).astype(
+        np.float64
+    )
+    new = per_class(kind, values)
+    assert new.dtype == np.float64
+    np.testing.assert_array_equal(new, old)
+    assert (new[kind == NEAR] == 0.0).all() and (per_class(kind, {}, 2.0) == 2.0).all()

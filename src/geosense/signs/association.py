@@ -532,13 +532,12 @@ def class_facing_weight(source: NDArray[np.int8], cfg: SignConfig) -> NDArray[np
     >>> class_facing_weight(np.array([HOST, OWN, STREET, NONE], np.int8), cfg).tolist()
     [1.0, 0.3, 0.0, 0.0]
     """
-    from geosense.signs.outlines import HOST, OWN, STREET
+    from geosense.signs.outlines import HOST, OWN, STREET, per_class
 
-    return np.select(
-        [source == HOST, source == OWN, source == STREET],
-        [cfg.host_facing_weight, cfg.own_facing_weight, cfg.span_facing_weight],
-        0.0,
-    ).astype(np.float64)
+    return per_class(
+        source,
+        {HOST: cfg.host_facing_weight, OWN: cfg.own_facing_weight, STREET: cfg.span_facing_weight},
+    )
 
 
 def _any_class_facing(cfg: SignConfig) -> bool:

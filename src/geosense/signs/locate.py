@@ -210,20 +210,15 @@ def _filter(
         ranges = np.maximum(ranges, cfg.outline_min_range_m)
     pos_sd = tail = off = spans = outlines = share = nearest = None
     if cfg.visibility == "geometry":
-        from geosense.signs.outlines import HOST, OWN, STREET, outlines_for_map
+        from geosense.signs.outlines import HOST, OWN, STREET, outlines_for_map, per_class
 
         ol = outlines_for_map(m)
         outlines = ol.vertices
-        share = np.select(
-            [ol.source == OWN, ol.source == HOST, ol.source == STREET],
-            [cfg.outline_share, cfg.host_outline_share, cfg.street_outline_share],
-            0.0,
-        )
+        shares = (cfg.outline_share, cfg.host_outline_share, cfg.street_outline_share)
+        share = per_class(ol.source, dict(zip((OWN, HOST, STREET), shares, strict=True)))
         tail = np.full(len(m), float(cfg.outline_range_tail_m))
-        nearest = np.select(
-            [ol.source == OWN, ol.source == STREET],
-            [cfg.outline_nearest_share, cfg.street_nearest_share],
-            0.0,
+        nearest = per_class(
+            ol.source, {OWN: cfg.outline_nearest_share, STREET: cfg.street_nearest_share}
         )
     if cfg.visibility == "mixture":
         street_off, street_tail = cfg.street_off_point_share, cfg.street_range_tail_m

@@ -26,6 +26,7 @@ distance to the outline.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -55,6 +56,7 @@ __all__ = [
     "outline_bearing",
     "outlines_for_map",
     "pad_outline",
+    "per_class",
 ]
 
 N_VERTICES = 8
@@ -66,6 +68,26 @@ NONE, OWN, HOST, STREET = 0, 1, 2, 3
 touches, a street name's stretch of centre line."""
 
 _CACHE: PerMap[Outlines] = PerMap()
+
+
+def per_class(
+    kind: ArrayLike, values: Mapping[int, float], default: float = 0.0
+) -> NDArray[np.float64]:
+    """``(N,)`` float64: the setting ``values[kind[i]]`` of each landmark's class (``kind``
+    ``(N,)``, one of :data:`OWN`, :data:`HOST`, :data:`STREET`, :data:`NEAR`, :data:`NONE`),
+    ``default`` for a class ``values`` does not name. The one lookup of the per-class
+    settings (outline shares, facing weights, frontage shares).
+
+    >>> per_class(np.array([HOST, OWN, NONE, STREET]), {HOST: 0.5, OWN: 0.25}).tolist()
+    [0.5, 0.25, 0.0, 0.0]
+    >>> per_class(np.array([], np.int8), {HOST: 1.0}).dtype
+    dtype('float64')
+    """
+    k = np.asarray(kind)
+    if not values:
+        return np.full(k.shape, float(default))
+    conds = [k == c for c in values]
+    return np.select(conds, [float(v) for v in values.values()], default).astype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -612,10 +634,9 @@ def frontage_model(m: LandmarkMap, cfg: SignConfig) -> FrontageModel:
     whose way is a building, ``near_frontage_share`` for a node on no building with one
     within ``frontage_reach_m``; ``frontage_scale_m`` and ``frontage_sigma_m``)."""
     fr = frontage_for_map(m, cfg.frontage_scale_m, cfg.frontage_reach_m, cfg.frontage_street_m)
-    share = np.select(
-        [fr.kind == HOST, fr.kind == OWN, fr.kind == NEAR],
-        [cfg.frontage_share, cfg.own_frontage_share, cfg.near_frontage_share],
-        0.0,
+    share = per_class(
+        fr.kind,
+        {HOST: cfg.frontage_share, OWN: cfg.own_frontage_share, NEAR: cfg.near_frontage_share},
     )
     log_prior = fr.log_prior
     if cfg.frontage_near_m > 0:  # the cached per-map part: the near edges' mass and priors

@@ -522,3 +522,25 @@ def test_per_class_is_the_select_it_replaces():
     assert new.dtype == np.float64
     np.testing.assert_array_equal(new, old)
     assert (new[kind == NEAR] == 0.0).all() and (per_class(kind, {}, 2.0) == 2.0).all()
+
+
+def test_the_misfit_weighs_the_frontage_by_the_pose_level_posterior():
+    from geosense.signs.outlines import FrontageModel, frontage_residuals_deg
+
+    sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+    f, n, lp = edge_feet(np.array([5.0, 5.0]), sq, 4.0)
+    pts = np.array([[8.0, 5.0]])
+    x, i = np.array([5.0, -10.0]), np.array([0])
+
+    def resid(bearing: float, q: float, pi0: float) -> float:
+        fr = FrontageModel(np.array([q]), f[None], n[None], lp[None], 3.0, pi0)
+        return float(frontage_residuals_deg(x, np.array([bearing]), i, pts, fr, 10.0)[0])
+
+    # north meets the south foot (5, 0), not the point (8, 5): the frontage world explains
+    # it better, so the pose-level residual lies between the per-sign mixture's and the point's
+    assert resid(0.0, 0.5, 0.0) < resid(0.0, 0.5, 0.5) < resid(0.0, 0.0, 0.0)
+    assert resid(0.0, 0.5, 0.9) > resid(0.0, 0.5, 0.5)  # a larger prior on the point world
+    # a bearing straight at the point: the point world takes most of the weight
+    at = float(bearing_deg(x, pts[0]))
+    assert resid(at, 0.0, 0.0) == pytest.approx(0.0, abs=1e-9)
+    assert resid(at, 0.5, 0.5) < 0.6 * resid(at, 0.5, 0.0)

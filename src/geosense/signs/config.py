@@ -223,8 +223,10 @@ class SignConfig:
         term instead of a frontage term ``frontage_sigma_m`` wide around (almost) the same
         place; the landmark's share becomes ``q (1 - mass of those edges)``, the other edges'
         prior renormalized (:func:`~geosense.signs.outlines.frontage_model`). 0 = off (every
-        street-facing edge carries its share, as before). Issue 14, round 8: measured in
-        ``docs/signs.md``, "Where a sign hangs".
+        street-facing edge carries its share, as before). Issue 14, round 8 (``docs/signs.md``,
+        "Where a sign hangs", round 8): 3 m (2 m the same) with ``frontage_share = 0.5``
+        took the held-out Moscow current protocol 3.66 -> 3.58 m (default 3.40 m) and the
+        held-out walks' pooled mean 9.11 -> 9.03 m. Off: see ``frontage_point_prior``.
     frontage_point_prior:
         With the frontage model: the share becomes the pose's evidence. The pose's likelihood
         is ``pi0 prod_i point_i + (1 - pi0) prod_i mixture_i`` (``pi0`` this prior, in [0, 1)):
@@ -232,12 +234,19 @@ class SignConfig:
         hang on the frontages, rather than an independent coin per sign (``0`` = off, the
         per-sign mixture). Three bearings that meet at the map points choose the first; the
         radius' misfit (``frontage_misfit``) weighs the frontage by that world's posterior at
-        the estimate. Issue 14, round 8: measured in ``docs/signs.md``, "Where a sign hangs".
+        the estimate. Issue 14, round 8 (``docs/signs.md``, "Where a sign hangs", round 8):
+        0.5 with ``frontage_near_m = 3`` and ``frontage_propose_scale = 0.5``, chosen on the
+        held-out cities, halves the frontage model's loss on the current protocol (Munich
+        2.87 -> 3.02 -> 2.91 m, Helsinki 2.96 -> 3.16 -> 3.05 m; truth inside the radius 72
+        -> 85 -> 76 %, 69 -> 88 -> 76 %) and keeps its gains on the walks (held out 9.58 ->
+        8.80 m, Helsinki 11.47 -> 9.72 m, Munich 6.51 -> 6.45 m); still 0.04-0.12 m worse on
+        the current protocol, so off. Not in the paper.
     frontage_propose_scale:
         With the frontage model: the proposal draws ``frontage_share`` times this of a
         candidate's particles from its building's feet (1 = the likelihood's share, as
         before; 0 = every proposal at the map's point, the likelihood unchanged). Issue 14,
-        round 8: measured in ``docs/signs.md``, "Where a sign hangs".
+        round 8 (``docs/signs.md``, "Where a sign hangs", round 8): 0.5 with
+        ``frontage_point_prior``; 0 loses the walks (held-out Moscow seed 6 8.4 -> 9.8 m).
     frontage_misfit:
         With the frontage model, the radius' misfit (``radius_model = "misfit"``) measures a
         bearing against where the model hangs its sign (the root of the squared residuals to

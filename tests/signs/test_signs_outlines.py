@@ -24,9 +24,11 @@ from geosense.signs.outlines import (
     edge_feet,
     facade_bearing,
     frontage_for_map,
+    frontage_model,
     nearest_bearing,
     outline_bearing,
     outlines_for_map,
+    per_class,
 )
 from geosense.signs.standing import Walkways, log_standing_prior
 from geosense.signs.words import clean_readings
@@ -472,7 +474,73 @@ def test_the_frontage_model_still_finds_an_observer_whose_signs_hang_at_the_node
         assert f.located and float(np.hypot(*(f.xy - observer))) < 3.0
 
 
+def test_feet_near_the_node_go_to_the_point_term_and_the_rest_keeps_its_weight():
+    # node/1 lies 1 m inside the south wall of a 20 m box; node/2 at its centre, 10 m from all
+    places = [
+        ("node/1", "Wall Shop", 10.0, 1.0, 180.0),
+        ("node/2", "Deep Shop", 10.0, 10.0, 180.0),
+    ]
+    m = _map(
+        places,
+        [("way/1", _box(0, 0, 20, 20))],
+        streets=[("way/10", "Main Street", [[-100, -6], [100, -6]], [-50, -10], 0.0)],
+    )
+    cfg = SignConfig(frontage_share=0.5, frontage_street_m=0.0)
+    base = frontage_model(m, cfg)
+    near = frontage_model(m, cfg.replace(frontage_near_m=3.0))
+    assert near.share[1] == base.share[1] == 0.5  # no foot within 3 m: unchanged
+    np.testing.assert_array_equal(near.log_prior[1], base.log_prior[1])
+    south = int(np.argmax(base.log_prior[0]))
+    np.testing.assert_allclose(base.feet[0, south], [10.0, 0.0])
+    p_south = float(np.exp(base.log_prior[0, south]))
+    assert near.share[0] == pytest.approx(0.5 * (1.0 - p_south))
+    assert np.isneginf(near.log_prior[0, south])
+    ok = np.isfinite(near.log_prior[0])
+    assert float(np.exp(near.log_prior[0][ok]).sum()) == pytest.approx(1.0)
+    # every other edge keeps its absolute weight q * prior_k in the mixture
+    for k in np.flatnonzero(ok):
+        assert near.share[0] * np.exp(near.log_prior[0, k]) == pytest.approx(
+            base.share[0] * np.exp(base.log_prior[0, k])
+        )
+    assert frontage_model(m, cfg.replace(frontage_near_m=30.0)).share[0] == 0.0  # all near
+
+
 def test_frontage_settings_are_checked():
-    for bad in ({"frontage_share": 1.5}, {"near_frontage_share": -0.1}, {"frontage_scale_m": 0}):
+    bads = ({"frontage_share": 1.5}, {"near_frontage_share": -0.1}, {"frontage_near_m": -1.0})
+    for bad in (*bads, {"frontage_scale_m": 0}):
         with pytest.raises(InputError):
             SignConfig().replace(**bad)
+
+
+def test_per_class_is_the_select_it_replaces():
+    kind = np.random.default_rng(0).integers(0, 5, 500).astype(np.int8)
+    values = {HOST: 0.44, OWN: 0.35, STREET: 1.0}
+    old = np.select([kind == HOST, kind == OWN, kind == STREET], [0.44, 0.35, 1.0], 0.0).astype(
+        np.float64
+    )
+    new = per_class(kind, values)
+    assert new.dtype == np.float64
+    np.testing.assert_array_equal(new, old)
+    assert (new[kind == NEAR] == 0.0).all() and (per_class(kind, {}, 2.0) == 2.0).all()
+
+
+def test_the_misfit_weighs_the_frontage_by_the_pose_level_posterior():
+    from geosense.signs.outlines import FrontageModel, frontage_residuals_deg
+
+    sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float)
+    f, n, lp = edge_feet(np.array([5.0, 5.0]), sq, 4.0)
+    pts = np.array([[8.0, 5.0]])
+    x, i = np.array([5.0, -10.0]), np.array([0])
+
+    def resid(bearing: float, q: float, pi0: float) -> float:
+        fr = FrontageModel(np.array([q]), f[None], n[None], lp[None], 3.0, pi0)
+        return float(frontage_residuals_deg(x, np.array([bearing]), i, pts, fr, 10.0)[0])
+
+    # north meets the south foot (5, 0), not the point (8, 5): the frontage world explains
+    # it better, so the pose-level residual lies between the per-sign mixture's and the point's
+    assert resid(0.0, 0.5, 0.0) < resid(0.0, 0.5, 0.5) < resid(0.0, 0.0, 0.0)
+    assert resid(0.0, 0.5, 0.9) > resid(0.0, 0.5, 0.5)  # a larger prior on the point world
+    # a bearing straight at the point: the point world takes most of the weight
+    at = float(bearing_deg(x, pts[0]))
+    assert resid(at, 0.0, 0.0) == pytest.approx(0.0, abs=1e-9)
+    assert resid(at, 0.5, 0.5) < 0.6 * resid(at, 0.5, 0.0)

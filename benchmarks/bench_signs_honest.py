@@ -78,6 +78,7 @@ def configs() -> dict[str, SignConfig]:
     return {
         "previous default": SignConfig().replace(**PREVIOUS),
         "default": SignConfig(),
+        "no look-alike letters (before)": SignConfig(lookalike_cyrillic=False),
         "before the calibration pass": SignConfig().replace(**BEFORE_CALIBRATION),
         "support as corrected": SignConfig(support_as_read=False),
         "refuse half the photos": SignConfig(min_text_image_fraction=0.51),

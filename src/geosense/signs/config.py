@@ -55,6 +55,12 @@ class SignConfig:
     spell_correct:
         Replace a word that is not in the map's dictionary by its closest dictionary word when
         the number of edits is below half the word's length (paper: Aspell, custom dictionary).
+    lookalike_cyrillic:
+        On a map with Cyrillic names, a Latin word that is not in the dictionary is also tried
+        as the Cyrillic word its letters look like (``"KPOIIKA"`` -> ``"кропка"``, then spell
+        correction -> ``"крошка"``; :mod:`geosense.signs.lookalikes`), and kept in that form
+        when it is a dictionary word or needs fewer edits than the Latin word. The shipped
+        recognizer has no Cyrillic and reads Cyrillic signs confidently as Latin look-alikes.
 
     Association (paper section IV, eq. 6)
     -------------------------------------
@@ -558,6 +564,7 @@ class SignConfig:
     min_word_chars: int = 2
     max_char_run: int = 2
     spell_correct: bool = True
+    lookalike_cyrillic: bool = True
     # association
     match: Literal["tokens", "paper"] = "tokens"
     match_sigma: float = 1.0
@@ -899,6 +906,7 @@ _PAPER: dict[str, Any] = {
     "gps_consistency_sigmas": 0.0,
     "radius_floor_m": 0.0,
     "radius_model": "floor",
+    "lookalike_cyrillic": False,
 }
 
 

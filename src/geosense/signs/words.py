@@ -172,6 +172,16 @@ class Vocabulary:
     _gram_id: dict[str, int] | None = field(default=None, repr=False)
     _gram_ptr: NDArray[np.int64] | None = field(default=None, repr=False)
     _gram_words: NDArray[np.int32] | None = field(default=None, repr=False)
+    _cyrillic: bool | None = field(default=None, repr=False)
+
+    @property
+    def cyrillic(self) -> bool:
+        """Whether some dictionary word has a Cyrillic letter (found once)."""
+        if self._cyrillic is None:
+            from geosense.signs.lookalikes import has_cyrillic
+
+            self._cyrillic = any(has_cyrillic(w) for w in self.words)
+        return self._cyrillic
 
     @classmethod
     def from_texts(cls, texts: Iterable[str], *, normalized: bool = False) -> Vocabulary:
@@ -293,6 +303,54 @@ def _words(text: str) -> list[tuple[str, bool]]:
     return out
 
 
+def _latin(text: str) -> bool:
+    """Whether ``text`` has a Latin letter (a reading the look-alike rule may apply to)."""
+    return any(ch.isalpha() and ord(ch) < 0x250 for ch in text)
+
+
+def _lookalikes(text: str) -> list[str | None]:
+    """Per word of :func:`_words` (same order): its Cyrillic look-alike form, normalized
+    (:func:`geosense.signs.lookalikes.to_cyrillic`), or ``None``.
+
+    >>> _lookalikes("KPOIIKA Sale My-My")
+    ['кропка', None, 'му', 'му']
+    """
+    from geosense.signs.lookalikes import to_cyrillic
+
+    out: list[str | None] = []
+    for chunk in text.split():
+        parts = normalize_text(chunk).split()
+        cyr = to_cyrillic(chunk)
+        alt = normalize_text(cyr).split() if cyr is not None else []
+        out += alt if len(alt) == len(parts) else [None] * len(parts)
+    return out
+
+
+def _edits(a: str, b: str) -> int:
+    from rapidfuzz.distance import Levenshtein
+
+    return int(Levenshtein.distance(a, b))
+
+
+def _as_cyrillic(w: str, alt: str | None, vocab: Vocabulary, spell: bool) -> tuple[str, str]:
+    """``(as read, corrected)`` for a word not in the dictionary that may be Cyrillic read as
+    Latin look-alikes: the Cyrillic form ``alt`` when it is in the dictionary, or when its
+    spelling correction needs fewer edits than the Latin word's; else ``(w, w)``."""
+    if alt is None or alt == w:
+        return w, w
+    if alt in vocab:
+        return alt, alt
+    if not spell:
+        return w, w
+    alt_fix = correct_word(alt, vocab)
+    if alt_fix == alt:
+        return w, w
+    lat_fix = correct_word(w, vocab)
+    if lat_fix != w and _edits(w, lat_fix) <= _edits(alt, alt_fix):
+        return w, w
+    return alt, alt_fix
+
+
 def clean_readings(
     readings: Sequence[Reading], vocab: Vocabulary | None, config: SignConfig | None = None
 ) -> list[CleanReading]:
@@ -313,11 +371,23 @@ def clean_readings(
         tokens: list[str] = []
         raw: list[str] = []
         fixes: list[tuple[str, str]] = []
-        for w, joined in _words(r.text):
+        words = _words(r.text)
+        look = cfg.lookalike_cyrillic and vocab is not None and vocab.cyrillic and _latin(r.text)
+        alts = _lookalikes(r.text) if look else [None] * len(words)
+        for (w, joined), alt in zip(words, alts, strict=True):
             n_chars = sum(ch.isalnum() for ch in w)
             if n_chars < cfg.min_word_chars and not (joined and vocab is not None and w in vocab):
                 continue
             in_dict = vocab is not None and w in vocab
+            if alt is not None and vocab is not None and not in_dict:
+                # before the run filter: "III" is how "Ш" reads
+                read, fixed = _as_cyrillic(w, alt, vocab, cfg.spell_correct)
+                if read != w:
+                    raw.append(read)
+                    if fixed != read:
+                        fixes.append((read, fixed))
+                    tokens.append(fixed)
+                    continue
             if not in_dict and has_char_run(w, cfg.max_char_run):
                 continue
             raw.append(w)

@@ -17,6 +17,10 @@ was lost:
 * ``mis-associated``: the best mode matched it to another landmark;
 * ``matched``: matched to its own landmark.
 
+Each landmark is filed under the band of its widest view (box width per painted character,
+px) and whether that photo had motion blur; a legible sign (>= 4 px per character) counts as
+read when it got past ``misread``.
+
 Per pose the *first* stage at which fewer than two of its landmarks survive is the pose's cause
 (a fix needs two signs): ``too few in view`` when fewer than two were ever visible. A pose
 with two or more correctly matched landmarks that is still "unknown" or > ``--far-m`` off is
@@ -24,8 +28,16 @@ with two or more correctly matched landmarks that is still "unknown" or > ``--fa
 ``position``. The table counts causes over the poses that are "unknown" or > ``--far-m`` off
 (the default config, no GPS) and the landmark fates over every pose.
 
+``--ocr-probe N`` instead re-reads the photos of the first ``N`` poses of each walk with every
+``--spotting`` profile (``NAME:k=v,...`` settings of :class:`SpottingConfig`; ``tiles=G`` adds
+a detection pass on ``G x G`` overlapping tiles, each enlarged to ``det_limit_side_px``) and
+counts, per legibility band (the sign's box width per painted character), the map signs in
+view that one of the photo's lines reads (a shared normalized word, line centre in the box),
+with the median CPU seconds per photo.
+
 Run: ``.venv/bin/python benchmarks/bench_signs_reading.py --work DIR --walks
-vancouver-30-5,moscow-30-6 [--configs default] [--per-pose]``; writes
+vancouver-30-5,moscow-30-6 [--configs default] [--per-pose] [--ocr-probe 5 --spotting
+'default:' --spotting 'x2048:det_extra_sides_px=[2048]']``; writes
 ``benchmarks/results/signs_reading.json`` (or ``--name``).
 """
 
@@ -62,6 +74,10 @@ STAGES = (
     "matched",
 )
 """Landmark fates, upstream first (``partly read`` counts as read)."""
+
+BANDS = ("<2", "2-4", "4-6", ">=6")
+"""Legibility bands: a sign's box width in the photo per painted character, pixels."""
+
 
 CAUSES = ("too few in view", *STAGES[:-2], "mis-associated", "position")
 
@@ -125,15 +141,22 @@ def landmark_fates(
                 if STAGES.index(f) > STAGES.index(fate):
                     fate = f
             prev = out.get(lid)
+            width = (x1 - x0) / max(1, len(v["text"]))
+            blurred = float(ph.get("photometric", {}).get("motion_blur_px", 0.0)) > 0
             if prev is None or STAGES.index(fate) > STAGES.index(prev["fate"]):
+                wider = prev is None or width > prev["px_per_char"]
                 out[lid] = {
                     "text": v["text"],
                     "kind": v["kind"],
                     "letter_px": v.get("letter_px"),
+                    "px_per_char": width if wider else prev["px_per_char"],
+                    "blurred": blurred if wider else prev["blurred"],
                     "distance_m": v.get("distance_m"),
                     "fate": fate,
                     "read": read,
                 }
+            elif width > prev["px_per_char"]:
+                prev["px_per_char"], prev["blurred"] = width, blurred
     return out
 
 
@@ -176,6 +199,8 @@ def walk_losses(
     fates_all: Counter[str] = Counter()
     causes: Counter[str] = Counter()
     by_px: dict[str, Counter[str]] = {}
+    legible: Counter[str] = Counter()
+    legible_read: Counter[str] = Counter()
     rows = []
     for c in cases:
         est = solve(m, c, cfg, gps=False)
@@ -183,9 +208,12 @@ def walk_losses(
         fates = landmark_fates(m, truth[c["pose_id"]], c, est)
         for f in fates.values():
             fates_all[f["fate"]] += 1
-            px = f["letter_px"] or 0
-            band = "<6 px" if px < 6 else "6-9 px" if px < 9 else ">=9 px"
+            band = BANDS[int(np.searchsorted([2.0, 4.0, 6.0], f["px_per_char"], side="right"))]
             by_px.setdefault(band, Counter())[f["fate"]] += 1
+            if f["px_per_char"] >= 4.0:  # legible: read (at least as far as the filters)?
+                key = "blurred" if f["blurred"] else "sharp"
+                legible[key] += 1
+                legible_read[key] += STAGES.index(f["fate"]) > STAGES.index("misread")
         bad = est.status == "unknown" or (math.isfinite(err) and err > far_m)
         cause = pose_cause(fates, est) if bad else None
         if cause:
@@ -225,9 +253,111 @@ def walk_losses(
         "far": int(np.sum(e[ok] > far_m)),
         "causes": dict(causes),
         "fates": dict(fates_all),
-        "fates_by_letter_px": {k: dict(v) for k, v in by_px.items()},
+        "fates_by_px_per_char": {k: dict(v) for k, v in by_px.items()},
+        "legible_read": {k: [legible_read[k], legible[k]] for k in ("sharp", "blurred")},
         "per_pose": [{k: r[k] for k in ("pose_id", "status", "error_m", "cause")} for r in rows],
     }
+
+
+def _band(box: list[float], text: str) -> str:
+    w = (box[2] - box[0]) / max(1, len(text))
+    return BANDS[int(np.searchsorted([2.0, 4.0, 6.0], w, side="right"))]
+
+
+def tiled_lines(rgb: Any, engine: Any, grid: int, side_px: int, overlap: float = 0.15) -> list:
+    """Lines read on ``grid x grid`` tiles of ``rgb`` (overlapping by ``overlap``), each
+    enlarged so its longer side is ``side_px``; quads in ``rgb``'s pixels."""
+    import dataclasses
+
+    from geosense.spotting.pipeline import _resize
+
+    h, w = rgb.shape[:2]
+    tw, th = w / (grid - (grid - 1) * overlap), h / (grid - (grid - 1) * overlap)
+    out = []
+    for i in range(grid):
+        for j in range(grid):
+            x0, y0 = round(i * tw * (1 - overlap)), round(j * th * (1 - overlap))
+            crop = np.ascontiguousarray(
+                rgb[y0 : min(h, round(y0 + th)), x0 : min(w, round(x0 + tw))]
+            )
+            sc = side_px / max(crop.shape[:2])
+            off = np.array([x0, y0], np.float64)
+            for ln in engine.read_lines(_resize(crop, sc)):
+                ln = ln.scaled(sc)
+                pieces = tuple((t, c, q + off) for t, c, q in ln.pieces)
+                out.append(dataclasses.replace(ln, quad=ln.quad + off, pieces=pieces))
+    return out
+
+
+def ocr_probe(work: Path, walks: list[str], n_poses: int, spec: str) -> dict[str, Any]:
+    """Per legibility band, the map signs in view of the first ``n_poses`` poses' photos that
+    the spotting profile ``spec`` reads, and its median CPU seconds per photo."""
+    import time
+
+    from geosense.spotting import SpottingConfig
+    from geosense.spotting.assembly import assemble, clean_text, merge_lines
+    from geosense.spotting.camera import camera_view
+    from geosense.spotting.engines import get_engine
+    from geosense.spotting.images import load_image
+    from geosense.spotting.pipeline import detect_lines
+
+    name, settings = parse_spec(spec)
+    tiles = int(settings.pop("tiles", 0))
+    if "det_extra_sides_px" in settings:
+        settings["det_extra_sides_px"] = tuple(settings["det_extra_sides_px"])
+    cfg = SpottingConfig(**settings)
+    eng = get_engine(cfg)
+    read: Counter[str] = Counter()
+    seen: Counter[str] = Counter()
+    cpu = []
+    for walk in walks:
+        ds = work / walk / "ds"
+        poses = [json.loads(x) for x in (ds / "poses.jsonl").read_text().splitlines()]
+        for p in poses[:n_poses]:
+            for ph in p["photos"]:
+                img = load_image(ds / ph["image"])
+                c0 = time.process_time()
+                raw = detect_lines(img.rgb, eng, cfg)
+                if tiles:
+                    extra = tiled_lines(img.rgb, eng, tiles, cfg.det_limit_side_px)
+                    raw = merge_lines([raw, [ln for ln in extra if clean_text(ln.text)]])
+                cpu.append(time.process_time() - c0)
+                view = camera_view(img.width, img.height, img.exif, heading_deg=0.0, hfov_deg=65)
+                _, lines = assemble(
+                    raw,
+                    width=img.width,
+                    height=img.height,
+                    view=view,
+                    min_confidence=cfg.min_confidence,
+                )
+                for v in ph["visible"]:
+                    if v["landmark_id"] is None:
+                        continue
+                    band = _band(v["box"], v["text"])
+                    seen[band] += 1
+                    x0, y0, x1, y1 = v["box"]
+                    truth = _tokens(v["text"])
+                    read[band] += any(
+                        x0 - 6 <= (ln.box[0] + ln.box[2]) / 2 <= x1 + 6
+                        and y0 - 6 <= (ln.box[1] + ln.box[3]) / 2 <= y1 + 6
+                        and _tokens(ln.text) & truth
+                        for ln in lines
+                    )
+    out = {
+        "profile": name,
+        "settings": spec,
+        "photos": len(cpu),
+        "read": {b: read[b] for b in BANDS},
+        "in_view": {b: seen[b] for b in BANDS},
+        "cpu_s_median": float(np.median(cpu)),
+    }
+    print(
+        f"  {name:12s} read "
+        + ", ".join(f"{b} px/char {read[b]}/{seen[b]}" for b in BANDS)
+        + f" | all {sum(read.values())}/{sum(seen.values())} | cpu {out['cpu_s_median']:.2f} s",
+        flush=True,
+    )
+    return out
 
 
 def _print(r: dict[str, Any]) -> None:
@@ -238,9 +368,14 @@ def _print(r: dict[str, Any]) -> None:
     )
     print("  causes of the bad poses: " + ", ".join(f"{k} {v}" for k, v in r["causes"].items()))
     print(f"  {n} landmarks in view: " + ", ".join(f"{s} {r['fates'].get(s, 0)}" for s in STAGES))
-    for band in ("<6 px", "6-9 px", ">=9 px"):
-        c = r["fates_by_letter_px"].get(band, {})
-        print(f"    {band:7s} " + ", ".join(f"{s} {c.get(s, 0)}" for s in STAGES))
+    lr = r["legible_read"]
+    print(
+        "  signs >= 4 px/char read: "
+        + ", ".join(f"{k} photos {lr[k][0]}/{lr[k][1]}" for k in ("sharp", "blurred"))
+    )
+    for band in BANDS:
+        c = r["fates_by_px_per_char"].get(band, {})
+        print(f"    {band:3s} px/char " + ", ".join(f"{s} {c.get(s, 0)}" for s in STAGES))
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -253,7 +388,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--far-m", type=float, default=10.0)
     ap.add_argument("--per-pose", action="store_true")
     ap.add_argument("--name", default="signs_reading")
+    ap.add_argument("--ocr-probe", type=int, default=0, help="re-read N poses' photos per walk")
+    ap.add_argument("--spotting", action="append", default=[], help="NAME:k=v (--ocr-probe)")
     args = ap.parse_args(argv)
+    if args.ocr_probe:
+        walks = args.walks.split(",")
+        print(f"OCR probe: first {args.ocr_probe} poses of {walks}")
+        probe = [ocr_probe(args.work, walks, args.ocr_probe, sp) for sp in args.spotting]
+        save(args.name, {"walks": walks, "poses_per_walk": args.ocr_probe, "profiles": probe})
+        return {"profiles": probe}
     out: dict[str, Any] = {"far_m": args.far_m, "walks": []}
     for walk in args.walks.split(","):
         for cfg in args.configs.split(";"):

@@ -177,11 +177,11 @@ class Vocabulary:
     @property
     def cyrillic(self) -> bool:
         """Whether some dictionary word has a Cyrillic letter (found once)."""
-        if self._cyrillic is None:
+        if getattr(self, "_cyrillic", None) is None:  # also a vocabulary unpickled from before
             from geosense.signs.lookalikes import has_cyrillic
 
             self._cyrillic = any(has_cyrillic(w) for w in self.words)
-        return self._cyrillic
+        return bool(self._cyrillic)
 
     @classmethod
     def from_texts(cls, texts: Iterable[str], *, normalized: bool = False) -> Vocabulary:

@@ -64,18 +64,26 @@ def prepare(data: Path, work: Path, city: str, photos: int, queries: int, seed: 
     return cached_photo_case(data / "osm" / CITIES[city], work, city, photos, queries, seed)
 
 
-def capture(m: Any, ds: Any, idx: Any, *, signs: bool = False) -> list[dict[str, Any]]:
+def capture(
+    m: Any, ds: Any, idx: Any, *, signs: bool = False, config: dict[str, Any] | None = None
+) -> list[dict[str, Any]]:
     """Each query through ``geotag_photo`` with the map (the default config), keeping the
     anchoring stage's inputs and the query's registration. ``signs``: with
     ``anchor_signs=True``, so the scene's words are read (cached per scene) and kept; the
-    variants then run without them unless they set ``signs=true`` (see :func:`run_variant`)."""
+    variants then run without them unless they set ``signs=true`` (see :func:`run_variant`).
+    ``config``: more :class:`PhotoConfig` fields for the pipeline (e.g. ``query_expansion``);
+    each row keeps the pipeline's CPU seconds (``pipeline_cpu_s``) and, when it ran, the
+    query expansion's report."""
     import geosense.photos.locate as locate_mod
     from geosense.geo import haversine_m
     from geosense.photos.config import PhotoConfig
     from geosense.photos.georegister import fit_similarity
     from geosense.photos.locate import geotag_photo
 
-    config = PhotoConfig(anchor_signs=True) if signs else None
+    extra = dict(config or {})
+    if signs:
+        extra["anchor_signs"] = True
+    config = PhotoConfig(**extra) if extra else None
 
     truth_coll = {
         r["name"]: r
@@ -100,9 +108,13 @@ def capture(m: Any, ds: Any, idx: Any, *, signs: bool = False) -> list[dict[str,
             seen.clear()
             truth = ds.truth[q["name"]]
             phone = haversine_m(q["gps"]["lat"], q["gps"]["lon"], truth["lat"], truth["lon"])
+            cpu0 = time.process_time()
             r = geotag_photo(idx, ds.root / q["name"], lmap=m, config=config)
             row: dict[str, Any] = {"query": q["name"], "phone_error_m": float(phone),
-                                   "status": r.status, "reason": r.reason}  # fmt: skip
+                                   "status": r.status, "reason": r.reason,
+                                   "pipeline_cpu_s": time.process_time() - cpu0}  # fmt: skip
+            if "query_expansion" in r.details:
+                row["query_expansion"] = r.details["query_expansion"]
             if r.ok and "kw" in seen:
                 scene, reg, kw = seen["scene"], seen["reg"], seen["kw"]
                 frame = kw["frame"]
@@ -138,8 +150,9 @@ def run_variant(rows: list[dict[str, Any]], overrides: dict[str, Any]) -> dict[s
 
     per = []
     for row in rows:
+        kept = {k: row[k] for k in ("pipeline_cpu_s", "query_expansion", "reason") if k in row}
         if "kw" not in row:
-            per.append({"query": row["query"], "status": row["status"]})
+            per.append({"query": row["query"], "status": row["status"], **kept})
             continue
         kw = dict(row["kw"])
         known = {f.name for f in fields(AnchorSettings)}
@@ -164,6 +177,7 @@ def run_variant(rows: list[dict[str, Any]], overrides: dict[str, Any]) -> dict[s
             "oracle_error_m": row["oracle_error_m"],
             "phone_error_m": row["phone_error_m"],
             "anchor_cpu_s": cpu,
+            **kept,
         })  # fmt: skip
     ok = [p for p in per if p["status"] == "ok"]
     med = statistics.median
@@ -201,6 +215,12 @@ def main() -> None:
         action="store_true",
         help="read the scenes' words when capturing (variants: signs=true)",
     )
+    ap.add_argument(
+        "--config",
+        action="append",
+        default=[],
+        help="PhotoConfig key=value for the pipeline (capture); repeatable",
+    )
     ap.add_argument("--prepare-only", action="store_true", help="build and cache, no variants")
     ap.add_argument("--name", default=None, help="results/<name>.json (default: not saved)")
     args = ap.parse_args()
@@ -210,7 +230,8 @@ def main() -> None:
                          args.seed)  # fmt: skip
     print(f"{args.city} seed {args.seed}: prepared in {time.perf_counter() - t0:.0f} s",
           flush=True)  # fmt: skip
-    rows = capture(m, ds, idx, signs=args.signs)
+    pipeline = settings(args.config) if args.config else {}
+    rows = capture(m, ds, idx, signs=args.signs, config=pipeline)
     if args.prepare_only:
         return
     variants = dict(VARIANTS)
@@ -220,7 +241,8 @@ def main() -> None:
             name, _, body = v.partition(":")
             variants[name] = settings([kv for kv in body.split(",") if kv])
     out: dict[str, Any] = {"city": args.city, "seed": args.seed, "photos": args.photos,
-                           "queries": args.queries, "variants": {}}  # fmt: skip
+                           "queries": args.queries, "pipeline_config": pipeline,
+                           "signs": args.signs, "variants": {}}  # fmt: skip
     for name, ov in variants.items():
         r = run_variant(rows, ov)
         out["variants"][name] = r

@@ -309,6 +309,19 @@ class PhotoConfig:
     seed:
         Seed of every random choice (COLMAP's RANSACs and mapper, the similarity RANSAC), in
         [0, 2**31 - 1].
+    query_expansion:
+        When the query's cluster gives no scene it registers into (too few photos, SfM
+        failed, or the query not registered), retrieve again from the photos it verified
+        against, keep their neighbours that verify with them by two-view geometry, and try
+        once more with that cluster (:mod:`geosense.photos.expansion`; AMIGO-style
+        retrieval + verification). Only queries that would be "unknown" change. Default
+        False.
+    expansion_top_k:
+        Neighbours retrieved per expanded photo. Default 20.
+    expansion_rounds:
+        Expansion rounds (each from the photos the last one verified). Default 2.
+    expansion_max_photos:
+        Most photos (the query's verified ones included) the expansion keeps. Default 20.
 
     Presets: ``"amigo"`` (``use_cache=False``: reconstruct for every query, as the paper).
     """
@@ -351,6 +364,10 @@ class PhotoConfig:
     query_first_octave: int | None = 0
     mapper_threads: int = 1
     seed: int = 0
+    query_expansion: bool = False
+    expansion_top_k: int = 20
+    expansion_rounds: int = 2
+    expansion_max_photos: int = 20
 
     def __post_init__(self) -> None:
         _check_types(self)
@@ -412,6 +429,12 @@ class PhotoConfig:
             )
         if self.mapper_threads < -1 or self.mapper_threads == 0:
             raise InputError(f"{name}: mapper_threads must be -1 (all cores) or >= 1")
+        if not 1 <= self.expansion_top_k <= 200:
+            raise InputError(f"{name}: expansion_top_k must be in [1, 200]")
+        if not 1 <= self.expansion_rounds <= 5:
+            raise InputError(f"{name}: expansion_rounds must be in [1, 5]")
+        if not 2 <= self.expansion_max_photos <= 200:
+            raise InputError(f"{name}: expansion_max_photos must be in [2, 200]")
         _check_seed(self)
 
     @classmethod

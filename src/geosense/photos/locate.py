@@ -37,6 +37,7 @@ from geosense.photos.cluster import Cluster, cluster_retrieved
 from geosense.photos.collection import DEFAULT_ACCURACY_M, read_exif_gps
 from geosense.photos.compass import read_exif_direction
 from geosense.photos.config import PhotoConfig
+from geosense.photos.expansion import expand_from_verified
 from geosense.photos.georegister import (
     GeoContext,
     Placement,
@@ -131,14 +132,22 @@ def geotag_photo(
     if cluster is None:
         return out.unknown("none of the retrieved photos has a GPS tag")
     out.cluster(cluster)
-    if len(cluster.photos) < config.min_cluster_photos:
+    pose = None
+    if len(cluster.photos) >= config.min_cluster_photos:
+        pose = locate_in_scene(idx, found, cluster, config, timer)
+        out.scene(pose)
+    if config.query_expansion and (pose is None or pose.registration is None):
+        retry = _expanded(idx, found, cluster, config, timer, out.details)
+        if retry is not None:  # the second attempt located it: its stages replace the first's
+            found, cluster, pose = retry
+            out.retrieval(found, idx)
+            out.cluster(cluster)
+            out.scene(pose)
+    if pose is None:
         return out.unknown(
             f"too few photos: the largest GPS cluster of the {len(found.names)} retrieved "
             f"photos has {len(cluster.photos)} (need at least {config.min_cluster_photos})"
         )
-
-    pose = locate_in_scene(idx, found, cluster, config, timer)
-    out.scene(pose)
     if pose.scene is None:
         return out.unknown("structure-from-motion failed for the cluster")
     if pose.registration is None:
@@ -203,6 +212,48 @@ def geotag_photo(
             else:
                 anchored["status"] = "not_credible"
     return out.located(place, cluster)
+
+
+def _expanded(
+    idx: PhotoIndex,
+    found: Retrieval,
+    cluster: Cluster,
+    config: PhotoConfig,
+    timer: StageTimer,
+    details: dict[str, Any],
+) -> tuple[Retrieval, Cluster, ScenePose] | None:
+    """``config.query_expansion``'s second attempt: the query's verified photos and their
+    verified neighbours (:func:`~geosense.photos.expansion.expand_from_verified`) clustered
+    and located as the first attempt was; ``None`` (the first attempt's answer stands) when
+    it finds no neighbour, a cluster under ``min_cluster_photos``, the same cluster, or no
+    registered query. Reported in ``details.query_expansion``."""
+    ex = expand_from_verified(
+        idx, found, top_k=config.expansion_top_k, rounds=config.expansion_rounds,
+        max_photos=config.expansion_max_photos, seed=config.seed, timer=timer,
+    )  # fmt: skip
+    info: dict[str, Any] = ex.to_dict()
+    details["query_expansion"] = info
+    c2 = cluster_retrieved(
+        list(ex.retrieval.names), idx.by_name, radius_m=config.cluster_radius_m,
+        include_untagged=config.include_untagged, default_accuracy_m=DEFAULT_ACCURACY_M,
+        verified=found.verified,
+    )  # fmt: skip
+    if not ex.neighbours or c2 is None:
+        info["result"] = "no verified neighbour with a GPS tag"
+        return None
+    info["cluster_photos"] = len(c2.photos)
+    if len(c2.photos) < config.min_cluster_photos:
+        info["result"] = f"too few photos ({len(c2.photos)})"
+        return None
+    if set(c2.reconstruct) == set(cluster.reconstruct):
+        info["result"] = "the same cluster"
+        return None
+    pose = locate_in_scene(idx, ex.retrieval, c2, config, timer)
+    if pose.scene is None or pose.registration is None:
+        info["result"] = "not located"
+        return None
+    info["result"] = "located"
+    return ex.retrieval, c2, pose
 
 
 def _anchor(

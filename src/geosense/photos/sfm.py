@@ -211,6 +211,43 @@ def _store_matches(idx: PhotoIndex, db_path: Path, pairs: list[tuple[int, int]])
     log.info("stored %d new photo pairs in the index", n)
 
 
+def pair_inliers(
+    idx: PhotoIndex, pairs: list[tuple[str, str]], *, seed: int = 0
+) -> dict[tuple[str, str], int]:
+    """Verified inlier matches ``{(a, b): count}`` of collection photo pairs, by the same
+    matching as a reconstruction (pycolmap SIFT matching + seeded two-view geometry, pairs
+    ordered by image id): pairs the index already holds are read, the others matched in a
+    scratch database and copied back into the index (so a later reconstruction of these
+    photos reuses them). A pair without a verified geometry counts 0."""
+    if not pairs:
+        return {}
+    quiet_colmap()
+    ids = idx.image_ids
+    names = sorted({n for p in pairs for n in p})
+    id_pairs = sorted({(min(ids[a], ids[b]), max(ids[a], ids[b])) for a, b in pairs if a != b})
+    counts: dict[tuple[int, int], int] = {}
+    with tempfile.TemporaryDirectory(prefix="geosense-pairs-") as tmp:
+        db_path = Path(tmp) / "pairs.db"
+        with index_lock(idx.root), database(idx.db_path) as src, database(db_path) as dst:
+            for n in names:
+                copy_image(src, dst, ids[n], keep_id=True, name=scratch_name(ids[n]))
+            copy_two_view_geometries(src, dst, id_pairs)
+            missing = [(i, j) for i, j in id_pairs if not dst.exists_two_view_geometry(i, j)]
+        todo = [(scratch_name(i), scratch_name(j)) for i, j in missing]
+        match_pairs(db_path, todo, Path(tmp), num_threads=idx.config.threads, seed=seed)
+        _store_matches(idx, db_path, missing)
+        with database(db_path) as db:
+            for i, j in id_pairs:
+                if db.exists_two_view_geometry(i, j):
+                    tvg = db.read_two_view_geometry(i, j)
+                    counts[i, j] = len(np.asarray(tvg.inlier_matches).reshape(-1, 2))
+    out = {}
+    for a, b in pairs:
+        key = (min(ids[a], ids[b]), max(ids[a], ids[b]))
+        out[a, b] = counts.get(key, 0) if a != b else 0
+    return out
+
+
 def _incremental_map(
     db_path: Path,
     image_dir: Path,

@@ -83,3 +83,47 @@ def test_the_failed_sfm_key_names_every_input_of_the_attempt():
     assert key != failed_sfm_key(["a.jpg", "b.jpg"], "q" * 64, **{**base, "mapper_threads": 2})
     # the same file extracted another way (query_first_octave) is another attempt
     assert key != failed_sfm_key(["a.jpg", "b.jpg"], "q" * 64, **{**base, "query_features": other})
+    # the narrow-baseline attempt is another attempt; keys without it are as they were
+    assert key != failed_sfm_key(["a.jpg", "b.jpg"], "q" * 64, **{**base, "narrow": True})
+    assert key == failed_sfm_key(["a.jpg", "b.jpg"], "q" * 64, **{**base, "narrow": False})
+
+
+def test_the_narrow_baseline_settings_are_colmap_mapper_options():
+    import pycolmap
+
+    from geosense.photos.sfm import NARROW_BASELINE
+
+    opts = pycolmap.IncrementalPipelineOptions().mapper
+    for key, value in NARROW_BASELINE.items():
+        assert getattr(opts, key) != value  # not COLMAP's default already
+        setattr(opts, key, value)
+        assert getattr(opts, key) == pytest.approx(value)
+
+
+@pytest.mark.slow
+def test_the_narrow_retry_runs_once_and_its_failure_is_remembered_too(tmp_path):
+    img = _one_view(np.random.default_rng(1))
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    rows = ["name,lat,lon,accuracy_m"]
+    for i in range(7):
+        img.save(photos / f"p{i:02d}.jpg", quality=80 + 2 * i)
+        rows.append(f"p{i:02d}.jpg,{60.17 + 1e-5 * i:.7f},{24.94 + 1e-5 * (i % 3):.7f},10")
+    (tmp_path / "gps.csv").write_text("\n".join(rows) + "\n")
+    query = tmp_path / "query.jpg"
+    img.save(query, quality=79)
+    idx = build_index(photos, tmp_path / "index", gps_csv=tmp_path / "gps.csv",
+                      config=IndexConfig(max_image_size=640))  # fmt: skip
+    cfg = PhotoConfig(sfm_narrow_retry=True)
+
+    first = geotag_photo(idx, query, config=cfg)  # one centre: no baseline is narrow enough
+    assert first.reason == "structure-from-motion failed for the cluster"
+    assert "reconstruct_s" in first.details["timing"]
+    records = sorted((tmp_path / "index" / "failed").glob("*.json"))
+    assert len(records) == 2  # the default mapping's and the narrow one's
+    again = geotag_photo(idx, query, config=cfg)
+    assert again.reason == first.reason and again.details["sfm_failed_before"] is True
+    assert "reconstruct_s" not in again.details["timing"]
+    # without the option only the default attempt's record is read
+    plain = geotag_photo(idx, query)
+    assert plain.details["sfm_failed_before"] is True

@@ -270,13 +270,15 @@ def failed_sfm_key(
     seed: int,
     mapper_threads: int,
     query_features: Any = None,
+    narrow: bool = False,
 ) -> str:
     """Key of one reconstruction attempt: the cluster's photos (order-free; their features are
     the index's), the query's content and the features SfM is given for it
     (``query_features``, a :class:`~geosense.photos.index.Features`: they depend on
     ``query_first_octave`` and its fallback, not only on the file), the settings that decide
     the mapping's outcome (seeded, so the same key gives the same result) and the pycolmap
-    version (another COLMAP may succeed where this one failed)."""
+    version (another COLMAP may succeed where this one failed). ``narrow``: the
+    narrow-baseline attempt (``PhotoConfig.sfm_narrow_retry``; keys without it unchanged)."""
     import pycolmap
 
     doc: dict[str, Any] = {"names": sorted(names), "query_sha256": query_sha256,
@@ -289,6 +291,8 @@ def failed_sfm_key(
             h.update(f"{arr.dtype}{arr.shape}".encode())
             h.update(arr.tobytes())
         doc["query_features"] = h.hexdigest()
+    if narrow:
+        doc["narrow"] = True
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:24]
 
 

@@ -322,6 +322,12 @@ class PhotoConfig:
         Expansion rounds (each from the photos the last one verified). Default 2.
     expansion_max_photos:
         Most photos (the query's verified ones included) the expansion keeps. Default 20.
+    sfm_narrow_retry:
+        When the cluster's reconstruction gives no model the query registers into, map it
+        once more with narrow-baseline settings (``geosense.photos.sfm.NARROW_BASELINE``: a
+        1 deg initial pair, images registered on 15 inliers at a 0.1 ratio) for photos that
+        all look along one direction. Only queries that would be "unknown" change. Default
+        False.
 
     Presets: ``"amigo"`` (``use_cache=False``: reconstruct for every query, as the paper).
     """
@@ -368,6 +374,7 @@ class PhotoConfig:
     expansion_top_k: int = 20
     expansion_rounds: int = 2
     expansion_max_photos: int = 20
+    sfm_narrow_retry: bool = False
 
     def __post_init__(self) -> None:
         _check_types(self)

@@ -18,6 +18,11 @@
    photos' compass readings; when it is anchored (not ambiguous), the placement is redone
    through the anchored similarity and AMIGO's answer is kept in ``details.amigo``.
 
+With ``config.query_expansion``, a query whose stages 2-3 give no registered scene (too few
+photos, SfM failed, not registered) tries them once more with the photos it verified and
+their verified neighbours (:func:`~geosense.photos.expansion.expand_from_verified`;
+``details.query_expansion``).
+
 Every "unknown" carries its reason and the timing of the stages that ran.
 """
 

@@ -225,28 +225,71 @@ def locate_in_scene(
     if reg is None:
         if scene is not None:
             log.info("query did not register into cached scene %s; reconstructing", scene.key)
-        qname = query_image_name(retrieval.query_sha256)
         fkey = (
             failed_sfm_key(cluster.reconstruct, retrieval.query_sha256, seed=config.seed,
                            mapper_threads=config.mapper_threads, query_features=q)
             if config.use_cache else None
         )  # fmt: skip
-        if fkey is not None and sfm_failed_before(idx, fkey):
+        failed_before = fkey is not None and sfm_failed_before(idx, fkey)
+        if failed_before:
             timer.lap("failed_sfm_s")
+            scene = None
+        else:
+            scene, reg = _reconstruct_with_query(
+                idx, retrieval, matches, cluster, config, fkey, narrow=False
+            )
+        if reg is None and config.sfm_narrow_retry:
+            # the cluster did not give a model holding the query: once more with the
+            # narrow-baseline mapping (photos that all look along one street)
+            nkey = (
+                failed_sfm_key(cluster.reconstruct, retrieval.query_sha256, seed=config.seed,
+                               mapper_threads=config.mapper_threads, query_features=q,
+                               narrow=True)
+                if config.use_cache else None
+            )  # fmt: skip
+            if nkey is None or not sfm_failed_before(idx, nkey):
+                s2, r2 = _reconstruct_with_query(
+                    idx, retrieval, matches, cluster, config, nkey, narrow=True
+                )
+                if r2 is not None:
+                    scene, reg, failed_before = s2, r2, False
+        if failed_before:
             return ScenePose(None, None, extra, failed_before=True)
-        scene = build_scene(
-            idx, cluster.reconstruct, query=q, query_name=qname, seed=config.seed,
-            mapper_threads=config.mapper_threads,
-        )  # fmt: skip
-        if scene is None and fkey is not None:
-            record_failed_sfm(idx, fkey, cluster.reconstruct, retrieval.query_sha256)
-        if scene is not None:
-            if config.use_cache:
-                save_scene(idx, scene)
-            reg = registration_in_model(scene.rec, qname)
-            if reg is None or reg.num_inliers < config.min_pose_inliers:
-                # SfM did not place the query (or placed it on too few points): register it
-                # into the new model from its matches, under the same inlier rule
-                reg = register_query(scene, q, matches, **reg_opts)
         timer.lap("reconstruct_s")
     return ScenePose(scene, reg, extra)
+
+
+def _reconstruct_with_query(
+    idx: PhotoIndex,
+    retrieval: Retrieval,
+    matches: dict[str, NDArray[np.int64]],
+    cluster: Cluster,
+    config: PhotoConfig,
+    fkey: str | None,
+    *,
+    narrow: bool,
+) -> tuple[SceneModel | None, Registration | None]:
+    """AMIGO's way: the cluster reconstructed with the query (``narrow``: the narrow-baseline
+    mapping), cached when ``config.use_cache``, a failure recorded under ``fkey``; the
+    query's pose in it (SfM's, else registered from its verified ``matches``)."""
+    q = retrieval.query
+    qname = query_image_name(retrieval.query_sha256)
+    scene = build_scene(
+        idx, cluster.reconstruct, query=q, query_name=qname, seed=config.seed,
+        mapper_threads=config.mapper_threads, narrow=narrow,
+    )  # fmt: skip
+    if scene is None:
+        if fkey is not None:
+            record_failed_sfm(idx, fkey, cluster.reconstruct, retrieval.query_sha256)
+        return None, None
+    if config.use_cache:
+        save_scene(idx, scene)
+    reg = registration_in_model(scene.rec, qname)
+    if reg is None or reg.num_inliers < config.min_pose_inliers:
+        # SfM did not place the query (or placed it on too few points): register it into
+        # the new model from its matches, under the same inlier rule
+        reg = register_query(
+            scene, q, matches, min_inliers=config.min_pose_inliers,
+            max_error_px=config.pose_max_error_px, seed=config.seed,
+        )  # fmt: skip
+    return scene, reg

@@ -248,6 +248,17 @@ def pair_inliers(
     return out
 
 
+NARROW_BASELINE: dict[str, float] = {
+    "init_min_tri_angle": 1.0,
+    "abs_pose_min_num_inliers": 15,
+    "abs_pose_min_inlier_ratio": 0.1,
+}
+"""COLMAP mapper settings of the narrow-baseline attempt (``IncrementalMapperOptions``; its
+defaults are 16 deg, 30 and 0.25). Issue #15: a Munich scene whose photos all look along
+one street (headings 179-187 deg) reconstructed with these and with neither the defaults
+nor the relaxed initial pair."""
+
+
 def _incremental_map(
     db_path: Path,
     image_dir: Path,
@@ -256,6 +267,7 @@ def _incremental_map(
     num_threads: int,
     seed: int,
     prefer: str | None = None,
+    narrow: bool = False,
 ) -> Any | None:
     """pycolmap incremental mapping of ``names`` in ``db_path``; one model or None.
 
@@ -263,7 +275,10 @@ def _incremental_map(
     containing ``prefer`` (the query) is taken, else the largest. Default COLMAP settings
     first; when the chosen model lacks ``prefer`` or places fewer than half the photos (small
     clusters, narrow phone baselines), a second try with a relaxed initial pair (4 deg
-    triangulation angle, 50 inliers, 400 trials)."""
+    triangulation angle, 50 inliers, 400 trials). ``narrow``: one try only, with the
+    narrow-baseline settings (:data:`NARROW_BASELINE`: a 1 deg initial pair and images
+    registered on 15 inliers at a 0.1 inlier ratio), for a cluster whose photos look along one
+    direction (see ``PhotoConfig.sfm_narrow_retry``)."""
 
     def has(rec: Any) -> bool:
         im = rec.find_image_with_name(prefer) if prefer else None
@@ -275,7 +290,7 @@ def _incremental_map(
     import pycolmap
 
     best = None
-    for relaxed in (False, True):
+    for relaxed in (False,) if narrow else (False, True):
         opts = pycolmap.IncrementalPipelineOptions()
         opts.image_names = list(names)
         opts.num_threads = num_threads
@@ -287,6 +302,9 @@ def _incremental_map(
             opts.mapper.init_min_tri_angle = 4.0
             opts.mapper.init_min_num_inliers = 50
             opts.init_num_trials = 400
+        if narrow:
+            for key, value in NARROW_BASELINE.items():
+                setattr(opts.mapper, key, value)
         seed_colmap(seed)
         with tempfile.TemporaryDirectory(prefix="geosense-sfm-") as tmp:
             recs = pycolmap.incremental_mapping(db_path, image_dir, tmp, options=opts)
@@ -311,10 +329,11 @@ def reconstruct(
     query_name: str | None = None,
     seed: int = 0,
     mapper_threads: int = 1,
+    narrow: bool = False,
 ) -> Any | None:
     """Incremental SfM (pycolmap) of the collection photos ``names`` (and, AMIGO's way, the
-    ``query`` photo under ``query_name``); the chosen model (see :func:`_incremental_map`) or
-    ``None``.
+    ``query`` photo under ``query_name``); the chosen model (see :func:`_incremental_map`,
+    ``narrow`` its narrow-baseline attempt) or ``None``.
 
     Matching runs on the index's threads (each pair's RANSAC is seeded, so threads do not
     change it); mapping and bundle adjustment on ``mapper_threads``.
@@ -339,7 +358,7 @@ def reconstruct(
         _store_matches(idx, db_path, missing)
         rec = _incremental_map(
             db_path, idx.photo_dir, images + ([qname] if qname else []),
-            num_threads=mapper_threads, seed=seed, prefer=qname,
+            num_threads=mapper_threads, seed=seed, prefer=qname, narrow=narrow,
         )  # fmt: skip
     if rec is not None:
         real = {scratch_name(i): n for n, i in idx.image_ids.items()}
@@ -356,13 +375,17 @@ def build_scene(
     query_name: str | None = None,
     seed: int = 0,
     mapper_threads: int = 1,
+    narrow: bool = False,
 ) -> SceneModel | None:
     """Reconstruct ``names`` (with the query, when given) into a levelled :class:`SceneModel`;
     ``None`` when the model holds fewer than two of the collection photos (registered, without
-    a query). Nothing is cached here (see :func:`geosense.photos.cache.save_scene`)."""
+    a query). ``narrow``: the narrow-baseline mapping (:data:`NARROW_BASELINE`) instead of
+    the default and relaxed ones. Nothing is cached here (see
+    :func:`geosense.photos.cache.save_scene`)."""
     rec = reconstruct(
-        idx, names, query=query, query_name=query_name, seed=seed, mapper_threads=mapper_threads
-    )
+        idx, names, query=query, query_name=query_name, seed=seed,
+        mapper_threads=mapper_threads, narrow=narrow,
+    )  # fmt: skip
     if rec is None:
         return None
     wanted = set(names)

@@ -127,3 +127,9 @@ def test_the_narrow_retry_runs_once_and_its_failure_is_remembered_too(tmp_path):
     # without the option only the default attempt's record is read
     plain = geotag_photo(idx, query)
     assert plain.details["sfm_failed_before"] is True
+    # the expansion finds the same seven photos again: nothing new to try, the answer stands
+    expanded = geotag_photo(idx, query, config=PhotoConfig(query_expansion=True))
+    assert expanded.reason == first.reason
+    qe = expanded.details["query_expansion"]
+    assert qe["result"] == "the same cluster" and qe["cluster_photos"] == 7
+    assert set(qe["neighbours"]) | set(qe["sources"]) == {f"p{i:02d}.jpg" for i in range(7)}

@@ -145,6 +145,8 @@ def geotag_photo(
         retry = _expanded(idx, found, cluster, config, timer, out.details)
         if retry is not None:  # the second attempt located it: its stages replace the first's
             found, cluster, pose = retry
+            for key in ("register_extra_photos", "sfm_failed_before"):  # the first attempt's
+                out.details.pop(key, None)
             out.retrieval(found, idx)
             out.cluster(cluster)
             out.scene(pose)

@@ -59,6 +59,9 @@ def index(
     shard_margin_m: float = typer.Option(
         500.0, "--shard-margin-m", help="With --shard-m: photos this near a cell join it too."
     ),
+    words: bool = typer.Option(
+        False, "--words", help="Also read the photos' words now (sign anchors: no OCR at query)."
+    ),
     as_json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Extract SIFT features and build the visual index; new photos are added incrementally.
@@ -81,6 +84,10 @@ def index(
                 "--map is not recorded in a sharded index (--shard-m): give --map to "
                 "`photos locate` instead"
             )
+        if words:
+            raise InputError(
+                "--words is not supported with --shard-m: a scene's first query reads them"
+            )
 
         sharded = build_sharded_index(
             photo_dir, out, gps, shard_m=shard_m, margin_m=shard_margin_m,
@@ -99,7 +106,7 @@ def index(
         return
     info = build_index(
         photo_dir, out, gps, config=given or None, workers=workers, ray_address=ray_address,
-        map_dir=map_path,
+        map_dir=map_path, words=words,
     ).info()  # fmt: skip
     if as_json:
         print_json(info)

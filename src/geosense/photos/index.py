@@ -497,6 +497,7 @@ def build_index(
     map_dir: str | os.PathLike[str] | None = None,
     features: FeatureSource | None = None,
     vocabulary: bytes | None = None,
+    words: bool = False,
 ) -> PhotoIndex:
     """Index a photo folder into ``out`` (created, or extended when it is already an index).
 
@@ -508,7 +509,10 @@ def build_index(
     settings (the shards' one extraction) are copied from there; the index is the one
     extraction gives. ``vocabulary``: a trained vocabulary (:func:`train_vocabulary`'s bytes)
     a new index takes instead of training its own (the shards of a sharded index share the
-    one trained on the whole collection); an existing index keeps its own.
+    one trained on the whole collection); an existing index keeps its own. ``words``: also
+    read the words of every photo not read yet (text spotting, for the sign anchors; cached
+    in ``INDEX/words/photos.json``, :func:`geosense.photos.scene_words.read_index_words`) on
+    the same workers, so no query runs OCR; default False (a scene's first query reads them).
 
     ``workers`` / ``ray_address``: where feature extraction runs (:func:`geosense.parallel.
     runtime`: 1 = in-process, N = a local Ray runtime of N CPUs, an address = a cluster whose
@@ -537,14 +541,20 @@ def build_index(
         idx = PhotoIndex.load(out)
         if isinstance(config, Mapping):
             config = load(IndexConfig, config, base=idx.config)
+        rec = None
         if map_dir is not None:
             rec = map_record(map_dir, [(p.lat, p.lon) for p in idx.photos if p.has_gps])
-            idx = _extend_index(idx, photo_dir, gps_csv, config, where, names, features)
+        idx = _extend_index(idx, photo_dir, gps_csv, config, where, names, features)
+        if rec is not None:
             with index_lock(idx.root):
                 idx.map = rec
                 idx.save_manifest()
-            return idx
-        return _extend_index(idx, photo_dir, gps_csv, config, where, names, features)
+        if words:
+            from geosense.photos.scene_words import read_index_words
+
+            with runtime(**where) as rt:
+                read_index_words(idx, rt)
+        return idx
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise InputError(f"output exists and is not a photo index: {out}")
     if isinstance(config, Mapping):
@@ -562,6 +572,10 @@ def build_index(
     with output_dir(out, kind="photo-index") as tmp, runtime(**where) as rt:
         idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0, map=rec)
         _add_photos(idx, scan, new_vocabulary=True, rt=rt, source=features, vocabulary=vocabulary)
+        if words:
+            from geosense.photos.scene_words import read_index_words
+
+            read_index_words(idx, rt)
         idx.save_manifest()
     idx.root = out
     return idx

@@ -248,7 +248,7 @@ def _anchor(
     if config.anchor_signs:
         t0 = time.perf_counter()
         registered = [n for n in pose.scene.registered if n in idx.by_name]
-        lines, n_read = scene_lines(idx, pose.scene.key, registered)
+        lines, n_read = scene_lines(idx, pose.scene.key, registered, store=config.use_cache)
         words = lift_words(pose.scene, lines)
         details["scene_words"] = {
             "photos": len(lines), "read_now": n_read, "lines": sum(map(len, lines.values())),

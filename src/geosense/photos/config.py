@@ -252,8 +252,11 @@ class PhotoConfig:
     anchor_signs:
         Sign anchors: read the words in the scene's photos (text spotting, cached per scene
         in ``INDEX/words/``), lift them to the model and pin them to the map's landmarks of
-        that name (:mod:`geosense.photos.sign_anchors`). Default False (the first query of a
-        scene then runs OCR on its photos; see docs/photos.md for what it measured).
+        that name (:mod:`geosense.photos.sign_anchors`). Default True (was False until issue
+        #15's eighth session: with ``sign_sigma_m`` 6 it beat facades + compass on every
+        collection measured, docs/photos.md). Acts only with a map. The first query of a
+        scene runs OCR on its photos not read before (0.6-0.75 s each); the ``"amigo"``
+        preset turns it off (AMIGO's way caches nothing, and the words are a cache).
     sign_sigma_m:
         How far a pinned word lands from its landmark's map position (m, the core sigma of
         :class:`~geosense.photos.anchor.AnchorSettings`' mixture; its tail 12 m) [6; was 4,
@@ -310,7 +313,9 @@ class PhotoConfig:
         Seed of every random choice (COLMAP's RANSACs and mapper, the similarity RANSAC), in
         [0, 2**31 - 1].
 
-    Presets: ``"amigo"`` (``use_cache=False``: reconstruct for every query, as the paper).
+    Presets: ``"amigo"`` (``use_cache=False``: reconstruct for every query, as the paper;
+    ``anchor_signs=False``: no words read or cached, so the preset does what it did before the
+    signs were on by default).
     """
 
     top_k: int = 20
@@ -335,7 +340,7 @@ class PhotoConfig:
     anchor: bool = True
     anchor_facades: bool = True
     anchor_compass: bool = True
-    anchor_signs: bool = False
+    anchor_signs: bool = True
     sign_sigma_m: float = 6.0
     compass_sigma_deg: float = 15.0
     anchor_ambiguity_nll: float = 3.0
@@ -416,7 +421,7 @@ class PhotoConfig:
 
     @classmethod
     def presets(cls) -> dict[str, PhotoConfig]:
-        return {"amigo": cls(use_cache=False)}
+        return {"amigo": cls(use_cache=False, anchor_signs=False)}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PhotoConfig:

@@ -421,16 +421,22 @@ def determinism(
 
 
 ANCHOR_CITIES = {"munich": "munich_altstadt.osm.pbf", "helsinki": "helsinki.osm.pbf"}
+# every city an extract exists for (``--anchor-cities``; Vancouver and Moscow are held out)
+ANCHOR_EXTRACTS = {**ANCHOR_CITIES, "vancouver": "vancouver.osm.pbf",
+                   "moscow": "moscow_kitaygorod.osm.pbf"}  # fmt: skip
+NO_SIGNS = {"anchor_signs": False}  # sign anchors are on by default since issue #15's 8th session
 ANCHOR_ABLATION = {
     "amigo": None,  # no map: AMIGO's fit, exactly as without anchoring
-    "facades": {"anchor_compass": False},
+    "facades": {"anchor_compass": False, **NO_SIGNS},
     "signs": {"anchor_facades": False, "anchor_compass": False, "anchor_signs": True},
-    "compass": {"anchor_facades": False},
+    "compass": {"anchor_facades": False, **NO_SIGNS},
     # the default before issue #15's third session: the camera height's scale +-1.3, 7 steps
-    "old-default": {"anchor_height_scale_range": 1.3, "anchor_scale_steps": 7},
-    "fac+comp": {"anchor_signs": False},  # the --map default (facades + compass)
+    "old-default": {"anchor_height_scale_range": 1.3, "anchor_scale_steps": 7, **NO_SIGNS},
+    "fac+comp": NO_SIGNS,  # the --map default before issue #15's eighth session
     "all": {"anchor_signs": True},
-    # issue #15, third session: default-off candidates, each on top of the default
+    "default": {},  # PhotoConfig() with the map: since the eighth session = "all"
+    # issue #15, third session: default-off candidates, each on top of the default (since
+    # the eighth session, of the default with signs)
     "+phone": {"anchor_query_gps": True},  # the query's own fix as one more tag
     "+clear": {"anchor_free_clear_m": 1.0},  # wall feet out of the free-space term
     "+hscale": {"anchor_height_scale_sigma": 0.1},  # camera-height prior on the scale
@@ -441,7 +447,15 @@ def _heading_err(a: float | None, b: float) -> float | None:
     return None if a is None else abs((float(a) - b + 180.0) % 360.0 - 180.0)
 
 
-def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) -> dict[str, Any]:
+def anchoring(
+    data: Path,
+    work: Path,
+    n_photos: int,
+    n_queries: int,
+    seed: int,
+    cities: list[str] | None = None,
+    labels: list[str] | None = None,
+) -> dict[str, Any]:
     """Issue #15's ablation, side by side in one run: for each city a simulated crowd
     collection (``simulate photos --photos N --queries Q --seed S``: crowd GPS tags, EXIF
     compass on half the photos with a 15 deg phone error, a world that differs from the map)
@@ -453,14 +467,17 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
     located share, median user error and the phone GPS's on the same queries, median
     heading error, anchor statuses, and the anchoring stage's time (``details.timing.
     anchor_s``, cached scene). ``work`` keeps the maps, datasets and indexes (reused when
-    there)."""
+    there). ``cities`` (default Munich and Helsinki) and ``labels`` (default every row of
+    :data:`ANCHOR_ABLATION`) choose what runs."""
     import json
 
     from geosense.geo import haversine_m
     from geosense.photos.locate import PhotoConfig, geotag_photo
 
+    ablation = {k: ANCHOR_ABLATION[k] for k in (labels or ANCHOR_ABLATION)}
     out: dict[str, Any] = {}
-    for city, osm in ANCHOR_CITIES.items():
+    for city in cities or list(ANCHOR_CITIES):
+        osm = ANCHOR_EXTRACTS[city]
         m, ds, idx = cached_photo_case(data / "osm" / osm, work, city, n_photos, n_queries, seed)
         rows = []
         for q in ds.queries:
@@ -478,7 +495,7 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
                                                  truth["lat"], truth["lon"]),
                 "scene_words_first": warm.details.get("scene_words"),
             }  # fmt: skip
-            for label, opts in ANCHOR_ABLATION.items():
+            for label, opts in ablation.items():
                 cfg = PhotoConfig(**(opts or {}))
                 t = time.perf_counter()
                 r = geotag_photo(idx, path, config=cfg, lmap=None if opts is None else m,
@@ -502,7 +519,7 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
                 for k, v in row.items() if isinstance(v, dict)
             ), flush=True)  # fmt: skip
         summary: dict[str, Any] = {"photos": n_photos, "queries": len(rows), "seed": seed}
-        for label in ANCHOR_ABLATION:
+        for label in ablation:
             ok = [r for r in rows if r[label]["status"] == "ok"]
             med = statistics.median
             user = med(r[label]["user_error_m"] for r in ok) if ok else None
@@ -537,7 +554,6 @@ def anchoring(data: Path, work: Path, n_photos: int, n_queries: int, seed: int) 
         summary["load_average_1min_at_end"] = os.getloadavg()[0]
         out[city] = {"summary": summary, "per_query": rows}
         json.dumps(out[city])  # every value is JSON-ready
-    out["ambiguity"] = ambiguity_case()
     return out
 
 
@@ -629,8 +645,22 @@ def main() -> None:
     ap.add_argument("--anchor-seed", type=int, default=6, help="anchoring: dataset seed [6]")
     ap.add_argument("--anchor-work", type=Path, default=None,
                     help="anchoring: keep (and reuse) maps, datasets, indexes here")  # fmt: skip
+    ap.add_argument("--anchor-cities", default="munich,helsinki",
+                    help=f"anchoring: comma list of {sorted(ANCHOR_EXTRACTS)} "
+                         "[munich,helsinki]")  # fmt: skip
+    ap.add_argument("--anchor-configs", default=None,
+                    help=f"anchoring: comma list of {list(ANCHOR_ABLATION)} [all]")  # fmt: skip
+    ap.add_argument("--no-ambiguity", action="store_true", help="skip the two-place scene")
     ap.add_argument("--name", default="photos", help="results/<name>.json [photos]")
     args = ap.parse_args()
+    cities = [c for c in args.anchor_cities.split(",") if c]
+    labels = [c for c in (args.anchor_configs or "").split(",") if c] or list(ANCHOR_ABLATION)
+    for c in cities:
+        if c not in ANCHOR_EXTRACTS:
+            ap.error(f"--anchor-cities: unknown city {c!r}")
+    for c in labels:
+        if c not in ANCHOR_ABLATION:
+            ap.error(f"--anchor-configs: unknown row {c!r}")
     data = shared_data()
     with tempfile.TemporaryDirectory(prefix="bench-photos-") as tmp:
         work = Path(tmp)
@@ -656,17 +686,19 @@ def main() -> None:
                 det = determinism(ds, idx, args.determinism_queries)
         anc = None
         if not args.no_anchor:
-            print("anchoring ablation (Munich, Helsinki):")
+            print(f"anchoring ablation ({', '.join(cities)}):")
             awork = args.anchor_work or work / "anchor"
             awork.mkdir(parents=True, exist_ok=True)
             anc = anchoring(data, awork, args.anchor_photos, args.anchor_queries,
-                            args.anchor_seed)  # fmt: skip
+                            args.anchor_seed, cities, labels)  # fmt: skip
+            if not args.no_ambiguity:
+                anc["ambiguity"] = ambiguity_case()
     print()
     if anc is not None:
         print(f"{'anchoring':10s} {'config':8s} {'located':>8s} {'user m':>8s} {'phone m':>8s} "
               f"{'ratio':>6s} {'head deg':>8s} {'anchor s':>8s} {'cpu s':>8s}")  # fmt: skip
-        for city in ANCHOR_CITIES:
-            for label in ANCHOR_ABLATION:
+        for city in cities:
+            for label in labels:
                 a = anc[city]["summary"][label]
 
                 def cell(v: Any, w: int = 8, p: int = 1) -> str:
@@ -681,8 +713,10 @@ def main() -> None:
                       f"{cell(a['anchor_s_median'], 8, 3)} "
                       f"{cell(a['anchor_cpu_s_median'], 8, 3)}")  # fmt: skip
         goals = {}
-        for city in ANCHOR_CITIES:
-            a = anc[city]["summary"]["all"]
+        for city in cities:
+            if "default" not in labels:
+                continue
+            a = anc[city]["summary"]["default"]
             goals[f"{city}: >= 90% located"] = a["located_share"] >= 0.9
             goals[f"{city}: user error <= 0.3 x phone GPS"] = (a["user_over_phone"] or 9) <= 0.3
             goals[f"{city}: median heading <= 10 deg"] = (
@@ -691,10 +725,11 @@ def main() -> None:
                 a["anchor_s_median"] or 9) <= 0.5  # fmt: skip
             goals[f"{city}: anchoring <= 0.5 s per query (median CPU)"] = (
                 a["anchor_cpu_s_median"] or 9) <= 0.5  # fmt: skip
-        goals["ambiguity: two-place scene not silently anchored"] = (
-            anc["ambiguity"]["strict"]["status"] == "ambiguous"
-            and anc["ambiguity"]["default"]["status"] == "rotation_only"
-        )
+        if "ambiguity" in anc:
+            goals["ambiguity: two-place scene not silently anchored"] = (
+                anc["ambiguity"]["strict"]["status"] == "ambiguous"
+                and anc["ambiguity"]["default"]["status"] == "rotation_only"
+            )
         anc["goals"] = {k: bool(v) for k, v in goals.items()}
         for goal, met in goals.items():
             print(f"{'goal: ' + goal:60s} {'met' if met else 'NOT MET'}")

@@ -354,7 +354,10 @@ def test_compass_cost_is_von_mises():
 def test_cli_locate_with_map_end_to_end(tmp_path):
     """A small simulated crowd collection (Helsinki, 40 photos): ``photos locate --map``
     reports its anchors and keeps AMIGO's own answer beside them, the same query without a
-    map is AMIGO's answer exactly, and a map of another city is a one-line user error."""
+    map is AMIGO's answer exactly, and a map of another city is a one-line user error. The
+    sign anchors are on by default (they read the scene's words once, cached in
+    ``INDEX/words/``, and pin words to the map's landmarks); ``anchor_signs=false`` is the
+    facades + compass anchoring of before, reading nothing."""
     import json
 
     import pyrosm
@@ -369,7 +372,7 @@ def test_cli_locate_with_map_end_to_end(tmp_path):
     simulate_photos(m, tmp_path / "ds", photos=40, queries=3, seed=1, progress=False)
     build_index(tmp_path / "ds" / "collection", tmp_path / "idx",
                 gps_csv=tmp_path / "ds" / "collection.csv")  # fmt: skip
-    located = 0
+    located = pinned = 0
     for k in range(3):
         q = tmp_path / "ds" / "queries" / f"q{k:05d}.jpg"
         base = ["photos", "locate", "--index", tmp_path / "idx", q, "--json"]
@@ -378,46 +381,50 @@ def test_cli_locate_with_map_end_to_end(tmp_path):
         assert plain.code == 0, plain.stderr
         a = json.loads(plain.stdout)
         assert "anchor" not in a["details"] and "anchors" not in a["details"]
+        # signs off: the anchoring of before (facades + compass), no words read or written
+        words_before = sorted((tmp_path / "idx" / "words").glob("*.json"))
+        off = run_cli([*base, "--map", tmp_path / "map", "--set", "anchor_signs=false"])
+        assert off.code == 0, off.stderr
+        c = json.loads(off.stdout)
+        assert sorted((tmp_path / "idx" / "words").glob("*.json")) == words_before
         anch = run_cli([*base, "--map", tmp_path / "map"])
         assert anch.code == 0, anch.stderr
         b = json.loads(anch.stdout)
-        assert b["status"] == a["status"]
+        assert b["status"] == a["status"] == c["status"]
         if a["status"] != "ok":
             continue
         located += 1
-        assert b["details"]["amigo"]["lat"] == pytest.approx(a["lat"], abs=1e-9)
-        assert b["details"]["amigo"]["lon"] == pytest.approx(a["lon"], abs=1e-9)
+        assert "scene_words" not in c["details"]
+        assert {x["kind"] for x in c["details"]["anchors"]} <= {"facades", "compass", "tags"}
+        for r in (b, c):
+            assert r["details"]["amigo"]["lat"] == pytest.approx(a["lat"], abs=1e-9)
+            assert r["details"]["amigo"]["lon"] == pytest.approx(a["lon"], abs=1e-9)
         st = b["details"]["anchor"]["status"]
         assert st in ("anchored", "rotation_only", "ambiguous", "no_support", "no_readings")
-        kinds = [x["kind"] for x in b["details"]["anchors"]]
-        assert set(kinds) <= {"facades", "compass", "tags"}
+        # the default reads the scene's words (once: cached under the scene's key)
+        words = b["details"]["scene_words"]
+        assert words["photos"] >= 2
+        assert (tmp_path / "idx" / "words" / f"{b['details']['scene_key']}.json").is_file()
+        sg = [x for x in b["details"]["anchors"] if x["kind"] == "signs"]
+        assert set(x["kind"] for x in b["details"]["anchors"]) <= {
+            "facades", "compass", "tags", "signs"}  # fmt: skip
+        if sg and sg[0]["count"] >= 1:  # words lifted and matched: pins name map landmarks
+            pinned += 1
+            assert all(p["landmark_id"].startswith(("node/", "way/", "relation/"))
+                       for p in sg[0]["pins"])  # fmt: skip
+            assert len(sg[0]["pins"]) == sg[0]["count"]
         if st in ("anchored", "rotation_only"):
             assert "rotation_deg" in b["details"]["anchor"]["similarity"]
         else:  # not anchored: AMIGO's answer is the answer
             assert (b["lat"], b["lon"]) == (a["lat"], a["lon"])
+        again = json.loads(run_cli([*base, "--map", tmp_path / "map"]).stdout)
+        assert again["details"]["scene_words"]["read_now"] == 0
+        again.pop("details"), b.pop("details")
+        assert again == b  # reading the words again changes nothing
     assert located >= 1
+    assert pinned >= 1  # the signs are used, not merely allowed (this seed's scenes show them)
 
-    # sign anchors: the scene's words are read once (cached in INDEX/words/), then free
     ok_qs = [tmp_path / "ds" / "queries" / f"q{k:05d}.jpg" for k in range(3)]
-    signs = ["--map", tmp_path / "map", "--json", "--set", "anchor_signs=true"]
-    for q in ok_qs:
-        first = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
-                                    *signs]).stdout)  # fmt: skip
-        if first["status"] != "ok":
-            continue
-        again = json.loads(run_cli(["photos", "locate", "--index", tmp_path / "idx", q,
-                                    *signs]).stdout)  # fmt: skip
-        words = again["details"]["scene_words"]
-        assert words["read_now"] == 0 and words["photos"] >= 2
-        assert (tmp_path / "idx" / "words" / f"{again['details']['scene_key']}.json").is_file()
-        sg = [x for x in again["details"]["anchors"] if x["kind"] == "signs"]
-        if sg:  # words lifted and associated: each pin names a landmark of the map
-            assert all(p["landmark_id"].startswith(("node/", "way/", "relation/"))
-                       for p in sg[0]["pins"])  # fmt: skip
-        again.pop("details"), first.pop("details")
-        assert again == first  # reading the words again changes nothing
-        break
-
     # the index remembers its map: recorded once, then `locate` anchors without --map
     rec = run_cli(["photos", "index", tmp_path / "ds" / "collection", "-o", tmp_path / "idx",
                    "--gps", tmp_path / "ds" / "collection.csv", "--map", tmp_path / "map",

@@ -42,6 +42,25 @@ def _copy_without_words(src: Path, dst: Path) -> Path:
     return dst
 
 
+def _words_from_scenes(src: Path, dst_root: Path) -> int:
+    """``dst_root/words/photos.json`` made of the entries of ``src/words/<key>.json`` (the same
+    per-photo records index-time reading writes: SHA-256, spotting settings, lines); returns
+    how many photos it holds."""
+    import json
+
+    from geosense.atomic import write_json
+    from geosense.photos.scene_words import PHOTO_WORDS_FILE, PHOTO_WORDS_FORMAT, WORDS_VERSION
+
+    photos: dict[str, Any] = {}
+    for f in sorted((src / "words").glob("*.json")):
+        if f.name != PHOTO_WORDS_FILE:
+            photos.update(json.loads(f.read_text(encoding="utf-8")).get("photos") or {})
+    (dst_root / "words").mkdir(parents=True, exist_ok=True)
+    doc = {"format": PHOTO_WORDS_FORMAT, "version": WORDS_VERSION, "photos": photos}
+    write_json(dst_root / "words" / PHOTO_WORDS_FILE, doc)
+    return len(photos)
+
+
 def main() -> None:
     import argparse
 
@@ -55,6 +74,11 @@ def main() -> None:
     ap.add_argument("--work", type=Path, required=True)
     ap.add_argument("--city", default="munich")
     ap.add_argument("--scenes", type=int, default=3, help="first queries of this many scenes")
+    ap.add_argument(
+        "--queries", default=None, help="comma list of query names [each scene's first]"
+    )
+    ap.add_argument("--reuse-words", action="store_true",
+                    help="index-time words from the scene files (no OCR timed)")  # fmt: skip
     ap.add_argument("--name", default=None, help="results/<name>.json (default: not saved)")
     args = ap.parse_args()
     m = LandmarkMap.load(args.work / f"{args.city}_map")
@@ -64,7 +88,10 @@ def main() -> None:
         a = PhotoIndex.load(_copy_without_words(src, Path(tmp) / "a"))
         # the first query of each scene (by its cached scene key, found with signs off)
         picked: list[tuple[str, str]] = []
+        wanted = set((args.queries or "").split(",")) - {""}
         for q in ds.queries:
+            if wanted and q["name"] not in wanted:
+                continue
             r = geotag_photo(a, ds.root / q["name"], config=PhotoConfig(anchor_signs=False),
                              lmap=m)  # fmt: skip
             key = r.details.get("scene_key")
@@ -93,11 +120,16 @@ def main() -> None:
                   f"({first.details.get('scene_words')}), cached {c_cpu:.2f} s CPU",
                   flush=True)  # fmt: skip
         b = PhotoIndex.load(_copy_without_words(src, Path(tmp) / "b"))
-        n_read, idx_cpu, idx_s = _timed(lambda: read_index_words(b))
-        print(f"  index-time words: {n_read} photos, {idx_cpu:.1f} s CPU, {idx_s:.1f} s wall",
+        if args.reuse_words:  # the source's scene readings as index-time ones: no OCR timed
+            n_read, idx_cpu, idx_s = _words_from_scenes(src, b.root), None, None
+        else:
+            n_read, idx_cpu, idx_s = _timed(lambda: read_index_words(b))
+        print(f"  index-time words: {n_read} photos, {idx_cpu} s CPU, {idx_s} s wall",
               flush=True)  # fmt: skip
         for row in rows:
             path = ds.root / row["query"]
+            # the same state as index a's: the query's pairs matched once with signs off
+            geotag_photo(b, path, config=PhotoConfig(anchor_signs=False), lmap=m)
             r, cpu, s_ = _timed(lambda p=path: geotag_photo(b, p, lmap=m))
             row.update(after_index_words_cpu_s=cpu, after_index_words_s=s_,
                        scene_words_after_index=r.details.get("scene_words"),
@@ -116,7 +148,7 @@ def main() -> None:
         "index_words_photos": n_read,
         "index_words_cpu_s": idx_cpu,
         "index_words_s": idx_s,
-        "index_words_cpu_s_per_photo": idx_cpu / n_read if n_read else None,
+        "index_words_cpu_s_per_photo": idx_cpu / n_read if n_read and idx_cpu else None,
         "answers_first_equal_cached": sum(r["first_equals_cached"] for r in rows),
         "answers_after_index_equal_first": sum(r["after_index_equals_first"] for r in rows),
         "load_average_1min_at_end": __import__("os").getloadavg()[0],

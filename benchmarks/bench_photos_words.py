@@ -49,7 +49,7 @@ def _words_from_scenes(src: Path, dst_root: Path) -> int:
     import json
 
     from geosense.atomic import write_json
-    from geosense.photos.scene_words import PHOTO_WORDS_FILE, PHOTO_WORDS_FORMAT, WORDS_VERSION
+    from geosense.photos.index_words import PHOTO_WORDS_FILE, PHOTO_WORDS_FORMAT, WORDS_VERSION
 
     photos: dict[str, Any] = {}
     for f in sorted((src / "words").glob("*.json")):

@@ -550,7 +550,7 @@ def build_index(
                 idx.map = rec
                 idx.save_manifest()
         if words:
-            from geosense.photos.scene_words import read_index_words
+            from geosense.photos.index_words import read_index_words
 
             with runtime(**where) as rt:
                 read_index_words(idx, rt)
@@ -573,7 +573,7 @@ def build_index(
         idx = PhotoIndex(tmp, photo_dir, config, [], {}, 0, map=rec)
         _add_photos(idx, scan, new_vocabulary=True, rt=rt, source=features, vocabulary=vocabulary)
         if words:
-            from geosense.photos.scene_words import read_index_words
+            from geosense.photos.index_words import read_index_words
 
             read_index_words(idx, rt)
         idx.save_manifest()

@@ -7,6 +7,11 @@ sign's name is one line), its confidence and box. The readings are cached per sc
 spotting settings, so a changed photo or other settings are read again), so a query on a
 cached scene runs no OCR.
 
+Reading at index time (``photos index --words``, :func:`read_index_words`): every photo of the
+index is read once, the readings kept per photo in ``INDEX/words/photos.json`` (same keys: the
+photo's SHA-256 and the spotting settings), spread over the index's workers like its SIFT; a
+scene's first query then takes its photos' lines from there and runs no OCR either.
+
 Lifting: a line's box (grown by ``grow`` of its size on each side) holds the 2-D keypoints of
 that photo that the model triangulated; the median of their 3-D points (levelled) is where
 the sign stands in the model. A box with fewer than ``min_points`` such points is not lifted.
@@ -14,7 +19,6 @@ the sign stands in the model. A box with fewer than ``min_points`` such points i
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 from collections.abc import Sequence
@@ -25,16 +29,30 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from geosense.atomic import write_json
 from geosense.config import to_dict
+from geosense.photos.index_words import (
+    PHOTO_WORDS_FILE,
+    PHOTO_WORDS_FORMAT,
+    is_hit,
+    read_entries,
+    read_index_words,
+    read_lines,
+    store_entries,
+)
 from geosense.photos.sfm import SceneModel
 
-__all__ = ["WORDS_FORMAT", "SceneWord", "lift_words", "read_lines", "scene_lines"]
+__all__ = [
+    "WORDS_FORMAT",
+    "SceneWord",
+    "lift_words",
+    "read_index_words",
+    "read_lines",
+    "scene_lines",
+]
 
 log = logging.getLogger(__name__)
 
 WORDS_FORMAT = "geosense-scene-words"
-WORDS_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -55,19 +73,6 @@ class SceneWord:
     n_points: int
 
 
-def read_lines(path: str | os.PathLike[str], config: Any = None, engine: Any = None) -> list[
-        dict[str, Any]]:  # fmt: skip
-    """The text lines of one photo: ``[{"text", "confidence", "box"}]`` (box in pixels)."""
-    from geosense.spotting.pipeline import spot
-
-    res = spot(path, config=config, engine=engine)
-    return [
-        {"text": ln.text, "confidence": round(float(ln.confidence), 4),
-         "box": [round(float(v), 2) for v in ln.box]}
-        for ln in res.lines
-    ]  # fmt: skip
-
-
 def _cache_path(index_root: Path, key: str) -> Path:
     return index_root / "words" / f"{key}.json"
 
@@ -78,25 +83,23 @@ def scene_lines(
     names: Sequence[str],
     *,
     config: Any = None,
+    store: bool = True,
 ) -> tuple[dict[str, list[dict[str, Any]]], int]:
     """The text lines of the photos ``names`` of ``index`` (a
     :class:`~geosense.photos.index.PhotoIndex`) for the scene ``key``, read once and cached;
     returns ``(lines by photo name, photos read now)``. ``config`` a
-    :class:`~geosense.spotting.config.SpottingConfig` (default settings when ``None``)."""
+    :class:`~geosense.spotting.config.SpottingConfig` (default settings when ``None``).
+    ``store=False`` uses what is cached but writes nothing into the index (a query run with
+    ``use_cache=False``, AMIGO's way, caches nothing)."""
     from geosense.spotting.config import SpottingConfig
     from geosense.spotting.engines import get_engine
 
     cfg = config or SpottingConfig()
     settings = to_dict(cfg)
-    path = _cache_path(index.root, key)
-    cached: dict[str, Any] = {}
-    if path.is_file():
-        try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-            if doc.get("format") == WORDS_FORMAT and doc.get("version") == WORDS_VERSION:
-                cached = dict(doc.get("photos") or {})
-        except (OSError, ValueError, AttributeError):
-            log.warning("ignoring unreadable scene words %s", path)
+    root = Path(index.root)
+    path = _cache_path(root, key)
+    cached = read_entries(path, WORDS_FORMAT)
+    at_index: dict[str, Any] | None = None  # INDEX/words/photos.json, read when needed
     recs = index.by_name
     out: dict[str, list[dict[str, Any]]] = {}
     todo = []
@@ -104,23 +107,23 @@ def scene_lines(
         if n not in recs:
             continue
         hit = cached.get(n)
-        if (
-            isinstance(hit, dict)
-            and hit.get("sha256") == recs[n].sha256
-            and hit.get("settings") == settings
-            and isinstance(hit.get("lines"), list)
-        ):
+        if not is_hit(hit, recs[n].sha256, settings):
+            if at_index is None:
+                at_index = read_entries(root / "words" / PHOTO_WORDS_FILE, PHOTO_WORDS_FORMAT)
+            hit = at_index.get(n)
+        if is_hit(hit, recs[n].sha256, settings):
             out[n] = hit["lines"]
         else:
             todo.append(n)
     if todo:
         engine = get_engine(cfg)
+        new: dict[str, Any] = {}
         for n in todo:
             lines = read_lines(index.photo_dir / n, cfg, engine)
             out[n] = lines
-            cached[n] = {"sha256": recs[n].sha256, "settings": settings, "lines": lines}
-        path.parent.mkdir(parents=True, exist_ok=True)
-        write_json(path, {"format": WORDS_FORMAT, "version": WORDS_VERSION, "photos": cached})
+            new[n] = {"sha256": recs[n].sha256, "settings": settings, "lines": lines}
+        if store:
+            store_entries(root, path, WORDS_FORMAT, new)
     return out, len(todo)
 
 

@@ -122,7 +122,7 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[],
                     help="AnchorSettings key=value for every module (a variant)")  # fmt: skip
     ap.add_argument("--signs", action="store_true",
-                    help="capture with anchor_signs=True: the sign anchors run too")  # fmt: skip
+                    help="capture with anchor_signs=True (the default); else off")  # fmt: skip
     ap.add_argument("--name", default=None, help="results/<name>.json (default: not saved)")
     args = ap.parse_args()
     from geosense.config import settings

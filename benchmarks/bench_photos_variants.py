@@ -67,10 +67,12 @@ def prepare(data: Path, work: Path, city: str, photos: int, queries: int, seed: 
 def capture(
     m: Any, ds: Any, idx: Any, *, signs: bool = False, config: dict[str, Any] | None = None
 ) -> list[dict[str, Any]]:
-    """Each query through ``geotag_photo`` with the map (the default config), keeping the
-    anchoring stage's inputs and the query's registration. ``signs``: with
-    ``anchor_signs=True``, so the scene's words are read (cached per scene) and kept; the
-    variants then run without them unless they set ``signs=true`` (see :func:`run_variant`).
+    """Each query through ``geotag_photo`` with the map, keeping the anchoring stage's inputs
+    and the query's registration. ``signs``: captured with ``anchor_signs=True``, so the
+    scene's words are read (cached per scene) and kept; without it ``anchor_signs=False`` (set
+    explicitly: the pipeline's default is on since issue 15's eighth session), so no word is
+    read. The variants run without the signs unless they set ``signs=true`` (see
+    :func:`run_variant`).
     ``config``: more :class:`PhotoConfig` fields for the pipeline (e.g. ``query_expansion``);
     each row keeps the pipeline's CPU seconds (``pipeline_cpu_s``) and, when it ran, the
     query expansion's report."""
@@ -80,10 +82,8 @@ def capture(
     from geosense.photos.georegister import fit_similarity
     from geosense.photos.locate import geotag_photo
 
-    extra = dict(config or {})
-    if signs:
-        extra["anchor_signs"] = True
-    config = PhotoConfig(**extra) if extra else None
+    extra = {"anchor_signs": signs, **(config or {})}
+    config = PhotoConfig(**extra)
 
     truth_coll = {
         r["name"]: r
@@ -157,7 +157,7 @@ def run_variant(rows: list[dict[str, Any]], overrides: dict[str, Any]) -> dict[s
         kw = dict(row["kw"])
         known = {f.name for f in fields(AnchorSettings)}
         base = {k: v for k, v in asdict(kw["settings"]).items() if k in known}
-        base["signs"] = False  # the default; words are only there with capture(signs=True)
+        base["signs"] = False  # off unless a variant sets it; words only with capture(signs=True)
         kw["settings"] = AnchorSettings(**{**base, **overrides})
         kw["rng"] = np.random.default_rng(0)
         cpu = time.process_time()

@@ -25,6 +25,20 @@ def _obs(cands, bearing, probs=None, conf=1.0) -> Observation:
     return Observation(r, float(bearing), cands, probs, confidence=conf)
 
 
+def _square_feet(m):
+    """Per landmark of ``m``: the feet, outward normals and log priors of its node on a 10 m
+    square building whose south-west corner is 3 m west and 8 m south of it
+    (:func:`~geosense.signs.outlines.edge_feet`, scale 6 m)."""
+    from geosense.signs.outlines import edge_feet
+
+    feet, normals, lps = [], [], []
+    for p in m.xy:
+        sq = np.array([[-3, -8], [7, -8], [7, 2], [-3, 2]], float) + p
+        f, nr, lp = edge_feet(np.asarray(p, float), sq, 6.0)
+        feet.append(f), normals.append(nr), lps.append(lp)
+    return np.array(feet), np.array(normals), np.array(lps)
+
+
 def _three_sign_obs(xy=TRUE_XY, noise=None):
     m = three_sign_map()
     b = bearing_deg(xy, m.xy)
@@ -381,19 +395,13 @@ def _gauss(x, target, beta, s):
 
 
 def test_frontage_terms_match_the_formula_and_a_zero_share_is_the_point_model():
-    from geosense.signs.outlines import edge_feet
     from geosense.signs.particles import FrontageModel, _problem, _terms
 
     m, obs = _three_sign_obs()
     n = len(m)
     sig = math.radians(10.0)
     # each landmark on a 10 m square building whose south-west corner is 3 m west, 8 m south
-    feet, normals, lps = [], [], []
-    for p in m.xy:
-        sq = np.array([[-3, -8], [7, -8], [7, 2], [-3, 2]], float) + p
-        f, nr, lp = edge_feet(np.asarray(p, float), sq, 6.0)
-        feet.append(f), normals.append(nr), lps.append(lp)
-    feet, normals, lps = np.array(feet), np.array(normals), np.array(lps)
+    feet, normals, lps = _square_feet(m)
     q, sd = 0.4, 3.0
     fr = FrontageModel(np.full(n, q), feet, normals, lps, sd)
     cfg = SignConfig()
@@ -434,16 +442,10 @@ def test_the_pose_level_frontage_prior_mixes_two_worlds_of_whole_poses():
     prod(frontage mixtures)`` (each factor floored and the proposer left out as before); pi0 =
     0 is the per-sign mixture, bit for bit."""
     from geosense.signs import particles as pt
-    from geosense.signs.outlines import edge_feet
 
     m, obs = _three_sign_obs()
     n = len(m)
-    feet, normals, lps = [], [], []
-    for p in m.xy:
-        sq = np.array([[-3, -8], [7, -8], [7, 2], [-3, 2]], float) + p
-        f, nr, lp = edge_feet(np.asarray(p, float), sq, 6.0)
-        feet.append(f), normals.append(nr), lps.append(lp)
-    feet, normals, lps = np.array(feet), np.array(normals), np.array(lps)
+    feet, normals, lps = _square_feet(m)
     cfg = SignConfig()
     sigma = math.radians(cfg.compass_sigma_deg)
     x = np.random.default_rng(2).normal(0.0, 40.0, (200, 2))

@@ -28,13 +28,14 @@ def _one_view(rng: np.random.Generator) -> Image.Image:
     return img
 
 
-@pytest.mark.slow
-def test_a_failed_reconstruction_is_not_run_again(tmp_path):
-    img = _one_view(np.random.default_rng(0))
+def _one_centre_index(tmp_path, seed: int):
+    """An index of seven copies of :func:`_one_view` (other JPEG qualities: other files, the
+    query not one of them) tagged within a metre, and the query's path: SfM fails on it."""
+    img = _one_view(np.random.default_rng(seed))
     photos = tmp_path / "photos"
     photos.mkdir()
     rows = ["name,lat,lon,accuracy_m"]
-    for i in range(7):  # other JPEG qualities: other files (the query is not one of them)
+    for i in range(7):
         img.save(photos / f"p{i:02d}.jpg", quality=80 + 2 * i)
         rows.append(f"p{i:02d}.jpg,{60.17 + 1e-5 * i:.7f},{24.94 + 1e-5 * (i % 3):.7f},10")
     (tmp_path / "gps.csv").write_text("\n".join(rows) + "\n")
@@ -42,6 +43,12 @@ def test_a_failed_reconstruction_is_not_run_again(tmp_path):
     img.save(query, quality=79)
     idx = build_index(photos, tmp_path / "index", gps_csv=tmp_path / "gps.csv",
                       config=IndexConfig(max_image_size=640))  # fmt: skip
+    return idx, query
+
+
+@pytest.mark.slow
+def test_a_failed_reconstruction_is_not_run_again(tmp_path):
+    idx, query = _one_centre_index(tmp_path, 0)
 
     first = geotag_photo(idx, query)
     assert first.status == "unknown"
@@ -102,18 +109,7 @@ def test_the_narrow_baseline_settings_are_colmap_mapper_options():
 
 @pytest.mark.slow
 def test_the_narrow_retry_runs_once_and_its_failure_is_remembered_too(tmp_path):
-    img = _one_view(np.random.default_rng(1))
-    photos = tmp_path / "photos"
-    photos.mkdir()
-    rows = ["name,lat,lon,accuracy_m"]
-    for i in range(7):
-        img.save(photos / f"p{i:02d}.jpg", quality=80 + 2 * i)
-        rows.append(f"p{i:02d}.jpg,{60.17 + 1e-5 * i:.7f},{24.94 + 1e-5 * (i % 3):.7f},10")
-    (tmp_path / "gps.csv").write_text("\n".join(rows) + "\n")
-    query = tmp_path / "query.jpg"
-    img.save(query, quality=79)
-    idx = build_index(photos, tmp_path / "index", gps_csv=tmp_path / "gps.csv",
-                      config=IndexConfig(max_image_size=640))  # fmt: skip
+    idx, query = _one_centre_index(tmp_path, 1)
     cfg = PhotoConfig(sfm_narrow_retry=True)
 
     first = geotag_photo(idx, query, config=cfg)  # one centre: no baseline is narrow enough

@@ -400,6 +400,12 @@ def test_photos_are_anchored_on_the_indexs_recorded_map(fountain, tmp_path):
     plain = cli_json(["photos", "locate", "--index", fountain["index"], q, "--json"])
     for d in (api, cli, plain):
         d["details"].pop("timing")
+    # the sign anchors (on by default) read the scene's photos once: the server's query read
+    # what the index lacked, the command line's finds them all; only that count and time differ
+    read = [d["details"]["scene_words"] for d in (api, cli)]
+    assert read[1]["read_now"] == 0 and read[0]["photos"] == read[1]["photos"] > 0
+    for w in read:
+        del w["read_now"], w["s"]
     assert api == cli  # the same answer as the command line's, which anchors on the record
     assert "anchor" in api["details"] and "anchor" not in plain["details"]
     assert info["map"]["sha256"] and "path" not in info["map"]  # no server path
